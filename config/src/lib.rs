@@ -1,0 +1,165 @@
+//! Typed configuration of the team, loaded from TOML.
+//!
+//! Every default comes from `shared/reference/vehicle-parameters.md` (or the
+//! paper) and its doc comment names the source; figures marked *assumed* are
+//! ours, chosen where no source gives one. [`Config::load`] rejects unknown
+//! keys and out-of-range values with an error naming the file, the field and
+//! what is allowed.
+
+mod check;
+mod thrust_curve;
+mod vehicles;
+mod world;
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+pub use check::{Checker, FieldProblem};
+pub use thrust_curve::{Logistic, ThrustCurve};
+pub use vehicles::{
+    ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig, UsvConfig,
+};
+pub use world::{
+    DatumConfig, EnvironmentConfig, GnssConfig, ImuConfig, PhysicsConfig, SensorsConfig, SimConfig,
+    TrackerConfig,
+};
+
+/// The whole configuration. Every section and field may be left out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub physics: PhysicsConfig,
+    pub object: ObjectConfig,
+    pub usv: UsvConfig,
+    pub uav: UavConfig,
+    pub tethers: TethersConfig,
+    pub environment: EnvironmentConfig,
+    pub sensors: SensorsConfig,
+    pub sim: SimConfig,
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: invalid configuration:\n{}", list(.problems))]
+    Invalid {
+        file: String,
+        problems: Vec<FieldProblem>,
+    },
+}
+
+fn list(problems: &[FieldProblem]) -> String {
+    problems
+        .iter()
+        .map(|p| format!("  - {p}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+impl Config {
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &file)
+    }
+
+    /// Parses and validates TOML text; `file` names it in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        config.validate().map_err(|problems| ConfigError::Invalid {
+            file: file.to_string(),
+            problems,
+        })?;
+        Ok(config)
+    }
+
+    /// The defaults as TOML, for `tether-team config --print-default`.
+    pub fn default_toml() -> String {
+        toml::to_string_pretty(&Config::default())
+            .unwrap_or_else(|e| format!("# cannot serialise the defaults: {e}\n"))
+    }
+
+    /// Every problem found, or `Ok`.
+    pub fn validate(&self) -> Result<(), Vec<FieldProblem>> {
+        let mut c = Checker::default();
+        c.section("physics", |c| self.physics.check(c));
+        c.section("object", |c| self.object.check(c));
+        c.section("usv", |c| self.usv.check(c));
+        c.section("uav", |c| self.uav.check(c));
+        c.section("tethers", |c| self.tethers.check(c));
+        c.section("environment", |c| self.environment.check(c));
+        c.section("sensors", |c| self.sensors.check(c));
+        c.section("sim", |c| self.sim.check(c));
+        if c.problems.is_empty() {
+            Ok(())
+        } else {
+            Err(c.problems)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip_through_toml() {
+        let d = Config::default();
+        assert_eq!(d.validate(), Ok(()));
+        let text = Config::default_toml();
+        let back = Config::from_toml_str(&text, "default.toml").expect("defaults parse");
+        assert_eq!(back, d);
+    }
+
+    #[test]
+    fn empty_file_gives_defaults() {
+        let c = Config::from_toml_str("", "empty.toml").expect("empty is fine");
+        assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn negative_mass_is_named() {
+        let e = Config::from_toml_str("[usv]\nmass_kg = -180.0\n", "boat.toml").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("boat.toml"), "{msg}");
+        assert!(msg.contains("usv.mass_kg"), "{msg}");
+        assert!(msg.contains("-180"), "{msg}");
+        assert!(msg.contains("> 0"), "{msg}");
+    }
+
+    #[test]
+    fn misspelt_key_is_named_with_its_line() {
+        let e = Config::from_toml_str("[usv]\n\nmas_kg = 180.0\n", "boat.toml").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("boat.toml"), "{msg}");
+        assert!(msg.contains("mas_kg"), "{msg}");
+        assert!(msg.contains("line 3"), "{msg}");
+    }
+
+    #[test]
+    fn all_problems_are_reported_at_once() {
+        let text = "[object]\nradius_m = 0.0\n[sim]\nphysics_step_s = 0.5\n";
+        let Err(ConfigError::Invalid { problems, .. }) = Config::from_toml_str(text, "x.toml")
+        else {
+            panic!("expected invalid");
+        };
+        let fields: Vec<_> = problems.iter().map(|p| p.field.as_str()).collect();
+        assert!(fields.contains(&"object.radius_m"), "{fields:?}");
+        assert!(fields.contains(&"sim.physics_step_s"), "{fields:?}");
+    }
+}

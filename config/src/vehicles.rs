@@ -1,0 +1,370 @@
+//! The object, the USV, the UAV and the tethers.
+
+use serde::{Deserialize, Serialize};
+
+use crate::check::Checker;
+use crate::thrust_curve::ThrustCurve;
+
+/// The floating object: a sphere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectConfig {
+    /// Source: the paper, "a sphere with a radius of 0.25 m".
+    pub radius_m: f64,
+    /// Source: the paper, "a mass of 5 kg".
+    pub mass_kg: f64,
+    /// Added mass as a fraction of the displaced water's mass, all axes.
+    /// Source: potential flow about a sphere (1/2); vehicle-parameters.md notes
+    /// that a floating sphere has less than a deep one, which this scales with.
+    pub added_mass_coefficient: f64,
+    /// Linear drag, N/(m/s), scaled by the submerged volume fraction.
+    /// Source: VRX buoyancy plugin, buoys 25 N/(m/s) times the submerged fraction.
+    pub linear_drag_n_s_m: f64,
+    /// Quadratic drag coefficient on the submerged frontal area.
+    /// Source: textbook sphere C_d ~ 0.47 at Re ~ 1e5.
+    pub drag_coefficient: f64,
+    /// Extra heave damping, N/(m/s) (wave radiation). *Assumed*: gives a
+    /// damping ratio near 0.3 for the heave oscillation.
+    pub heave_damping_n_s_m: f64,
+}
+
+impl Default for ObjectConfig {
+    fn default() -> Self {
+        ObjectConfig {
+            radius_m: 0.25,
+            mass_kg: 5.0,
+            added_mass_coefficient: 0.5,
+            linear_drag_n_s_m: 25.0,
+            drag_coefficient: 0.47,
+            heave_damping_n_s_m: 60.0,
+        }
+    }
+}
+
+impl ObjectConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.between("radius_m", self.radius_m, 0.01, 10.0);
+        c.positive("mass_kg", self.mass_kg);
+        c.between(
+            "added_mass_coefficient",
+            self.added_mass_coefficient,
+            0.0,
+            2.0,
+        );
+        c.non_negative("linear_drag_n_s_m", self.linear_drag_n_s_m);
+        c.between("drag_coefficient", self.drag_coefficient, 0.0, 3.0);
+        c.non_negative("heave_damping_n_s_m", self.heave_damping_n_s_m);
+    }
+}
+
+/// The WAM-V as modelled in VRX (osrf/vrx, gazebo_classic).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UsvConfig {
+    /// Source: VRX wamv_base.urdf.xacro, 180 kg.
+    pub mass_kg: f64,
+    /// Source: VRX wamv_base.urdf.xacro, Izz 446 kg m^2.
+    pub yaw_inertia_kg_m2: f64,
+    /// Added mass in surge (-X_u_dot), kg. Source: VRX dynamics plugin, 0.
+    pub added_mass_surge_kg: f64,
+    /// Added mass in sway (-Y_v_dot), kg. Source: VRX dynamics plugin, 0.
+    pub added_mass_sway_kg: f64,
+    /// Added inertia in yaw (-N_r_dot), kg m^2. Source: VRX dynamics plugin, 0.
+    pub added_inertia_yaw_kg_m2: f64,
+    /// Linear surge damping X_u, N/(m/s). Source: VRX dynamics plugin, 51.3.
+    pub damping_surge_linear: f64,
+    /// Quadratic surge damping X_uu, N/(m/s)^2. Source: VRX dynamics plugin, 72.4.
+    pub damping_surge_quadratic: f64,
+    /// Linear sway damping Y_v, N/(m/s). Source: VRX dynamics plugin, 40.
+    pub damping_sway_linear: f64,
+    /// Quadratic sway damping Y_vv. Source: VRX dynamics plugin, 0.
+    pub damping_sway_quadratic: f64,
+    /// Linear yaw damping N_r, N m/(rad/s). Source: VRX dynamics plugin, 400.
+    pub damping_yaw_linear: f64,
+    /// Quadratic yaw damping N_rr. Source: VRX dynamics plugin, 0.
+    pub damping_yaw_quadratic: f64,
+    /// Thrusters' position along the hull, m (negative: aft).
+    /// Source: VRX wamv_aft_thrusters.xacro, -2.373776.
+    pub thruster_x_m: f64,
+    /// Distance between the port and starboard thrusters, m.
+    /// Source: VRX wamv_aft_thrusters.xacro, 2 x 1.027135 = 2.054.
+    pub thruster_separation_m: f64,
+    /// Command curve and thrust clamp of each thruster. Source: VRX.
+    pub thrust_curve: ThrustCurve,
+    /// The engine stops when no command arrives for this long, s.
+    /// Source: VRX wamv_gazebo_thruster_config.xacro, 1.0.
+    pub command_timeout_s: f64,
+    /// Tether attachment along the hull, m. Source: the stern of a 4.9 m hull
+    /// (VRX), -2.45.
+    pub tether_attach_x_m: f64,
+    /// Tether attachment height above the water, m. *Assumed*: a stern cleat.
+    pub tether_attach_z_m: f64,
+    /// Wind force coefficients (surge, sway, yaw): F = c v|v| on the relative
+    /// wind. Source: VRX wind plugin, (0.5, 0.5, 0.33).
+    pub wind_coefficients: [f64; 3],
+}
+
+impl Default for UsvConfig {
+    fn default() -> Self {
+        UsvConfig {
+            mass_kg: 180.0,
+            yaw_inertia_kg_m2: 446.0,
+            added_mass_surge_kg: 0.0,
+            added_mass_sway_kg: 0.0,
+            added_inertia_yaw_kg_m2: 0.0,
+            damping_surge_linear: 51.3,
+            damping_surge_quadratic: 72.4,
+            damping_sway_linear: 40.0,
+            damping_sway_quadratic: 0.0,
+            damping_yaw_linear: 400.0,
+            damping_yaw_quadratic: 0.0,
+            thruster_x_m: -2.373776,
+            thruster_separation_m: 2.054270,
+            thrust_curve: ThrustCurve::default(),
+            command_timeout_s: 1.0,
+            tether_attach_x_m: -2.45,
+            tether_attach_z_m: 0.2,
+            wind_coefficients: [0.5, 0.5, 0.33],
+        }
+    }
+}
+
+impl UsvConfig {
+    /// Surge, sway and yaw inertia including added mass.
+    pub fn inertia(&self) -> [f64; 3] {
+        [
+            self.mass_kg + self.added_mass_surge_kg,
+            self.mass_kg + self.added_mass_sway_kg,
+            self.yaw_inertia_kg_m2 + self.added_inertia_yaw_kg_m2,
+        ]
+    }
+
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.positive("mass_kg", self.mass_kg);
+        c.positive("yaw_inertia_kg_m2", self.yaw_inertia_kg_m2);
+        c.non_negative("added_mass_surge_kg", self.added_mass_surge_kg);
+        c.non_negative("added_mass_sway_kg", self.added_mass_sway_kg);
+        c.non_negative("added_inertia_yaw_kg_m2", self.added_inertia_yaw_kg_m2);
+        c.non_negative("damping_surge_linear", self.damping_surge_linear);
+        c.non_negative("damping_surge_quadratic", self.damping_surge_quadratic);
+        c.non_negative("damping_sway_linear", self.damping_sway_linear);
+        c.non_negative("damping_sway_quadratic", self.damping_sway_quadratic);
+        c.non_negative("damping_yaw_linear", self.damping_yaw_linear);
+        c.non_negative("damping_yaw_quadratic", self.damping_yaw_quadratic);
+        c.require(
+            self.damping_surge_linear + self.damping_surge_quadratic > 0.0,
+            "damping_surge_linear",
+            self.damping_surge_linear,
+            "> 0 unless damping_surge_quadratic > 0 (the boat needs a top speed)",
+        );
+        c.between("thruster_x_m", self.thruster_x_m, -50.0, 50.0);
+        c.between(
+            "thruster_separation_m",
+            self.thruster_separation_m,
+            0.1,
+            50.0,
+        );
+        c.positive("command_timeout_s", self.command_timeout_s);
+        c.between("tether_attach_x_m", self.tether_attach_x_m, -50.0, 50.0);
+        c.between("tether_attach_z_m", self.tether_attach_z_m, -5.0, 5.0);
+        c.section("thrust_curve", |c| {
+            let t = &self.thrust_curve;
+            c.positive("max_forward_n", t.max_forward_n);
+            c.require(
+                t.max_reverse_n.is_finite() && t.max_reverse_n <= 0.0,
+                "max_reverse_n",
+                t.max_reverse_n,
+                "a finite number <= 0",
+            );
+            c.between("dead_band", t.dead_band, 0.0, 0.5);
+            c.require(
+                t.reachable_forward_n() > 0.0,
+                "forward",
+                t.reachable_forward_n(),
+                "a curve giving positive thrust at command 1",
+            );
+        });
+        for (i, name) in [
+            "wind_coefficients[0]",
+            "wind_coefficients[1]",
+            "wind_coefficients[2]",
+        ]
+        .iter()
+        .enumerate()
+        {
+            c.non_negative(name, self.wind_coefficients[i]);
+        }
+    }
+}
+
+/// Gains and limits of the PX4-like position controller flying the simulated
+/// UAV. Defaults are PX4's (mc_pos_control parameters).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UavControllerConfig {
+    /// Controller rate, Hz. *Assumed*: PX4 runs the position loop at 50-250 Hz.
+    pub rate_hz: f64,
+    /// Source: PX4 MPC_XY_P, 0.95.
+    pub position_gain_xy: f64,
+    /// Source: PX4 MPC_Z_P, 1.0.
+    pub position_gain_z: f64,
+    /// Source: PX4 MPC_XY_VEL_P_ACC, 1.8.
+    pub velocity_gain_xy: f64,
+    /// Source: PX4 MPC_XY_VEL_I_ACC, 0.4.
+    pub velocity_integral_xy: f64,
+    /// Source: PX4 MPC_Z_VEL_P_ACC, 4.0.
+    pub velocity_gain_z: f64,
+    /// Source: PX4 MPC_Z_VEL_I_ACC, 2.0.
+    pub velocity_integral_z: f64,
+    /// Source: PX4 MPC_XY_VEL_MAX, 12 m/s.
+    pub max_speed_xy_m_s: f64,
+    /// Source: PX4 MPC_Z_VEL_MAX_UP, 3 m/s.
+    pub max_climb_m_s: f64,
+    /// Source: PX4 MPC_Z_VEL_MAX_DN, 1.5 m/s.
+    pub max_descent_m_s: f64,
+    /// Source: PX4 MPC_TILTMAX_AIR, 45 degrees.
+    pub max_tilt_rad: f64,
+    /// Smallest collective thrust as a fraction of the maximum. Source: PX4 MPC_THR_MIN, 0.12.
+    pub min_thrust_fraction: f64,
+}
+
+impl Default for UavControllerConfig {
+    fn default() -> Self {
+        UavControllerConfig {
+            rate_hz: 100.0,
+            position_gain_xy: 0.95,
+            position_gain_z: 1.0,
+            velocity_gain_xy: 1.8,
+            velocity_integral_xy: 0.4,
+            velocity_gain_z: 4.0,
+            velocity_integral_z: 2.0,
+            max_speed_xy_m_s: 12.0,
+            max_climb_m_s: 3.0,
+            max_descent_m_s: 1.5,
+            max_tilt_rad: std::f64::consts::FRAC_PI_4,
+            min_thrust_fraction: 0.12,
+        }
+    }
+}
+
+/// The UAV: Tarot T650 as in the MRS simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UavConfig {
+    /// Source: MRS t650.yaml, 3.5 kg.
+    pub mass_kg: f64,
+    /// Total thrust, N. Source: MRS t650.yaml, 4 motors x 7.3385e-7 x 5832^2 = 99.8 N.
+    pub max_thrust_n: f64,
+    /// First-order lag from thrust demand to thrust (attitude and motors), s.
+    /// *Assumed*: typical of a 650 mm multirotor.
+    pub thrust_time_constant_s: f64,
+    /// Linear air drag (rotor drag), N/(m/s). *Assumed*.
+    pub drag_linear_n_s_m: f64,
+    /// Quadratic air drag, N/(m/s)^2: 0.5 rho C_d A with A ~ 0.3 m^2. *Assumed*.
+    pub drag_quadratic_n_s2_m2: f64,
+    pub controller: UavControllerConfig,
+}
+
+impl Default for UavConfig {
+    fn default() -> Self {
+        UavConfig {
+            mass_kg: 3.5,
+            max_thrust_n: 99.8,
+            thrust_time_constant_s: 0.05,
+            drag_linear_n_s_m: 0.3,
+            drag_quadratic_n_s2_m2: 0.18,
+            controller: UavControllerConfig::default(),
+        }
+    }
+}
+
+impl UavConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.positive("mass_kg", self.mass_kg);
+        c.positive("max_thrust_n", self.max_thrust_n);
+        c.require(
+            self.max_thrust_n > self.mass_kg * 9.81,
+            "max_thrust_n",
+            self.max_thrust_n,
+            "more than the UAV's weight (mass_kg x 9.81)",
+        );
+        c.between(
+            "thrust_time_constant_s",
+            self.thrust_time_constant_s,
+            0.0,
+            2.0,
+        );
+        c.non_negative("drag_linear_n_s_m", self.drag_linear_n_s_m);
+        c.non_negative("drag_quadratic_n_s2_m2", self.drag_quadratic_n_s2_m2);
+        c.section("controller", |c| {
+            let k = &self.controller;
+            c.between("rate_hz", k.rate_hz, 1.0, 1000.0);
+            c.positive("position_gain_xy", k.position_gain_xy);
+            c.positive("position_gain_z", k.position_gain_z);
+            c.positive("velocity_gain_xy", k.velocity_gain_xy);
+            c.non_negative("velocity_integral_xy", k.velocity_integral_xy);
+            c.positive("velocity_gain_z", k.velocity_gain_z);
+            c.non_negative("velocity_integral_z", k.velocity_integral_z);
+            c.positive("max_speed_xy_m_s", k.max_speed_xy_m_s);
+            c.positive("max_climb_m_s", k.max_climb_m_s);
+            c.positive("max_descent_m_s", k.max_descent_m_s);
+            c.between("max_tilt_rad", k.max_tilt_rad, 0.05, 1.4);
+            c.between("min_thrust_fraction", k.min_thrust_fraction, 0.0, 0.9);
+        });
+    }
+}
+
+/// One tether: massless, tension only, a stiff damped spring when taut.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TetherConfig {
+    pub length_m: f64,
+    /// Axial stiffness when taut, N/m.
+    pub stiffness_n_m: f64,
+    /// Axial damping when taut, N/(m/s).
+    pub damping_n_s_m: f64,
+}
+
+impl TetherConfig {
+    fn check(&self, c: &mut Checker) {
+        c.between("length_m", self.length_m, 0.1, 100.0);
+        c.positive("stiffness_n_m", self.stiffness_n_m);
+        c.non_negative("damping_n_s_m", self.damping_n_s_m);
+    }
+}
+
+/// Both tethers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TethersConfig {
+    /// Source: the paper, 4 m. Stiffness *assumed*: 100 kN/m stretches 1 cm
+    /// under 1 kN (a 4 mm Dyneema line is stiffer still); damping *assumed*,
+    /// a damping ratio near 0.3 against the object.
+    pub usv: TetherConfig,
+    /// Source: the paper, 5 m. Stiffness and damping *assumed* as for the USV's.
+    pub uav: TetherConfig,
+}
+
+impl Default for TethersConfig {
+    fn default() -> Self {
+        TethersConfig {
+            usv: TetherConfig {
+                length_m: 4.0,
+                stiffness_n_m: 100_000.0,
+                damping_n_s_m: 500.0,
+            },
+            uav: TetherConfig {
+                length_m: 5.0,
+                stiffness_n_m: 80_000.0,
+                damping_n_s_m: 260.0,
+            },
+        }
+    }
+}
+
+impl TethersConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.section("usv", |c| self.usv.check(c));
+        c.section("uav", |c| self.uav.check(c));
+    }
+}

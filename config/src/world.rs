@@ -1,0 +1,248 @@
+//! Physics constants, environment, sensors and the simulator's own settings.
+
+use serde::{Deserialize, Serialize};
+
+use crate::check::Checker;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Standard gravity, m/s^2.
+    pub gravity_m_s2: f64,
+    /// Source: VRX, 997.8 kg/m^3.
+    pub water_density_kg_m3: f64,
+    /// ISA sea level, 1.225 kg/m^3.
+    pub air_density_kg_m3: f64,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        PhysicsConfig {
+            gravity_m_s2: 9.81,
+            water_density_kg_m3: 997.8,
+            air_density_kg_m3: 1.225,
+        }
+    }
+}
+
+impl PhysicsConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.between("gravity_m_s2", self.gravity_m_s2, 0.1, 30.0);
+        c.between(
+            "water_density_kg_m3",
+            self.water_density_kg_m3,
+            500.0,
+            2000.0,
+        );
+        c.between("air_density_kg_m3", self.air_density_kg_m3, 0.0, 5.0);
+    }
+}
+
+/// Water current and wind. Gusts are a first-order random process on top of
+/// the mean wind, as in VRX's wind plugin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvironmentConfig {
+    /// Uniform current, m/s, ENU (east, north).
+    pub current_m_s: [f64; 2],
+    /// Mean wind, m/s, ENU (east, north).
+    pub wind_m_s: [f64; 2],
+    /// Standard deviation of the gust speed on each horizontal axis, m/s.
+    pub gust_std_m_s: f64,
+    /// Correlation time of the gusts, s. Source: VRX wind plugin time constant, 2 s.
+    pub gust_time_constant_s: f64,
+}
+
+impl Default for EnvironmentConfig {
+    fn default() -> Self {
+        EnvironmentConfig {
+            current_m_s: [0.0, 0.0],
+            wind_m_s: [0.0, 0.0],
+            gust_std_m_s: 0.0,
+            gust_time_constant_s: 2.0,
+        }
+    }
+}
+
+impl EnvironmentConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.between("current_m_s[0]", self.current_m_s[0], -5.0, 5.0);
+        c.between("current_m_s[1]", self.current_m_s[1], -5.0, 5.0);
+        c.between("wind_m_s[0]", self.wind_m_s[0], -40.0, 40.0);
+        c.between("wind_m_s[1]", self.wind_m_s[1], -40.0, 40.0);
+        c.between("gust_std_m_s", self.gust_std_m_s, 0.0, 20.0);
+        c.between(
+            "gust_time_constant_s",
+            self.gust_time_constant_s,
+            0.01,
+            600.0,
+        );
+    }
+}
+
+/// The local ENU frame's origin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DatumConfig {
+    /// Source: VRX sydney_regatta world origin, -33.724223.
+    pub latitude_deg: f64,
+    /// Source: VRX sydney_regatta world origin, 150.679736.
+    pub longitude_deg: f64,
+    pub altitude_m: f64,
+}
+
+impl Default for DatumConfig {
+    fn default() -> Self {
+        DatumConfig {
+            latitude_deg: -33.724223,
+            longitude_deg: 150.679736,
+            altitude_m: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GnssConfig {
+    /// Source: VRX `/wamv/sensors/gps/gps/fix`, 15 Hz.
+    pub rate_hz: f64,
+    /// Horizontal noise per axis, m. *Assumed*: a plain single-band receiver.
+    pub horizontal_std_m: f64,
+    /// Vertical noise, m. *Assumed*.
+    pub vertical_std_m: f64,
+    /// Chance that a fix is lost, per fix.
+    pub dropout_probability: f64,
+    pub datum: DatumConfig,
+}
+
+impl Default for GnssConfig {
+    fn default() -> Self {
+        GnssConfig {
+            rate_hz: 15.0,
+            horizontal_std_m: 0.3,
+            vertical_std_m: 0.5,
+            dropout_probability: 0.0,
+            datum: DatumConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuConfig {
+    /// Source: VRX `/wamv/sensors/imu/imu/data`, 15 Hz.
+    pub rate_hz: f64,
+    /// Gyro noise, rad/s. *Assumed*: MEMS grade.
+    pub gyro_std_rad_s: f64,
+    /// Accelerometer noise, m/s^2. *Assumed*: MEMS grade.
+    pub accel_std_m_s2: f64,
+    /// Orientation noise per axis, rad (an AHRS with a compass). *Assumed*.
+    pub orientation_std_rad: f64,
+    pub dropout_probability: f64,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        ImuConfig {
+            rate_hz: 15.0,
+            gyro_std_rad_s: 0.002,
+            accel_std_m_s2: 0.02,
+            orientation_std_rad: 0.01,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+/// The object tracker (the object's own GNSS or a camera).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    /// *Assumed*: 10 Hz, the MPC's rate.
+    pub rate_hz: f64,
+    /// Position noise per axis, m. *Assumed*.
+    pub position_std_m: f64,
+    pub dropout_probability: f64,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        TrackerConfig {
+            rate_hz: 10.0,
+            position_std_m: 0.05,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsConfig {
+    pub gnss: GnssConfig,
+    pub imu: ImuConfig,
+    pub tracker: TrackerConfig,
+}
+
+impl SensorsConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.section("gnss", |c| {
+            let g = &self.gnss;
+            c.between("rate_hz", g.rate_hz, 0.1, 1000.0);
+            c.non_negative("horizontal_std_m", g.horizontal_std_m);
+            c.non_negative("vertical_std_m", g.vertical_std_m);
+            c.between("dropout_probability", g.dropout_probability, 0.0, 1.0);
+            c.section("datum", |c| {
+                c.between("latitude_deg", g.datum.latitude_deg, -89.0, 89.0);
+                c.between("longitude_deg", g.datum.longitude_deg, -180.0, 180.0);
+                c.between("altitude_m", g.datum.altitude_m, -500.0, 9000.0);
+            });
+        });
+        c.section("imu", |c| {
+            let i = &self.imu;
+            c.between("rate_hz", i.rate_hz, 0.1, 2000.0);
+            c.non_negative("gyro_std_rad_s", i.gyro_std_rad_s);
+            c.non_negative("accel_std_m_s2", i.accel_std_m_s2);
+            c.non_negative("orientation_std_rad", i.orientation_std_rad);
+            c.between("dropout_probability", i.dropout_probability, 0.0, 1.0);
+        });
+        c.section("tracker", |c| {
+            let t = &self.tracker;
+            c.between("rate_hz", t.rate_hz, 0.1, 1000.0);
+            c.non_negative("position_std_m", t.position_std_m);
+            c.between("dropout_probability", t.dropout_probability, 0.0, 1.0);
+        });
+    }
+}
+
+/// The simulator's own settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Physics step, s (fixed-step RK4). Must divide 10 ms so that the 100 Hz
+    /// controllers see whole steps. Chosen by measurement: 2 ms is stable and
+    /// accurate with the default tethers (stiffest mode ~180 rad/s).
+    pub physics_step_s: f64,
+    /// Seed of every random process (gusts, sensor noise, dropouts).
+    pub seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            physics_step_s: 0.002,
+            seed: 0,
+        }
+    }
+}
+
+impl SimConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.between("physics_step_s", self.physics_step_s, 1e-5, 0.01);
+        let per_10ms = 0.01 / self.physics_step_s;
+        c.require(
+            (per_10ms - per_10ms.round()).abs() < 1e-9,
+            "physics_step_s",
+            self.physics_step_s,
+            "a divisor of 0.01 s (0.001, 0.002, 0.0025, 0.005, 0.01...)",
+        );
+    }
+}

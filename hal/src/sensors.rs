@@ -1,0 +1,180 @@
+//! Sensor readings and the traits that deliver them.
+
+use crate::clock::Timestamp;
+use crate::error::ErrorType;
+use crate::frame::{EnuPoint, EnuVector};
+
+/// WGS-84 geodetic position. Degrees in f64: f32 would quantise to 0.4-1.5 m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeodeticPosition {
+    pub latitude_deg: f64,
+    pub longitude_deg: f64,
+    /// Height above the WGS-84 ellipsoid, metres.
+    pub altitude_m: f64,
+}
+
+impl GeodeticPosition {
+    pub fn is_valid(&self) -> bool {
+        self.latitude_deg.is_finite()
+            && self.longitude_deg.is_finite()
+            && self.altitude_m.is_finite()
+            && (-90.0..=90.0).contains(&self.latitude_deg)
+            && (-180.0..=180.0).contains(&self.longitude_deg)
+    }
+}
+
+/// Fix quality, as in sensor_msgs/NavSatStatus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum GnssStatus {
+    NoFix,
+    Fix,
+    /// Satellite-based augmentation.
+    SbasFix,
+    /// Ground-based augmentation (RTK).
+    GbasFix,
+}
+
+/// One GNSS fix with its covariance in the local ENU axes (m^2, row-major 3x3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GnssFix {
+    pub stamp: Timestamp,
+    pub position: GeodeticPosition,
+    pub covariance_enu_m2: [f64; 9],
+    pub status: GnssStatus,
+}
+
+/// Unit quaternion (w, x, y, z) rotating body FLU vectors into world ENU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quaternion {
+    pub w: f64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl Quaternion {
+    pub const IDENTITY: Quaternion = Quaternion {
+        w: 1.0,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+    };
+
+    /// From roll, pitch, yaw (ZYX intrinsic), radians.
+    pub fn from_euler(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> Self {
+        let (sr, cr) = (roll_rad * 0.5).sin_cos();
+        let (sp, cp) = (pitch_rad * 0.5).sin_cos();
+        let (sy, cy) = (yaw_rad * 0.5).sin_cos();
+        Quaternion {
+            w: cr * cp * cy + sr * sp * sy,
+            x: sr * cp * cy - cr * sp * sy,
+            y: cr * sp * cy + sr * cp * sy,
+            z: cr * cp * sy - sr * sp * cy,
+        }
+    }
+
+    /// Yaw (rotation about world z), radians, from east counter-clockwise.
+    pub fn yaw_rad(&self) -> f64 {
+        let siny = 2.0 * (self.w * self.z + self.x * self.y);
+        let cosy = 1.0 - 2.0 * (self.y * self.y + self.z * self.z);
+        siny.atan2(cosy)
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.w.is_finite() && self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
+    }
+}
+
+/// One IMU sample, body frame FLU, as in sensor_msgs/Imu.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    pub stamp: Timestamp,
+    pub orientation: Quaternion,
+    /// Row-major 3x3 covariance of roll, pitch, yaw errors, rad^2.
+    pub orientation_covariance: [f64; 9],
+    /// Body angular rate, rad/s.
+    pub angular_velocity_rad_s: [f64; 3],
+    pub angular_velocity_covariance: [f64; 9],
+    /// Specific force in the body frame, m/s^2 (reads +9.81 on z at rest).
+    pub linear_acceleration_m_s2: [f64; 3],
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+/// A position fix of the towed object, already in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectFix {
+    pub stamp: Timestamp,
+    pub position: EnuPoint,
+    /// Row-major 3x3 covariance, m^2.
+    pub covariance_m2: [f64; 9],
+    /// Velocity, when the tracker measures it.
+    pub velocity: Option<EnuVector>,
+}
+
+/// A GNSS receiver.
+pub trait Gnss: ErrorType {
+    /// The oldest fix not yet returned, if any.
+    fn poll_fix(&mut self) -> Result<Option<GnssFix>, Self::Error>;
+}
+
+/// An inertial measurement unit.
+pub trait Imu: ErrorType {
+    /// The oldest sample not yet returned, if any.
+    fn poll_sample(&mut self) -> Result<Option<ImuSample>, Self::Error>;
+}
+
+/// Whatever locates the towed object (its own GNSS, a camera on a robot).
+pub trait ObjectTracker: ErrorType {
+    /// The oldest fix not yet returned, if any.
+    fn poll_fix(&mut self) -> Result<Option<ObjectFix>, Self::Error>;
+}
+
+impl<T: Gnss + ?Sized> Gnss for &mut T {
+    fn poll_fix(&mut self) -> Result<Option<GnssFix>, Self::Error> {
+        (**self).poll_fix()
+    }
+}
+impl<T: Imu + ?Sized> Imu for &mut T {
+    fn poll_sample(&mut self) -> Result<Option<ImuSample>, Self::Error> {
+        (**self).poll_sample()
+    }
+}
+impl<T: ObjectTracker + ?Sized> ObjectTracker for &mut T {
+    fn poll_fix(&mut self) -> Result<Option<ObjectFix>, Self::Error> {
+        (**self).poll_fix()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternion_yaw_round_trip() {
+        for yaw in [-3.0, -1.2, 0.0, 0.7, 3.1] {
+            let q = Quaternion::from_euler(0.0, 0.0, yaw);
+            assert!((q.yaw_rad() - yaw).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn geodetic_validity() {
+        let ok = GeodeticPosition {
+            latitude_deg: -33.7,
+            longitude_deg: 150.7,
+            altitude_m: 0.0,
+        };
+        assert!(ok.is_valid());
+        assert!(!GeodeticPosition {
+            latitude_deg: 91.0,
+            ..ok
+        }
+        .is_valid());
+        assert!(!GeodeticPosition {
+            longitude_deg: f64::NAN,
+            ..ok
+        }
+        .is_valid());
+    }
+}

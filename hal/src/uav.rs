@@ -1,0 +1,100 @@
+//! A PX4-like multirotor: state in ENU, mode and link status, setpoints.
+
+use crate::clock::Timestamp;
+use crate::error::ErrorType;
+use crate::frame::{EnuPoint, EnuVector};
+
+/// Flight mode as far as the team cares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum UavMode {
+    /// Following our setpoints.
+    Offboard,
+    /// Holding position on its own (PX4 Hold / Loiter / Position).
+    Hold,
+    Landing,
+    /// Any mode we did not ask for (a pilot's manual mode, return to launch...).
+    Other,
+}
+
+/// Health of the command link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum UavLink {
+    /// Heartbeats and state arriving.
+    Up,
+    /// Nothing heard for longer than the link's timeout.
+    Lost,
+}
+
+/// The UAV's own estimate of itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavState {
+    pub stamp: Timestamp,
+    pub position: EnuPoint,
+    pub velocity: EnuVector,
+    pub yaw_rad: f64,
+    pub armed: bool,
+    pub mode: UavMode,
+    pub link: UavLink,
+    pub landed: bool,
+    /// Remaining battery, 0..1, when known.
+    pub battery_fraction: Option<f64>,
+}
+
+/// A trajectory point for the UAV's position controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavSetpoint {
+    pub position: EnuPoint,
+    pub velocity: Option<EnuVector>,
+    /// Acceleration feedforward, m/s^2 (never a force: PX4 rejects those).
+    pub acceleration: Option<EnuVector>,
+    /// Heading to hold; `None` keeps the current one.
+    pub yaw_rad: Option<f64>,
+}
+
+impl UavSetpoint {
+    pub fn is_finite(&self) -> bool {
+        self.position.is_finite()
+            && self.velocity.is_none_or(|v| v.is_finite())
+            && self.acceleration.is_none_or(|a| a.is_finite())
+            && self.yaw_rad.is_none_or(f64::is_finite)
+    }
+}
+
+/// A PX4-like UAV.
+///
+/// Requests (`arm`, `request_offboard`, `hold`, `land`) return once sent; their
+/// outcome is seen in the next [`Uav::state`]. A `Released` error means the
+/// vehicle must no longer be commanded (failsafe, a pilot took over).
+pub trait Uav: ErrorType {
+    /// The latest state; `LinkLost` if nothing fresh has been heard.
+    fn state(&mut self) -> Result<UavState, Self::Error>;
+    fn arm(&mut self) -> Result<(), Self::Error>;
+    /// Asks for OFFBOARD; PX4 accepts only after a setpoint stream.
+    fn request_offboard(&mut self) -> Result<(), Self::Error>;
+    fn send_setpoint(&mut self, setpoint: &UavSetpoint) -> Result<(), Self::Error>;
+    fn hold(&mut self) -> Result<(), Self::Error>;
+    fn land(&mut self) -> Result<(), Self::Error>;
+}
+
+impl<T: Uav + ?Sized> Uav for &mut T {
+    fn state(&mut self) -> Result<UavState, Self::Error> {
+        (**self).state()
+    }
+    fn arm(&mut self) -> Result<(), Self::Error> {
+        (**self).arm()
+    }
+    fn request_offboard(&mut self) -> Result<(), Self::Error> {
+        (**self).request_offboard()
+    }
+    fn send_setpoint(&mut self, setpoint: &UavSetpoint) -> Result<(), Self::Error> {
+        (**self).send_setpoint(setpoint)
+    }
+    fn hold(&mut self) -> Result<(), Self::Error> {
+        (**self).hold()
+    }
+    fn land(&mut self) -> Result<(), Self::Error> {
+        (**self).land()
+    }
+}

@@ -1,0 +1,1 @@
+//! Mission files, reference generation and the team loop (issue 4). Not built yet: empty placeholder.

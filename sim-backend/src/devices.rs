@@ -1,0 +1,225 @@
+//! `hal` devices over a shared [`World`]: the same mission code drives these
+//! in CI and the real drivers on the boat.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use hal::{
+    Clock, ErrorType, Gnss, GnssFix, Imu, ImuSample, ObjectFix, ObjectTracker, ThrustCommand,
+    ThrustLimits, Timestamp, Uav, UavLink, UavSetpoint, UavState, UsvThrusters,
+};
+
+use crate::world::World;
+use crate::SimError;
+
+type Shared = Rc<RefCell<World>>;
+
+fn with<T>(w: &Shared, f: impl FnOnce(&mut World) -> T) -> Result<T, SimError> {
+    let mut g = w.try_borrow_mut().map_err(|_| SimError::Busy)?;
+    Ok(f(&mut g))
+}
+
+/// Owner of the world and factory of its devices. Single-threaded by design:
+/// the simulated loop steps the world between device calls.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    world: Shared,
+}
+
+impl Sim {
+    pub fn new(world: World) -> Self {
+        Sim {
+            world: Rc::new(RefCell::new(world)),
+        }
+    }
+
+    /// Direct access to the world (stepping, ground truth, fault injection).
+    pub fn world(&self) -> std::cell::RefMut<'_, World> {
+        self.world.borrow_mut()
+    }
+
+    pub fn clock(&self) -> SimClock {
+        SimClock(self.world.clone())
+    }
+    pub fn gnss(&self) -> SimGnss {
+        SimGnss(self.world.clone())
+    }
+    pub fn imu(&self) -> SimImu {
+        SimImu(self.world.clone())
+    }
+    pub fn tracker(&self) -> SimTracker {
+        SimTracker(self.world.clone())
+    }
+    pub fn thrusters(&self) -> SimThrusters {
+        SimThrusters(self.world.clone())
+    }
+    pub fn uav(&self) -> SimUav {
+        SimUav {
+            world: self.world.clone(),
+            link_up: true,
+        }
+    }
+}
+
+/// The world's clock: advances only when the world steps.
+#[derive(Debug, Clone)]
+pub struct SimClock(Shared);
+
+impl Clock for SimClock {
+    fn now(&self) -> Timestamp {
+        self.0
+            .try_borrow()
+            .map(|w| w.time())
+            .unwrap_or(Timestamp::ZERO)
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct SimGnss(Shared);
+impl ErrorType for SimGnss {
+    type Error = SimError;
+}
+impl Gnss for SimGnss {
+    fn poll_fix(&mut self) -> Result<Option<GnssFix>, SimError> {
+        with(&self.0, |w| w.sensors.take_gnss())
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct SimImu(Shared);
+impl ErrorType for SimImu {
+    type Error = SimError;
+}
+impl Imu for SimImu {
+    fn poll_sample(&mut self) -> Result<Option<ImuSample>, SimError> {
+        with(&self.0, |w| w.sensors.take_imu())
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct SimTracker(Shared);
+impl ErrorType for SimTracker {
+    type Error = SimError;
+}
+impl ObjectTracker for SimTracker {
+    fn poll_fix(&mut self) -> Result<Option<ObjectFix>, SimError> {
+        with(&self.0, |w| w.sensors.take_tracker())
+    }
+}
+
+/// The WAM-V's thrusters: newtons in, VRX commands to the simulated engines,
+/// through the inverse of VRX's curve as the real driver does.
+#[derive(Debug, Clone)]
+pub struct SimThrusters(Shared);
+impl ErrorType for SimThrusters {
+    type Error = SimError;
+}
+impl UsvThrusters for SimThrusters {
+    fn limits(&self) -> ThrustLimits {
+        self.0
+            .try_borrow()
+            .map(|w| {
+                let c = &w.config().usv.thrust_curve;
+                ThrustLimits {
+                    max_forward_n: c.reachable_forward_n(),
+                    max_reverse_n: c.reachable_reverse_n(),
+                }
+            })
+            .unwrap_or(ThrustLimits {
+                max_forward_n: 0.0,
+                max_reverse_n: 0.0,
+            })
+    }
+
+    fn set_thrust(&mut self, cmd: ThrustCommand) -> Result<(), SimError> {
+        let limits = self.limits();
+        for (side, t) in [("port", cmd.port_n), ("starboard", cmd.starboard_n)] {
+            if !limits.contains(t) {
+                return Err(SimError::OutOfRange(format!(
+                    "{side} thrust {t} N outside [{}, {}] N",
+                    limits.max_reverse_n, limits.max_forward_n
+                )));
+            }
+        }
+        with(&self.0, |w| {
+            let c = w.config().usv.thrust_curve;
+            w.set_thruster_commands(c.command_for(cmd.port_n), c.command_for(cmd.starboard_n));
+        })
+    }
+}
+
+/// The simulated multirotor behind a PX4-like interface.
+#[derive(Debug, Clone)]
+pub struct SimUav {
+    world: Shared,
+    link_up: bool,
+}
+
+impl SimUav {
+    /// Cuts or restores the command link (fault injection). With the link
+    /// down, commands fail with `LinkLost` and the vehicle, like PX4 after
+    /// COM_OF_LOSS_T, falls back to holding.
+    pub fn set_link(&mut self, up: bool) {
+        self.link_up = up;
+    }
+
+    fn up(&self) -> Result<(), SimError> {
+        if self.link_up {
+            Ok(())
+        } else {
+            Err(SimError::LinkLost)
+        }
+    }
+}
+
+impl ErrorType for SimUav {
+    type Error = SimError;
+}
+
+impl Uav for SimUav {
+    fn state(&mut self) -> Result<UavState, SimError> {
+        self.up()?;
+        with(&self.world, |w| {
+            let p = w.uav_position();
+            UavState {
+                stamp: w.time(),
+                position: p,
+                velocity: w.uav_velocity(),
+                yaw_rad: 0.0,
+                armed: w.uav_armed(),
+                mode: w.uav_mode(),
+                link: UavLink::Up,
+                landed: false,
+                battery_fraction: None,
+            }
+        })
+    }
+
+    fn arm(&mut self) -> Result<(), SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_arm())
+    }
+
+    fn request_offboard(&mut self) -> Result<(), SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_request_offboard())?
+    }
+
+    fn send_setpoint(&mut self, sp: &UavSetpoint) -> Result<(), SimError> {
+        self.up()?;
+        if !sp.is_finite() {
+            return Err(SimError::OutOfRange(format!("non-finite setpoint {sp:?}")));
+        }
+        with(&self.world, |w| w.uav_setpoint(sp))
+    }
+
+    fn hold(&mut self) -> Result<(), SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_hold())
+    }
+
+    fn land(&mut self) -> Result<(), SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_land())
+    }
+}

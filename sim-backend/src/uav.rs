@@ -1,0 +1,142 @@
+//! The multirotor: a point mass with a bounded, lagging thrust vector, flown
+//! by a PX4-like cascade (position P -> velocity PI -> thrust vector with
+//! tilt and thrust limits, vertical thrust first, anti-windup).
+
+use config::UavConfig;
+use hal::{EnuPoint, EnuVector, UavMode, UavSetpoint};
+
+/// What the cascade is asked to track.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub acceleration: [f64; 3],
+}
+
+impl Target {
+    pub fn hold_at(p: [f64; 3]) -> Self {
+        Target {
+            position: p,
+            velocity: [0.0; 3],
+            acceleration: [0.0; 3],
+        }
+    }
+
+    pub fn from_setpoint(sp: &UavSetpoint) -> Self {
+        let v = sp.velocity.unwrap_or_else(EnuVector::zero);
+        let a = sp.acceleration.unwrap_or_else(EnuVector::zero);
+        Target {
+            position: sp.position.to_array(),
+            velocity: v.to_array(),
+            acceleration: a.to_array(),
+        }
+    }
+
+    pub fn position(&self) -> EnuPoint {
+        EnuPoint::from_array(self.position)
+    }
+}
+
+/// PX4-like flight controller state.
+#[derive(Debug, Clone)]
+pub struct Px4Like {
+    pub mode: UavMode,
+    pub armed: bool,
+    pub target: Target,
+    integral: [f64; 3],
+    /// Thrust demand, N, world ENU, held between controller updates.
+    pub demand_n: [f64; 3],
+}
+
+impl Px4Like {
+    pub fn new(hold_at: [f64; 3], hover_n: f64) -> Self {
+        Px4Like {
+            mode: UavMode::Hold,
+            armed: true,
+            target: Target::hold_at(hold_at),
+            integral: [0.0; 3],
+            demand_n: [0.0, 0.0, hover_n],
+        }
+    }
+
+    /// One controller update; sets `demand_n`.
+    pub fn update(&mut self, cfg: &UavConfig, g: f64, p: [f64; 3], v: [f64; 3], dt: f64) {
+        if !self.armed {
+            self.demand_n = [0.0; 3];
+            return;
+        }
+        let k = &cfg.controller;
+        let t = self.target;
+        // Position loop -> velocity demand, limited as PX4 does.
+        let mut vs = [
+            t.velocity[0] + k.position_gain_xy * (t.position[0] - p[0]),
+            t.velocity[1] + k.position_gain_xy * (t.position[1] - p[1]),
+            t.velocity[2] + k.position_gain_z * (t.position[2] - p[2]),
+        ];
+        let vh = vs[0].hypot(vs[1]);
+        if vh > k.max_speed_xy_m_s {
+            let s = k.max_speed_xy_m_s / vh;
+            vs[0] *= s;
+            vs[1] *= s;
+        }
+        vs[2] = vs[2].clamp(-k.max_descent_m_s, k.max_climb_m_s);
+        // Velocity loop -> acceleration demand.
+        let gains = [k.velocity_gain_xy, k.velocity_gain_xy, k.velocity_gain_z];
+        let igains = [
+            k.velocity_integral_xy,
+            k.velocity_integral_xy,
+            k.velocity_integral_z,
+        ];
+        let err = [vs[0] - v[0], vs[1] - v[1], vs[2] - v[2]];
+        let m = cfg.mass_kg;
+        let mut f = [0.0; 3];
+        for i in 0..3 {
+            let a = t.acceleration[i] + gains[i] * err[i] + self.integral[i];
+            f[i] = m * a;
+        }
+        f[2] += m * g;
+        // Limits: vertical thrust first, then what is left for tilt.
+        let f_max = cfg.max_thrust_n;
+        let f_min = k.min_thrust_fraction * f_max;
+        let fz = f[2].clamp(f_min, f_max);
+        let h_max = (fz * k.max_tilt_rad.tan()).min((f_max * f_max - fz * fz).max(0.0).sqrt());
+        let fh = f[0].hypot(f[1]);
+        let saturated_z = (fz - f[2]).abs() > 1e-9;
+        let saturated_h = fh > h_max;
+        if saturated_h {
+            let s = h_max / fh;
+            f[0] *= s;
+            f[1] *= s;
+        }
+        f[2] = fz;
+        // Integrate only while the output is not saturated in that direction.
+        for i in 0..3 {
+            let sat = if i == 2 { saturated_z } else { saturated_h };
+            let winds_up = sat && err[i] * self.integral[i].signum() >= 0.0;
+            if !winds_up {
+                self.integral[i] += igains[i] * err[i] * dt;
+            }
+        }
+        self.demand_n = f;
+    }
+}
+
+/// Acceleration of the UAV, m/s^2, for its thrust and the forces on it.
+pub fn uav_acceleration(
+    cfg: &UavConfig,
+    g: f64,
+    v: [f64; 3],
+    thrust_n: [f64; 3],
+    wind: [f64; 2],
+    tether_n: [f64; 3],
+) -> [f64; 3] {
+    let vr = [v[0] - wind[0], v[1] - wind[1], v[2]];
+    let speed = (vr[0] * vr[0] + vr[1] * vr[1] + vr[2] * vr[2]).sqrt();
+    let kd = cfg.drag_linear_n_s_m + cfg.drag_quadratic_n_s2_m2 * speed;
+    let m = cfg.mass_kg;
+    [
+        (thrust_n[0] - kd * vr[0] + tether_n[0]) / m,
+        (thrust_n[1] - kd * vr[1] + tether_n[1]) / m,
+        (thrust_n[2] - kd * vr[2] + tether_n[2]) / m - g,
+    ]
+}

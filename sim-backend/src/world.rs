@@ -1,0 +1,620 @@
+//! The simulated world: state, forces, and a fixed-step RK4 integrator.
+
+use config::Config;
+use hal::{EnuPoint, EnuVector, Timestamp, UavMode, UavSetpoint};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::environment::Environment;
+use crate::object::ObjectModel;
+use crate::sensors::{Sensors, Truth};
+use crate::tether::{tether_energy_j, tether_force, TetherForce};
+use crate::uav::{uav_acceleration, Px4Like, Target};
+use crate::usv::{UsvLoads, UsvModel, UsvPose};
+use crate::SimError;
+
+/// Which bodies take part. Tethers act only between bodies that are present.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Presence {
+    pub object: bool,
+    pub usv: bool,
+    pub uav: bool,
+}
+
+impl Presence {
+    pub const ALL: Presence = Presence {
+        object: true,
+        usv: true,
+        uav: true,
+    };
+}
+
+/// Where the bodies start. The object's height is set to its resting draft
+/// when `object_at_rest_draft` is true.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InitialState {
+    pub object_position: EnuPoint,
+    pub object_at_rest_draft: bool,
+    pub usv: UsvPose,
+    pub uav_position: EnuPoint,
+}
+
+impl InitialState {
+    /// A towing posture: the boat heading `yaw_rad`, its stern a tether length
+    /// (less `slack_m`) ahead of the object, and the UAV behind the object at
+    /// `uav_height_m`, its tether `slack_m` short of taut.
+    pub fn towing(
+        cfg: &Config,
+        object: EnuPoint,
+        yaw_rad: f64,
+        uav_height_m: f64,
+        slack_m: f64,
+    ) -> Self {
+        let (s, c) = yaw_rad.sin_cos();
+        let ahead = cfg.tethers.usv.length_m - slack_m - cfg.usv.tether_attach_x_m;
+        let l_uav = (cfg.tethers.uav.length_m - slack_m).max(0.1);
+        let dz = (uav_height_m - object.z).clamp(0.0, l_uav * 0.95);
+        let back = (l_uav * l_uav - dz * dz).sqrt();
+        InitialState {
+            object_position: object,
+            object_at_rest_draft: true,
+            usv: UsvPose {
+                x_m: object.x + c * ahead,
+                y_m: object.y + s * ahead,
+                yaw_rad,
+                ..UsvPose::default()
+            },
+            uav_position: EnuPoint::new(object.x - c * back, object.y - s * back, object.z + dz),
+        }
+    }
+}
+
+/// A force on the object over a time window (the paper's 1 kN for 0.5 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForcePulse {
+    pub start: Timestamp,
+    pub end: Timestamp,
+    pub force_n: EnuVector,
+}
+
+const N: usize = 21;
+type X = [f64; N];
+const OBJ_P: usize = 0;
+const OBJ_V: usize = 3;
+const USV: usize = 6;
+const UAV_P: usize = 12;
+const UAV_V: usize = 15;
+const UAV_F: usize = 18;
+
+fn v3(x: &X, i: usize) -> [f64; 3] {
+    [x[i], x[i + 1], x[i + 2]]
+}
+fn put3(x: &mut X, i: usize, v: [f64; 3]) {
+    x[i..i + 3].copy_from_slice(&v);
+}
+fn usv_of(x: &X) -> UsvPose {
+    UsvPose {
+        x_m: x[USV],
+        y_m: x[USV + 1],
+        yaw_rad: x[USV + 2],
+        u_m_s: x[USV + 3],
+        v_m_s: x[USV + 4],
+        r_rad_s: x[USV + 5],
+    }
+}
+fn put_usv(x: &mut X, s: &UsvPose) {
+    x[USV..USV + 6].copy_from_slice(&[s.x_m, s.y_m, s.yaw_rad, s.u_m_s, s.v_m_s, s.r_rad_s]);
+}
+
+/// Inputs held constant over one physics step.
+#[derive(Debug, Clone, Copy)]
+struct Held {
+    port_n: f64,
+    starboard_n: f64,
+    object_force_n: [f64; 3],
+    wind: [f64; 2],
+    current: [f64; 2],
+    uav_demand_n: [f64; 3],
+}
+
+/// The two thrusters as VRX drives them: a normalised command, a curve, a time-out.
+#[derive(Debug, Clone, Copy, Default)]
+struct ThrusterInputs {
+    port_cmd: f64,
+    starboard_cmd: f64,
+    last_command_ns: Option<u64>,
+}
+
+/// Tether readouts after the latest step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Tensions {
+    pub usv: TetherForce,
+    pub uav: TetherForce,
+}
+
+#[derive(Debug)]
+pub struct World {
+    cfg: Config,
+    presence: Presence,
+    object: ObjectModel,
+    usv: UsvModel,
+    env: Environment,
+    x: X,
+    t_ns: u64,
+    step_ns: u64,
+    dt: f64,
+    thrusters: ThrusterInputs,
+    fc: Px4Like,
+    fc_period_ns: u64,
+    fc_next_ns: u64,
+    env_period_ns: u64,
+    env_next_ns: u64,
+    setpoint_stream_since_ns: Option<u64>,
+    last_setpoint_ns: Option<u64>,
+    last_target: Option<Target>,
+    pulses: Vec<ForcePulse>,
+    tensions: Tensions,
+    pub(crate) sensors: Sensors,
+}
+
+/// RNG stream numbers: one per random process, so adding one leaves the others unchanged.
+pub(crate) fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+fn nanos(s: f64) -> u64 {
+    Timestamp::from_secs_f64(s).as_nanos()
+}
+
+impl World {
+    pub fn new(cfg: &Config, presence: Presence, init: &InitialState) -> Result<World, SimError> {
+        cfg.validate().map_err(SimError::Config)?;
+        let object = ObjectModel::new(&cfg.object, &cfg.physics);
+        let usv = UsvModel::new(&cfg.usv);
+        let step_ns = nanos(cfg.sim.physics_step_s).max(1);
+        let env_period_ns = 10_000_000;
+        let env = Environment::new(&cfg.environment, 0.01, rng_for(cfg.sim.seed, 1));
+        let mut x = [0.0; N];
+        let mut op = init.object_position.to_array();
+        if init.object_at_rest_draft {
+            op[2] = object.radius_m - object.rest_draft_m();
+        }
+        put3(&mut x, OBJ_P, op);
+        put_usv(&mut x, &init.usv);
+        let up = init.uav_position.to_array();
+        put3(&mut x, UAV_P, up);
+        let hover = cfg.uav.mass_kg * cfg.physics.gravity_m_s2;
+        put3(&mut x, UAV_F, [0.0, 0.0, hover]);
+        let fc_period_ns = nanos(1.0 / cfg.uav.controller.rate_hz).max(step_ns);
+        let mut world = World {
+            cfg: cfg.clone(),
+            presence,
+            object,
+            usv,
+            env,
+            x,
+            t_ns: 0,
+            step_ns,
+            dt: cfg.sim.physics_step_s,
+            thrusters: ThrusterInputs::default(),
+            fc: Px4Like::new(up, hover),
+            fc_period_ns,
+            fc_next_ns: 0,
+            env_period_ns,
+            env_next_ns: env_period_ns,
+            setpoint_stream_since_ns: None,
+            last_setpoint_ns: None,
+            last_target: None,
+            pulses: Vec::new(),
+            tensions: Tensions::default(),
+            sensors: Sensors::new(cfg),
+        };
+        world.tensions = world.tether_forces(&world.x);
+        Ok(world)
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+    pub fn presence(&self) -> Presence {
+        self.presence
+    }
+    pub fn time(&self) -> Timestamp {
+        Timestamp::from_nanos(self.t_ns)
+    }
+    pub fn physics_step_s(&self) -> f64 {
+        self.dt
+    }
+
+    // --- State read-outs (ground truth) ---
+
+    pub fn object_position(&self) -> EnuPoint {
+        EnuPoint::from_array(v3(&self.x, OBJ_P))
+    }
+    pub fn object_velocity(&self) -> EnuVector {
+        EnuVector::from_array(v3(&self.x, OBJ_V))
+    }
+    /// Depth of the sphere's lowest point below the surface, m.
+    pub fn object_draft_m(&self) -> f64 {
+        self.object.draft_m(self.x[OBJ_P + 2])
+    }
+    pub fn object_model(&self) -> &ObjectModel {
+        &self.object
+    }
+    pub fn usv_pose(&self) -> UsvPose {
+        usv_of(&self.x)
+    }
+    /// Boat velocity over ground, world ENU.
+    pub fn usv_velocity(&self) -> EnuVector {
+        let s = self.usv_pose();
+        let (sn, cs) = s.yaw_rad.sin_cos();
+        EnuVector::new(
+            cs * s.u_m_s - sn * s.v_m_s,
+            sn * s.u_m_s + cs * s.v_m_s,
+            0.0,
+        )
+    }
+    pub fn uav_position(&self) -> EnuPoint {
+        EnuPoint::from_array(v3(&self.x, UAV_P))
+    }
+    pub fn uav_velocity(&self) -> EnuVector {
+        EnuVector::from_array(v3(&self.x, UAV_V))
+    }
+    /// The UAV's actual thrust vector, N, world.
+    pub fn uav_thrust_n(&self) -> EnuVector {
+        EnuVector::from_array(v3(&self.x, UAV_F))
+    }
+    pub fn tensions(&self) -> Tensions {
+        self.tensions
+    }
+    /// Thrust each thruster delivers now, N (port, starboard).
+    pub fn thrust_n(&self) -> (f64, f64) {
+        self.thrust_now()
+    }
+    pub fn wind_m_s(&self) -> [f64; 2] {
+        self.env.wind_m_s()
+    }
+    /// The whole state as numbers, for determinism checks and logs.
+    pub fn state_vector(&self) -> [f64; N] {
+        self.x
+    }
+
+    /// Kinetic plus potential (gravity, buoyancy, tether) energy, J.
+    pub fn mechanical_energy_j(&self) -> f64 {
+        let g = self.cfg.physics.gravity_m_s2;
+        let mut e = 0.0;
+        if self.presence.object {
+            let v = v3(&self.x, OBJ_V);
+            e += 0.5 * self.object.inertia_kg * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            e += self.object.potential_j(self.x[OBJ_P + 2]);
+        }
+        if self.presence.usv {
+            e += self.usv.kinetic_energy_j(&self.usv_pose());
+        }
+        if self.presence.uav {
+            let v = v3(&self.x, UAV_V);
+            e += 0.5 * self.cfg.uav.mass_kg * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            e += self.cfg.uav.mass_kg * g * self.x[UAV_P + 2];
+        }
+        let t = self.tensions;
+        e += tether_energy_j(&self.cfg.tethers.usv, t.usv.stretch_m);
+        e += tether_energy_j(&self.cfg.tethers.uav, t.uav.stretch_m);
+        e
+    }
+
+    /// Sensor readings lost so far to dropouts or full queues (gnss, imu, tracker).
+    pub fn sensors_lost(&self) -> (u64, u64, u64) {
+        self.sensors.lost()
+    }
+
+    /// Turns a simulated sensor off or on (fault injection).
+    pub fn set_sensor_enabled(&mut self, which: crate::SensorId, on: bool) {
+        self.sensors.set_enabled(which, on);
+    }
+
+    // --- Inputs ---
+
+    /// VRX-style thruster commands in [-1, 1]; non-finite values are refused
+    /// by the caller (the hal device), this clamps.
+    pub fn set_thruster_commands(&mut self, port: f64, starboard: f64) {
+        let clean = |c: f64| {
+            if c.is_finite() {
+                c.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        self.thrusters.port_cmd = clean(port);
+        self.thrusters.starboard_cmd = clean(starboard);
+        self.thrusters.last_command_ns = Some(self.t_ns);
+    }
+
+    pub fn add_object_force_pulse(&mut self, pulse: ForcePulse) {
+        self.pulses.push(pulse);
+    }
+
+    /// A setpoint for the UAV's flight controller (used in OFFBOARD only, as PX4).
+    pub fn uav_setpoint(&mut self, sp: &UavSetpoint) {
+        let now = self.t_ns;
+        let fresh = self
+            .last_setpoint_ns
+            .is_some_and(|t| now.saturating_sub(t) < 500_000_000);
+        if !fresh {
+            self.setpoint_stream_since_ns = Some(now);
+        }
+        self.last_setpoint_ns = Some(now);
+        self.last_target = Some(Target::from_setpoint(sp));
+        if self.fc.mode == UavMode::Offboard {
+            self.fc.target = Target::from_setpoint(sp);
+        }
+    }
+
+    /// Asks for OFFBOARD. Like PX4, refused unless setpoints have streamed
+    /// for more than 1 s and are still arriving.
+    pub fn uav_request_offboard(&mut self) -> Result<(), SimError> {
+        let now = self.t_ns;
+        let streaming = self
+            .last_setpoint_ns
+            .is_some_and(|t| now.saturating_sub(t) < 500_000_000)
+            && self
+                .setpoint_stream_since_ns
+                .is_some_and(|t| now.saturating_sub(t) > 1_000_000_000);
+        if !self.fc.armed {
+            return Err(SimError::Rejected("not armed"));
+        }
+        match (streaming, self.last_target) {
+            (true, Some(target)) => {
+                self.fc.mode = UavMode::Offboard;
+                self.fc.target = target;
+                Ok(())
+            }
+            _ => Err(SimError::Rejected(
+                "offboard needs a setpoint stream for more than 1 s",
+            )),
+        }
+    }
+
+    /// Holds the current position.
+    pub fn uav_hold(&mut self) {
+        self.fc.mode = UavMode::Hold;
+        self.fc.target = Target::hold_at(v3(&self.x, UAV_P));
+    }
+
+    /// Descends to just above the water and stays there (it lands on the
+    /// boat or in a net in reality; the sim has neither).
+    pub fn uav_land(&mut self) {
+        self.fc.mode = UavMode::Landing;
+        let p = v3(&self.x, UAV_P);
+        self.fc.target = Target::hold_at([p[0], p[1], p[2]]);
+    }
+
+    pub fn uav_arm(&mut self) {
+        self.fc.armed = true;
+    }
+
+    pub fn uav_mode(&self) -> UavMode {
+        self.fc.mode
+    }
+    pub fn uav_armed(&self) -> bool {
+        self.fc.armed
+    }
+    /// The flight controller's current position target.
+    pub fn uav_target(&self) -> EnuPoint {
+        self.fc.target.position()
+    }
+
+    // --- Stepping ---
+
+    /// Advances by one physics step.
+    pub fn step(&mut self) {
+        self.discrete_updates();
+        let (port_n, starboard_n) = self.thrust_now();
+        let t0 = self.t_ns;
+        let mut object_force_n = [0.0; 3];
+        for p in &self.pulses {
+            // Active over [start, end): the step starting at t0 sees it.
+            if t0 >= p.start.as_nanos() && t0 < p.end.as_nanos() {
+                object_force_n[0] += p.force_n.x;
+                object_force_n[1] += p.force_n.y;
+                object_force_n[2] += p.force_n.z;
+            }
+        }
+        let held = Held {
+            port_n,
+            starboard_n,
+            object_force_n,
+            wind: self.env.wind_m_s(),
+            current: self.env.current_m_s,
+            uav_demand_n: self.fc.demand_n,
+        };
+        let h = self.dt;
+        let x0 = self.x;
+        let k1 = self.derivative(&x0, &held);
+        let k2 = self.derivative(&axpy(&x0, &k1, 0.5 * h), &held);
+        let k3 = self.derivative(&axpy(&x0, &k2, 0.5 * h), &held);
+        let k4 = self.derivative(&axpy(&x0, &k3, h), &held);
+        for i in 0..N {
+            self.x[i] = x0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        if self.cfg.uav.thrust_time_constant_s <= 1e-6 {
+            put3(&mut self.x, UAV_F, held.uav_demand_n);
+        }
+        self.t_ns += self.step_ns;
+        self.tensions = self.tether_forces(&self.x);
+        self.sample_sensors();
+    }
+
+    /// Steps until the clock reaches `t` (whole steps; never beyond one step past it).
+    pub fn advance_to(&mut self, t: Timestamp) {
+        while self.t_ns < t.as_nanos() {
+            self.step();
+        }
+    }
+
+    /// Steps for `seconds` of simulated time.
+    pub fn run_for(&mut self, seconds: f64) {
+        let end = self
+            .time()
+            .saturating_add(core::time::Duration::from_secs_f64(seconds.max(0.0)));
+        self.advance_to(end);
+    }
+
+    fn thrust_now(&self) -> (f64, f64) {
+        let th = &self.thrusters;
+        let alive = th.last_command_ns.is_some_and(|t| {
+            (self.t_ns.saturating_sub(t) as f64) * 1e-9 <= self.cfg.usv.command_timeout_s
+        });
+        if !alive || !self.presence.usv {
+            return (0.0, 0.0);
+        }
+        let c = &self.cfg.usv.thrust_curve;
+        (c.thrust_n(th.port_cmd), c.thrust_n(th.starboard_cmd))
+    }
+
+    fn discrete_updates(&mut self) {
+        if self.t_ns >= self.env_next_ns {
+            self.env.update();
+            self.env_next_ns += self.env_period_ns;
+        }
+        if self.presence.uav && self.t_ns >= self.fc_next_ns {
+            // PX4 leaves OFFBOARD when setpoints stop (COM_OF_LOSS_T, 1 s): hold.
+            if self.fc.mode == UavMode::Offboard
+                && self
+                    .last_setpoint_ns
+                    .is_none_or(|t| self.t_ns.saturating_sub(t) > 1_000_000_000)
+            {
+                tracing::warn!(
+                    t = self.time().as_secs_f64(),
+                    "sim UAV: setpoints lost, holding"
+                );
+                self.uav_hold();
+            }
+            let dt = self.fc_period_ns as f64 * 1e-9;
+            if self.fc.mode == UavMode::Landing {
+                let k = &self.cfg.uav.controller;
+                let z = &mut self.fc.target.position[2];
+                *z = (*z - 0.5 * k.max_descent_m_s * dt).max(0.5);
+            }
+            let p = v3(&self.x, UAV_P);
+            let v = v3(&self.x, UAV_V);
+            self.fc
+                .update(&self.cfg.uav, self.cfg.physics.gravity_m_s2, p, v, dt);
+            self.fc_next_ns += self.fc_period_ns;
+        }
+    }
+
+    fn tether_forces(&self, x: &X) -> Tensions {
+        let mut out = Tensions::default();
+        if !self.presence.object {
+            return out;
+        }
+        let po = v3(x, OBJ_P);
+        let vo = v3(x, OBJ_V);
+        if self.presence.usv {
+            let (pa, va) = self.usv.attachment(&usv_of(x));
+            out.usv = tether_force(&self.cfg.tethers.usv, po, vo, pa, va);
+        }
+        if self.presence.uav {
+            out.uav = tether_force(&self.cfg.tethers.uav, po, vo, v3(x, UAV_P), v3(x, UAV_V));
+        }
+        out
+    }
+
+    fn derivative(&self, x: &X, held: &Held) -> X {
+        let mut d = [0.0; N];
+        let t = self.tether_forces(x);
+        if self.presence.object {
+            let v = v3(x, OBJ_V);
+            let f = self.object.forces(x[OBJ_P + 2], v, held.current);
+            let m = self.object.inertia_kg;
+            put3(&mut d, OBJ_P, v);
+            put3(
+                &mut d,
+                OBJ_V,
+                [
+                    (f[0] + t.usv.on_a[0] + t.uav.on_a[0] + held.object_force_n[0]) / m,
+                    (f[1] + t.usv.on_a[1] + t.uav.on_a[1] + held.object_force_n[1]) / m,
+                    (f[2] + t.usv.on_a[2] + t.uav.on_a[2] + held.object_force_n[2]) / m,
+                ],
+            );
+        }
+        if self.presence.usv {
+            let loads = UsvLoads {
+                tether_world: [-t.usv.on_a[0], -t.usv.on_a[1]],
+                current_world: held.current,
+                wind_world: held.wind,
+            };
+            let ds = self
+                .usv
+                .derivative(&usv_of(x), held.port_n, held.starboard_n, &loads);
+            put_usv(&mut d, &ds);
+        }
+        if self.presence.uav {
+            let v = v3(x, UAV_V);
+            let thrust = v3(x, UAV_F);
+            let tether = [-t.uav.on_a[0], -t.uav.on_a[1], -t.uav.on_a[2]];
+            let g = self.cfg.physics.gravity_m_s2;
+            put3(&mut d, UAV_P, v);
+            put3(
+                &mut d,
+                UAV_V,
+                uav_acceleration(&self.cfg.uav, g, v, thrust, held.wind, tether),
+            );
+            let tau = self.cfg.uav.thrust_time_constant_s;
+            if tau > 1e-6 {
+                put3(
+                    &mut d,
+                    UAV_F,
+                    [
+                        (held.uav_demand_n[0] - thrust[0]) / tau,
+                        (held.uav_demand_n[1] - thrust[1]) / tau,
+                        (held.uav_demand_n[2] - thrust[2]) / tau,
+                    ],
+                );
+            }
+        }
+        d
+    }
+
+    /// Body-frame specific force of the boat (what its accelerometer reads), m/s^2.
+    pub(crate) fn usv_specific_force(&self) -> [f64; 3] {
+        let held = Held {
+            port_n: self.thrust_now().0,
+            starboard_n: self.thrust_now().1,
+            object_force_n: [0.0; 3],
+            wind: self.env.wind_m_s(),
+            current: self.env.current_m_s,
+            uav_demand_n: self.fc.demand_n,
+        };
+        let d = self.derivative(&self.x, &held);
+        let s = self.usv_pose();
+        [
+            d[USV + 3] - s.v_m_s * s.r_rad_s,
+            d[USV + 4] + s.u_m_s * s.r_rad_s,
+            self.cfg.physics.gravity_m_s2,
+        ]
+    }
+
+    fn sample_sensors(&mut self) {
+        if !self.sensors.any_due(self.t_ns) {
+            return;
+        }
+        let truth = Truth {
+            t_ns: self.t_ns,
+            usv: self.usv_pose(),
+            usv_specific_force: self.usv_specific_force(),
+            object: self.object_position(),
+        };
+        self.sensors.sample(&truth);
+    }
+}
+
+fn axpy(x: &X, k: &X, h: f64) -> X {
+    let mut out = *x;
+    for i in 0..N {
+        out[i] += h * k[i];
+    }
+    out
+}

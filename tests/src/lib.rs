@@ -1,0 +1,25 @@
+//! Helpers shared by the scenario tests in `tests/tests/`.
+// Test support: failing loudly is the point.
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+use config::Config;
+use hal::EnuPoint;
+use sim_backend::{InitialState, Presence, UsvPose, World};
+
+/// A world with only the listed bodies and a calm environment.
+pub fn world(cfg: &Config, presence: Presence, init: &InitialState) -> World {
+    match World::new(cfg, presence, init) {
+        Ok(w) => w,
+        Err(e) => panic!("world: {e}"),
+    }
+}
+
+/// Bodies at the origin, the boat heading east.
+pub fn at_origin() -> InitialState {
+    InitialState {
+        object_position: EnuPoint::new(0.0, 0.0, 0.0),
+        object_at_rest_draft: true,
+        usv: UsvPose::default(),
+        uav_position: EnuPoint::new(-4.0, 0.0, 3.0),
+    }
+}
