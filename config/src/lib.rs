@@ -90,8 +90,13 @@ impl Config {
 
     /// The defaults as TOML, for `tether-team config --print-default`.
     pub fn default_toml() -> String {
-        toml::to_string_pretty(&Config::default())
-            .unwrap_or_else(|e| format!("# cannot serialise the defaults: {e}\n"))
+        Config::default().to_toml()
+    }
+
+    /// This configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self)
+            .unwrap_or_else(|e| format!("# cannot serialise the configuration: {e}\n"))
     }
 
     /// Every problem found, or `Ok`.

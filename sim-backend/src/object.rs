@@ -83,7 +83,7 @@ impl ObjectModel {
         } else {
             PI * (r * r - d * d).max(0.0)
         };
-        let speed_h = vr[0].hypot(vr[1]);
+        let speed_h = (vr[0] * vr[0] + vr[1] * vr[1]).sqrt();
         let kq_h = self.quad_drag_half_rho_cd * frontal * speed_h;
         let kq_v = self.quad_drag_half_rho_cd * waterplane.max(frontal) * vr[2].abs();
         let kl = self.linear_drag * frac;

@@ -57,7 +57,11 @@ impl UsvModel {
 
     /// Attachment point of the tether in the world, and its velocity.
     pub fn attachment(&self, s: &UsvPose) -> ([f64; 3], [f64; 3]) {
-        let (sn, cs) = s.yaw_rad.sin_cos();
+        self.attachment_with(s, s.yaw_rad.sin_cos())
+    }
+
+    /// As [`UsvModel::attachment`], with (sin, cos) of the yaw already computed.
+    pub fn attachment_with(&self, s: &UsvPose, (sn, cs): (f64, f64)) -> ([f64; 3], [f64; 3]) {
         let ax = self.cfg.tether_attach_x_m;
         let rx = cs * ax;
         let ry = sn * ax;
@@ -77,8 +81,19 @@ impl UsvModel {
         starboard_n: f64,
         loads: &UsvLoads,
     ) -> UsvPose {
+        self.derivative_with(s, s.yaw_rad.sin_cos(), port_n, starboard_n, loads)
+    }
+
+    /// As [`UsvModel::derivative`], with (sin, cos) of the yaw already computed.
+    pub fn derivative_with(
+        &self,
+        s: &UsvPose,
+        (sn, cs): (f64, f64),
+        port_n: f64,
+        starboard_n: f64,
+        loads: &UsvLoads,
+    ) -> UsvPose {
         let c = &self.cfg;
-        let (sn, cs) = s.yaw_rad.sin_cos();
         // World vectors into the body frame: R^T.
         let to_body = |w: [f64; 2]| [cs * w[0] + sn * w[1], -sn * w[0] + cs * w[1]];
         let cur = to_body(loads.current_world);

@@ -122,6 +122,9 @@ struct Held {
 struct ThrusterInputs {
     port_cmd: f64,
     starboard_cmd: f64,
+    /// The curve evaluated at the commands, cached: it costs two `powf`.
+    port_n: f64,
+    starboard_n: f64,
     last_command_ns: Option<u64>,
 }
 
@@ -326,9 +329,13 @@ impl World {
                 0.0
             }
         };
-        self.thrusters.port_cmd = clean(port);
-        self.thrusters.starboard_cmd = clean(starboard);
-        self.thrusters.last_command_ns = Some(self.t_ns);
+        let curve = &self.cfg.usv.thrust_curve;
+        let th = &mut self.thrusters;
+        th.port_cmd = clean(port);
+        th.starboard_cmd = clean(starboard);
+        th.port_n = curve.thrust_n(th.port_cmd);
+        th.starboard_n = curve.thrust_n(th.starboard_cmd);
+        th.last_command_ns = Some(self.t_ns);
     }
 
     pub fn add_object_force_pulse(&mut self, pulse: ForcePulse) {
@@ -446,9 +453,11 @@ impl World {
         self.sample_sensors();
     }
 
-    /// Steps until the clock reaches `t` (whole steps; never beyond one step past it).
+    /// Steps until the clock is at the step nearest to `t`. Time moves in
+    /// whole steps, so callers keep their periods multiples of the step
+    /// (the configuration demands that the step divides 10 ms).
     pub fn advance_to(&mut self, t: Timestamp) {
-        while self.t_ns < t.as_nanos() {
+        while self.t_ns + self.step_ns / 2 < t.as_nanos() {
             self.step();
         }
     }
@@ -469,8 +478,7 @@ impl World {
         if !alive || !self.presence.usv {
             return (0.0, 0.0);
         }
-        let c = &self.cfg.usv.thrust_curve;
-        (c.thrust_n(th.port_cmd), c.thrust_n(th.starboard_cmd))
+        (th.port_n, th.starboard_n)
     }
 
     fn discrete_updates(&mut self) {
@@ -506,6 +514,10 @@ impl World {
     }
 
     fn tether_forces(&self, x: &X) -> Tensions {
+        self.tether_forces_with(x, x[USV + 2].sin_cos())
+    }
+
+    fn tether_forces_with(&self, x: &X, yaw_sc: (f64, f64)) -> Tensions {
         let mut out = Tensions::default();
         if !self.presence.object {
             return out;
@@ -513,7 +525,7 @@ impl World {
         let po = v3(x, OBJ_P);
         let vo = v3(x, OBJ_V);
         if self.presence.usv {
-            let (pa, va) = self.usv.attachment(&usv_of(x));
+            let (pa, va) = self.usv.attachment_with(&usv_of(x), yaw_sc);
             out.usv = tether_force(&self.cfg.tethers.usv, po, vo, pa, va);
         }
         if self.presence.uav {
@@ -524,7 +536,8 @@ impl World {
 
     fn derivative(&self, x: &X, held: &Held) -> X {
         let mut d = [0.0; N];
-        let t = self.tether_forces(x);
+        let yaw_sc = x[USV + 2].sin_cos();
+        let t = self.tether_forces_with(x, yaw_sc);
         if self.presence.object {
             let v = v3(x, OBJ_V);
             let f = self.object.forces(x[OBJ_P + 2], v, held.current);
@@ -546,9 +559,9 @@ impl World {
                 current_world: held.current,
                 wind_world: held.wind,
             };
-            let ds = self
-                .usv
-                .derivative(&usv_of(x), held.port_n, held.starboard_n, &loads);
+            let ds =
+                self.usv
+                    .derivative_with(&usv_of(x), yaw_sc, held.port_n, held.starboard_n, &loads);
             put_usv(&mut d, &ds);
         }
         if self.presence.uav {

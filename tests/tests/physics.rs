@@ -244,3 +244,63 @@ fn same_seed_is_bit_identical_and_another_seed_differs() {
     assert_ne!(bits(&a), bits(&c));
     assert!(a.iter().flatten().all(|x| x.is_finite()));
 }
+
+/// The default step must agree with a ten times finer one through the
+/// harshest event the missions have: a 1 kN hit that snaps both tethers
+/// and throws the object metres.
+#[test]
+fn default_step_converges_through_a_1kn_hit() {
+    let run = |dt: f64| {
+        let mut cfg = Config::default();
+        cfg.sim.physics_step_s = dt;
+        let init = InitialState::towing(&cfg, EnuPoint::new(0.0, 0.0, 0.0), 0.0, 3.0, 0.05);
+        let sim = Sim::new(world(&cfg, Presence::ALL, &init));
+        sim.world().add_object_force_pulse(ForcePulse {
+            start: Timestamp::from_secs_f64(5.0),
+            end: Timestamp::from_secs_f64(5.5),
+            force_n: EnuVector::new(0.0, 1000.0, 0.0),
+        });
+        let mut uav = sim.uav();
+        let mut peak_tension: f64 = 0.0;
+        let mut track = Vec::new();
+        for k in 0..300 {
+            let hold = sim.world().uav_target();
+            uav.send_setpoint(&UavSetpoint {
+                position: hold,
+                velocity: None,
+                acceleration: None,
+                yaw_rad: None,
+            })
+            .expect("setpoint");
+            if k == 30 {
+                uav.request_offboard().expect("offboard");
+            }
+            let mut w = sim.world();
+            w.set_thruster_commands(0.6, 0.6);
+            for _ in 0..5 {
+                w.run_for(0.01);
+                peak_tension = peak_tension.max(w.tensions().usv.tension_n);
+            }
+            track.push((w.object_position(), w.usv_pose(), w.uav_position()));
+        }
+        (track, peak_tension)
+    };
+    let dt0 = Config::default().sim.physics_step_s;
+    let (coarse, peak) = run(dt0);
+    let (fine, _) = run(dt0 / 10.0);
+    assert!(peak > 300.0, "the hit must load the tether, peak {peak} N");
+    let mut worst: f64 = 0.0;
+    for ((o1, b1, u1), (o2, b2, u2)) in coarse.iter().zip(&fine) {
+        worst = worst
+            .max(o1.distance(*o2))
+            .max((b1.x_m - b2.x_m).hypot(b1.y_m - b2.y_m))
+            .max(u1.distance(*u2));
+    }
+    // Measured (worst deviation over 15 s after the hit, vs 10x finer):
+    // 3.5 cm at 5 ms, 0.8 cm at 2.5 ms, 0.2 cm at 1 ms. The tether's kinks
+    // (slack/taut) keep the order below RK4's four.
+    assert!(
+        worst < 0.05,
+        "default step differs from a 10x finer one by {worst} m"
+    );
+}

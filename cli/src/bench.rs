@@ -1,0 +1,76 @@
+//! Benchmarks of the real code paths, printed as JSON.
+
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+use config::Config;
+use serde::Serialize;
+
+use crate::tow;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Simulated seconds per wall second of the open-loop tow (world, sensors,
+    /// flight controller and the hal device calls; one core).
+    Sim(SimBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SimBenchArgs {
+    /// Simulated seconds per repetition.
+    #[arg(long, default_value_t = 600.0)]
+    seconds: f64,
+    /// Repetitions; the median and the best are reported.
+    #[arg(long, default_value_t = 5)]
+    repeat: usize,
+    /// JSON output (the only format; the flag is accepted for symmetry).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct SimBench {
+    physics_step_s: f64,
+    simulated_s: f64,
+    repeat: usize,
+    wall_s_median: f64,
+    sim_s_per_wall_s_median: f64,
+    sim_s_per_wall_s_best: f64,
+    ns_per_physics_step_median: f64,
+}
+
+pub fn run(cfg: &Config, cmd: &BenchCommand) -> anyhow::Result<()> {
+    match cmd {
+        BenchCommand::Sim(a) => {
+            anyhow::ensure!(
+                a.seconds > 0.0 && a.repeat > 0,
+                "--seconds and --repeat must be positive"
+            );
+            let _ = a.json;
+            let mut walls = Vec::new();
+            for _ in 0..a.repeat {
+                let sim = tow::setup(cfg)?;
+                let t = Instant::now();
+                let mut n = 0_u64;
+                tow::drive(&sim, 120.0, a.seconds, |_| n += 1)?;
+                walls.push(t.elapsed().as_secs_f64());
+                std::hint::black_box(n);
+            }
+            walls.sort_by(f64::total_cmp);
+            let median = walls[walls.len() / 2];
+            let best = walls[0];
+            let steps = a.seconds / cfg.sim.physics_step_s;
+            let out = SimBench {
+                physics_step_s: cfg.sim.physics_step_s,
+                simulated_s: a.seconds,
+                repeat: a.repeat,
+                wall_s_median: median,
+                sim_s_per_wall_s_median: a.seconds / median,
+                sim_s_per_wall_s_best: a.seconds / best,
+                ns_per_physics_step_median: median * 1e9 / steps,
+            };
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            Ok(())
+        }
+    }
+}

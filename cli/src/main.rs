@@ -1,0 +1,88 @@
+//! `tether-team`: the simulated team, benchmarks and configuration.
+
+mod bench;
+mod plot;
+mod tow;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use config::Config;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "tether-team",
+    version,
+    about = "A UAV and a USV towing a floating object on tethers"
+)]
+struct Cli {
+    /// Configuration file (TOML); the built-in defaults when absent.
+    #[arg(long, global = true, value_name = "FILE")]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Scripted open-loop tow: the boat at constant thrust, the UAV holding a
+    /// point on its tether circle behind the object (the default).
+    Tow(tow::TowArgs),
+    /// Configuration helpers.
+    Config(ConfigArgs),
+    /// Benchmarks, printed as JSON.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+#[derive(Debug, Args)]
+struct ConfigArgs {
+    /// Print the default configuration as TOML.
+    #[arg(long)]
+    print_default: bool,
+    /// Check a configuration file (the global --config) and print it resolved.
+    #[arg(long)]
+    check: bool,
+}
+
+fn load_config(path: &Option<PathBuf>) -> anyhow::Result<Config> {
+    match path {
+        Some(p) => Config::load(p).map_err(anyhow::Error::new),
+        None => Ok(Config::default()),
+    }
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let cfg = load_config(&cli.config)?;
+    match cli.command.unwrap_or(Command::Tow(tow::TowArgs::default())) {
+        Command::Tow(args) => tow::run(&cfg, &args),
+        Command::Config(a) => {
+            if a.print_default {
+                print!("{}", Config::default_toml());
+            } else if a.check {
+                print!("{}", cfg.to_toml());
+            } else {
+                anyhow::bail!("say --print-default or --check");
+            }
+            Ok(())
+        }
+        Command::Bench(b) => bench::run(&cfg, &b),
+    }
+}
