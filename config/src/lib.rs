@@ -7,6 +7,7 @@
 //! what is allowed.
 
 mod check;
+mod mpc;
 mod thrust_curve;
 mod vehicles;
 mod world;
@@ -16,6 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
+pub use mpc::{MpcConfig, PredictionModel, StateWeights};
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
     ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig, UsvConfig,
@@ -37,6 +39,7 @@ pub struct Config {
     pub environment: EnvironmentConfig,
     pub sensors: SensorsConfig,
     pub sim: SimConfig,
+    pub mpc: MpcConfig,
 }
 
 /// Why a configuration was refused.
@@ -110,6 +113,7 @@ impl Config {
         c.section("environment", |c| self.environment.check(c));
         c.section("sensors", |c| self.sensors.check(c));
         c.section("sim", |c| self.sim.check(c));
+        c.section("mpc", |c| self.mpc.check(c));
         if c.problems.is_empty() {
             Ok(())
         } else {

@@ -1,0 +1,194 @@
+//! The team MPC's model parameters, weights, bounds and solver settings.
+
+use serde::{Deserialize, Serialize};
+
+use crate::check::Checker;
+
+/// Which prediction model the MPC uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictionModel {
+    /// The paper's: the object's acceleration is the robots' accelerations.
+    Paper,
+}
+
+/// Diagonal weights on the tracking error, per state group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StateWeights {
+    /// Object position, 1/m^2.
+    pub object_position: f64,
+    /// Object velocity, 1/(m/s)^2.
+    pub object_velocity: f64,
+    /// USV position (its reference: a tether length ahead of the object's).
+    pub usv_position: f64,
+    /// USV heading (reference: the path's direction), 1/rad^2.
+    pub usv_heading: f64,
+    /// USV surge and sway.
+    pub usv_velocity: f64,
+    /// USV yaw rate.
+    pub usv_yaw_rate: f64,
+    /// UAV horizontal position (reference: behind the object, on its band).
+    pub uav_position: f64,
+    /// UAV altitude (reference: the middle of its band).
+    pub uav_altitude: f64,
+    /// UAV velocity.
+    pub uav_velocity: f64,
+}
+
+impl Default for StateWeights {
+    fn default() -> Self {
+        StateWeights {
+            object_position: 40.0,
+            object_velocity: 10.0,
+            usv_position: 0.5,
+            usv_heading: 20.0,
+            usv_velocity: 1.0,
+            usv_yaw_rate: 5.0,
+            uav_position: 0.2,
+            uav_altitude: 2.0,
+            uav_velocity: 0.5,
+        }
+    }
+}
+
+/// The MPC. Weights are *assumed* (tuned here); the paper does not publish its own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcConfig {
+    pub model: PredictionModel,
+    /// Steps in the horizon. *Assumed* 40 (the MRS tracker's horizon).
+    pub horizon: usize,
+    /// Step length, s. Source: the paper, MPC at 10 Hz.
+    pub dt_s: f64,
+    /// UAV double integrator: x' = a1 u, u' = b1 a. Source: the paper's
+    /// model; 1, 1 makes it an exact double integrator in SI units.
+    pub uav_a1: f64,
+    pub uav_b1: f64,
+    /// Object's water damping in the model, N/(m/s). *Assumed* 0: in the
+    /// paper's coupling the robots' accelerations carry the object.
+    pub object_damping_n_s_m: f64,
+    pub weights: StateWeights,
+    /// Weight on thrust, per (100 N)^2.
+    pub weight_thrust: f64,
+    /// Weight on UAV acceleration, per (m/s^2)^2.
+    pub weight_uav_acceleration: f64,
+    /// Weight on changes of thrust between steps, per (100 N)^2.
+    pub weight_thrust_rate: f64,
+    /// Weight on changes of UAV acceleration between steps.
+    pub weight_uav_jerk: f64,
+    /// Terminal weight as a multiple of the stage weight.
+    pub terminal_factor: f64,
+    /// Half-width of the UAV's tether band, m (the paper's epsilon).
+    pub tether_band_m: f64,
+    /// Largest UAV acceleration command per axis, m/s^2.
+    pub uav_max_acceleration_m_s2: f64,
+    /// Largest UAV speed per axis, m/s.
+    pub uav_max_speed_m_s: f64,
+    /// Lowest UAV altitude, m (the team's floor is 1 m).
+    pub uav_min_altitude_m: f64,
+    /// No-lift margin: the UAV tether's vertical pull is kept below this
+    /// fraction of the object's weight (see `team-mpc` docs).
+    pub no_lift_fraction: f64,
+    /// USV surge bounds, m/s.
+    pub usv_min_surge_m_s: f64,
+    pub usv_max_surge_m_s: f64,
+    /// USV yaw rate bound, rad/s.
+    pub usv_max_yaw_rate_rad_s: f64,
+    /// Exact-penalty weights of the slack on soft state constraints.
+    pub slack_l1: f64,
+    pub slack_l2: f64,
+    /// Solver tolerance (gap and feasibility).
+    pub solver_tolerance: f64,
+    pub solver_max_iterations: u32,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        MpcConfig {
+            model: PredictionModel::Paper,
+            horizon: 40,
+            dt_s: 0.1,
+            uav_a1: 1.0,
+            uav_b1: 1.0,
+            object_damping_n_s_m: 0.0,
+            weights: StateWeights::default(),
+            weight_thrust: 0.05,
+            weight_uav_acceleration: 0.2,
+            weight_thrust_rate: 0.5,
+            weight_uav_jerk: 0.5,
+            terminal_factor: 10.0,
+            tether_band_m: 0.3,
+            uav_max_acceleration_m_s2: 4.0,
+            uav_max_speed_m_s: 5.0,
+            uav_min_altitude_m: 1.5,
+            no_lift_fraction: 0.8,
+            usv_min_surge_m_s: -0.5,
+            usv_max_surge_m_s: 2.2,
+            usv_max_yaw_rate_rad_s: 0.6,
+            slack_l1: 1000.0,
+            slack_l2: 100.0,
+            solver_tolerance: 1e-6,
+            solver_max_iterations: 50,
+        }
+    }
+}
+
+impl MpcConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.require(
+            (2..=400).contains(&self.horizon),
+            "horizon",
+            self.horizon as f64,
+            "an integer in [2, 400]",
+        );
+        c.between("dt_s", self.dt_s, 0.01, 1.0);
+        c.positive("uav_a1", self.uav_a1);
+        c.positive("uav_b1", self.uav_b1);
+        c.non_negative("object_damping_n_s_m", self.object_damping_n_s_m);
+        c.section("weights", |c| {
+            let w = &self.weights;
+            for (name, v) in [
+                ("object_position", w.object_position),
+                ("object_velocity", w.object_velocity),
+                ("usv_position", w.usv_position),
+                ("usv_heading", w.usv_heading),
+                ("usv_velocity", w.usv_velocity),
+                ("usv_yaw_rate", w.usv_yaw_rate),
+                ("uav_position", w.uav_position),
+                ("uav_altitude", w.uav_altitude),
+                ("uav_velocity", w.uav_velocity),
+            ] {
+                c.non_negative(name, v);
+            }
+        });
+        c.positive("weight_thrust", self.weight_thrust);
+        c.positive("weight_uav_acceleration", self.weight_uav_acceleration);
+        c.non_negative("weight_thrust_rate", self.weight_thrust_rate);
+        c.non_negative("weight_uav_jerk", self.weight_uav_jerk);
+        c.non_negative("terminal_factor", self.terminal_factor);
+        c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
+        c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);
+        c.positive("uav_max_speed_m_s", self.uav_max_speed_m_s);
+        c.between("uav_min_altitude_m", self.uav_min_altitude_m, 0.5, 50.0);
+        c.between("no_lift_fraction", self.no_lift_fraction, 0.05, 1.0);
+        c.require(
+            self.usv_min_surge_m_s.is_finite()
+                && self.usv_max_surge_m_s.is_finite()
+                && self.usv_min_surge_m_s < self.usv_max_surge_m_s,
+            "usv_max_surge_m_s",
+            self.usv_max_surge_m_s,
+            "greater than usv_min_surge_m_s",
+        );
+        c.positive("usv_max_yaw_rate_rad_s", self.usv_max_yaw_rate_rad_s);
+        c.positive("slack_l1", self.slack_l1);
+        c.non_negative("slack_l2", self.slack_l2);
+        c.between("solver_tolerance", self.solver_tolerance, 1e-12, 1e-2);
+        c.require(
+            (5..=1000).contains(&self.solver_max_iterations),
+            "solver_max_iterations",
+            f64::from(self.solver_max_iterations),
+            "an integer in [5, 1000]",
+        );
+    }
+}

@@ -1,0 +1,1043 @@
+//! The MPC: reference shaping, QP assembly, solve, fallbacks, output.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use config::Config;
+use hal::frame::wrap_angle;
+use hal::{EnuPoint, EnuVector, ThrustCommand};
+use nalgebra::{DMatrix, DVector};
+
+use crate::model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};
+use crate::sparse::Assembler;
+
+/// The USV as the MPC sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UsvState {
+    pub position: EnuPoint,
+    pub yaw_rad: f64,
+    pub surge_m_s: f64,
+    pub sway_m_s: f64,
+    pub yaw_rate_rad_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavKinematics {
+    pub position: EnuPoint,
+    pub velocity: EnuVector,
+}
+
+/// Everything the MPC needs to know about the team now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeamState {
+    pub object_position: EnuPoint,
+    pub object_velocity: EnuVector,
+    pub usv: UsvState,
+    /// `None` in usv-only mode.
+    pub uav: Option<UavKinematics>,
+}
+
+/// The object's reference at one step of the horizon.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferencePoint {
+    pub position: EnuPoint,
+    pub velocity: EnuVector,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UsvWaypoint {
+    /// Time after the tick, s.
+    pub t_s: f64,
+    pub position: EnuPoint,
+    pub yaw_rad: f64,
+    pub velocity: EnuVector,
+    pub surge_m_s: f64,
+    pub yaw_rate_rad_s: f64,
+    /// The thrust planned over the interval that ends here, N.
+    pub thrust: ThrustCommand,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavWaypoint {
+    pub t_s: f64,
+    pub position: EnuPoint,
+    pub velocity: EnuVector,
+    /// Planned acceleration over the interval that ends here.
+    pub acceleration: EnuVector,
+}
+
+/// How a tick's command was obtained when the solver did not give one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FallbackKind {
+    /// The previous plan, shifted by the ticks since it was made.
+    ShiftedPlan,
+    /// No plan to shift: thrust zero, the UAV holds where it is.
+    Safe,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MpcStatus {
+    Solved,
+    /// Solved to reduced accuracy; used.
+    AlmostSolved,
+    Fallback(FallbackKind),
+}
+
+/// The MPC's answer for one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcOutput {
+    pub thrust: ThrustCommand,
+    /// The UAV's first planned acceleration, world ENU (zero in usv-only).
+    pub uav_acceleration: EnuVector,
+    pub usv_trajectory: Vec<UsvWaypoint>,
+    /// Empty in usv-only mode.
+    pub uav_trajectory: Vec<UavWaypoint>,
+    pub object_prediction: Vec<EnuPoint>,
+    pub status: MpcStatus,
+    /// The solver's own verdict, as text (`Solved`, `MaxIterations`...).
+    pub solver_status: &'static str,
+    pub iterations: u32,
+    pub solve_time_us: f64,
+    /// Largest slack used by the soft constraints (m or m/s).
+    pub max_slack: f64,
+}
+
+/// Counters over the MPC's life.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MpcStats {
+    pub ticks: u64,
+    pub shifted_fallbacks: u64,
+    pub safe_fallbacks: u64,
+    pub slack_ticks: u64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum MpcError {
+    #[error("state has a non-finite value in {0}")]
+    InvalidState(&'static str),
+    #[error("reference is empty or non-finite")]
+    InvalidReference,
+    #[error("the state has no UAV but the MPC was built for the team (or the reverse)")]
+    ModeMismatch,
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    #[error("solver set-up failed: {0}")]
+    Setup(String),
+}
+
+/// One QP as handed to the solver: for exporting and replaying.
+#[derive(Debug, Clone)]
+pub struct QpSnapshot {
+    pub n: usize,
+    pub m_eq: usize,
+    pub p: CscMatrix<f64>,
+    pub q: Vec<f64>,
+    pub a: CscMatrix<f64>,
+    pub b: Vec<f64>,
+    /// Offset of the first input in the variable vector, and its length.
+    pub first_input: (usize, usize),
+}
+
+/// Index of variables and rows.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+    nx: usize,
+    nu: usize,
+    stage: usize,
+    vars: usize,
+    eq_rows: usize,
+    rows: usize,
+}
+
+const NS: usize = 2;
+
+impl Layout {
+    fn new(dims: Dims, n: usize) -> Self {
+        let stage = dims.nu + dims.nx + NS;
+        let ineq_per_stage = 2 * dims.nu + if dims.with_uav { 2 + 2 + 6 } else { 0 } + 4 + NS;
+        Layout {
+            n,
+            nx: dims.nx,
+            nu: dims.nu,
+            stage,
+            vars: n * stage,
+            eq_rows: n * dims.nx,
+            rows: n * dims.nx + n * ineq_per_stage,
+        }
+    }
+    fn u(&self, k: usize) -> usize {
+        k * self.stage
+    }
+    /// State x_{k+1}.
+    fn x(&self, k: usize) -> usize {
+        k * self.stage + self.nu
+    }
+    fn s(&self, k: usize) -> usize {
+        k * self.stage + self.nu + self.nx
+    }
+}
+
+/// The frame of one tick: world axes rotated by the USV's heading, origin at the object.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    origin: EnuPoint,
+    yaw: f64,
+    c: f64,
+    s: f64,
+}
+
+impl Frame {
+    fn new(origin: EnuPoint, yaw: f64) -> Self {
+        let (s, c) = yaw.sin_cos();
+        Frame { origin, yaw, c, s }
+    }
+    fn vec_in(&self, x: f64, y: f64) -> [f64; 2] {
+        [self.c * x + self.s * y, -self.s * x + self.c * y]
+    }
+    fn point_in(&self, p: EnuPoint) -> [f64; 2] {
+        self.vec_in(p.x - self.origin.x, p.y - self.origin.y)
+    }
+    fn vec_out(&self, v: [f64; 2]) -> [f64; 2] {
+        [self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]]
+    }
+    fn point_out(&self, v: [f64; 2], z: f64) -> EnuPoint {
+        let w = self.vec_out(v);
+        EnuPoint::new(self.origin.x + w[0], self.origin.y + w[1], z)
+    }
+}
+
+/// The team MPC. Build once; call [`TeamMpc::solve`] every control period.
+pub struct TeamMpc {
+    cfg: Config,
+    dims: Dims,
+    params: ModelParams,
+    lay: Layout,
+    dt: f64,
+    solver: DefaultSolver<f64>,
+    a_asm: Assembler,
+    a_nz: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    p_csc: CscMatrix<f64>,
+    a_pattern: Vec<(usize, usize)>,
+    b_pattern: Vec<(usize, usize)>,
+    q_diag: Vec<f64>,
+    w_diag: Vec<f64>,
+    last_input: Vec<f64>,
+    prev: Option<MpcOutput>,
+    prev_age: usize,
+    out: MpcOutput,
+    stats: MpcStats,
+    ref_buf: Vec<f64>,
+    normals: Vec<[f64; 2]>,
+    radii: Vec<f64>,
+    /// Altitude band of the UAV above the object's centre, m.
+    alt_band: (f64, f64),
+}
+
+impl std::fmt::Debug for TeamMpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TeamMpc")
+            .field("dims", &self.dims)
+            .field("horizon", &self.lay.n)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+fn settings(cfg: &Config, tight: bool) -> Result<DefaultSettings<f64>, MpcError> {
+    let tol = if tight {
+        1e-10
+    } else {
+        cfg.mpc.solver_tolerance
+    };
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(if tight {
+            200
+        } else {
+            cfg.mpc.solver_max_iterations
+        })
+        .tol_gap_abs(tol)
+        .tol_gap_rel(tol)
+        .tol_feas(tol)
+        .tol_ktratio(if tight { 1e-8 } else { 1e-6 })
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .iterative_refinement_enable(tight)
+        .build()
+        .map_err(|e| MpcError::Setup(e.to_string()))
+}
+
+fn pattern_of(m: &DMatrix<f64>) -> Vec<(usize, usize)> {
+    let mut p = Vec::new();
+    for i in 0..m.nrows() {
+        for j in 0..m.ncols() {
+            if m[(i, j)].abs() > 1e-14 {
+                p.push((i, j));
+            }
+        }
+    }
+    p
+}
+
+impl TeamMpc {
+    /// `with_uav` false gives the usv-only baseline: the same MPC without the UAV.
+    pub fn new(cfg: &Config, with_uav: bool) -> Result<TeamMpc, MpcError> {
+        Self::build(cfg, with_uav, false)
+    }
+
+    /// The same QP solved to 1e-10 with iterative refinement: the reference
+    /// that benchmarks compare first inputs against.
+    pub fn new_tight(cfg: &Config, with_uav: bool) -> Result<TeamMpc, MpcError> {
+        Self::build(cfg, with_uav, true)
+    }
+
+    fn build(cfg: &Config, with_uav: bool, tight: bool) -> Result<TeamMpc, MpcError> {
+        cfg.validate().map_err(|p| {
+            MpcError::Config(
+                p.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            )
+        })?;
+        let dims = Dims::new(with_uav);
+        let params = ModelParams::from_config(cfg);
+        let n = cfg.mpc.horizon;
+        let lay = Layout::new(dims, n);
+        let dt = cfg.mpc.dt_s;
+        // Structural patterns from a generic linearisation (all couplings present).
+        let (ac, bc) = continuous(&params, dims, [1.0, 0.5, 0.2]);
+        let (ad, bd) = discretise(&ac, &bc, dt);
+        let a_pattern = pattern_of(&ad);
+        let b_pattern = pattern_of(&bd);
+
+        let (q_diag, r_diag, w_diag) = weights(cfg, dims);
+        let p_csc = build_p(&lay, &q_diag, &r_diag, &w_diag, cfg);
+
+        let alt_band = altitude_band(cfg);
+        let mut mpc_normals = vec![[-1.0, 0.0]; n];
+        let radii = vec![band_radius(cfg, 0.5 * (alt_band.0 + alt_band.1)); n];
+        let mut a_asm = Assembler::new(lay.rows, lay.vars);
+        fill_a(
+            &mut a_asm,
+            &lay,
+            dims,
+            &ad,
+            &bd,
+            &a_pattern,
+            &b_pattern,
+            &mpc_normals,
+        );
+        let a_csc = a_asm.build();
+        let a_nz = a_csc.nzval.clone();
+        let q = vec![0.0; lay.vars];
+        let b = vec![0.0; lay.rows];
+        let cones = [
+            SupportedConeT::ZeroConeT(lay.eq_rows),
+            SupportedConeT::NonnegativeConeT(lay.rows - lay.eq_rows),
+        ];
+        let solver = DefaultSolver::new(&p_csc, &q, &a_csc, &b, &cones, settings(cfg, tight)?)
+            .map_err(|e| MpcError::Setup(e.to_string()))?;
+        mpc_normals.clear();
+        mpc_normals.resize(n, [-1.0, 0.0]);
+        Ok(TeamMpc {
+            cfg: cfg.clone(),
+            dims,
+            params,
+            lay,
+            dt,
+            solver,
+            a_asm,
+            a_nz,
+            q,
+            b,
+            p_csc,
+            a_pattern,
+            b_pattern,
+            q_diag,
+            w_diag,
+            last_input: vec![0.0; dims.nu],
+            prev: None,
+            prev_age: 0,
+            out: empty_output(n, with_uav),
+            stats: MpcStats::default(),
+            ref_buf: vec![0.0; n * dims.nx],
+            normals: mpc_normals,
+            radii,
+            alt_band,
+        })
+    }
+
+    pub fn horizon(&self) -> usize {
+        self.lay.n
+    }
+    pub fn with_uav(&self) -> bool {
+        self.dims.with_uav
+    }
+    pub fn stats(&self) -> MpcStats {
+        self.stats
+    }
+    /// The UAV's altitude band above the object's centre (no-lift condition), m.
+    pub fn altitude_band_m(&self) -> (f64, f64) {
+        self.alt_band
+    }
+
+    /// The QP of the latest tick, for export (allocates; not for the control path).
+    pub fn snapshot(&self) -> QpSnapshot {
+        let mut a = self.a_asm.clone().build();
+        a.nzval.copy_from_slice(&self.a_nz);
+        QpSnapshot {
+            n: self.lay.vars,
+            m_eq: self.lay.eq_rows,
+            p: self.p_csc.clone(),
+            q: self.q.clone(),
+            a,
+            b: self.b.clone(),
+            first_input: (self.lay.u(0), self.lay.nu),
+        }
+    }
+
+    /// Solves the tick. `reference` gives the object's reference at t+dt,
+    /// t+2dt, ... (the last is repeated if it is shorter than the horizon).
+    pub fn solve(
+        &mut self,
+        state: &TeamState,
+        reference: &[ReferencePoint],
+    ) -> Result<&MpcOutput, MpcError> {
+        check_state(state)?;
+        if reference.is_empty()
+            || reference
+                .iter()
+                .any(|r| !(r.position.is_finite() && r.velocity.is_finite()))
+        {
+            return Err(MpcError::InvalidReference);
+        }
+        if state.uav.is_some() != self.dims.with_uav {
+            return Err(MpcError::ModeMismatch);
+        }
+        self.stats.ticks += 1;
+        let frame = Frame::new(state.object_position, state.usv.yaw_rad);
+        let x0 = self.initial_state(state, &frame);
+        self.linearise_band(state, &frame);
+        let (ac, bc) = continuous(
+            &self.params,
+            self.dims,
+            [
+                state.usv.surge_m_s,
+                state.usv.sway_m_s,
+                state.usv.yaw_rate_rad_s,
+            ],
+        );
+        let (ad, bd) = discretise(&ac, &bc, self.dt);
+        self.a_asm.begin();
+        fill_a(
+            &mut self.a_asm,
+            &self.lay,
+            self.dims,
+            &ad,
+            &bd,
+            &self.a_pattern,
+            &self.b_pattern,
+            &self.normals,
+        );
+        if !self.a_asm.complete() {
+            tracing::error!("MPC: constraint pattern changed between ticks");
+            return Ok(self.fallback(state));
+        }
+        self.a_asm.scatter(&mut self.a_nz);
+        self.fill_reference(state, reference, &frame);
+        self.fill_q();
+        self.fill_b(&ad, &x0, state);
+
+        let started = Instant::now();
+        let updated = self
+            .solver
+            .update_A(&self.a_nz)
+            .and_then(|_| self.solver.update_q(&self.q))
+            .and_then(|_| self.solver.update_b(&self.b));
+        if let Err(e) = updated {
+            tracing::error!(error = %e, "MPC: solver refused the data update");
+            return Ok(self.fallback(state));
+        }
+        self.solver.solve();
+        let solve_time_us = started.elapsed().as_secs_f64() * 1e6;
+        let status = self.solver.solution.status;
+        let iterations = self.solver.solution.iterations;
+        let usable = matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            && self.solver.solution.x.iter().all(|v| v.is_finite());
+        if !usable {
+            tracing::warn!(?status, iterations, "MPC: no usable solution, falling back");
+            let out = self.fallback(state);
+            out.solver_status = status_name(status);
+            out.iterations = iterations;
+            out.solve_time_us = solve_time_us;
+            return Ok(&self.out);
+        }
+        self.extract(&frame, state);
+        self.out.status = if status == SolverStatus::Solved {
+            MpcStatus::Solved
+        } else {
+            MpcStatus::AlmostSolved
+        };
+        self.out.solver_status = status_name(status);
+        self.out.iterations = iterations;
+        self.out.solve_time_us = solve_time_us;
+        if self.out.max_slack > 1e-4 {
+            self.stats.slack_ticks += 1;
+        }
+        match &mut self.prev {
+            Some(p) => p.clone_from(&self.out),
+            None => self.prev = Some(self.out.clone()),
+        }
+        self.prev_age = 0;
+        Ok(&self.out)
+    }
+
+    fn initial_state(&self, st: &TeamState, f: &Frame) -> Vec<f64> {
+        let mut x = vec![0.0; self.dims.nx];
+        let vo = f.vec_in(st.object_velocity.x, st.object_velocity.y);
+        x[ix::VO] = vo[0];
+        x[ix::VO + 1] = vo[1];
+        let pb = f.point_in(st.usv.position);
+        x[ix::XB] = pb[0];
+        x[ix::YB] = pb[1];
+        x[ix::PSI] = 0.0;
+        x[ix::UB] = st.usv.surge_m_s;
+        x[ix::VB] = st.usv.sway_m_s;
+        x[ix::RB] = st.usv.yaw_rate_rad_s;
+        if let Some(u) = st.uav {
+            let pu = f.point_in(u.position);
+            let vu = f.vec_in(u.velocity.x, u.velocity.y);
+            x[ix::XU] = pu[0];
+            x[ix::UU] = vu[0] / self.params.uav_a1;
+            x[ix::YU] = pu[1];
+            x[ix::VU] = vu[1] / self.params.uav_a1;
+            x[ix::ZU] = u.position.z;
+            x[ix::WU] = u.velocity.z / self.params.uav_a1;
+        }
+        x
+    }
+
+    /// Tether band normals and radii per step, from the previous plan
+    /// (shifted) where there is one, else from the current geometry.
+    fn linearise_band(&mut self, st: &TeamState, f: &Frame) {
+        let Some(uav) = st.uav else { return };
+        let n = self.lay.n;
+        let now = {
+            let d = f.vec_in(
+                uav.position.x - st.object_position.x,
+                uav.position.y - st.object_position.y,
+            );
+            let len = d[0].hypot(d[1]);
+            if len > 0.3 {
+                [d[0] / len, d[1] / len]
+            } else {
+                // Straight above: take "behind the boat's heading".
+                [-1.0, 0.0]
+            }
+        };
+        let dz_now = uav.position.z - st.object_position.z;
+        for k in 0..n {
+            let mut normal = now;
+            let mut dz = dz_now;
+            if let Some(p) = &self.prev {
+                let j = k + 1 + self.prev_age;
+                if let (Some(u), Some(o)) = (
+                    p.uav_trajectory.get(j.min(n - 1)),
+                    p.object_prediction.get(j.min(n - 1)),
+                ) {
+                    let d = f.vec_in(u.position.x - o.x, u.position.y - o.y);
+                    let len = d[0].hypot(d[1]);
+                    if len > 0.3 {
+                        normal = [d[0] / len, d[1] / len];
+                    }
+                    dz = u.position.z - st.object_position.z;
+                }
+            }
+            self.normals[k] = normal;
+            self.radii[k] = band_radius(&self.cfg, dz);
+        }
+    }
+
+    fn fill_reference(&mut self, st: &TeamState, reference: &[ReferencePoint], f: &Frame) {
+        let nx = self.dims.nx;
+        let l_usv = self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m;
+        let z_mid = st.object_position.z + 0.5 * (self.alt_band.0 + self.alt_band.1);
+        let r_uav = band_radius(&self.cfg, z_mid - st.object_position.z);
+        // Where the reference stands still, keep the boat's heading (the
+        // direction from the object to the boat flips as the boat moves past).
+        let mut tangent = [f.c, f.s];
+        let mut prev_heading: Option<f64> = None;
+        for k in 0..self.lay.n {
+            let r = reference[k.min(reference.len() - 1)];
+            let speed = r.velocity.horizontal_norm();
+            if speed > 1e-3 {
+                tangent = [r.velocity.x / speed, r.velocity.y / speed];
+            }
+            let heading = tangent[1].atan2(tangent[0]);
+            let yaw_rate = prev_heading.map_or(0.0, |h| wrap_angle(heading - h) / self.dt);
+            prev_heading = Some(heading);
+            let base = k * nx;
+            let x = &mut self.ref_buf[base..base + nx];
+            let po = f.point_in(r.position);
+            let vo = f.vec_in(r.velocity.x, r.velocity.y);
+            x[ix::PO] = po[0];
+            x[ix::PO + 1] = po[1];
+            x[ix::VO] = vo[0];
+            x[ix::VO + 1] = vo[1];
+            let pb = f.point_in(EnuPoint::new(
+                r.position.x + l_usv * tangent[0],
+                r.position.y + l_usv * tangent[1],
+                0.0,
+            ));
+            x[ix::XB] = pb[0];
+            x[ix::YB] = pb[1];
+            x[ix::PSI] = wrap_angle(heading - f.yaw);
+            x[ix::UB] = speed;
+            x[ix::VB] = 0.0;
+            x[ix::RB] = if k == 0 { 0.0 } else { yaw_rate };
+            if self.dims.with_uav {
+                let pu = f.point_in(EnuPoint::new(
+                    r.position.x - r_uav * tangent[0],
+                    r.position.y - r_uav * tangent[1],
+                    0.0,
+                ));
+                x[ix::XU] = pu[0];
+                x[ix::UU] = vo[0] / self.params.uav_a1;
+                x[ix::YU] = pu[1];
+                x[ix::VU] = vo[1] / self.params.uav_a1;
+                x[ix::ZU] = z_mid;
+                x[ix::WU] = 0.0;
+            }
+        }
+        // The first step's yaw-rate reference copies the second's.
+        if self.lay.n > 1 {
+            self.ref_buf[ix::RB] = self.ref_buf[nx + ix::RB];
+        }
+    }
+
+    fn fill_q(&mut self) {
+        let lay = self.lay;
+        for v in &mut self.q {
+            *v = 0.0;
+        }
+        for k in 0..lay.n {
+            let terminal = if k + 1 == lay.n {
+                self.cfg.mpc.terminal_factor
+            } else {
+                1.0
+            };
+            for i in 0..lay.nx {
+                self.q[lay.x(k) + i] =
+                    -2.0 * terminal * self.q_diag[i] * self.ref_buf[k * lay.nx + i];
+            }
+            self.q[lay.s(k)] = self.cfg.mpc.slack_l1;
+            self.q[lay.s(k) + 1] = self.cfg.mpc.slack_l1;
+        }
+        for j in 0..lay.nu {
+            self.q[lay.u(0) + j] = -2.0 * self.w_diag[j] * self.last_input[j];
+        }
+    }
+
+    fn fill_b(&mut self, ad: &DMatrix<f64>, x0: &[f64], st: &TeamState) {
+        let lay = self.lay;
+        let m = &self.cfg.mpc;
+        let x0v = DVector::from_column_slice(x0);
+        let ax0 = ad * x0v;
+        for v in &mut self.b {
+            *v = 0.0;
+        }
+        for i in 0..lay.nx {
+            self.b[i] = ax0[i];
+        }
+        let (umin, umax) = input_bounds(&self.cfg, self.dims);
+        let z_lo = st.object_position.z + self.alt_band.0;
+        let z_hi = st.object_position.z + self.alt_band.1;
+        let vmax = m.uav_max_speed_m_s / self.params.uav_a1;
+        let mut row = lay.eq_rows;
+        for k in 0..lay.n {
+            for j in 0..lay.nu {
+                self.b[row] = umax[j];
+                self.b[row + 1] = -umin[j];
+                row += 2;
+            }
+            if self.dims.with_uav {
+                let r = self.radii[k];
+                let e = m.tether_band_m;
+                self.b[row] = r + e;
+                self.b[row + 1] = -(r - e).max(0.0);
+                self.b[row + 2] = z_hi;
+                self.b[row + 3] = -z_lo;
+                row += 4;
+                for _ in 0..6 {
+                    self.b[row] = vmax;
+                    row += 1;
+                }
+            }
+            self.b[row] = m.usv_max_surge_m_s;
+            self.b[row + 1] = -m.usv_min_surge_m_s;
+            self.b[row + 2] = m.usv_max_yaw_rate_rad_s;
+            self.b[row + 3] = m.usv_max_yaw_rate_rad_s;
+            row += 4;
+            // Slacks >= 0.
+            row += NS;
+        }
+    }
+
+    fn extract(&mut self, f: &Frame, st: &TeamState) {
+        let lay = self.lay;
+        let z = &self.solver.solution.x;
+        let dt = self.dt;
+        let a1 = self.params.uav_a1;
+        let mut max_slack: f64 = 0.0;
+        self.out.usv_trajectory.clear();
+        self.out.uav_trajectory.clear();
+        self.out.object_prediction.clear();
+        for k in 0..lay.n {
+            let x = &z[lay.x(k)..lay.x(k) + lay.nx];
+            let u = &z[lay.u(k)..lay.u(k) + lay.nu];
+            let thrust = ThrustCommand {
+                port_n: u[ix::TP] * THRUST_UNIT_N,
+                starboard_n: u[ix::TS] * THRUST_UNIT_N,
+            };
+            let yaw = f.yaw + x[ix::PSI];
+            let (sy, cy) = yaw.sin_cos();
+            let v = [
+                cy * x[ix::UB] - sy * x[ix::VB],
+                sy * x[ix::UB] + cy * x[ix::VB],
+            ];
+            self.out.usv_trajectory.push(UsvWaypoint {
+                t_s: (k + 1) as f64 * dt,
+                position: f.point_out([x[ix::XB], x[ix::YB]], st.usv.position.z),
+                yaw_rad: wrap_angle(yaw),
+                velocity: EnuVector::new(v[0], v[1], 0.0),
+                surge_m_s: x[ix::UB],
+                yaw_rate_rad_s: x[ix::RB],
+                thrust,
+            });
+            self.out
+                .object_prediction
+                .push(f.point_out([x[ix::PO], x[ix::PO + 1]], st.object_position.z));
+            if self.dims.with_uav {
+                let vu = f.vec_out([x[ix::UU] * a1, x[ix::VU] * a1]);
+                let au = f.vec_out([
+                    u[ix::AX] * self.params.uav_b1,
+                    u[ix::AY] * self.params.uav_b1,
+                ]);
+                self.out.uav_trajectory.push(UavWaypoint {
+                    t_s: (k + 1) as f64 * dt,
+                    position: f.point_out([x[ix::XU], x[ix::YU]], x[ix::ZU]),
+                    velocity: EnuVector::new(vu[0], vu[1], x[ix::WU] * a1),
+                    acceleration: EnuVector::new(au[0], au[1], u[ix::AZ] * self.params.uav_b1),
+                });
+            }
+            let s = &z[lay.s(k)..lay.s(k) + NS];
+            max_slack = max_slack.max(s[0]).max(s[1]);
+        }
+        let u0 = &z[lay.u(0)..lay.u(0) + lay.nu];
+        self.last_input.copy_from_slice(u0);
+        self.out.thrust = self.out.usv_trajectory[0].thrust;
+        self.out.uav_acceleration = self
+            .out
+            .uav_trajectory
+            .first()
+            .map_or(EnuVector::zero(), |w| w.acceleration);
+        self.out.max_slack = max_slack;
+    }
+
+    /// The previous plan shifted, or the safe command; counted and logged.
+    fn fallback(&mut self, st: &TeamState) -> &mut MpcOutput {
+        self.prev_age += 1;
+        let n = self.lay.n;
+        let shifted = match &self.prev {
+            Some(p) if self.prev_age < n => {
+                let a = self.prev_age;
+                let mut o = p.clone();
+                o.usv_trajectory.drain(..a.min(o.usv_trajectory.len()));
+                o.uav_trajectory.drain(..a.min(o.uav_trajectory.len()));
+                o.object_prediction
+                    .drain(..a.min(o.object_prediction.len()));
+                for w in &mut o.usv_trajectory {
+                    w.t_s -= a as f64 * self.dt;
+                }
+                for w in &mut o.uav_trajectory {
+                    w.t_s -= a as f64 * self.dt;
+                }
+                o.thrust = o
+                    .usv_trajectory
+                    .first()
+                    .map_or(ThrustCommand::ZERO, |w| w.thrust);
+                o.uav_acceleration = o
+                    .uav_trajectory
+                    .first()
+                    .map_or(EnuVector::zero(), |w| w.acceleration);
+                Some(o)
+            }
+            _ => None,
+        };
+        match shifted {
+            Some(mut o) => {
+                self.stats.shifted_fallbacks += 1;
+                tracing::warn!(age = self.prev_age, "MPC fallback: previous plan shifted");
+                o.status = MpcStatus::Fallback(FallbackKind::ShiftedPlan);
+                self.out = o;
+            }
+            None => {
+                self.stats.safe_fallbacks += 1;
+                tracing::warn!("MPC fallback: safe command (thrust 0, UAV holds)");
+                self.out = safe_output(st, n, self.dt);
+            }
+        }
+        &mut self.out
+    }
+}
+
+fn status_name(s: SolverStatus) -> &'static str {
+    match s {
+        SolverStatus::Solved => "Solved",
+        SolverStatus::AlmostSolved => "AlmostSolved",
+        SolverStatus::MaxIterations => "MaxIterations",
+        SolverStatus::MaxTime => "MaxTime",
+        SolverStatus::PrimalInfeasible => "PrimalInfeasible",
+        SolverStatus::DualInfeasible => "DualInfeasible",
+        SolverStatus::NumericalError => "NumericalError",
+        SolverStatus::InsufficientProgress => "InsufficientProgress",
+        _ => "Other",
+    }
+}
+
+fn check_state(s: &TeamState) -> Result<(), MpcError> {
+    if !s.object_position.is_finite() {
+        return Err(MpcError::InvalidState("object_position"));
+    }
+    if !s.object_velocity.is_finite() {
+        return Err(MpcError::InvalidState("object_velocity"));
+    }
+    let u = &s.usv;
+    if !(u.position.is_finite()
+        && u.yaw_rad.is_finite()
+        && u.surge_m_s.is_finite()
+        && u.sway_m_s.is_finite()
+        && u.yaw_rate_rad_s.is_finite())
+    {
+        return Err(MpcError::InvalidState("usv"));
+    }
+    if let Some(a) = s.uav {
+        if !(a.position.is_finite() && a.velocity.is_finite()) {
+            return Err(MpcError::InvalidState("uav"));
+        }
+    }
+    Ok(())
+}
+
+fn empty_output(n: usize, with_uav: bool) -> MpcOutput {
+    MpcOutput {
+        thrust: ThrustCommand::ZERO,
+        uav_acceleration: EnuVector::zero(),
+        usv_trajectory: Vec::with_capacity(n),
+        uav_trajectory: Vec::with_capacity(if with_uav { n } else { 0 }),
+        object_prediction: Vec::with_capacity(n),
+        status: MpcStatus::Fallback(FallbackKind::Safe),
+        solver_status: "Unsolved",
+        iterations: 0,
+        solve_time_us: 0.0,
+        max_slack: 0.0,
+    }
+}
+
+/// Thrust zero; the USV and the UAV "trajectories" stay where they are.
+fn safe_output(st: &TeamState, n: usize, dt: f64) -> MpcOutput {
+    let mut o = empty_output(n, st.uav.is_some());
+    for k in 0..n {
+        let t_s = (k + 1) as f64 * dt;
+        o.usv_trajectory.push(UsvWaypoint {
+            t_s,
+            position: st.usv.position,
+            yaw_rad: st.usv.yaw_rad,
+            velocity: EnuVector::zero(),
+            surge_m_s: 0.0,
+            yaw_rate_rad_s: 0.0,
+            thrust: ThrustCommand::ZERO,
+        });
+        o.object_prediction.push(st.object_position);
+        if let Some(u) = st.uav {
+            o.uav_trajectory.push(UavWaypoint {
+                t_s,
+                position: u.position,
+                velocity: EnuVector::zero(),
+                acceleration: EnuVector::zero(),
+            });
+        }
+    }
+    o.status = MpcStatus::Fallback(FallbackKind::Safe);
+    o.solver_status = "None";
+    o
+}
+
+/// Stage weights (Q diagonal per state, R and rate weights per input).
+fn weights(cfg: &Config, dims: Dims) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let w = &cfg.mpc.weights;
+    let mut q = vec![0.0; dims.nx];
+    q[ix::PO] = w.object_position;
+    q[ix::PO + 1] = w.object_position;
+    q[ix::VO] = w.object_velocity;
+    q[ix::VO + 1] = w.object_velocity;
+    q[ix::XB] = w.usv_position;
+    q[ix::YB] = w.usv_position;
+    q[ix::PSI] = w.usv_heading;
+    q[ix::UB] = w.usv_velocity;
+    q[ix::VB] = w.usv_velocity;
+    q[ix::RB] = w.usv_yaw_rate;
+    if dims.with_uav {
+        q[ix::XU] = w.uav_position;
+        q[ix::YU] = w.uav_position;
+        q[ix::UU] = w.uav_velocity;
+        q[ix::VU] = w.uav_velocity;
+        q[ix::ZU] = w.uav_altitude;
+        q[ix::WU] = w.uav_velocity;
+    }
+    let mut r = vec![cfg.mpc.weight_thrust; dims.nu];
+    let mut d = vec![cfg.mpc.weight_thrust_rate; dims.nu];
+    for j in 2..dims.nu {
+        r[j] = cfg.mpc.weight_uav_acceleration;
+        d[j] = cfg.mpc.weight_uav_jerk;
+    }
+    (q, r, d)
+}
+
+/// Input bounds in QP units.
+fn input_bounds(cfg: &Config, dims: Dims) -> (Vec<f64>, Vec<f64>) {
+    let c = &cfg.usv.thrust_curve;
+    let mut lo = vec![c.reachable_reverse_n() / THRUST_UNIT_N; dims.nu];
+    let mut hi = vec![c.reachable_forward_n() / THRUST_UNIT_N; dims.nu];
+    for j in 2..dims.nu {
+        lo[j] = -cfg.mpc.uav_max_acceleration_m_s2 / cfg.mpc.uav_b1;
+        hi[j] = cfg.mpc.uav_max_acceleration_m_s2 / cfg.mpc.uav_b1;
+    }
+    (lo, hi)
+}
+
+/// (lowest, highest) UAV altitude above the object's centre, m: the floor,
+/// and the no-lift ceiling (see the crate docs).
+fn altitude_band(cfg: &Config) -> (f64, f64) {
+    let g = cfg.physics.gravity_m_s2;
+    let spare = (cfg.uav.max_thrust_n - cfg.uav.mass_kg * g).max(1e-3);
+    let sin_max = (cfg.mpc.no_lift_fraction * cfg.object.mass_kg * g / spare).min(0.95);
+    let l = cfg.tethers.uav.length_m;
+    let hi = l * sin_max;
+    let lo = cfg.mpc.uav_min_altitude_m.min(hi - 0.2);
+    (lo, hi)
+}
+
+/// Horizontal radius of the taut UAV tether at height `dz` above the object.
+fn band_radius(cfg: &Config, dz: f64) -> f64 {
+    let l = cfg.tethers.uav.length_m;
+    let dz = dz.clamp(0.0, 0.95 * l);
+    (l * l - dz * dz).sqrt()
+}
+
+fn build_p(lay: &Layout, q: &[f64], r: &[f64], w: &[f64], cfg: &Config) -> CscMatrix<f64> {
+    let mut asm = Assembler::new(lay.vars, lay.vars);
+    for k in 0..lay.n {
+        let terminal = if k + 1 == lay.n {
+            cfg.mpc.terminal_factor
+        } else {
+            1.0
+        };
+        let later = if k + 1 < lay.n { 1.0 } else { 0.0 };
+        for j in 0..lay.nu {
+            let c = lay.u(k) + j;
+            if k > 0 {
+                asm.push(lay.u(k - 1) + j, c, -2.0 * w[j]);
+            }
+            asm.push(c, c, 2.0 * (r[j] + w[j] * (1.0 + later)));
+        }
+        for i in 0..lay.nx {
+            let c = lay.x(k) + i;
+            asm.push(c, c, 2.0 * terminal * q[i]);
+        }
+        for i in 0..NS {
+            let c = lay.s(k) + i;
+            asm.push(c, c, 2.0 * cfg.mpc.slack_l2);
+        }
+    }
+    asm.build()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fill_a(
+    asm: &mut Assembler,
+    lay: &Layout,
+    dims: Dims,
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    a_pattern: &[(usize, usize)],
+    b_pattern: &[(usize, usize)],
+    normals: &[[f64; 2]],
+) {
+    let nx = lay.nx;
+    let mut row = 0;
+    for k in 0..lay.n {
+        for i in 0..nx {
+            asm.push(row + i, lay.x(k) + i, 1.0);
+        }
+        if k > 0 {
+            for &(i, j) in a_pattern {
+                asm.push(row + i, lay.x(k - 1) + j, -ad[(i, j)]);
+            }
+        }
+        for &(i, j) in b_pattern {
+            asm.push(row + i, lay.u(k) + j, -bd[(i, j)]);
+        }
+        row += nx;
+    }
+    for k in 0..lay.n {
+        let x = lay.x(k);
+        let s = lay.s(k);
+        for j in 0..lay.nu {
+            asm.push(row, lay.u(k) + j, 1.0);
+            asm.push(row + 1, lay.u(k) + j, -1.0);
+            row += 2;
+        }
+        if dims.with_uav {
+            let nrm = normals[k];
+            for sign in [1.0, -1.0] {
+                asm.push(row, x + ix::PO, -sign * nrm[0]);
+                asm.push(row, x + ix::PO + 1, -sign * nrm[1]);
+                asm.push(row, x + ix::XU, sign * nrm[0]);
+                asm.push(row, x + ix::YU, sign * nrm[1]);
+                asm.push(row, s, -1.0);
+                row += 1;
+            }
+            for sign in [1.0, -1.0] {
+                asm.push(row, x + ix::ZU, sign);
+                asm.push(row, s + 1, -1.0);
+                row += 1;
+            }
+            for v in [ix::UU, ix::VU, ix::WU] {
+                for sign in [1.0, -1.0] {
+                    asm.push(row, x + v, sign);
+                    asm.push(row, s + 1, -1.0);
+                    row += 1;
+                }
+            }
+        }
+        for v in [ix::UB, ix::RB] {
+            for sign in [1.0, -1.0] {
+                asm.push(row, x + v, sign);
+                asm.push(row, s + 1, -1.0);
+                row += 1;
+            }
+        }
+        for i in 0..NS {
+            asm.push(row, s + i, -1.0);
+            row += 1;
+        }
+    }
+}

@@ -1,0 +1,313 @@
+//! Behaviour of the MPC on its own linear model (issue 3's required tests).
+
+use config::Config;
+use hal::{EnuPoint, EnuVector};
+use nalgebra::DVector;
+use team_mpc::{
+    continuous, discretise, ix, Dims, ModelParams, MpcError, MpcStatus, ReferencePoint, TeamMpc,
+    TeamState, UavKinematics, UsvState, THRUST_UNIT_N,
+};
+
+/// The paper's linear model as the plant, in world axes (heading stays near 0).
+struct LinearPlant {
+    x: DVector<f64>,
+    dims: Dims,
+    params: ModelParams,
+    dt: f64,
+}
+
+impl LinearPlant {
+    fn new(cfg: &Config, with_uav: bool, object: [f64; 2], uav: Option<[f64; 3]>) -> Self {
+        let dims = Dims::new(with_uav);
+        let mut x = DVector::zeros(dims.nx);
+        x[ix::PO] = object[0];
+        x[ix::PO + 1] = object[1];
+        x[ix::XB] = 6.45;
+        if let Some(u) = uav {
+            x[ix::XU] = u[0];
+            x[ix::YU] = u[1];
+            x[ix::ZU] = u[2];
+        }
+        LinearPlant {
+            x,
+            dims,
+            params: ModelParams::from_config(cfg),
+            dt: cfg.mpc.dt_s,
+        }
+    }
+
+    fn state(&self) -> TeamState {
+        let x = &self.x;
+        TeamState {
+            object_position: EnuPoint::new(x[ix::PO], x[ix::PO + 1], 0.165),
+            object_velocity: EnuVector::new(x[ix::VO], x[ix::VO + 1], 0.0),
+            usv: UsvState {
+                position: EnuPoint::new(x[ix::XB], x[ix::YB], 0.0),
+                yaw_rad: x[ix::PSI],
+                surge_m_s: x[ix::UB],
+                sway_m_s: x[ix::VB],
+                yaw_rate_rad_s: x[ix::RB],
+            },
+            uav: self.dims.with_uav.then(|| UavKinematics {
+                position: EnuPoint::new(x[ix::XU], x[ix::YU], x[ix::ZU]),
+                velocity: EnuVector::new(x[ix::UU], x[ix::VU], x[ix::WU]),
+            }),
+        }
+    }
+
+    /// One step of the model in the frame of the current heading (as the
+    /// MPC assumes each tick), mapped back to world axes.
+    fn step(&mut self, thrust: [f64; 2], acc: EnuVector) {
+        let nu = [self.x[ix::UB], self.x[ix::VB], self.x[ix::RB]];
+        let (a, b) = continuous(&self.params, self.dims, nu);
+        let (ad, bd) = discretise(&a, &b, self.dt);
+        let psi = self.x[ix::PSI];
+        let (s, c) = psi.sin_cos();
+        let rot = |x: &mut DVector<f64>, i: usize, j: usize, sign: f64| {
+            let (p, q) = (x[i], x[j]);
+            x[i] = c * p + sign * s * q;
+            x[j] = -sign * s * p + c * q;
+        };
+        // World -> heading frame for world-axis quantities (positions, velocities).
+        let pairs: &[(usize, usize)] = if self.dims.with_uav {
+            &[
+                (ix::PO, ix::PO + 1),
+                (ix::VO, ix::VO + 1),
+                (ix::XB, ix::YB),
+                (ix::XU, ix::YU),
+                (ix::UU, ix::VU),
+            ]
+        } else {
+            &[(ix::PO, ix::PO + 1), (ix::VO, ix::VO + 1), (ix::XB, ix::YB)]
+        };
+        let mut x = self.x.clone();
+        for &(i, j) in pairs {
+            rot(&mut x, i, j, 1.0);
+        }
+        let mut u = DVector::zeros(self.dims.nu);
+        u[0] = thrust[0] / THRUST_UNIT_N;
+        u[1] = thrust[1] / THRUST_UNIT_N;
+        if self.dims.with_uav {
+            u[2] = c * acc.x + s * acc.y;
+            u[3] = -s * acc.x + c * acc.y;
+            u[4] = acc.z;
+        }
+        let mut next = &ad * &x + &bd * u;
+        for &(i, j) in pairs {
+            rot(&mut next, i, j, -1.0);
+        }
+        self.x = next;
+    }
+}
+
+fn fixed_reference(n: usize) -> Vec<ReferencePoint> {
+    vec![
+        ReferencePoint {
+            position: EnuPoint::new(0.0, 0.0, 0.0),
+            velocity: EnuVector::zero(),
+        };
+        n
+    ]
+}
+
+#[test]
+fn displaced_object_is_brought_back_in_the_linear_model() {
+    let cfg = Config::default();
+    for with_uav in [true, false] {
+        let mut mpc = TeamMpc::new(&cfg, with_uav).expect("mpc");
+        let uav = with_uav.then_some([-4.5, 0.0, 2.3]);
+        // Alone, the boat can only pull along its heading within a horizon
+        // (the paper's model): displace the object along the tow line. The
+        // team also gets a sideways offset, which only the UAV can correct.
+        let offset = if with_uav { [-1.0, 0.5] } else { [-1.0, 0.0] };
+        let mut plant = LinearPlant::new(&cfg, with_uav, offset, uav);
+        let reference = fixed_reference(mpc.horizon());
+        for _ in 0..300 {
+            let out = mpc.solve(&plant.state(), &reference).expect("solve");
+            assert!(matches!(
+                out.status,
+                MpcStatus::Solved | MpcStatus::AlmostSolved
+            ));
+            let (t, a) = (out.thrust, out.uav_acceleration);
+            plant.step([t.port_n, t.starboard_n], a);
+        }
+        let p = plant.state().object_position;
+        let err = p.x.hypot(p.y);
+        assert!(err < 0.1, "with_uav {with_uav}: object still {err} m off");
+        assert_eq!(
+            mpc.stats().safe_fallbacks + mpc.stats().shifted_fallbacks,
+            0
+        );
+    }
+}
+
+fn moving_reference(n: usize, dt: f64) -> Vec<ReferencePoint> {
+    (1..=n)
+        .map(|k| {
+            let t = k as f64 * dt;
+            // A left turn at 1 m/s on a 20 m radius, starting east from the origin.
+            let a = t / 20.0;
+            ReferencePoint {
+                position: EnuPoint::new(20.0 * a.sin(), 20.0 - 20.0 * a.cos(), 0.0),
+                velocity: EnuVector::new(a.cos(), a.sin(), 0.0),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn plans_respect_hard_bounds_and_the_tether_band_up_to_slack() {
+    let cfg = Config::default();
+    let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+    let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.5, 2.3]));
+    let reference = moving_reference(mpc.horizon(), cfg.mpc.dt_s);
+    let out = mpc
+        .solve(&plant.state(), &reference)
+        .expect("solve")
+        .clone();
+    let c = &cfg.usv.thrust_curve;
+    let tol = 1e-6;
+    let (lo, hi) = mpc.altitude_band_m();
+    let l = cfg.tethers.uav.length_m;
+    for (k, w) in out.usv_trajectory.iter().enumerate() {
+        for t in [w.thrust.port_n, w.thrust.starboard_n] {
+            assert!(
+                t <= c.reachable_forward_n() + tol && t >= c.reachable_reverse_n() - tol,
+                "step {k}: thrust {t}"
+            );
+        }
+    }
+    for (k, (u, o)) in out
+        .uav_trajectory
+        .iter()
+        .zip(&out.object_prediction)
+        .enumerate()
+    {
+        let a = u.acceleration;
+        let amax = cfg.mpc.uav_max_acceleration_m_s2 + tol;
+        assert!(
+            a.x.abs() <= amax && a.y.abs() <= amax && a.z.abs() <= amax,
+            "step {k}: {a:?}"
+        );
+        let s = out.max_slack + 1e-4;
+        let dz = u.position.z - o.z;
+        assert!(
+            dz >= lo - s && dz <= hi + s,
+            "step {k}: altitude {dz} outside [{lo}, {hi}]"
+        );
+        let r = (l * l - dz * dz).sqrt();
+        let d = u.position.horizontal_distance(*o);
+        // The linearised band is a pair of lines; the true distance can only
+        // exceed the projection, by at most the chord's sagitta (small here).
+        assert!(
+            d >= r - cfg.mpc.tether_band_m - s - 0.05,
+            "step {k}: {d} inside the band (r {r})"
+        );
+        assert!(
+            d <= r + cfg.mpc.tether_band_m + s + 0.5,
+            "step {k}: {d} beyond the band (r {r})"
+        );
+    }
+    assert_eq!(out.usv_trajectory.len(), mpc.horizon());
+    assert!(
+        out.max_slack < 1e-3,
+        "a feasible start needs no slack ({})",
+        out.max_slack
+    );
+}
+
+#[test]
+fn infeasible_start_uses_slack_then_recovers() {
+    let cfg = Config::default();
+    let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+    // UAV 15 m away and 8 m up: far outside the band and the altitude limit.
+    let mut plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-15.0, 3.0, 8.0]));
+    let reference = fixed_reference(mpc.horizon());
+    let first = mpc
+        .solve(&plant.state(), &reference)
+        .expect("a command")
+        .clone();
+    assert!(first.max_slack > 1.0, "slack {}", first.max_slack);
+    plant.step(
+        [first.thrust.port_n, first.thrust.starboard_n],
+        first.uav_acceleration,
+    );
+    let mut last_slack = f64::MAX;
+    for _ in 0..200 {
+        let out = mpc.solve(&plant.state(), &reference).expect("solve");
+        last_slack = out.max_slack;
+        let (t, a) = (out.thrust, out.uav_acceleration);
+        plant.step([t.port_n, t.starboard_n], a);
+    }
+    assert!(last_slack < 1e-3, "still using slack {last_slack}");
+    let s = plant.state();
+    let u = s.uav.expect("uav");
+    let d = u.position.horizontal_distance(s.object_position);
+    assert!(d < 5.0 && d > 3.5, "UAV not back on its band: {d} m");
+    assert_eq!(mpc.stats().safe_fallbacks, 0);
+}
+
+#[test]
+fn nan_state_is_an_error_not_a_panic() {
+    let cfg = Config::default();
+    let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+    let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.0, 2.3]));
+    let mut s = plant.state();
+    s.usv.yaw_rad = f64::NAN;
+    let reference = fixed_reference(mpc.horizon());
+    assert!(matches!(
+        mpc.solve(&s, &reference),
+        Err(MpcError::InvalidState("usv"))
+    ));
+    let mut s = plant.state();
+    s.uav = Some(UavKinematics {
+        position: EnuPoint::new(f64::INFINITY, 0.0, 2.0),
+        velocity: EnuVector::zero(),
+    });
+    assert!(matches!(
+        mpc.solve(&s, &reference),
+        Err(MpcError::InvalidState("uav"))
+    ));
+    let bad_ref = vec![ReferencePoint {
+        position: EnuPoint::new(f64::NAN, 0.0, 0.0),
+        velocity: EnuVector::zero(),
+    }];
+    assert!(matches!(
+        mpc.solve(&plant.state(), &bad_ref),
+        Err(MpcError::InvalidReference)
+    ));
+    assert!(matches!(
+        mpc.solve(&plant.state(), &[]),
+        Err(MpcError::InvalidReference)
+    ));
+    // usv-only state into a team MPC.
+    let mut s = plant.state();
+    s.uav = None;
+    assert!(matches!(
+        mpc.solve(&s, &reference),
+        Err(MpcError::ModeMismatch)
+    ));
+    // And it still works afterwards.
+    assert!(mpc.solve(&plant.state(), &reference).is_ok());
+}
+
+#[test]
+fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
+    let mut cfg = Config::default();
+    // Too few iterations to ever converge: every tick after the first fails.
+    cfg.mpc.solver_max_iterations = 5;
+    let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+    let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.0, 2.3]));
+    let reference = fixed_reference(mpc.horizon());
+    let out = mpc.solve(&plant.state(), &reference).expect("answer");
+    assert_eq!(
+        out.status,
+        MpcStatus::Fallback(team_mpc::FallbackKind::Safe)
+    );
+    assert_eq!(out.thrust, hal::ThrustCommand::ZERO);
+    assert_eq!(
+        out.uav_trajectory[0].position,
+        plant.state().uav.expect("uav").position
+    );
+    assert_eq!(mpc.stats().safe_fallbacks, 1);
+}
