@@ -13,6 +13,8 @@ pub enum BenchCommand {
     /// Simulated seconds per wall second of the open-loop tow (world, sensors,
     /// flight controller and the hal device calls; one core).
     Sim(SimBenchArgs),
+    /// The MPC's QPs from a closed-loop run, ours against OSQP on the same problems.
+    Mpc(crate::bench_mpc::MpcBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -41,6 +43,7 @@ struct SimBench {
 
 pub fn run(cfg: &Config, cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
+        BenchCommand::Mpc(a) => crate::bench_mpc::run(cfg, a),
         BenchCommand::Sim(a) => {
             anyhow::ensure!(
                 a.seconds > 0.0 && a.repeat > 0,

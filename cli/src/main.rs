@@ -1,6 +1,9 @@
 //! `tether-team`: the simulated team, benchmarks and configuration.
 
+#[allow(unsafe_code)]
+mod alloc_count;
 mod bench;
+mod bench_mpc;
 mod plot;
 mod tow;
 
@@ -8,6 +11,10 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use config::Config;
+
+#[global_allocator]
+#[allow(unsafe_code)]
+static ALLOCATOR: alloc_count::Counting = alloc_count::Counting;
 
 #[derive(Debug, Parser)]
 #[command(

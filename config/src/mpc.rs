@@ -57,10 +57,17 @@ impl Default for StateWeights {
 #[serde(deny_unknown_fields, default)]
 pub struct MpcConfig {
     pub model: PredictionModel,
-    /// Steps in the horizon. *Assumed* 40 (the MRS tracker's horizon).
+    /// Stages in the horizon (the QP's size).
     pub horizon: usize,
-    /// Step length, s. Source: the paper, MPC at 10 Hz.
+    /// Length of the first stages, s, and the control period. Source: the
+    /// paper, MPC at 10 Hz.
     pub dt_s: f64,
+    /// How many stages are `dt_s` long; the rest are `coarse_dt_s` long (the
+    /// MRS tracker uses 0.1 s then 0.2 s). Equal to `horizon` gives the
+    /// paper's uniform horizon. Chosen by measurement: 10 x 0.1 s + 15 x 0.2 s
+    /// covers the 4 s of a uniform 40-step horizon with 25 stages.
+    pub fine_steps: usize,
+    pub coarse_dt_s: f64,
     /// UAV double integrator: x' = a1 u, u' = b1 a. Source: the paper's
     /// model; 1, 1 makes it an exact double integrator in SI units.
     pub uav_a1: f64,
@@ -90,15 +97,23 @@ pub struct MpcConfig {
     /// No-lift margin: the UAV tether's vertical pull is kept below this
     /// fraction of the object's weight (see `team-mpc` docs).
     pub no_lift_fraction: f64,
+    /// The velocity bounds (UAV speed, USV surge and yaw rate) apply at every
+    /// this many stages and at the last: each bounded stage widens the KKT
+    /// system the solver factors. 1 bounds every stage. Chosen by
+    /// measurement: 4 cut the solve time by 40 %.
+    pub state_bounds_every: usize,
     /// USV surge bounds, m/s.
     pub usv_min_surge_m_s: f64,
     pub usv_max_surge_m_s: f64,
     /// USV yaw rate bound, rad/s.
     pub usv_max_yaw_rate_rad_s: f64,
-    /// Exact-penalty weights of the slack on soft state constraints.
+    /// Exact-penalty weights of the slack on soft state constraints. Chosen
+    /// by measurement: a large quadratic weight (100) doubled the solver's
+    /// iterations; the linear weight keeps the penalty exact.
     pub slack_l1: f64,
     pub slack_l2: f64,
-    /// Solver tolerance (gap and feasibility).
+    /// Solver tolerance (gap and feasibility). 1e-5 keeps the first thrust
+    /// within a few newtons of a 1e-10 solve (see `bench mpc`).
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
 }
@@ -107,8 +122,10 @@ impl Default for MpcConfig {
     fn default() -> Self {
         MpcConfig {
             model: PredictionModel::Paper,
-            horizon: 40,
+            horizon: 25,
             dt_s: 0.1,
+            fine_steps: 10,
+            coarse_dt_s: 0.2,
             uav_a1: 1.0,
             uav_b1: 1.0,
             object_damping_n_s_m: 0.0,
@@ -123,12 +140,13 @@ impl Default for MpcConfig {
             uav_max_speed_m_s: 5.0,
             uav_min_altitude_m: 1.5,
             no_lift_fraction: 0.8,
+            state_bounds_every: 4,
             usv_min_surge_m_s: -0.5,
             usv_max_surge_m_s: 2.2,
             usv_max_yaw_rate_rad_s: 0.6,
-            slack_l1: 1000.0,
-            slack_l2: 100.0,
-            solver_tolerance: 1e-6,
+            slack_l1: 300.0,
+            slack_l2: 1.0,
+            solver_tolerance: 1e-5,
             solver_max_iterations: 50,
         }
     }
@@ -143,6 +161,18 @@ impl MpcConfig {
             "an integer in [2, 400]",
         );
         c.between("dt_s", self.dt_s, 0.01, 1.0);
+        c.require(
+            self.fine_steps >= 1 && self.fine_steps <= self.horizon,
+            "fine_steps",
+            self.fine_steps as f64,
+            "an integer in [1, horizon]",
+        );
+        c.require(
+            self.coarse_dt_s.is_finite() && self.coarse_dt_s >= self.dt_s && self.coarse_dt_s <= 2.0,
+            "coarse_dt_s",
+            self.coarse_dt_s,
+            "in [dt_s, 2.0]",
+        );
         c.positive("uav_a1", self.uav_a1);
         c.positive("uav_b1", self.uav_b1);
         c.non_negative("object_damping_n_s_m", self.object_damping_n_s_m);
@@ -179,6 +209,12 @@ impl MpcConfig {
             "usv_max_surge_m_s",
             self.usv_max_surge_m_s,
             "greater than usv_min_surge_m_s",
+        );
+        c.require(
+            (1..=100).contains(&self.state_bounds_every),
+            "state_bounds_every",
+            self.state_bounds_every as f64,
+            "an integer in [1, 100]",
         );
         c.positive("usv_max_yaw_rate_rad_s", self.usv_max_yaw_rate_rad_s);
         c.positive("slack_l1", self.slack_l1);

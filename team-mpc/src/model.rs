@@ -9,7 +9,14 @@
 //! acceleration `[a_x, a_y, a_z]` in m/s^2.
 
 use config::Config;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, SMatrix};
+
+/// Largest state and input counts (the team); usv-only uses the leading blocks.
+pub const NX_MAX: usize = 16;
+pub const NU_MAX: usize = 5;
+
+/// Discrete (A, B) at full size; rows and columns beyond the mode's are zero.
+pub type DiscreteModel = (SMatrix<f64, NX_MAX, NX_MAX>, SMatrix<f64, NX_MAX, NU_MAX>);
 
 /// Thrust is scaled to this unit inside the QP.
 pub const THRUST_UNIT_N: f64 = 100.0;
@@ -169,6 +176,55 @@ pub fn discretise(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>,
     )
 }
 
+/// As [`continuous`] then [`discretise`], on the stack: no heap allocation,
+/// so the control tick allocates nothing for its model.
+pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> DiscreteModel {
+    const N: usize = NX_MAX + NU_MAX;
+    use ix::*;
+    let mut m = SMatrix::<f64, N, N>::zeros();
+    let d = [
+        p.usv_damping_linear[0] + p.usv_damping_quadratic[0] * nu[0].abs(),
+        p.usv_damping_linear[1] + p.usv_damping_quadratic[1] * nu[1].abs(),
+        p.usv_damping_linear[2] + p.usv_damping_quadratic[2] * nu[2].abs(),
+    ];
+    let inertia = p.usv_inertia;
+    let half = 0.5 * p.thruster_separation_m * THRUST_UNIT_N;
+    let bcol = |j: usize| NX_MAX + j;
+    // Same entries as `continuous` (kept side by side; a test checks they agree).
+    m[(XB, UB)] = 1.0;
+    m[(YB, VB)] = 1.0;
+    m[(PSI, RB)] = 1.0;
+    m[(UB, UB)] = -d[0] / inertia[0];
+    m[(VB, VB)] = -d[1] / inertia[1];
+    m[(RB, RB)] = -d[2] / inertia[2];
+    m[(UB, bcol(TP))] = THRUST_UNIT_N / inertia[0];
+    m[(UB, bcol(TS))] = THRUST_UNIT_N / inertia[0];
+    m[(RB, bcol(TP))] = -half / inertia[2];
+    m[(RB, bcol(TS))] = half / inertia[2];
+    let kd = p.object_damping_n_s_m / p.object_inertia_kg;
+    for i in 0..2 {
+        m[(PO + i, VO + i)] = 1.0;
+        m[(VO + i, VO + i)] = -kd;
+    }
+    for j in 0..N {
+        m[(VO, j)] += m[(UB, j)];
+        m[(VO + 1, j)] += m[(VB, j)];
+    }
+    if dims.with_uav {
+        for (pos, vel, inp) in [(XU, UU, AX), (YU, VU, AY), (ZU, WU, AZ)] {
+            m[(pos, vel)] = p.uav_a1;
+            m[(vel, bcol(inp))] = p.uav_b1;
+        }
+        m[(VO, bcol(AX))] += p.uav_b1;
+        m[(VO + 1, bcol(AY))] += p.uav_b1;
+    }
+    let e = (m * dt).exp();
+    (
+        e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
+        e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -218,6 +274,26 @@ mod tests {
         // Axes do not couple.
         assert_eq!(ad[(ix::XU, ix::YU)], 0.0);
         assert_eq!(bd[(ix::YU, ix::AX)], 0.0);
+    }
+
+    #[test]
+    fn stack_discretisation_matches_the_dynamic_one() {
+        let p = params();
+        for with_uav in [true, false] {
+            let dims = Dims::new(with_uav);
+            let nu = [1.3, -0.2, 0.1];
+            let (a, b) = continuous(&p, dims, nu);
+            let (ad, bd) = discretise(&a, &b, 0.2);
+            let (af, bf) = discrete_fixed(&p, dims, nu, 0.2);
+            for i in 0..dims.nx {
+                for j in 0..dims.nx {
+                    assert!((ad[(i, j)] - af[(i, j)]).abs() < 1e-12);
+                }
+                for j in 0..dims.nu {
+                    assert!((bd[(i, j)] - bf[(i, j)]).abs() < 1e-12);
+                }
+            }
+        }
     }
 
     #[test]

@@ -9,9 +9,9 @@ use clarabel::solver::{
 use config::Config;
 use hal::frame::wrap_angle;
 use hal::{EnuPoint, EnuVector, ThrustCommand};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
-use crate::model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};
+use crate::model::{continuous, discrete_fixed, discretise, ix, DiscreteModel, Dims, ModelParams, THRUST_UNIT_N};
 use crate::sparse::Assembler;
 
 /// The USV as the MPC sees it.
@@ -145,6 +145,8 @@ pub struct QpSnapshot {
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     n: usize,
+    /// Velocity bounds apply at every `every`-th stage (and the last).
+    every: usize,
     nx: usize,
     nu: usize,
     stage: usize,
@@ -156,18 +158,30 @@ struct Layout {
 const NS: usize = 2;
 
 impl Layout {
-    fn new(dims: Dims, n: usize) -> Self {
+    fn new(dims: Dims, n: usize, every: usize) -> Self {
         let stage = dims.nu + dims.nx + NS;
-        let ineq_per_stage = 2 * dims.nu + if dims.with_uav { 2 + 2 + 6 } else { 0 } + 4 + NS;
+        let every = every.max(1);
+        let mut ineq = 0;
+        for k in 0..n {
+            ineq += 2 * dims.nu + if dims.with_uav { 4 } else { 0 } + NS;
+            if k % every == every - 1 || k + 1 == n {
+                ineq += if dims.with_uav { 6 } else { 0 } + 4;
+            }
+        }
         Layout {
             n,
+            every,
             nx: dims.nx,
             nu: dims.nu,
             stage,
             vars: n * stage,
             eq_rows: n * dims.nx,
-            rows: n * dims.nx + n * ineq_per_stage,
+            rows: n * dims.nx + ineq,
         }
+    }
+    /// Whether stage k carries the velocity bounds.
+    fn bounded(&self, k: usize) -> bool {
+        k % self.every == self.every - 1 || k + 1 == self.n
     }
     fn u(&self, k: usize) -> usize {
         k * self.stage
@@ -216,7 +230,11 @@ pub struct TeamMpc {
     dims: Dims,
     params: ModelParams,
     lay: Layout,
+    /// Control period (first stage length), s.
     dt: f64,
+    /// Length of each stage, s, and the time at its end.
+    steps: Vec<f64>,
+    times: Vec<f64>,
     solver: DefaultSolver<f64>,
     a_asm: Assembler,
     a_nz: Vec<f64>,
@@ -235,6 +253,9 @@ pub struct TeamMpc {
     ref_buf: Vec<f64>,
     normals: Vec<[f64; 2]>,
     radii: Vec<f64>,
+    x0: Vec<f64>,
+    umin: Vec<f64>,
+    umax: Vec<f64>,
     /// Altitude band of the UAV above the object's centre, m.
     alt_band: (f64, f64),
 }
@@ -309,31 +330,37 @@ impl TeamMpc {
         let dims = Dims::new(with_uav);
         let params = ModelParams::from_config(cfg);
         let n = cfg.mpc.horizon;
-        let lay = Layout::new(dims, n);
+        let lay = Layout::new(dims, n, cfg.mpc.state_bounds_every);
         let dt = cfg.mpc.dt_s;
+        let steps: Vec<f64> = (0..n)
+            .map(|k| if k < cfg.mpc.fine_steps { dt } else { cfg.mpc.coarse_dt_s })
+            .collect();
+        let times: Vec<f64> = steps
+            .iter()
+            .scan(0.0, |t, h| {
+                *t += h;
+                Some(*t)
+            })
+            .collect();
         // Structural patterns from a generic linearisation (all couplings present).
         let (ac, bc) = continuous(&params, dims, [1.0, 0.5, 0.2]);
         let (ad, bd) = discretise(&ac, &bc, dt);
         let a_pattern = pattern_of(&ad);
         let b_pattern = pattern_of(&bd);
+        let models = Models {
+            fine: discrete_fixed(&params, dims, [1.0, 0.5, 0.2], dt),
+            coarse: discrete_fixed(&params, dims, [1.0, 0.5, 0.2], cfg.mpc.coarse_dt_s),
+            fine_steps: cfg.mpc.fine_steps,
+        };
 
         let (q_diag, r_diag, w_diag) = weights(cfg, dims);
-        let p_csc = build_p(&lay, &q_diag, &r_diag, &w_diag, cfg);
+        let p_csc = build_p(&lay, &q_diag, &r_diag, &w_diag, cfg, &steps);
 
         let alt_band = altitude_band(cfg);
         let mut mpc_normals = vec![[-1.0, 0.0]; n];
         let radii = vec![band_radius(cfg, 0.5 * (alt_band.0 + alt_band.1)); n];
         let mut a_asm = Assembler::new(lay.rows, lay.vars);
-        fill_a(
-            &mut a_asm,
-            &lay,
-            dims,
-            &ad,
-            &bd,
-            &a_pattern,
-            &b_pattern,
-            &mpc_normals,
-        );
+        fill_a(&mut a_asm, &lay, dims, &models, &a_pattern, &b_pattern, &mpc_normals);
         let a_csc = a_asm.build();
         let a_nz = a_csc.nzval.clone();
         let q = vec![0.0; lay.vars];
@@ -352,6 +379,8 @@ impl TeamMpc {
             params,
             lay,
             dt,
+            steps,
+            times,
             solver,
             a_asm,
             a_nz,
@@ -370,12 +399,20 @@ impl TeamMpc {
             ref_buf: vec![0.0; n * dims.nx],
             normals: mpc_normals,
             radii,
+            x0: vec![0.0; dims.nx],
+            umin: input_bounds(cfg, dims).0,
+            umax: input_bounds(cfg, dims).1,
             alt_band,
         })
     }
 
     pub fn horizon(&self) -> usize {
         self.lay.n
+    }
+    /// Times after the tick at which the stages end, s: where the object
+    /// reference must be sampled for [`TeamMpc::solve`].
+    pub fn stage_times(&self) -> &[f64] {
+        &self.times
     }
     pub fn with_uav(&self) -> bool {
         self.dims.with_uav
@@ -386,6 +423,11 @@ impl TeamMpc {
     /// The UAV's altitude band above the object's centre (no-lift condition), m.
     pub fn altitude_band_m(&self) -> (f64, f64) {
         self.alt_band
+    }
+
+    /// The solver's variable vector of the latest solve (QP units).
+    pub fn last_solution(&self) -> &[f64] {
+        &self.solver.solution.x
     }
 
     /// The QP of the latest tick, for export (allocates; not for the control path).
@@ -403,8 +445,8 @@ impl TeamMpc {
         }
     }
 
-    /// Solves the tick. `reference` gives the object's reference at t+dt,
-    /// t+2dt, ... (the last is repeated if it is shorter than the horizon).
+    /// Solves the tick. `reference` gives the object's reference at the
+    /// [`TeamMpc::stage_times`] after now (the last is repeated if it is shorter).
     pub fn solve(
         &mut self,
         state: &TeamState,
@@ -423,25 +465,24 @@ impl TeamMpc {
         }
         self.stats.ticks += 1;
         let frame = Frame::new(state.object_position, state.usv.yaw_rad);
-        let x0 = self.initial_state(state, &frame);
+        self.initial_state(state, &frame);
         self.linearise_band(state, &frame);
-        let (ac, bc) = continuous(
-            &self.params,
-            self.dims,
-            [
-                state.usv.surge_m_s,
-                state.usv.sway_m_s,
-                state.usv.yaw_rate_rad_s,
-            ],
-        );
-        let (ad, bd) = discretise(&ac, &bc, self.dt);
+        let nu = [
+            state.usv.surge_m_s,
+            state.usv.sway_m_s,
+            state.usv.yaw_rate_rad_s,
+        ];
+        let models = Models {
+            fine: discrete_fixed(&self.params, self.dims, nu, self.dt),
+            coarse: discrete_fixed(&self.params, self.dims, nu, self.cfg.mpc.coarse_dt_s),
+            fine_steps: self.cfg.mpc.fine_steps,
+        };
         self.a_asm.begin();
         fill_a(
             &mut self.a_asm,
             &self.lay,
             self.dims,
-            &ad,
-            &bd,
+            &models,
             &self.a_pattern,
             &self.b_pattern,
             &self.normals,
@@ -453,7 +494,7 @@ impl TeamMpc {
         self.a_asm.scatter(&mut self.a_nz);
         self.fill_reference(state, reference, &frame);
         self.fill_q();
-        self.fill_b(&ad, &x0, state);
+        self.fill_b(&models.fine.0, state);
 
         let started = Instant::now();
         let updated = self
@@ -499,8 +540,12 @@ impl TeamMpc {
         Ok(&self.out)
     }
 
-    fn initial_state(&self, st: &TeamState, f: &Frame) -> Vec<f64> {
-        let mut x = vec![0.0; self.dims.nx];
+    fn initial_state(&mut self, st: &TeamState, f: &Frame) {
+        let a1 = self.params.uav_a1;
+        let x = &mut self.x0;
+        for v in x.iter_mut() {
+            *v = 0.0;
+        }
         let vo = f.vec_in(st.object_velocity.x, st.object_velocity.y);
         x[ix::VO] = vo[0];
         x[ix::VO + 1] = vo[1];
@@ -515,13 +560,12 @@ impl TeamMpc {
             let pu = f.point_in(u.position);
             let vu = f.vec_in(u.velocity.x, u.velocity.y);
             x[ix::XU] = pu[0];
-            x[ix::UU] = vu[0] / self.params.uav_a1;
+            x[ix::UU] = vu[0] / a1;
             x[ix::YU] = pu[1];
-            x[ix::VU] = vu[1] / self.params.uav_a1;
+            x[ix::VU] = vu[1] / a1;
             x[ix::ZU] = u.position.z;
-            x[ix::WU] = u.velocity.z / self.params.uav_a1;
+            x[ix::WU] = u.velocity.z / a1;
         }
-        x
     }
 
     /// Tether band normals and radii per step, from the previous plan
@@ -547,11 +591,14 @@ impl TeamMpc {
             let mut normal = now;
             let mut dz = dz_now;
             if let Some(p) = &self.prev {
-                let j = k + 1 + self.prev_age;
-                if let (Some(u), Some(o)) = (
-                    p.uav_trajectory.get(j.min(n - 1)),
-                    p.object_prediction.get(j.min(n - 1)),
-                ) {
+                // The previous plan's waypoint nearest to this stage's time.
+                let t = self.times[k] + (self.prev_age + 1) as f64 * self.dt;
+                let j = p
+                    .uav_trajectory
+                    .iter()
+                    .position(|w| w.t_s >= t - 1e-9)
+                    .unwrap_or(n - 1);
+                if let (Some(u), Some(o)) = (p.uav_trajectory.get(j), p.object_prediction.get(j)) {
                     let d = f.vec_in(u.position.x - o.x, u.position.y - o.y);
                     let len = d[0].hypot(d[1]);
                     if len > 0.3 {
@@ -581,7 +628,7 @@ impl TeamMpc {
                 tangent = [r.velocity.x / speed, r.velocity.y / speed];
             }
             let heading = tangent[1].atan2(tangent[0]);
-            let yaw_rate = prev_heading.map_or(0.0, |h| wrap_angle(heading - h) / self.dt);
+            let yaw_rate = prev_heading.map_or(0.0, |h| wrap_angle(heading - h) / self.steps[k]);
             prev_heading = Some(heading);
             let base = k * nx;
             let x = &mut self.ref_buf[base..base + nx];
@@ -628,11 +675,7 @@ impl TeamMpc {
             *v = 0.0;
         }
         for k in 0..lay.n {
-            let terminal = if k + 1 == lay.n {
-                self.cfg.mpc.terminal_factor
-            } else {
-                1.0
-            };
+            let terminal = stage_weight(&self.cfg, &self.steps, k);
             for i in 0..lay.nx {
                 self.q[lay.x(k) + i] =
                     -2.0 * terminal * self.q_diag[i] * self.ref_buf[k * lay.nx + i];
@@ -645,18 +688,16 @@ impl TeamMpc {
         }
     }
 
-    fn fill_b(&mut self, ad: &DMatrix<f64>, x0: &[f64], st: &TeamState) {
+    fn fill_b(&mut self, ad: &nalgebra::SMatrix<f64, 16, 16>, st: &TeamState) {
         let lay = self.lay;
         let m = &self.cfg.mpc;
-        let x0v = DVector::from_column_slice(x0);
-        let ax0 = ad * x0v;
         for v in &mut self.b {
             *v = 0.0;
         }
         for i in 0..lay.nx {
-            self.b[i] = ax0[i];
+            self.b[i] = (0..lay.nx).map(|j| ad[(i, j)] * self.x0[j]).sum();
         }
-        let (umin, umax) = input_bounds(&self.cfg, self.dims);
+        let (umin, umax) = (&self.umin, &self.umax);
         let z_lo = st.object_position.z + self.alt_band.0;
         let z_hi = st.object_position.z + self.alt_band.1;
         let vmax = m.uav_max_speed_m_s / self.params.uav_a1;
@@ -675,16 +716,20 @@ impl TeamMpc {
                 self.b[row + 2] = z_hi;
                 self.b[row + 3] = -z_lo;
                 row += 4;
-                for _ in 0..6 {
-                    self.b[row] = vmax;
-                    row += 1;
-                }
             }
-            self.b[row] = m.usv_max_surge_m_s;
-            self.b[row + 1] = -m.usv_min_surge_m_s;
-            self.b[row + 2] = m.usv_max_yaw_rate_rad_s;
-            self.b[row + 3] = m.usv_max_yaw_rate_rad_s;
-            row += 4;
+            if lay.bounded(k) {
+                if self.dims.with_uav {
+                    for _ in 0..6 {
+                        self.b[row] = vmax;
+                        row += 1;
+                    }
+                }
+                self.b[row] = m.usv_max_surge_m_s;
+                self.b[row + 1] = -m.usv_min_surge_m_s;
+                self.b[row + 2] = m.usv_max_yaw_rate_rad_s;
+                self.b[row + 3] = m.usv_max_yaw_rate_rad_s;
+                row += 4;
+            }
             // Slacks >= 0.
             row += NS;
         }
@@ -693,7 +738,6 @@ impl TeamMpc {
     fn extract(&mut self, f: &Frame, st: &TeamState) {
         let lay = self.lay;
         let z = &self.solver.solution.x;
-        let dt = self.dt;
         let a1 = self.params.uav_a1;
         let mut max_slack: f64 = 0.0;
         self.out.usv_trajectory.clear();
@@ -713,7 +757,7 @@ impl TeamMpc {
                 sy * x[ix::UB] + cy * x[ix::VB],
             ];
             self.out.usv_trajectory.push(UsvWaypoint {
-                t_s: (k + 1) as f64 * dt,
+                t_s: self.times[k],
                 position: f.point_out([x[ix::XB], x[ix::YB]], st.usv.position.z),
                 yaw_rad: wrap_angle(yaw),
                 velocity: EnuVector::new(v[0], v[1], 0.0),
@@ -731,7 +775,7 @@ impl TeamMpc {
                     u[ix::AY] * self.params.uav_b1,
                 ]);
                 self.out.uav_trajectory.push(UavWaypoint {
-                    t_s: (k + 1) as f64 * dt,
+                    t_s: self.times[k],
                     position: f.point_out([x[ix::XU], x[ix::YU]], x[ix::ZU]),
                     velocity: EnuVector::new(vu[0], vu[1], x[ix::WU] * a1),
                     acceleration: EnuVector::new(au[0], au[1], u[ix::AZ] * self.params.uav_b1),
@@ -755,19 +799,25 @@ impl TeamMpc {
     fn fallback(&mut self, st: &TeamState) -> &mut MpcOutput {
         self.prev_age += 1;
         let n = self.lay.n;
+        let elapsed = self.prev_age as f64 * self.dt;
         let shifted = match &self.prev {
-            Some(p) if self.prev_age < n => {
-                let a = self.prev_age;
+            Some(p) if p.usv_trajectory.iter().any(|w| w.t_s > elapsed + 1e-9) => {
                 let mut o = p.clone();
-                o.usv_trajectory.drain(..a.min(o.usv_trajectory.len()));
-                o.uav_trajectory.drain(..a.min(o.uav_trajectory.len()));
+                // Drop what is now in the past, and re-time the rest from now.
+                let gone = o
+                    .usv_trajectory
+                    .iter()
+                    .take_while(|w| w.t_s <= elapsed + 1e-9)
+                    .count();
+                o.usv_trajectory.drain(..gone);
+                o.uav_trajectory.drain(..gone.min(o.uav_trajectory.len()));
                 o.object_prediction
-                    .drain(..a.min(o.object_prediction.len()));
+                    .drain(..gone.min(o.object_prediction.len()));
                 for w in &mut o.usv_trajectory {
-                    w.t_s -= a as f64 * self.dt;
+                    w.t_s -= elapsed;
                 }
                 for w in &mut o.uav_trajectory {
-                    w.t_s -= a as f64 * self.dt;
+                    w.t_s -= elapsed;
                 }
                 o.thrust = o
                     .usv_trajectory
@@ -942,14 +992,46 @@ fn band_radius(cfg: &Config, dz: f64) -> f64 {
     (l * l - dz * dz).sqrt()
 }
 
-fn build_p(lay: &Layout, q: &[f64], r: &[f64], w: &[f64], cfg: &Config) -> CscMatrix<f64> {
+/// Stage cost weight: proportional to the time the stage covers, times the
+/// terminal factor at the end.
+fn stage_weight(cfg: &Config, steps: &[f64], k: usize) -> f64 {
+    let t = steps[k] / cfg.mpc.dt_s;
+    if k + 1 == steps.len() {
+        t * cfg.mpc.terminal_factor
+    } else {
+        t
+    }
+}
+
+/// Discrete models for the fine and the coarse stages.
+struct Models {
+    fine: DiscreteModel,
+    coarse: DiscreteModel,
+    fine_steps: usize,
+}
+
+impl Models {
+    fn at(&self, k: usize) -> (&nalgebra::SMatrix<f64, 16, 16>, &nalgebra::SMatrix<f64, 16, 5>) {
+        let m = if k < self.fine_steps {
+            &self.fine
+        } else {
+            &self.coarse
+        };
+        (&m.0, &m.1)
+    }
+}
+
+fn build_p(
+    lay: &Layout,
+    q: &[f64],
+    r: &[f64],
+    w: &[f64],
+    cfg: &Config,
+    steps: &[f64],
+) -> CscMatrix<f64> {
     let mut asm = Assembler::new(lay.vars, lay.vars);
     for k in 0..lay.n {
-        let terminal = if k + 1 == lay.n {
-            cfg.mpc.terminal_factor
-        } else {
-            1.0
-        };
+        let terminal = stage_weight(cfg, steps, k);
         let later = if k + 1 < lay.n { 1.0 } else { 0.0 };
         for j in 0..lay.nu {
             let c = lay.u(k) + j;
@@ -975,8 +1057,7 @@ fn fill_a(
     asm: &mut Assembler,
     lay: &Layout,
     dims: Dims,
-    ad: &DMatrix<f64>,
-    bd: &DMatrix<f64>,
+    models: &Models,
     a_pattern: &[(usize, usize)],
     b_pattern: &[(usize, usize)],
     normals: &[[f64; 2]],
@@ -984,6 +1065,7 @@ fn fill_a(
     let nx = lay.nx;
     let mut row = 0;
     for k in 0..lay.n {
+        let (ad, bd) = models.at(k);
         for i in 0..nx {
             asm.push(row + i, lay.x(k) + i, 1.0);
         }
@@ -1020,19 +1102,15 @@ fn fill_a(
                 asm.push(row, s + 1, -1.0);
                 row += 1;
             }
-            for v in [ix::UU, ix::VU, ix::WU] {
+        }
+        if lay.bounded(k) {
+            let uav: &[usize] = if dims.with_uav { &[ix::UU, ix::VU, ix::WU] } else { &[] };
+            for &v in uav.iter().chain(&[ix::UB, ix::RB]) {
                 for sign in [1.0, -1.0] {
                     asm.push(row, x + v, sign);
                     asm.push(row, s + 1, -1.0);
                     row += 1;
                 }
-            }
-        }
-        for v in [ix::UB, ix::RB] {
-            for sign in [1.0, -1.0] {
-                asm.push(row, x + v, sign);
-                asm.push(row, s + 1, -1.0);
-                row += 1;
             }
         }
         for i in 0..NS {

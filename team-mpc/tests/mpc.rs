@@ -141,10 +141,10 @@ fn displaced_object_is_brought_back_in_the_linear_model() {
     }
 }
 
-fn moving_reference(n: usize, dt: f64) -> Vec<ReferencePoint> {
-    (1..=n)
-        .map(|k| {
-            let t = k as f64 * dt;
+fn moving_reference(times: &[f64]) -> Vec<ReferencePoint> {
+    times
+        .iter()
+        .map(|&t| {
             // A left turn at 1 m/s on a 20 m radius, starting east from the origin.
             let a = t / 20.0;
             ReferencePoint {
@@ -160,7 +160,7 @@ fn plans_respect_hard_bounds_and_the_tether_band_up_to_slack() {
     let cfg = Config::default();
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
     let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.5, 2.3]));
-    let reference = moving_reference(mpc.horizon(), cfg.mpc.dt_s);
+    let reference = moving_reference(mpc.stage_times());
     let out = mpc
         .solve(&plant.state(), &reference)
         .expect("solve")

@@ -1,0 +1,343 @@
+//! `bench mpc`: one fixed sequence of QPs from a closed-loop run, replayed
+//! through our solver path and exported for OSQP (PyPI `osqp`), both compared
+//! with a tight clarabel solve of the identical problems.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+use config::Config;
+use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
+use serde::Serialize;
+use sim_backend::{InitialState, Presence, Sim, World};
+use team_mpc::{ReferencePoint, TeamMpc, TeamState, UavKinematics, UsvState, THRUST_UNIT_N};
+
+use crate::alloc_count::allocations;
+
+#[derive(Debug, Args)]
+pub struct MpcBenchArgs {
+    /// Steps in the MPC horizon.
+    #[arg(long, default_value_t = 40)]
+    horizon: usize,
+    /// Control ticks (10 Hz) recorded from the closed-loop run.
+    #[arg(long, default_value_t = 600)]
+    ticks: usize,
+    /// Python with the `osqp` package (default: .venv-bench/bin/python, made by scripts/bench-setup).
+    #[arg(long)]
+    python: Option<PathBuf>,
+    /// Skip OSQP (ours only).
+    #[arg(long)]
+    no_osqp: bool,
+    /// Skip the tight reference solves (no first-input comparison).
+    #[arg(long)]
+    no_tight: bool,
+    /// Where the exported QPs go.
+    #[arg(long, default_value = "target/bench-mpc")]
+    dir: PathBuf,
+    #[arg(long)]
+    json: bool,
+}
+
+/// The paper's circle: radius 20 m about the origin from (0, -20), counter-clockwise, 1 m/s.
+fn circle(t: f64) -> ReferencePoint {
+    let a = -std::f64::consts::FRAC_PI_2 + t / 20.0;
+    ReferencePoint {
+        position: EnuPoint::new(20.0 * a.cos(), 20.0 * a.sin(), 0.0),
+        velocity: EnuVector::new(-a.sin(), a.cos(), 0.0),
+    }
+}
+
+fn team_state(w: &World) -> TeamState {
+    let p = w.usv_pose();
+    TeamState {
+        object_position: w.object_position(),
+        object_velocity: w.object_velocity(),
+        usv: UsvState {
+            position: EnuPoint::new(p.x_m, p.y_m, 0.0),
+            yaw_rad: p.yaw_rad,
+            surge_m_s: p.u_m_s,
+            sway_m_s: p.v_m_s,
+            yaw_rate_rad_s: p.r_rad_s,
+        },
+        uav: Some(UavKinematics {
+            position: w.uav_position(),
+            velocity: w.uav_velocity(),
+        }),
+    }
+}
+
+/// A crude closed loop on ground truth (the mission loop of issue 4 is not
+/// built yet): the MPC's first thrust straight to the thrusters, its first
+/// UAV waypoint as the setpoint. It only has to produce realistic QPs.
+fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<ReferencePoint>)>> {
+    let start = circle(0.0);
+    let init = InitialState::towing(cfg, start.position, 0.0, 2.3, 0.05);
+    let sim = Sim::new(World::new(cfg, Presence::ALL, &init).map_err(anyhow::Error::new)?);
+    let mut uav = sim.uav();
+    let mut thrusters = sim.thrusters();
+    let limits = thrusters.limits();
+    let hold = sim.world().uav_position();
+    for _ in 0..30 {
+        uav.send_setpoint(&UavSetpoint {
+            position: hold,
+            velocity: None,
+            acceleration: None,
+            yaw_rad: None,
+        })?;
+        sim.world().run_for(0.05);
+    }
+    uav.request_offboard()?;
+    let mut mpc = TeamMpc::new(cfg, true)?;
+    let dt = cfg.mpc.dt_s;
+    let mut out = Vec::with_capacity(ticks);
+    for k in 0..ticks {
+        let t = k as f64 * dt;
+        let state = team_state(&sim.world());
+        let reference: Vec<ReferencePoint> =
+            mpc.stage_times().iter().map(|&s| circle(t + s)).collect();
+        let plan = mpc.solve(&state, &reference)?;
+        let thrust = ThrustCommand {
+            port_n: limits.clamp(plan.thrust.port_n),
+            starboard_n: limits.clamp(plan.thrust.starboard_n),
+        };
+        let wp = plan.uav_trajectory.first().copied();
+        thrusters.set_thrust(thrust)?;
+        if let Some(wp) = wp {
+            uav.send_setpoint(&UavSetpoint {
+                position: wp.position,
+                velocity: Some(wp.velocity),
+                acceleration: Some(wp.acceleration),
+                yaw_rad: None,
+            })?;
+        }
+        sim.world().run_for(dt);
+        out.push((state, reference));
+    }
+    Ok(out)
+}
+
+#[derive(Debug, Serialize)]
+struct Timing {
+    median_us: f64,
+    p99_us: f64,
+    max_us: f64,
+}
+
+fn timing(mut v: Vec<f64>) -> Timing {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() as f64 - 1.0) * q).round() as usize];
+    Timing {
+        median_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+    }
+}
+
+
+#[derive(Debug, Serialize)]
+struct Ours {
+    median_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    iterations_median: u32,
+    iterations_max: u32,
+    solver_only_median_us: f64,
+    fallbacks: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    horizon: usize,
+    qps: usize,
+    variables: usize,
+    constraints: usize,
+    ours: Ours,
+    osqp: Option<serde_json::Value>,
+    allocations_per_tick: f64,
+    max_first_input_diff: serde_json::Value,
+}
+
+fn first_input_diff(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let mut t: f64 = 0.0;
+    let mut acc: f64 = 0.0;
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        if i < 2 {
+            t = t.max((x - y).abs() * THRUST_UNIT_N);
+        } else {
+            acc = acc.max((x - y).abs());
+        }
+    }
+    (t, acc)
+}
+
+pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
+    let mut cfg = cfg.clone();
+    cfg.mpc.horizon = a.horizon;
+    cfg.validate()
+        .map_err(|p| anyhow::anyhow!("{}", p.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")))?;
+    let recorded = record(&cfg, a.ticks)?;
+    std::fs::create_dir_all(&a.dir)?;
+
+    // Replay through our path: the same calls, in the same order, from a fresh MPC.
+    let mut mpc = TeamMpc::new(&cfg, true)?;
+    let mut wall = Vec::with_capacity(recorded.len());
+    let mut solver_only = Vec::with_capacity(recorded.len());
+    let mut iters = Vec::with_capacity(recorded.len());
+    let mut ours_first = Vec::with_capacity(recorded.len());
+    let mut tight_first = Vec::with_capacity(recorded.len());
+    let mut allocs = 0_u64;
+    let mut qp_file = std::io::BufWriter::new(std::fs::File::create(a.dir.join("qps.f64"))?);
+    let mut header = None;
+    for (state, reference) in &recorded {
+        let before = allocations();
+        let t = Instant::now();
+        let out = mpc.solve(state, reference)?;
+        let dt_us = t.elapsed().as_secs_f64() * 1e6;
+        allocs += allocations() - before;
+        wall.push(dt_us);
+        solver_only.push(out.solve_time_us);
+        iters.push(out.iterations);
+        let snap = mpc.snapshot();
+        let (off, len) = snap.first_input;
+        ours_first.push(mpc_first_input(&mpc, off, len));
+        if a.no_tight {
+            tight_first.push(ours_first.last().cloned().unwrap_or_default());
+        } else {
+            tight_first.push(tight_solve(&snap)?.get(off..off + len).map(<[f64]>::to_vec).unwrap_or_default());
+        }
+        if header.is_none() {
+            header = Some(serde_json::json!({
+                "n": snap.n, "m": snap.b.len(), "m_eq": snap.m_eq,
+                "first_input": [off, len],
+                "P": {"indptr": snap.p.colptr, "indices": snap.p.rowval, "data": snap.p.nzval},
+                "A": {"indptr": snap.a.colptr, "indices": snap.a.rowval},
+                "a_nnz": snap.a.nzval.len(),
+            }));
+        }
+        for v in snap.a.nzval.iter().chain(&snap.q).chain(&snap.b) {
+            qp_file.write_all(&v.to_le_bytes())?;
+        }
+    }
+    qp_file.flush()?;
+    let header = header.context("no QP recorded")?;
+    let (n_vars, n_rows) = (
+        header["n"].as_u64().unwrap_or(0) as usize,
+        header["m"].as_u64().unwrap_or(0) as usize,
+    );
+    std::fs::write(a.dir.join("header.json"), serde_json::to_vec(&header)?)?;
+
+    let mut d_ours = (0.0_f64, 0.0_f64);
+    for (o, t) in ours_first.iter().zip(&tight_first) {
+        let d = first_input_diff(o, t);
+        d_ours = (d_ours.0.max(d.0), d_ours.1.max(d.1));
+    }
+    let mut osqp = None;
+    let mut d_osqp = None;
+    if !a.no_osqp {
+        let (report, firsts) = run_osqp(&a.dir, a.python.as_deref(), recorded.len())?;
+        let mut d = (0.0_f64, 0.0_f64);
+        for (o, t) in firsts.iter().zip(&tight_first) {
+            let x = first_input_diff(o, t);
+            d = (d.0.max(x.0), d.1.max(x.1));
+        }
+        d_osqp = Some(d);
+        osqp = Some(report);
+    }
+    iters.sort_unstable();
+    let tw = timing(wall);
+    let ts = timing(solver_only);
+    let stats = mpc.stats();
+    let report = Report {
+        horizon: a.horizon,
+        qps: recorded.len(),
+        variables: n_vars,
+        constraints: n_rows,
+        ours: Ours {
+            median_us: tw.median_us,
+            p99_us: tw.p99_us,
+            max_us: tw.max_us,
+            iterations_median: iters[iters.len() / 2],
+            iterations_max: iters[iters.len() - 1],
+            solver_only_median_us: ts.median_us,
+            fallbacks: stats.shifted_fallbacks + stats.safe_fallbacks,
+        },
+        osqp,
+        allocations_per_tick: allocs as f64 / recorded.len() as f64,
+        max_first_input_diff: serde_json::json!({
+            "against": "clarabel 1e-10 with iterative refinement, same QPs",
+            "ours": {"thrust_n": d_ours.0, "uav_acceleration_m_s2": d_ours.1},
+            "osqp": d_osqp.map(|d| serde_json::json!({"thrust_n": d.0, "uav_acceleration_m_s2": d.1})),
+        }),
+    };
+    let _ = a.json;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+fn mpc_first_input(mpc: &TeamMpc, off: usize, len: usize) -> Vec<f64> {
+    mpc.last_solution().get(off..off + len).map(<[f64]>::to_vec).unwrap_or_default()
+}
+
+fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<Vec<f64>> {
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(300)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .tol_ktratio(1e-8)
+        .iterative_refinement_enable(true)
+        .build()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let cones = [
+        SupportedConeT::ZeroConeT(s.m_eq),
+        SupportedConeT::NonnegativeConeT(s.b.len() - s.m_eq),
+    ];
+    let mut solver = DefaultSolver::new(&s.p, &s.q, &s.a, &s.b, &cones, settings)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    solver.solve();
+    Ok(solver.solution.x.clone())
+}
+
+fn run_osqp(
+    dir: &Path,
+    python: Option<&Path>,
+    count: usize,
+) -> anyhow::Result<(serde_json::Value, Vec<Vec<f64>>)> {
+    let py = python
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from(".venv-bench/bin/python"));
+    if !py.exists() {
+        bail!(
+            "{} not found: run scripts/bench-setup (a venv with PyPI's osqp), or pass --python, or --no-osqp",
+            py.display()
+        );
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/osqp_replay.py");
+    let out = std::process::Command::new(&py)
+        .arg(&script)
+        .arg(dir)
+        .arg(count.to_string())
+        .output()
+        .with_context(|| format!("running {}", script.display()))?;
+    if !out.status.success() {
+        bail!("osqp replay failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let firsts = v["first_inputs"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|r| r.as_array().map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default())
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut report = v;
+    if let Some(o) = report.as_object_mut() {
+        o.remove("first_inputs");
+    }
+    Ok((report, firsts))
+}
