@@ -128,14 +128,17 @@ struct Timing {
 
 fn timing(mut v: Vec<f64>) -> Timing {
     v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() as f64 - 1.0) * q).round() as usize];
+    // Nearest-rank percentile.
+    let at = |per_mille: usize| {
+        let i = (v.len().saturating_sub(1) * per_mille + 500) / 1000;
+        v.get(i).copied().unwrap_or(f64::NAN)
+    };
     Timing {
-        median_us: at(0.5),
-        p99_us: at(0.99),
-        max_us: at(1.0),
+        median_us: at(500),
+        p99_us: at(990),
+        max_us: at(1000),
     }
 }
-
 
 #[derive(Debug, Serialize)]
 struct Ours {
@@ -152,8 +155,8 @@ struct Ours {
 struct Report {
     horizon: usize,
     qps: usize,
-    variables: usize,
-    constraints: usize,
+    variables: serde_json::Value,
+    constraints: serde_json::Value,
     ours: Ours,
     osqp: Option<serde_json::Value>,
     allocations_per_tick: f64,
@@ -176,8 +179,15 @@ fn first_input_diff(a: &[f64], b: &[f64]) -> (f64, f64) {
 pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let mut cfg = cfg.clone();
     cfg.mpc.horizon = a.horizon;
-    cfg.validate()
-        .map_err(|p| anyhow::anyhow!("{}", p.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("; ")))?;
+    cfg.validate().map_err(|p| {
+        anyhow::anyhow!(
+            "{}",
+            p.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join("; ")
+        )
+    })?;
     let recorded = record(&cfg, a.ticks)?;
     std::fs::create_dir_all(&a.dir)?;
 
@@ -206,7 +216,12 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         if a.no_tight {
             tight_first.push(ours_first.last().cloned().unwrap_or_default());
         } else {
-            tight_first.push(tight_solve(&snap)?.get(off..off + len).map(<[f64]>::to_vec).unwrap_or_default());
+            tight_first.push(
+                tight_solve(&snap)?
+                    .get(off..off + len)
+                    .map(<[f64]>::to_vec)
+                    .unwrap_or_default(),
+            );
         }
         if header.is_none() {
             header = Some(serde_json::json!({
@@ -223,10 +238,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     }
     qp_file.flush()?;
     let header = header.context("no QP recorded")?;
-    let (n_vars, n_rows) = (
-        header["n"].as_u64().unwrap_or(0) as usize,
-        header["m"].as_u64().unwrap_or(0) as usize,
-    );
+    let (n_vars, n_rows) = (header["n"].clone(), header["m"].clone());
     std::fs::write(a.dir.join("header.json"), serde_json::to_vec(&header)?)?;
 
     let mut d_ours = (0.0_f64, 0.0_f64);
@@ -278,7 +290,10 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
 }
 
 fn mpc_first_input(mpc: &TeamMpc, off: usize, len: usize) -> Vec<f64> {
-    mpc.last_solution().get(off..off + len).map(<[f64]>::to_vec).unwrap_or_default()
+    mpc.last_solution()
+        .get(off..off + len)
+        .map(<[f64]>::to_vec)
+        .unwrap_or_default()
 }
 
 fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<Vec<f64>> {
@@ -324,14 +339,21 @@ fn run_osqp(
         .output()
         .with_context(|| format!("running {}", script.display()))?;
     if !out.status.success() {
-        bail!("osqp replay failed: {}", String::from_utf8_lossy(&out.stderr));
+        bail!(
+            "osqp replay failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
     let firsts = v["first_inputs"]
         .as_array()
         .map(|a| {
             a.iter()
-                .map(|r| r.as_array().map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default())
+                .map(|r| {
+                    r.as_array()
+                        .map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect())
+                        .unwrap_or_default()
+                })
                 .collect()
         })
         .unwrap_or_default();

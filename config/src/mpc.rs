@@ -168,7 +168,9 @@ impl MpcConfig {
             "an integer in [1, horizon]",
         );
         c.require(
-            self.coarse_dt_s.is_finite() && self.coarse_dt_s >= self.dt_s && self.coarse_dt_s <= 2.0,
+            self.coarse_dt_s.is_finite()
+                && self.coarse_dt_s >= self.dt_s
+                && self.coarse_dt_s <= 2.0,
             "coarse_dt_s",
             self.coarse_dt_s,
             "in [dt_s, 2.0]",

@@ -79,9 +79,14 @@ pub struct Path {
 /// What to build a path from: pieces relative to the end of the previous one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Piece {
-    Line { length_m: f64 },
+    Line {
+        length_m: f64,
+    },
     /// Positive `angle_rad` turns left.
-    Arc { radius_m: f64, angle_rad: f64 },
+    Arc {
+        radius_m: f64,
+        angle_rad: f64,
+    },
 }
 
 impl Path {
@@ -144,7 +149,11 @@ impl Path {
                     // Tangent length of the fillet: what is left of this leg, half the next.
                     let want = turn_radius_m * (delta.abs() / 2.0).tan();
                     let t = want.min((leg - cut_in).max(0.0)).min(0.5 * next);
-                    let r = if want > 0.0 { turn_radius_m * t / want } else { 0.0 };
+                    let r = if want > 0.0 {
+                        turn_radius_m * t / want
+                    } else {
+                        0.0
+                    };
                     cut_out = t;
                     if r > 1e-9 {
                         turn = Some((r, delta, t));
@@ -259,7 +268,14 @@ mod tests {
     #[test]
     fn the_papers_circle_goes_round_counter_clockwise() {
         // From (0, -20) heading east, a left turn of radius 20: centre at the origin.
-        let p = Path::from_pieces([0.0, -20.0], 0.0, &[Piece::Arc { radius_m: 20.0, angle_rad: TAU }]);
+        let p = Path::from_pieces(
+            [0.0, -20.0],
+            0.0,
+            &[Piece::Arc {
+                radius_m: 20.0,
+                angle_rad: TAU,
+            }],
+        );
         assert!((p.length_m() - TAU * 20.0).abs() < 1e-9);
         let (q, t) = p.at(0.25 * TAU * 20.0).expect("on path");
         assert!(close(q, [20.0, 0.0]), "{q:?}");
@@ -275,9 +291,15 @@ mod tests {
             0.3,
             &[
                 Piece::Line { length_m: 10.0 },
-                Piece::Arc { radius_m: 5.0, angle_rad: -FRAC_PI_2 },
+                Piece::Arc {
+                    radius_m: 5.0,
+                    angle_rad: -FRAC_PI_2,
+                },
                 Piece::Line { length_m: 3.0 },
-                Piece::Arc { radius_m: 8.0, angle_rad: PI },
+                Piece::Arc {
+                    radius_m: 8.0,
+                    angle_rad: PI,
+                },
             ],
         );
         let mut s = 0.0;

@@ -11,7 +11,9 @@ use hal::frame::wrap_angle;
 use hal::{EnuPoint, EnuVector, ThrustCommand};
 use nalgebra::DMatrix;
 
-use crate::model::{continuous, discrete_fixed, discretise, ix, DiscreteModel, Dims, ModelParams, THRUST_UNIT_N};
+use crate::model::{
+    continuous, discrete_fixed, discretise, ix, Dims, DiscreteModel, ModelParams, THRUST_UNIT_N,
+};
 use crate::sparse::Assembler;
 
 /// The USV as the MPC sees it.
@@ -333,7 +335,13 @@ impl TeamMpc {
         let lay = Layout::new(dims, n, cfg.mpc.state_bounds_every);
         let dt = cfg.mpc.dt_s;
         let steps: Vec<f64> = (0..n)
-            .map(|k| if k < cfg.mpc.fine_steps { dt } else { cfg.mpc.coarse_dt_s })
+            .map(|k| {
+                if k < cfg.mpc.fine_steps {
+                    dt
+                } else {
+                    cfg.mpc.coarse_dt_s
+                }
+            })
             .collect();
         let times: Vec<f64> = steps
             .iter()
@@ -360,7 +368,15 @@ impl TeamMpc {
         let mut mpc_normals = vec![[-1.0, 0.0]; n];
         let radii = vec![band_radius(cfg, 0.5 * (alt_band.0 + alt_band.1)); n];
         let mut a_asm = Assembler::new(lay.rows, lay.vars);
-        fill_a(&mut a_asm, &lay, dims, &models, &a_pattern, &b_pattern, &mpc_normals);
+        fill_a(
+            &mut a_asm,
+            &lay,
+            dims,
+            &models,
+            &a_pattern,
+            &b_pattern,
+            &mpc_normals,
+        );
         let a_csc = a_asm.build();
         let a_nz = a_csc.nzval.clone();
         let q = vec![0.0; lay.vars];
@@ -1011,7 +1027,13 @@ struct Models {
 }
 
 impl Models {
-    fn at(&self, k: usize) -> (&nalgebra::SMatrix<f64, 16, 16>, &nalgebra::SMatrix<f64, 16, 5>) {
+    fn at(
+        &self,
+        k: usize,
+    ) -> (
+        &nalgebra::SMatrix<f64, 16, 16>,
+        &nalgebra::SMatrix<f64, 16, 5>,
+    ) {
         let m = if k < self.fine_steps {
             &self.fine
         } else {
@@ -1104,7 +1126,11 @@ fn fill_a(
             }
         }
         if lay.bounded(k) {
-            let uav: &[usize] = if dims.with_uav { &[ix::UU, ix::VU, ix::WU] } else { &[] };
+            let uav: &[usize] = if dims.with_uav {
+                &[ix::UU, ix::VU, ix::WU]
+            } else {
+                &[]
+            };
             for &v in uav.iter().chain(&[ix::UB, ix::RB]) {
                 for sign in [1.0, -1.0] {
                     asm.push(row, x + v, sign);
