@@ -43,10 +43,19 @@ pub struct MpcBenchArgs {
 
 /// The paper's circle: radius 20 m about the origin from (0, -20), counter-clockwise, 1 m/s.
 fn circle(t: f64) -> ReferencePoint {
-    let a = -std::f64::consts::FRAC_PI_2 + t / 20.0;
+    let at = |t: f64| {
+        let a = -std::f64::consts::FRAC_PI_2 + t / 20.0;
+        (
+            EnuPoint::new(20.0 * a.cos(), 20.0 * a.sin(), 0.0),
+            EnuVector::new(-a.sin(), a.cos(), 0.0),
+        )
+    };
+    let (position, velocity) = at(t);
+    // The boat's place, as the mission loop gives it: 6.45 m further on.
     ReferencePoint {
-        position: EnuPoint::new(20.0 * a.cos(), 20.0 * a.sin(), 0.0),
-        velocity: EnuVector::new(-a.sin(), a.cos(), 0.0),
+        position,
+        velocity,
+        ahead: Some(at(t + 6.45)),
     }
 }
 

@@ -5,6 +5,7 @@ mod alloc_count;
 mod bench;
 mod bench_mpc;
 mod plot;
+mod sim;
 mod tow;
 
 use std::path::PathBuf;
@@ -32,8 +33,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// One mission on the simulated team (the default: the paper's circle).
+    Sim(sim::SimArgs),
     /// Scripted open-loop tow: the boat at constant thrust, the UAV holding a
-    /// point on its tether circle behind the object (the default).
+    /// point on its tether circle behind the object.
     Tow(tow::TowArgs),
     /// Configuration helpers.
     Config(ConfigArgs),
@@ -78,7 +81,8 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let cfg = load_config(&cli.config)?;
-    match cli.command.unwrap_or(Command::Tow(tow::TowArgs::default())) {
+    match cli.command.unwrap_or(Command::Sim(sim::SimArgs::default())) {
+        Command::Sim(args) => sim::run(&cfg, &args),
         Command::Tow(args) => tow::run(&cfg, &args),
         Command::Config(a) => {
             if a.print_default {

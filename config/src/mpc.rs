@@ -86,6 +86,9 @@ pub struct MpcConfig {
     pub weight_uav_jerk: f64,
     /// Terminal weight as a multiple of the stage weight.
     pub terminal_factor: f64,
+    /// Line-of-sight look-ahead for the robots' reference heading, m (0: the
+    /// path's tangent, as the paper). *Assumed*, tuned on the circle.
+    pub los_lookahead_m: f64,
     /// Half-width of the UAV's tether band, m (the paper's epsilon).
     pub tether_band_m: f64,
     /// Largest UAV acceleration command per axis, m/s^2.
@@ -135,6 +138,7 @@ impl Default for MpcConfig {
             weight_thrust_rate: 0.5,
             weight_uav_jerk: 0.5,
             terminal_factor: 10.0,
+            los_lookahead_m: 8.0,
             tether_band_m: 0.3,
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
@@ -199,6 +203,7 @@ impl MpcConfig {
         c.non_negative("weight_thrust_rate", self.weight_thrust_rate);
         c.non_negative("weight_uav_jerk", self.weight_uav_jerk);
         c.non_negative("terminal_factor", self.terminal_factor);
+        c.between("los_lookahead_m", self.los_lookahead_m, 0.0, 100.0);
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);
         c.positive("uav_max_speed_m_s", self.uav_max_speed_m_s);

@@ -1,11 +1,16 @@
-//! Missions: paths of lines and arcs and the object's reference along them.
-//!
-//! Built so far: [`path`]. Not built yet (issue 4): mission files, the USV
-//! reference controller, the team loop.
+//! Missions: files, paths of lines and arcs, the object's reference, the USV
+//! reference controller and the team loop.
 //!
 //! Architecture invariant: generic over the `hal` traits; never names
-//! `sim-backend` or `drivers`.
+//! `sim-backend` or `drivers`. The state it is given comes from whoever runs
+//! it (ground truth in simulation today; the estimators of issue 7 later).
 
+pub mod file;
 pub mod path;
+pub mod team_loop;
+pub mod usv_control;
 
+pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
+pub use team_loop::{Event, LoopError, Mode, TeamLoop, TickReport};
+pub use usv_control::{UsvControlGains, UsvController, UsvSetpoint};

@@ -235,6 +235,23 @@ impl Reference {
         }
     }
 
+    /// As [`Reference::at`], but past the end it goes on straight along the
+    /// last direction at speed (where the boat leads the object at the end).
+    pub fn at_extended(&self, t_s: f64) -> ReferenceSample {
+        let s = self.speed_m_s * t_s.max(0.0);
+        let over = s - self.path.length_m();
+        let end = self.at(t_s);
+        if over <= 0.0 {
+            return end;
+        }
+        let (sn, cs) = end.heading_rad.sin_cos();
+        ReferenceSample {
+            position: EnuPoint::new(end.position.x + over * cs, end.position.y + over * sn, 0.0),
+            velocity: EnuVector::new(self.speed_m_s * cs, self.speed_m_s * sn, 0.0),
+            heading_rad: end.heading_rad,
+        }
+    }
+
     pub fn at(&self, t_s: f64) -> ReferenceSample {
         let s = self.speed_m_s * t_s.max(0.0);
         let moving = s < self.path.length_m();

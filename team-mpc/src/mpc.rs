@@ -47,6 +47,9 @@ pub struct TeamState {
 pub struct ReferencePoint {
     pub position: EnuPoint,
     pub velocity: EnuVector,
+    /// The path a boat-to-object distance further on (position, velocity):
+    /// where the boat should be. `None`: that distance straight ahead.
+    pub ahead: Option<(EnuPoint, EnuVector)>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -470,9 +473,11 @@ impl TeamMpc {
     ) -> Result<&MpcOutput, MpcError> {
         check_state(state)?;
         if reference.is_empty()
-            || reference
-                .iter()
-                .any(|r| !(r.position.is_finite() && r.velocity.is_finite()))
+            || reference.iter().any(|r| {
+                !(r.position.is_finite()
+                    && r.velocity.is_finite()
+                    && r.ahead.is_none_or(|(p, v)| p.is_finite() && v.is_finite()))
+            })
         {
             return Err(MpcError::InvalidReference);
         }
@@ -636,14 +641,49 @@ impl TeamMpc {
         // Where the reference stands still, keep the boat's heading (the
         // direction from the object to the boat flips as the boat moves past).
         let mut tangent = [f.c, f.s];
+        // Line of sight: the boat heads for a point `los_lookahead_m` down its
+        // path from its sideways offset (pure pursuit), and the UAV's station
+        // turns with the object's own offset. In the paper's model the boat
+        // cannot pull sideways within a horizon, so without this a lateral
+        // error never closes.
+        let la = self.cfg.mpc.los_lookahead_m;
+        let los = |target: EnuPoint, v: EnuVector, from: EnuPoint| {
+            let speed = v.horizontal_norm();
+            if speed > 1e-3 && la > 0.0 {
+                let left = [-v.y / speed, v.x / speed];
+                let lateral = (target.x - from.x) * left[0] + (target.y - from.y) * left[1];
+                (lateral / la).atan()
+            } else {
+                0.0
+            }
+        };
+        let r0 = reference[0];
+        let los_object = los(r0.position, r0.velocity, st.object_position);
+        let los_boat = match r0.ahead {
+            Some((p, v)) => los(p, v, st.usv.position),
+            None => los_object,
+        };
+        let rotate = |v: [f64; 2], a: f64| {
+            let (s, c) = a.sin_cos();
+            [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+        };
+        let mut boat_tangent = tangent;
         let mut prev_heading: Option<f64> = None;
         for k in 0..self.lay.n {
             let r = reference[k.min(reference.len() - 1)];
             let speed = r.velocity.horizontal_norm();
             if speed > 1e-3 {
-                tangent = [r.velocity.x / speed, r.velocity.y / speed];
+                let t = [r.velocity.x / speed, r.velocity.y / speed];
+                tangent = rotate(t, los_object);
+                boat_tangent = match r.ahead {
+                    Some((_, v)) if v.horizontal_norm() > 1e-3 => {
+                        let n = v.horizontal_norm();
+                        rotate([v.x / n, v.y / n], los_boat)
+                    }
+                    _ => rotate(t, los_boat),
+                };
             }
-            let heading = tangent[1].atan2(tangent[0]);
+            let heading = boat_tangent[1].atan2(boat_tangent[0]);
             let yaw_rate = prev_heading.map_or(0.0, |h| wrap_angle(heading - h) / self.steps[k]);
             prev_heading = Some(heading);
             let base = k * nx;
@@ -654,10 +694,13 @@ impl TeamMpc {
             x[ix::PO + 1] = po[1];
             x[ix::VO] = vo[0];
             x[ix::VO + 1] = vo[1];
-            let pb = f.point_in(EnuPoint::new(
-                r.position.x + l_usv * tangent[0],
-                r.position.y + l_usv * tangent[1],
-                0.0,
+            let pb = f.point_in(r.ahead.map_or(
+                EnuPoint::new(
+                    r.position.x + l_usv * tangent[0],
+                    r.position.y + l_usv * tangent[1],
+                    0.0,
+                ),
+                |(p, _)| p,
             ));
             x[ix::XB] = pb[0];
             x[ix::YB] = pb[1];

@@ -105,6 +105,7 @@ fn fixed_reference(n: usize) -> Vec<ReferencePoint> {
         ReferencePoint {
             position: EnuPoint::new(0.0, 0.0, 0.0),
             velocity: EnuVector::zero(),
+            ahead: None,
         };
         n
     ]
@@ -150,6 +151,7 @@ fn moving_reference(times: &[f64]) -> Vec<ReferencePoint> {
             ReferencePoint {
                 position: EnuPoint::new(20.0 * a.sin(), 20.0 - 20.0 * a.cos(), 0.0),
                 velocity: EnuVector::new(a.cos(), a.sin(), 0.0),
+                ahead: None,
             }
         })
         .collect()
@@ -271,6 +273,7 @@ fn nan_state_is_an_error_not_a_panic() {
     let bad_ref = vec![ReferencePoint {
         position: EnuPoint::new(f64::NAN, 0.0, 0.0),
         velocity: EnuVector::zero(),
+        ahead: None,
     }];
     assert!(matches!(
         mpc.solve(&plant.state(), &bad_ref),

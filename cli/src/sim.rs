@@ -1,0 +1,187 @@
+//! `tether-team sim`: one mission on the simulated team, with the paper's
+//! figures, plots, the MCAP log and a summary.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use config::Config;
+use mission::{Mission, Mode};
+use runner::{run_mission, RunOptions, RunResult};
+
+use crate::plot;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Default)]
+pub enum ModeArg {
+    #[default]
+    Team,
+    UsvOnly,
+}
+
+impl From<ModeArg> for Mode {
+    fn from(m: ModeArg) -> Mode {
+        match m {
+            ModeArg::Team => Mode::Team,
+            ModeArg::UsvOnly => Mode::UsvOnly,
+        }
+    }
+}
+
+#[derive(Debug, Args, Clone, Default)]
+pub struct SimArgs {
+    /// Mission file (TOML); the paper's circle when absent.
+    pub mission: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = ModeArg::Team)]
+    pub mode: ModeArg,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory: run.mcap, plots, summary.json.
+    #[arg(long, default_value = "out/sim")]
+    pub out: PathBuf,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
+    let mission = match &a.mission {
+        Some(p) => Mission::load(p)?,
+        None => Mission::paper_circle(),
+    };
+    let out = if a.out.as_os_str().is_empty() {
+        PathBuf::from("out/sim")
+    } else {
+        a.out.clone()
+    };
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut opts = RunOptions::new(a.mode.into(), a.seed);
+    opts.log_path = Some(out.join("run.mcap"));
+    if !a.json {
+        eprintln!(
+            "running {} ({}, seed {}) ...",
+            mission.name,
+            Mode::from(a.mode).name(),
+            a.seed
+        );
+    }
+    let r = run_mission(cfg, &mission, &opts)?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&r.summary)?,
+    )?;
+    write_plots(&out, &r)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r.summary)?);
+    } else {
+        print_summary(&r, &out);
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.2} {unit}"))
+}
+
+fn print_summary(r: &RunResult, out: &Path) {
+    let s = &r.summary;
+    println!(
+        "{} ({}), {:.1} s simulated, {:.0}x real time",
+        s.mission, s.mode, s.duration_s, s.real_time_factor
+    );
+    println!(
+        "  distance to reference   mean {:.3} m, max {:.3} m",
+        s.mean_distance_m, s.max_distance_m
+    );
+    println!("  approach time           {}", opt(s.approach_time_s, "s"));
+    println!("  recovery time           {}", opt(s.recovery_time_s, "s"));
+    println!(
+        "  tethers slack           {:.1} % of ticks",
+        100.0 * s.slack_fraction
+    );
+    println!(
+        "  UAV lowest              {}",
+        opt(s.uav_min_altitude_m, "m")
+    );
+    println!(
+        "  MPC solve               median {:.0} us, p99 {:.0} us, {} fallback ticks",
+        s.mpc_median_us, s.mpc_p99_us, s.fallbacks
+    );
+    if s.degraded_to_usv_only {
+        println!("  the UAV was lost: the team went on as USV-only");
+    }
+    println!("  paper (circle)          team 0.32 m, USV-only 1.15 m");
+    println!("  wrote                   {}/{{run.mcap, summary.json, trajectory.svg, distance.svg, velocities.svg, tensions.svg}}", out.display());
+}
+
+fn write_plots(out: &Path, r: &RunResult) -> anyhow::Result<()> {
+    let s = &r.samples;
+    let mut xy = vec![
+        (
+            "reference",
+            s.iter().map(|x| (x.reference[0], x.reference[1])).collect(),
+        ),
+        (
+            "object",
+            s.iter().map(|x| (x.object[0], x.object[1])).collect(),
+        ),
+        ("USV", s.iter().map(|x| (x.usv[0], x.usv[1])).collect()),
+    ];
+    if s.iter().any(|x| x.uav.is_some()) {
+        xy.push((
+            "UAV",
+            s.iter()
+                .filter_map(|x| x.uav.map(|u| (u[0], u[1])))
+                .collect(),
+        ));
+    }
+    plot::xy(&out.join("trajectory.svg"), "Top view (ENU)", &xy)?;
+    plot::time_series(
+        &out.join("distance.svg"),
+        &[plot::Panel {
+            title: "object to reference (m)",
+            series: vec![(
+                "distance",
+                s.iter().map(|x| (x.t_s, x.distance_m)).collect(),
+            )],
+        }],
+    )?;
+    let mut speeds = vec![
+        (
+            "object",
+            s.iter().map(|x| (x.t_s, x.object_speed_m_s)).collect(),
+        ),
+        ("USV", s.iter().map(|x| (x.t_s, x.usv_speed_m_s)).collect()),
+    ];
+    if s.iter().any(|x| x.uav_speed_m_s.is_some()) {
+        speeds.push((
+            "UAV",
+            s.iter()
+                .filter_map(|x| x.uav_speed_m_s.map(|v| (x.t_s, v)))
+                .collect(),
+        ));
+    }
+    plot::time_series(
+        &out.join("velocities.svg"),
+        &[plot::Panel {
+            title: "speed (m/s)",
+            series: speeds,
+        }],
+    )?;
+    plot::time_series(
+        &out.join("tensions.svg"),
+        &[plot::Panel {
+            title: "tether tension (N)",
+            series: vec![
+                (
+                    "USV tether",
+                    s.iter().map(|x| (x.t_s, x.usv_tension_n)).collect(),
+                ),
+                (
+                    "UAV tether",
+                    s.iter().map(|x| (x.t_s, x.uav_tension_n)).collect(),
+                ),
+            ],
+        }],
+    )?;
+    Ok(())
+}

@@ -1,0 +1,521 @@
+//! Mission files (TOML), written by hand: a path, disturbances, environment.
+//!
+//! Every error names the file, the line and the key, and says what is allowed.
+
+use std::path::Path as FsPath;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::path::{Path, Piece};
+
+/// A parsed and checked mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mission {
+    pub name: String,
+    pub path: Path,
+    pub speed_m_s: f64,
+    pub start: [f64; 2],
+    pub heading_rad: f64,
+    pub disturbances: Vec<Disturbance>,
+    pub environment: Option<Environment>,
+    /// Where the object starts, when not at the path's start.
+    pub object_start: Option<[f64; 2]>,
+    /// Boat heading at the start, when not along the path.
+    pub usv_heading_rad: Option<f64>,
+}
+
+/// A push on the object (the paper's 1 kN for 0.5 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disturbance {
+    pub at_s: f64,
+    pub force_n: f64,
+    pub duration_s: f64,
+    pub direction: Direction,
+}
+
+/// Which way a disturbance pushes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Direction {
+    /// Perpendicular to the reference's direction at `at_s`, to its left.
+    Left,
+    Right,
+    /// A fixed direction, rad from east counter-clockwise.
+    Enu(f64),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Environment {
+    pub current_m_s: [f64; 2],
+    pub wind_m_s: [f64; 2],
+    pub gust_std_m_s: Option<f64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}, line {line}: `{key}` {problem}")]
+    Invalid {
+        file: String,
+        line: usize,
+        key: String,
+        problem: String,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSpec {
+    name: Option<String>,
+    path: Spanned<PathSpec>,
+    #[serde(default)]
+    disturbance: Vec<Spanned<DisturbanceSpec>>,
+    environment: Option<Spanned<EnvironmentSpec>>,
+    start: Option<Spanned<StartSpec>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathSpec {
+    start: Option<Spanned<[f64; 2]>>,
+    heading_deg: Option<Spanned<f64>>,
+    speed: Spanned<f64>,
+    segments: Option<Vec<Spanned<SegmentSpec>>>,
+    waypoints: Option<Spanned<Vec<[f64; 2]>>>,
+    turn_radius: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+enum SegmentSpec {
+    Line { length: f64 },
+    Arc { radius: f64, angle_deg: f64 },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisturbanceSpec {
+    at_s: f64,
+    force_n: f64,
+    duration_s: f64,
+    direction: DirectionSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum DirectionSpec {
+    Side(String),
+    Degrees(f64),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EnvironmentSpec {
+    #[serde(default)]
+    current: [f64; 2],
+    #[serde(default)]
+    wind: [f64; 2],
+    gust_std: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StartSpec {
+    object: Option<[f64; 2]>,
+    usv_heading_deg: Option<f64>,
+}
+
+/// 1-based line of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.get(..offset.min(text.len()))
+        .map_or(1, |t| t.bytes().filter(|&b| b == b'\n').count() + 1)
+}
+
+struct Ctx<'a> {
+    text: &'a str,
+    file: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err<T>(
+        &self,
+        span: std::ops::Range<usize>,
+        key: &str,
+        problem: impl Into<String>,
+    ) -> Result<T, MissionError> {
+        Err(MissionError::Invalid {
+            file: self.file.to_string(),
+            line: line_of(self.text, span.start),
+            key: key.to_string(),
+            problem: problem.into(),
+        })
+    }
+}
+
+impl Mission {
+    pub fn load(path: &FsPath) -> Result<Mission, MissionError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| MissionError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "mission".into());
+        Self::from_toml_str(&text, &file, &stem)
+    }
+
+    /// Parses and checks mission text; `file` names it in errors.
+    pub fn from_toml_str(
+        text: &str,
+        file: &str,
+        default_name: &str,
+    ) -> Result<Mission, MissionError> {
+        let spec: FileSpec = toml::from_str(text).map_err(|e| MissionError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        let cx = Ctx { text, file };
+        let path_span = spec.path.span();
+        let p = spec.path.into_inner();
+        let start = match &p.start {
+            Some(s) => {
+                let v = *s.get_ref();
+                if !(v[0].is_finite() && v[1].is_finite() && v[0].abs() < 1e6 && v[1].abs() < 1e6) {
+                    return cx.err(
+                        s.span(),
+                        "path.start",
+                        "must be two finite numbers (m, ENU) within 1000 km",
+                    );
+                }
+                v
+            }
+            None => [0.0, 0.0],
+        };
+        let heading = p.heading_deg.as_ref().map_or(0.0, |h| *h.get_ref());
+        if let Some(h) = p.heading_deg.as_ref().filter(|_| !heading.is_finite()) {
+            return cx.err(
+                h.span(),
+                "path.heading_deg",
+                "must be a finite number of degrees",
+            );
+        }
+        let speed = *p.speed.get_ref();
+        if !(speed.is_finite() && speed > 0.0 && speed <= 3.0) {
+            return cx.err(
+                p.speed.span(),
+                "path.speed",
+                format!("= {speed} must be in (0, 3] m/s"),
+            );
+        }
+        let heading_rad = heading.to_radians();
+        let path = match (&p.segments, &p.waypoints) {
+            (Some(_), Some(w)) => {
+                return cx.err(
+                    w.span(),
+                    "path.waypoints",
+                    "cannot be given together with path.segments: choose one",
+                );
+            }
+            (None, None) => return cx.err(path_span, "path", "needs `segments` or `waypoints`"),
+            (Some(segs), None) => {
+                if segs.is_empty() {
+                    return cx.err(path_span, "path.segments", "must not be empty");
+                }
+                let mut pieces = Vec::with_capacity(segs.len());
+                for (i, s) in segs.iter().enumerate() {
+                    let piece = match *s.get_ref() {
+                        SegmentSpec::Line { length } => {
+                            if !(length.is_finite() && length > 0.0 && length <= 1e5) {
+                                return cx.err(
+                                    s.span(),
+                                    &format!("path.segments[{i}].line.length"),
+                                    format!("= {length} must be in (0, 100000] m"),
+                                );
+                            }
+                            Piece::Line { length_m: length }
+                        }
+                        SegmentSpec::Arc { radius, angle_deg } => {
+                            if !(radius.is_finite() && radius >= 1.0 && radius <= 1e4) {
+                                return cx.err(
+                                    s.span(),
+                                    &format!("path.segments[{i}].arc.radius"),
+                                    format!("= {radius} must be in [1, 10000] m"),
+                                );
+                            }
+                            if !(angle_deg.is_finite()
+                                && angle_deg != 0.0
+                                && angle_deg.abs() <= 3600.0)
+                            {
+                                return cx.err(s.span(), &format!("path.segments[{i}].arc.angle_deg"), format!("= {angle_deg} must be non-zero, within +-3600 (positive turns left)"));
+                            }
+                            Piece::Arc {
+                                radius_m: radius,
+                                angle_rad: angle_deg.to_radians(),
+                            }
+                        }
+                    };
+                    pieces.push(piece);
+                }
+                Path::from_pieces(start, heading_rad, &pieces)
+            }
+            (None, Some(w)) => {
+                let pts = w.get_ref();
+                if pts.len() < 2 {
+                    return cx.err(w.span(), "path.waypoints", "needs at least two points");
+                }
+                if pts.iter().any(|q| !(q[0].is_finite() && q[1].is_finite())) {
+                    return cx.err(w.span(), "path.waypoints", "must all be finite");
+                }
+                if pts
+                    .windows(2)
+                    .any(|q| (q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1]) < 0.1)
+                {
+                    return cx.err(
+                        w.span(),
+                        "path.waypoints",
+                        "has two consecutive points closer than 0.1 m",
+                    );
+                }
+                let r = match &p.turn_radius {
+                    Some(r) => {
+                        let v = *r.get_ref();
+                        if !(v.is_finite() && v > 0.0 && v <= 1e4) {
+                            return cx.err(
+                                r.span(),
+                                "path.turn_radius",
+                                format!("= {v} must be in (0, 10000] m"),
+                            );
+                        }
+                        v
+                    }
+                    None => {
+                        return cx.err(w.span(), "path.turn_radius", "is required with waypoints")
+                    }
+                };
+                Path::from_waypoints(pts, r)
+            }
+        };
+        let mut disturbances = Vec::new();
+        for (i, d) in spec.disturbance.iter().enumerate() {
+            let span = d.span();
+            let d = d.get_ref();
+            let key = |k: &str| format!("disturbance[{i}].{k}");
+            if !(d.at_s.is_finite() && d.at_s >= 0.0) {
+                return cx.err(span, &key("at_s"), "must be a time >= 0 s");
+            }
+            if !(d.force_n.is_finite() && d.force_n >= 0.0 && d.force_n <= 1e5) {
+                return cx.err(span, &key("force_n"), "must be in [0, 100000] N");
+            }
+            if !(d.duration_s.is_finite() && d.duration_s > 0.0 && d.duration_s <= 3600.0) {
+                return cx.err(span, &key("duration_s"), "must be in (0, 3600] s");
+            }
+            let direction = match &d.direction {
+                DirectionSpec::Side(s) if s == "left" => Direction::Left,
+                DirectionSpec::Side(s) if s == "right" => Direction::Right,
+                DirectionSpec::Side(s) => {
+                    return cx.err(
+                        span,
+                        &key("direction"),
+                        format!("= {s:?}: must be \"left\", \"right\" or degrees in ENU"),
+                    )
+                }
+                DirectionSpec::Degrees(deg) if deg.is_finite() => Direction::Enu(deg.to_radians()),
+                DirectionSpec::Degrees(_) => {
+                    return cx.err(span, &key("direction"), "must be finite")
+                }
+            };
+            disturbances.push(Disturbance {
+                at_s: d.at_s,
+                force_n: d.force_n,
+                duration_s: d.duration_s,
+                direction,
+            });
+        }
+        let environment = match &spec.environment {
+            Some(e) => {
+                let span = e.span();
+                let e = e.get_ref();
+                if e.current.iter().any(|c| !(c.is_finite() && c.abs() <= 5.0)) {
+                    return cx.err(
+                        span,
+                        "environment.current",
+                        "must be two numbers within +-5 m/s",
+                    );
+                }
+                if e.wind.iter().any(|c| !(c.is_finite() && c.abs() <= 40.0)) {
+                    return cx.err(
+                        span,
+                        "environment.wind",
+                        "must be two numbers within +-40 m/s",
+                    );
+                }
+                if let Some(g) = e.gust_std {
+                    if !(g.is_finite() && (0.0..=20.0).contains(&g)) {
+                        return cx.err(span, "environment.gust_std", "must be in [0, 20] m/s");
+                    }
+                }
+                Some(Environment {
+                    current_m_s: e.current,
+                    wind_m_s: e.wind,
+                    gust_std_m_s: e.gust_std,
+                })
+            }
+            None => None,
+        };
+        let (object_start, usv_heading_rad) = match &spec.start {
+            Some(s) => {
+                let span = s.span();
+                let s = s.get_ref();
+                if let Some(o) = s.object {
+                    if !(o[0].is_finite() && o[1].is_finite()) {
+                        return cx.err(span, "start.object", "must be two finite numbers (m, ENU)");
+                    }
+                }
+                if let Some(h) = s.usv_heading_deg {
+                    if !h.is_finite() {
+                        return cx.err(span, "start.usv_heading_deg", "must be finite");
+                    }
+                }
+                (s.object, s.usv_heading_deg.map(f64::to_radians))
+            }
+            None => (None, None),
+        };
+        Ok(Mission {
+            name: spec.name.unwrap_or_else(|| default_name.to_string()),
+            path,
+            speed_m_s: speed,
+            start,
+            heading_rad,
+            disturbances,
+            environment,
+            object_start,
+            usv_heading_rad,
+        })
+    }
+
+    /// The paper's circle: radius 20 m about the origin from (0, -20),
+    /// counter-clockwise, one lap at 1 m/s.
+    pub fn paper_circle() -> Mission {
+        Mission {
+            name: "paper-circle".into(),
+            path: Path::from_pieces(
+                [0.0, -20.0],
+                0.0,
+                &[Piece::Arc {
+                    radius_m: 20.0,
+                    angle_rad: std::f64::consts::TAU,
+                }],
+            ),
+            speed_m_s: 1.0,
+            start: [0.0, -20.0],
+            heading_rad: 0.0,
+            disturbances: Vec::new(),
+            environment: None,
+            object_start: None,
+            usv_heading_rad: None,
+        }
+    }
+
+    /// The paper's straight line: 60 m east from the origin at 1 m/s.
+    pub fn paper_line() -> Mission {
+        Mission {
+            name: "paper-line".into(),
+            path: Path::from_pieces([0.0, 0.0], 0.0, &[Piece::Line { length_m: 60.0 }]),
+            speed_m_s: 1.0,
+            start: [0.0, 0.0],
+            heading_rad: 0.0,
+            disturbances: Vec::new(),
+            environment: None,
+            object_start: None,
+            usv_heading_rad: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CIRCLE: &str = r#"
+[path]
+start = [0.0, -20.0]     # m, ENU
+heading_deg = 0.0
+speed = 1.0
+segments = [
+  { arc = { radius = 20.0, angle_deg = 360.0 } },
+  { line = { length = 30.0 } },
+]
+
+[[disturbance]]
+at_s = 40.0
+force_n = 1000.0
+duration_s = 0.5
+direction = "left"
+
+[environment]
+current = [0.1, 0.0]
+wind = [0.0, 2.0]
+"#;
+
+    #[test]
+    fn the_documented_example_parses() {
+        let m = Mission::from_toml_str(CIRCLE, "c.toml", "c").expect("parses");
+        assert!((m.path.length_m() - (40.0 * std::f64::consts::PI + 30.0)).abs() < 1e-9);
+        assert_eq!(m.disturbances.len(), 1);
+        assert_eq!(m.disturbances[0].direction, Direction::Left);
+        assert_eq!(m.environment.map(|e| e.wind_m_s), Some([0.0, 2.0]));
+    }
+
+    #[test]
+    fn waypoints_parse() {
+        let t = "[path]\nspeed = 1.0\nwaypoints = [[0,0],[30,0],[30,30]]\nturn_radius = 8.0\n";
+        let m = Mission::from_toml_str(t, "w.toml", "w").expect("parses");
+        assert!(m.path.length_m() > 55.0);
+    }
+
+    fn error_of(text: &str) -> String {
+        match Mission::from_toml_str(text, "bad.toml", "bad") {
+            Ok(_) => String::from("no error"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn errors_name_file_line_key_and_what_is_allowed() {
+        let e = error_of("[path]\nspeed = 1.0\nsegments = [\n  { arc = { radius = -5.0, angle_deg = 90.0 } },\n]\n");
+        assert!(
+            e.contains("bad.toml")
+                && e.contains("line 4")
+                && e.contains("segments[0].arc.radius")
+                && e.contains("[1, 10000]"),
+            "{e}"
+        );
+        let e = error_of("[path]\nspeed = 9.0\nsegments = [{ line = { length = 5.0 } }]\n");
+        assert!(
+            e.contains("line 2") && e.contains("path.speed") && e.contains("(0, 3]"),
+            "{e}"
+        );
+        let e = error_of("[path]\nsped = 1.0\n");
+        assert!(
+            e.contains("bad.toml") && e.contains("sped") && e.contains("line 2"),
+            "{e}"
+        );
+        let e = error_of("[path]\nspeed = 1.0\nsegments = [{ spiral = { turns = 2 } }]\n");
+        assert!(e.contains("spiral"), "{e}");
+        let e = error_of("[path]\nspeed = 1.0\nsegments = [{ line = { length = 5.0 } }]\n[[disturbance]]\nat_s = 1.0\nforce_n = 10.0\nduration_s = 0.5\ndirection = \"up\"\n");
+        assert!(
+            e.contains("line 4") && e.contains("disturbance[0].direction") && e.contains("left"),
+            "{e}"
+        );
+        let e = error_of("[path]\nspeed = 1.0\n");
+        assert!(e.contains("segments") && e.contains("waypoints"), "{e}");
+    }
+}

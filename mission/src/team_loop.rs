@@ -1,0 +1,343 @@
+//! The team loop on the `hal` traits: MPC at 10 Hz, UAV setpoints at 20 Hz,
+//! the USV reference controller at 100 Hz. Call [`TeamLoop::tick`] every
+//! 10 ms with the injected clock's time; it never sleeps and never panics.
+
+use config::Config;
+use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
+use team_mpc::{MpcOutput, ReferencePoint, TeamMpc, TeamState, UavKinematics};
+
+use crate::path::{Reference, ReferenceSample};
+use crate::usv_control::{sample_plan, UsvControlGains, UsvController};
+
+/// Which robots pull the object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Team,
+    /// The paper's single-robot baseline: the USV tows alone.
+    UsvOnly,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Team => "team",
+            Mode::UsvOnly => "usv-only",
+        }
+    }
+}
+
+/// Something the loop did that the log should show.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    OffboardRequested,
+    OffboardRefused(String),
+    /// The UAV was lost or released; the team goes on as USV-only.
+    DegradedToUsvOnly(String),
+    MpcRefused(String),
+    ThrustRefused(String),
+    Finished,
+}
+
+/// What one tick did.
+#[derive(Debug, Clone)]
+pub struct TickReport {
+    pub mission_time_s: f64,
+    pub reference: ReferenceSample,
+    /// Set on the ticks where the MPC ran.
+    pub mpc_ran: bool,
+    pub thrust: ThrustCommand,
+    pub uav_setpoint: Option<UavSetpoint>,
+    pub mode: Mode,
+    pub events: Vec<Event>,
+    pub done: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum UavPhase {
+    /// Streaming hold setpoints before asking for OFFBOARD (PX4 needs > 1 s).
+    Streaming {
+        since: Timestamp,
+        hold: hal::EnuPoint,
+    },
+    Offboard,
+    Gone,
+}
+
+const MPC_PERIOD_NS: u64 = 100_000_000;
+const UAV_PERIOD_NS: u64 = 50_000_000;
+const STREAM_BEFORE_OFFBOARD_NS: u64 = 1_500_000_000;
+
+pub struct TeamLoop {
+    cfg: Config,
+    mode: Mode,
+    mpc: TeamMpc,
+    reference: Reference,
+    usv: UsvController,
+    plan: Option<(Timestamp, MpcOutput)>,
+    start: Option<Timestamp>,
+    next_mpc: Timestamp,
+    next_uav: Timestamp,
+    uav_phase: Option<UavPhase>,
+    refs: Vec<ReferencePoint>,
+    finished: bool,
+}
+
+impl std::fmt::Debug for TeamLoop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TeamLoop")
+            .field("mode", &self.mode)
+            .field("mpc", &self.mpc)
+            .finish_non_exhaustive()
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error("MPC set-up: {0}")]
+    Mpc(#[from] team_mpc::MpcError),
+}
+
+impl TeamLoop {
+    pub fn new(cfg: &Config, mode: Mode, reference: Reference) -> Result<TeamLoop, LoopError> {
+        let mpc = TeamMpc::new(cfg, mode == Mode::Team)?;
+        Ok(TeamLoop {
+            cfg: cfg.clone(),
+            mode,
+            refs: Vec::with_capacity(mpc.horizon()),
+            mpc,
+            reference,
+            usv: UsvController::new(&cfg.usv, UsvControlGains::default()),
+            plan: None,
+            start: None,
+            next_mpc: Timestamp::ZERO,
+            next_uav: Timestamp::ZERO,
+            uav_phase: None,
+            finished: false,
+        })
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    pub fn mpc(&self) -> &TeamMpc {
+        &self.mpc
+    }
+    /// The latest plan and when it was made.
+    pub fn plan(&self) -> Option<&(Timestamp, MpcOutput)> {
+        self.plan.as_ref()
+    }
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    fn degrade(&mut self, why: String, events: &mut Vec<Event>) {
+        if self.mode == Mode::UsvOnly {
+            return;
+        }
+        tracing::warn!(reason = %why, "UAV lost: the team goes on as USV-only");
+        match TeamMpc::new(&self.cfg, false) {
+            Ok(m) => {
+                self.mpc = m;
+                self.mode = Mode::UsvOnly;
+                self.plan = None;
+                self.uav_phase = Some(UavPhase::Gone);
+                events.push(Event::DegradedToUsvOnly(why));
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "cannot build the USV-only MPC; keeping the team MPC")
+            }
+        }
+    }
+
+    /// One 10 ms tick. `state` is the team's state with the USV and the
+    /// object (its `uav` part is replaced by the UAV's own estimate).
+    pub fn tick<T: UsvThrusters, U: Uav>(
+        &mut self,
+        now: Timestamp,
+        state: &TeamState,
+        thrusters: &mut T,
+        mut uav: Option<&mut U>,
+    ) -> TickReport {
+        let mut events = Vec::new();
+        let start = *self.start.get_or_insert(now);
+        let t = now.saturating_since(start).as_secs_f64();
+        let reference = self.reference.at(t);
+        let mut st = *state;
+
+        // The UAV's own estimate, and the link's health.
+        if self.mode == Mode::Team {
+            match uav.as_deref_mut().map(|u| u.state()) {
+                Some(Ok(s)) => {
+                    st.uav = Some(UavKinematics {
+                        position: s.position,
+                        velocity: s.velocity,
+                    })
+                }
+                Some(Err(e)) => {
+                    let why = format!("UAV state: {e} ({})", e.kind());
+                    self.degrade(why, &mut events);
+                }
+                None => self.degrade("no UAV given".into(), &mut events),
+            }
+        }
+        if self.mode == Mode::UsvOnly {
+            st.uav = None;
+        }
+
+        // MPC, 10 Hz.
+        let mut mpc_ran = false;
+        if now >= self.next_mpc {
+            self.next_mpc = now.saturating_add(core::time::Duration::from_nanos(MPC_PERIOD_NS));
+            self.refs.clear();
+            // The boat's place: a boat-to-object distance further along the path.
+            let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
+                / self.reference.speed_m_s.max(1e-3);
+            for &dt in self.mpc.stage_times() {
+                let r = self.reference.at(t + dt);
+                let a = self.reference.at_extended(t + dt + lead_s);
+                self.refs.push(ReferencePoint {
+                    position: r.position,
+                    velocity: r.velocity,
+                    ahead: Some((a.position, a.velocity)),
+                });
+            }
+            match self.mpc.solve(&st, &self.refs) {
+                Ok(out) => {
+                    mpc_ran = true;
+                    match &mut self.plan {
+                        Some((at, p)) => {
+                            *at = now;
+                            p.clone_from(out);
+                        }
+                        None => self.plan = Some((now, out.clone())),
+                    }
+                }
+                Err(e) => {
+                    tracing::error!(error = %e, "MPC refused the tick; holding");
+                    events.push(Event::MpcRefused(e.to_string()));
+                    self.plan = None;
+                }
+            }
+        }
+
+        // UAV, 20 Hz.
+        let mut uav_setpoint = None;
+        if self.mode == Mode::Team && now >= self.next_uav {
+            self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
+            if let Some(u) = uav.as_deref_mut() {
+                let phase = *self.uav_phase.get_or_insert(UavPhase::Streaming {
+                    since: now,
+                    hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),
+                });
+                let sp = match phase {
+                    UavPhase::Streaming { hold, .. } => Some(UavSetpoint {
+                        position: hold,
+                        velocity: None,
+                        acceleration: None,
+                        yaw_rad: None,
+                    }),
+                    UavPhase::Offboard => self.uav_setpoint_now(now),
+                    UavPhase::Gone => None,
+                };
+                if let Some(sp) = sp {
+                    match u.send_setpoint(&sp) {
+                        Ok(()) => uav_setpoint = Some(sp),
+                        Err(e) => {
+                            let why = format!("UAV setpoint: {e} ({})", e.kind());
+                            self.degrade(why, &mut events);
+                        }
+                    }
+                }
+                if let UavPhase::Streaming { since, .. } = phase {
+                    if now.saturating_since(since).as_nanos()
+                        >= u128::from(STREAM_BEFORE_OFFBOARD_NS)
+                    {
+                        match u.request_offboard() {
+                            Ok(()) => {
+                                self.uav_phase = Some(UavPhase::Offboard);
+                                events.push(Event::OffboardRequested);
+                            }
+                            Err(e)
+                                if matches!(
+                                    e.kind(),
+                                    ErrorKind::LinkLost | ErrorKind::Released
+                                ) =>
+                            {
+                                let why = format!("offboard: {e}");
+                                self.degrade(why, &mut events);
+                            }
+                            Err(e) => events.push(Event::OffboardRefused(e.to_string())),
+                        }
+                    }
+                }
+            }
+        }
+
+        // USV, 100 Hz.
+        let limits = thrusters.limits();
+        let thrust = match &self.plan {
+            Some((at, p)) => {
+                let age = now.saturating_since(*at).as_secs_f64();
+                sample_plan(&p.usv_trajectory, age).map_or(ThrustCommand::ZERO, |sp| {
+                    self.usv.command(&sp, &st.usv, limits)
+                })
+            }
+            None => ThrustCommand::ZERO,
+        };
+        if let Err(e) = thrusters.set_thrust(thrust) {
+            tracing::error!(error = %e, "thrusters refused the command");
+            events.push(Event::ThrustRefused(e.to_string()));
+        }
+
+        let done = t >= self.reference.duration_s();
+        if done && !self.finished {
+            self.finished = true;
+            events.push(Event::Finished);
+        }
+        TickReport {
+            mission_time_s: t,
+            reference,
+            mpc_ran,
+            thrust,
+            uav_setpoint,
+            mode: self.mode,
+            events,
+            done,
+        }
+    }
+
+    /// The plan's UAV point for now: position, velocity and acceleration.
+    fn uav_setpoint_now(&self, now: Timestamp) -> Option<UavSetpoint> {
+        let (at, p) = self.plan.as_ref()?;
+        let age = now.saturating_since(*at).as_secs_f64();
+        let traj = &p.uav_trajectory;
+        let first = traj.first()?;
+        let (a, b, f) = if age <= first.t_s {
+            // Between now-at-plan-time and the first waypoint: that waypoint.
+            (first, first, 0.0)
+        } else {
+            match traj.iter().position(|w| w.t_s >= age) {
+                Some(i) => {
+                    let (a, b) = (&traj[i - 1], &traj[i]);
+                    (
+                        a,
+                        b,
+                        ((age - a.t_s) / (b.t_s - a.t_s).max(1e-9)).clamp(0.0, 1.0),
+                    )
+                }
+                None => {
+                    let l = traj.last()?;
+                    (l, l, 0.0)
+                }
+            }
+        };
+        let lerp_p = |x: hal::EnuPoint, y: hal::EnuPoint| x + (y - x) * f;
+        let lerp_v = |x: hal::EnuVector, y: hal::EnuVector| x + (y - x) * f;
+        Some(UavSetpoint {
+            position: lerp_p(a.position, b.position),
+            velocity: Some(lerp_v(a.velocity, b.velocity)),
+            acceleration: Some(b.acceleration),
+            yaw_rad: None,
+        })
+    }
+}

@@ -1,0 +1,14 @@
+//! Runs missions on the simulated world: the team loop of `mission` on the
+//! `hal` devices of `sim-backend`, metrics as the paper defines them, and
+//! the MCAP log. Shared by the CLI's `sim` and `experiment` and the tests.
+//!
+//! Architecture invariant: never depends on `drivers`.
+
+mod log;
+mod metrics;
+mod ros1;
+mod run;
+
+pub use log::{LogError, RunLog, Topic};
+pub use metrics::{approach_time_s, recovery_time_s, Sample, Summary};
+pub use run::{run_mission, RunError, RunOptions, RunResult};

@@ -1,0 +1,346 @@
+//! One mission on the simulated world.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use config::Config;
+use hal::{Clock, EnuPoint, EnuVector, Gnss, Imu, ObjectTracker, Timestamp};
+use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
+use serde_json::json;
+use sim_backend::{ForcePulse, InitialState, Presence, Sim, SimUav, World};
+use team_mpc::{MpcStatus, TeamState, UsvState};
+
+use crate::log::{RunLog, Topic};
+use crate::metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
+
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub mode: Mode,
+    pub seed: u64,
+    /// Write the MCAP log here.
+    pub log_path: Option<PathBuf>,
+    /// Apply the mission's disturbances.
+    pub disturbances: bool,
+    /// With disturbances: also run the undisturbed twin to measure recovery.
+    pub recovery: bool,
+}
+
+impl RunOptions {
+    pub fn new(mode: Mode, seed: u64) -> Self {
+        RunOptions {
+            mode,
+            seed,
+            log_path: None,
+            disturbances: true,
+            recovery: true,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub summary: Summary,
+    pub samples: Vec<Sample>,
+    pub events: Vec<(f64, String)>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("simulator: {0}")]
+    Sim(#[from] sim_backend::SimError),
+    #[error("team loop: {0}")]
+    Loop(#[from] mission::LoopError),
+    #[error("log: {0}")]
+    Log(#[from] crate::log::LogError),
+}
+
+const TICK_NS: u64 = 10_000_000;
+
+fn team_state(w: &World) -> TeamState {
+    let p = w.usv_pose();
+    TeamState {
+        object_position: w.object_position(),
+        object_velocity: w.object_velocity(),
+        usv: UsvState {
+            position: EnuPoint::new(p.x_m, p.y_m, 0.0),
+            yaw_rad: p.yaw_rad,
+            surge_m_s: p.u_m_s,
+            sway_m_s: p.v_m_s,
+            yaw_rate_rad_s: p.r_rad_s,
+        },
+        uav: None,
+    }
+}
+
+fn finite(s: &TeamState) -> bool {
+    s.object_position.is_finite()
+        && s.object_velocity.is_finite()
+        && s.usv.position.is_finite()
+        && s.usv.yaw_rad.is_finite()
+        && s.usv.surge_m_s.is_finite()
+        && s.usv.yaw_rate_rad_s.is_finite()
+}
+
+/// Runs `mission` to its end (the end of the path) and measures it.
+pub fn run_mission(
+    cfg: &Config,
+    mission: &Mission,
+    opts: &RunOptions,
+) -> Result<RunResult, RunError> {
+    let mut result = run_once(cfg, mission, opts)?;
+    if opts.disturbances && opts.recovery {
+        if let Some(first) = mission.disturbances.first() {
+            let twin_opts = RunOptions {
+                log_path: None,
+                disturbances: false,
+                recovery: false,
+                ..opts.clone()
+            };
+            let twin = run_once(cfg, mission, &twin_opts)?;
+            result.summary.recovery_time_s =
+                recovery_time_s(&result.samples, first.at_s, twin.summary.mean_distance_m);
+        }
+    }
+    Ok(result)
+}
+
+fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunResult, RunError> {
+    let wall = Instant::now();
+    let mut cfg = cfg.clone();
+    cfg.sim.seed = opts.seed;
+    if let Some(env) = mission.environment {
+        cfg.environment.current_m_s = env.current_m_s;
+        cfg.environment.wind_m_s = env.wind_m_s;
+        if let Some(g) = env.gust_std_m_s {
+            cfg.environment.gust_std_m_s = g;
+        }
+    }
+    let reference = Reference {
+        path: mission.path.clone(),
+        speed_m_s: mission.speed_m_s,
+    };
+    let r0 = reference.at(0.0);
+    let with_uav = opts.mode == Mode::Team;
+    let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
+    let object = mission
+        .object_start
+        .map_or(r0.position, |o| EnuPoint::new(o[0], o[1], 0.0));
+    let heading = mission.usv_heading_rad.unwrap_or(r0.heading_rad);
+    let (lo, hi) = team.mpc().altitude_band_m();
+    let object_z = cfg.object.radius_m * 0.66;
+    let init = InitialState::towing(&cfg, object, heading, object_z + 0.5 * (lo + hi), 0.05);
+    let presence = Presence {
+        object: true,
+        usv: true,
+        uav: with_uav,
+    };
+    let sim = Sim::new(World::new(&cfg, presence, &init)?);
+    if opts.disturbances {
+        for d in &mission.disturbances {
+            let h = reference.at(d.at_s).heading_rad;
+            let dir = match d.direction {
+                Direction::Left => h + std::f64::consts::FRAC_PI_2,
+                Direction::Right => h - std::f64::consts::FRAC_PI_2,
+                Direction::Enu(a) => a,
+            };
+            sim.world().add_object_force_pulse(ForcePulse {
+                start: Timestamp::from_secs_f64(d.at_s),
+                end: Timestamp::from_secs_f64(d.at_s + d.duration_s),
+                force_n: EnuVector::new(d.force_n * dir.cos(), d.force_n * dir.sin(), 0.0),
+            });
+        }
+    }
+    let clock = sim.clock();
+    let mut thrusters = sim.thrusters();
+    let mut uav: Option<SimUav> = with_uav.then(|| sim.uav());
+    let (mut gnss, mut imu, mut tracker) = (sim.gnss(), sim.imu(), sim.tracker());
+    let mut log = match &opts.log_path {
+        Some(p) => Some(RunLog::create(p)?),
+        None => None,
+    };
+
+    let mut samples = Vec::new();
+    let mut events = Vec::new();
+    let mut nan = false;
+    let mut degraded = false;
+    let limit_s = reference.duration_s() + 120.0;
+    loop {
+        let now = clock.now();
+        let t_ns = now.as_nanos();
+        let state = team_state(&sim.world());
+        if !finite(&state) {
+            tracing::error!(t = now.as_secs_f64(), "non-finite state: run stopped");
+            nan = true;
+            break;
+        }
+        let report = team.tick(now, &state, &mut thrusters, uav.as_mut());
+        for e in &report.events {
+            if matches!(e, Event::DegradedToUsvOnly(_)) {
+                degraded = true;
+            }
+            events.push((report.mission_time_s, format!("{e:?}")));
+            if let Some(l) = log.as_mut() {
+                l.json(Topic::Events, t_ns, &json!({ "event": format!("{e:?}") }))?;
+            }
+        }
+        if let Some(l) = log.as_mut() {
+            l.json(
+                Topic::Thrust,
+                t_ns,
+                &json!({"port_n": report.thrust.port_n, "starboard_n": report.thrust.starboard_n}),
+            )?;
+            while let Ok(Some(f)) = gnss.poll_fix() {
+                l.json(Topic::Gnss, f.stamp.as_nanos(), &json!({
+                    "latitude": f.position.latitude_deg, "longitude": f.position.longitude_deg,
+                    "altitude": f.position.altitude_m, "position_covariance": f.covariance_enu_m2,
+                }))?;
+            }
+            while let Ok(Some(s)) = imu.poll_sample() {
+                let q = s.orientation;
+                l.json(
+                    Topic::Imu,
+                    s.stamp.as_nanos(),
+                    &json!({
+                        "orientation": [q.x, q.y, q.z, q.w],
+                        "angular_velocity": s.angular_velocity_rad_s,
+                        "linear_acceleration": s.linear_acceleration_m_s2,
+                    }),
+                )?;
+            }
+            while let Ok(Some(f)) = tracker.poll_fix() {
+                l.json(
+                    Topic::Tracker,
+                    f.stamp.as_nanos(),
+                    &json!({
+                        "position": f.position.to_array(), "covariance": f.covariance_m2,
+                    }),
+                )?;
+            }
+            if let Some(sp) = report.uav_setpoint {
+                l.json(
+                    Topic::UavSetpoint,
+                    t_ns,
+                    &json!({
+                        "position": sp.position.to_array(),
+                        "velocity": sp.velocity.map(|v| v.to_array()),
+                        "acceleration": sp.acceleration.map(|v| v.to_array()),
+                    }),
+                )?;
+            }
+        }
+        if let (true, Some((_, plan))) = (report.mpc_ran, team.plan()) {
+            let w = sim.world();
+            let o = w.object_position();
+            let r = report.reference.position;
+            let p = w.usv_pose();
+            let ten = w.tensions();
+            let status = plan;
+            let (solve_us, fallback, slack) = (
+                plan.solve_time_us,
+                matches!(plan.status, MpcStatus::Fallback(_)),
+                plan.max_slack,
+            );
+            let uav_p = (team.mode() == Mode::Team).then(|| w.uav_position().to_array());
+            let sample = Sample {
+                t_s: report.mission_time_s,
+                distance_m: o.horizontal_distance(r),
+                reference: [r.x, r.y],
+                object: o.to_array(),
+                usv: [p.x_m, p.y_m, p.yaw_rad],
+                uav: uav_p,
+                object_speed_m_s: w.object_velocity().horizontal_norm(),
+                usv_speed_m_s: w.usv_velocity().horizontal_norm(),
+                uav_speed_m_s: uav_p.map(|_| w.uav_velocity().norm()),
+                usv_tension_n: ten.usv.tension_n,
+                uav_tension_n: ten.uav.tension_n,
+                mpc_solve_us: solve_us,
+                fallback,
+                max_slack: slack,
+            };
+            if let Some(l) = log.as_mut() {
+                l.pose(Topic::ObjectPose, t_ns, o.to_array(), 0.0)?;
+                l.pose(
+                    Topic::ObjectReference,
+                    t_ns,
+                    r.to_array(),
+                    report.reference.heading_rad,
+                )?;
+                l.pose(Topic::UsvPose, t_ns, [p.x_m, p.y_m, 0.0], p.yaw_rad)?;
+                if let Some(u) = uav_p {
+                    l.pose(Topic::UavPose, t_ns, u, 0.0)?;
+                }
+                l.float(Topic::Distance, t_ns, sample.distance_m)?;
+                l.json(
+                    Topic::Tensions,
+                    t_ns,
+                    &json!({
+                        "usv_n": ten.usv.tension_n, "uav_n": ten.uav.tension_n,
+                        "usv_stretch_m": ten.usv.stretch_m, "uav_stretch_m": ten.uav.stretch_m,
+                    }),
+                )?;
+                l.json(
+                    Topic::MpcStatus,
+                    t_ns,
+                    &json!({
+                        "mode": team.mode().name(), "status": format!("{:?}", status.status),
+                        "solver_status": status.solver_status, "iterations": status.iterations,
+                        "solve_time_us": status.solve_time_us, "max_slack": status.max_slack,
+                    }),
+                )?;
+                let plan: Vec<_> = status
+                    .usv_trajectory
+                    .iter()
+                    .map(|w| json!({"t_s": w.t_s, "x": w.position.x, "y": w.position.y, "yaw": w.yaw_rad}))
+                    .collect();
+                l.json(Topic::UsvPlan, t_ns, &plan)?;
+            }
+            samples.push(sample);
+        }
+        if report.done || report.mission_time_s > limit_s {
+            break;
+        }
+        sim.world()
+            .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
+    }
+    if let Some(l) = log {
+        l.finish()?;
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let duration_s = samples.last().map_or(0.0, |s| s.t_s);
+    let n = samples.len().max(1) as f64;
+    let mean = samples.iter().map(|s| s.distance_m).sum::<f64>() / n;
+    let max = samples.iter().map(|s| s.distance_m).fold(0.0, f64::max);
+    let slack = samples
+        .iter()
+        .filter(|s| s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0))
+        .count() as f64
+        / n;
+    let uav_min = samples
+        .iter()
+        .filter_map(|s| s.uav.map(|u| u[2]))
+        .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |m| m.min(z))));
+    let mut solve: Vec<f64> = samples.iter().map(|s| s.mpc_solve_us).collect();
+    let summary = Summary {
+        mission: mission.name.clone(),
+        mode: opts.mode.name().into(),
+        seed: opts.seed,
+        duration_s,
+        mean_distance_m: mean,
+        max_distance_m: max,
+        approach_time_s: approach_time_s(&samples),
+        recovery_time_s: None,
+        slack_fraction: slack,
+        uav_min_altitude_m: uav_min,
+        mpc_median_us: percentile(&mut solve, 500),
+        mpc_p99_us: percentile(&mut solve, 990),
+        fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
+        degraded_to_usv_only: degraded,
+        nan_detected: nan,
+        real_time_factor: duration_s / wall_s.max(1e-9),
+    };
+    Ok(RunResult {
+        summary,
+        samples,
+        events,
+    })
+}
