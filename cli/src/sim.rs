@@ -70,6 +70,7 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
         serde_json::to_string_pretty(&r.summary)?,
     )?;
     write_plots(&out, &r)?;
+    write_csv(&out.join("samples.csv"), &r)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r.summary)?);
     } else {
@@ -111,6 +112,33 @@ fn print_summary(r: &RunResult, out: &Path) {
     }
     println!("  paper (circle)          team 0.32 m, USV-only 1.15 m");
     println!("  wrote                   {}/{{run.mcap, summary.json, trajectory.svg, distance.svg, velocities.svg, tensions.svg}}", out.display());
+}
+
+/// The 10 Hz samples, for spreadsheets and scripts.
+fn write_csv(path: &Path, r: &RunResult) -> anyhow::Result<()> {
+    let mut t = String::from("t_s,distance_m,ref_x,ref_y,object_x,object_y,usv_x,usv_y,usv_yaw,uav_x,uav_y,uav_z,usv_tension_n,uav_tension_n,mpc_solve_us\n");
+    for s in &r.samples {
+        let u = s.uav.unwrap_or([f64::NAN; 3]);
+        t.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            s.t_s,
+            s.distance_m,
+            s.reference[0],
+            s.reference[1],
+            s.object[0],
+            s.object[1],
+            s.usv[0],
+            s.usv[1],
+            s.usv[2],
+            u[0],
+            u[1],
+            u[2],
+            s.usv_tension_n,
+            s.uav_tension_n,
+            s.mpc_solve_us
+        ));
+    }
+    std::fs::write(path, t).with_context(|| format!("writing {}", path.display()))
 }
 
 fn write_plots(out: &Path, r: &RunResult) -> anyhow::Result<()> {

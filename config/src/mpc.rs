@@ -45,9 +45,9 @@ impl Default for StateWeights {
             usv_heading: 20.0,
             usv_velocity: 1.0,
             usv_yaw_rate: 5.0,
-            uav_position: 0.2,
+            uav_position: 2.0,
             uav_altitude: 2.0,
-            uav_velocity: 0.5,
+            uav_velocity: 5.0,
         }
     }
 }
@@ -89,6 +89,20 @@ pub struct MpcConfig {
     /// Line-of-sight look-ahead for the robots' reference heading, m (0: the
     /// path's tangent, as the paper). *Assumed*, tuned on the circle.
     pub los_lookahead_m: f64,
+    /// The same for the USV towing alone (the MPC built without the UAV).
+    /// Tuned separately, as the baseline deserves: measured on the circle,
+    /// 3 m gave 0.89 m mean distance against 1.80 m at 8 m (2 m: 0.82 m
+    /// with 6 % slack; 1.5 m went unstable).
+    pub los_lookahead_usv_only_m: f64,
+    /// Offset-free MPC: gain of the disturbance estimate (per tick, 0 turns
+    /// it off) and its limits. The paper's model omits the object's drag and
+    /// the tether's load on the boat; this learns them as constant
+    /// accelerations. Off by default: measured on the circle, the object's
+    /// estimate destabilises the team (the paper's coupling makes its
+    /// prediction error large), and the boat's alone changed nothing.
+    pub disturbance_gain: f64,
+    pub disturbance_max_object_m_s2: f64,
+    pub disturbance_max_usv_m_s2: f64,
     /// Half-width of the UAV's tether band, m (the paper's epsilon).
     pub tether_band_m: f64,
     /// Largest UAV acceleration command per axis, m/s^2.
@@ -134,11 +148,15 @@ impl Default for MpcConfig {
             object_damping_n_s_m: 0.0,
             weights: StateWeights::default(),
             weight_thrust: 0.05,
-            weight_uav_acceleration: 0.2,
+            weight_uav_acceleration: 2.0,
             weight_thrust_rate: 0.5,
-            weight_uav_jerk: 0.5,
+            weight_uav_jerk: 20.0,
             terminal_factor: 10.0,
             los_lookahead_m: 8.0,
+            los_lookahead_usv_only_m: 3.0,
+            disturbance_gain: 0.0,
+            disturbance_max_object_m_s2: 2.0,
+            disturbance_max_usv_m_s2: 0.5,
             tether_band_m: 0.3,
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
@@ -204,6 +222,25 @@ impl MpcConfig {
         c.non_negative("weight_uav_jerk", self.weight_uav_jerk);
         c.non_negative("terminal_factor", self.terminal_factor);
         c.between("los_lookahead_m", self.los_lookahead_m, 0.0, 100.0);
+        c.between(
+            "los_lookahead_usv_only_m",
+            self.los_lookahead_usv_only_m,
+            0.0,
+            100.0,
+        );
+        c.between("disturbance_gain", self.disturbance_gain, 0.0, 1.0);
+        c.between(
+            "disturbance_max_object_m_s2",
+            self.disturbance_max_object_m_s2,
+            0.0,
+            20.0,
+        );
+        c.between(
+            "disturbance_max_usv_m_s2",
+            self.disturbance_max_usv_m_s2,
+            0.0,
+            5.0,
+        );
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);
         c.positive("uav_max_speed_m_s", self.uav_max_speed_m_s);

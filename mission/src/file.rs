@@ -243,7 +243,7 @@ impl Mission {
                             Piece::Line { length_m: length }
                         }
                         SegmentSpec::Arc { radius, angle_deg } => {
-                            if !(radius.is_finite() && radius >= 1.0 && radius <= 1e4) {
+                            if !(radius.is_finite() && (1.0..=1e4).contains(&radius)) {
                                 return cx.err(
                                     s.span(),
                                     &format!("path.segments[{i}].arc.radius"),

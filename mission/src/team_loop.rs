@@ -224,7 +224,7 @@ impl TeamLoop {
         let mut uav_setpoint = None;
         if self.mode == Mode::Team && now >= self.next_uav {
             self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
-            if let Some(u) = uav.as_deref_mut() {
+            if let Some(u) = &mut uav {
                 let phase = *self.uav_phase.get_or_insert(UavPhase::Streaming {
                     since: now,
                     hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),

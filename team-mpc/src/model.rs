@@ -15,8 +15,18 @@ use nalgebra::{DMatrix, SMatrix};
 pub const NX_MAX: usize = 16;
 pub const NU_MAX: usize = 5;
 
-/// Discrete (A, B) at full size; rows and columns beyond the mode's are zero.
-pub type DiscreteModel = (SMatrix<f64, NX_MAX, NX_MAX>, SMatrix<f64, NX_MAX, NU_MAX>);
+/// Disturbance accelerations the model can carry (offset-free MPC): the
+/// object's (x, y) and the USV's (surge, sway, yaw), in the tick's frame.
+pub const ND: usize = 5;
+
+/// Discrete model at full size; rows and columns beyond the mode's are zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscreteModel {
+    pub a: SMatrix<f64, NX_MAX, NX_MAX>,
+    pub b: SMatrix<f64, NX_MAX, NU_MAX>,
+    /// Effect of a constant disturbance acceleration over the step.
+    pub e: SMatrix<f64, NX_MAX, ND>,
+}
 
 /// Thrust is scaled to this unit inside the QP.
 pub const THRUST_UNIT_N: f64 = 100.0;
@@ -179,7 +189,7 @@ pub fn discretise(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>,
 /// As [`continuous`] then [`discretise`], on the stack: no heap allocation,
 /// so the control tick allocates nothing for its model.
 pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> DiscreteModel {
-    const N: usize = NX_MAX + NU_MAX;
+    const N: usize = NX_MAX + NU_MAX + ND;
     use ix::*;
     let mut m = SMatrix::<f64, N, N>::zeros();
     let d = [
@@ -218,11 +228,18 @@ pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> Dis
         m[(VO, bcol(AX))] += p.uav_b1;
         m[(VO + 1, bcol(AY))] += p.uav_b1;
     }
+    let dcol = |j: usize| NX_MAX + NU_MAX + j;
+    m[(VO, dcol(0))] = 1.0;
+    m[(VO + 1, dcol(1))] = 1.0;
+    m[(UB, dcol(2))] = 1.0;
+    m[(VB, dcol(3))] = 1.0;
+    m[(RB, dcol(4))] = 1.0;
     let e = (m * dt).exp();
-    (
-        e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
-        e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
-    )
+    DiscreteModel {
+        a: e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
+        b: e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
+        e: e.fixed_view::<NX_MAX, ND>(0, NX_MAX + NU_MAX).into_owned(),
+    }
 }
 
 #[cfg(test)]
@@ -284,7 +301,8 @@ mod tests {
             let nu = [1.3, -0.2, 0.1];
             let (a, b) = continuous(&p, dims, nu);
             let (ad, bd) = discretise(&a, &b, 0.2);
-            let (af, bf) = discrete_fixed(&p, dims, nu, 0.2);
+            let m = discrete_fixed(&p, dims, nu, 0.2);
+            let (af, bf) = (m.a, m.b);
             for i in 0..dims.nx {
                 for j in 0..dims.nx {
                     assert!((ad[(i, j)] - af[(i, j)]).abs() < 1e-12);

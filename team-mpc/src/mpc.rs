@@ -9,7 +9,7 @@ use clarabel::solver::{
 use config::Config;
 use hal::frame::wrap_angle;
 use hal::{EnuPoint, EnuVector, ThrustCommand};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, SMatrix};
 
 use crate::model::{
     continuous, discrete_fixed, discretise, ix, Dims, DiscreteModel, ModelParams, THRUST_UNIT_N,
@@ -259,6 +259,11 @@ pub struct TeamMpc {
     normals: Vec<[f64; 2]>,
     radii: Vec<f64>,
     x0: Vec<f64>,
+    /// Offset-free MPC: disturbance accelerations, object (x, y) in world
+    /// ENU and USV (surge, sway, yaw) in the body frame.
+    disturbance: [f64; 5],
+    /// What the last plan predicted for now: object velocity (world) and USV body velocity.
+    predicted_now: Option<[f64; 5]>,
     umin: Vec<f64>,
     umax: Vec<f64>,
     /// Altitude band of the UAV above the object's centre, m.
@@ -419,6 +424,8 @@ impl TeamMpc {
             normals: mpc_normals,
             radii,
             x0: vec![0.0; dims.nx],
+            disturbance: [0.0; 5],
+            predicted_now: None,
             umin: input_bounds(cfg, dims).0,
             umax: input_bounds(cfg, dims).1,
             alt_band,
@@ -515,7 +522,8 @@ impl TeamMpc {
         self.a_asm.scatter(&mut self.a_nz);
         self.fill_reference(state, reference, &frame);
         self.fill_q();
-        self.fill_b(&models.fine.0, state);
+        self.update_disturbance(state);
+        self.fill_b(&models, state, &frame);
 
         let started = Instant::now();
         let updated = self
@@ -646,7 +654,11 @@ impl TeamMpc {
         // turns with the object's own offset. In the paper's model the boat
         // cannot pull sideways within a horizon, so without this a lateral
         // error never closes.
-        let la = self.cfg.mpc.los_lookahead_m;
+        let la = if self.dims.with_uav {
+            self.cfg.mpc.los_lookahead_m
+        } else {
+            self.cfg.mpc.los_lookahead_usv_only_m
+        };
         let los = |target: EnuPoint, v: EnuVector, from: EnuPoint| {
             let speed = v.horizontal_norm();
             if speed > 1e-3 && la > 0.0 {
@@ -747,14 +759,70 @@ impl TeamMpc {
         }
     }
 
-    fn fill_b(&mut self, ad: &nalgebra::SMatrix<f64, 16, 16>, st: &TeamState) {
+    /// Offset-free correction: what the last plan predicted for now against
+    /// what is measured, integrated into constant disturbance accelerations.
+    fn update_disturbance(&mut self, st: &TeamState) {
+        let g = self.cfg.mpc.disturbance_gain;
+        let Some(pred) = self.predicted_now.take() else {
+            return;
+        };
+        if g <= 0.0 {
+            return;
+        }
+        let meas = [
+            st.object_velocity.x,
+            st.object_velocity.y,
+            st.usv.surge_m_s,
+            st.usv.sway_m_s,
+            st.usv.yaw_rate_rad_s,
+        ];
+        let lim = [
+            self.cfg.mpc.disturbance_max_object_m_s2,
+            self.cfg.mpc.disturbance_max_object_m_s2,
+            self.cfg.mpc.disturbance_max_usv_m_s2,
+            self.cfg.mpc.disturbance_max_usv_m_s2,
+            self.cfg.mpc.disturbance_max_usv_m_s2,
+        ];
+        for i in 0..5 {
+            let d = self.disturbance[i] + g * (meas[i] - pred[i]) / self.dt;
+            self.disturbance[i] = if d.is_finite() {
+                d.clamp(-lim[i], lim[i])
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The disturbance accelerations the MPC currently assumes.
+    pub fn disturbance(&self) -> [f64; 5] {
+        self.disturbance
+    }
+
+    fn fill_b(&mut self, models: &Models, st: &TeamState, f: &Frame) {
         let lay = self.lay;
         let m = &self.cfg.mpc;
         for v in &mut self.b {
             *v = 0.0;
         }
+        let ad = &models.fine.a;
         for i in 0..lay.nx {
             self.b[i] = (0..lay.nx).map(|j| ad[(i, j)] * self.x0[j]).sum();
+        }
+        // The estimated disturbance, constant over the horizon, in the tick's frame.
+        let d_obj = f.vec_in(self.disturbance[0], self.disturbance[1]);
+        let d = [
+            d_obj[0],
+            d_obj[1],
+            self.disturbance[2],
+            self.disturbance[3],
+            self.disturbance[4],
+        ];
+        for k in 0..lay.n {
+            let e = &models.model(k).e;
+            for i in 0..lay.nx {
+                self.b[k * lay.nx + i] +=
+                    (0..crate::model::ND).map(|j| e[(i, j)] * d[j]).sum::<f64>();
+            }
         }
         let (umin, umax) = (&self.umin, &self.umax);
         let z_lo = st.object_position.z + self.alt_band.0;
@@ -852,6 +920,9 @@ impl TeamMpc {
             .first()
             .map_or(EnuVector::zero(), |w| w.acceleration);
         self.out.max_slack = max_slack;
+        let x1 = &z[lay.x(0)..lay.x(0) + lay.nx];
+        let vo = f.vec_out([x1[ix::VO], x1[ix::VO + 1]]);
+        self.predicted_now = Some([vo[0], vo[1], x1[ix::UB], x1[ix::VB], x1[ix::RB]]);
     }
 
     /// The previous plan shifted, or the safe command; counted and logged.
@@ -1070,19 +1141,16 @@ struct Models {
 }
 
 impl Models {
-    fn at(
-        &self,
-        k: usize,
-    ) -> (
-        &nalgebra::SMatrix<f64, 16, 16>,
-        &nalgebra::SMatrix<f64, 16, 5>,
-    ) {
-        let m = if k < self.fine_steps {
+    fn model(&self, k: usize) -> &DiscreteModel {
+        if k < self.fine_steps {
             &self.fine
         } else {
             &self.coarse
-        };
-        (&m.0, &m.1)
+        }
+    }
+    fn at(&self, k: usize) -> (&SMatrix<f64, 16, 16>, &SMatrix<f64, 16, 5>) {
+        let m = self.model(k);
+        (&m.a, &m.b)
     }
 }
 

@@ -1,0 +1,126 @@
+//! Closed-loop missions on the simulated team (issue 4). Seeded; they
+//! assert behaviour, not timing. Run in release (see scripts/test-all).
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use config::Config;
+use mission::{Mission, Mode};
+use runner::{run_mission, RunOptions, Topic};
+
+fn run(mission: &Mission, mode: Mode) -> runner::RunResult {
+    let mut o = RunOptions::new(mode, 1);
+    o.recovery = false;
+    run_mission(&Config::default(), mission, &o).expect("run")
+}
+
+#[test]
+fn team_beats_usv_only_on_the_papers_circle() {
+    let m = Mission::paper_circle();
+    let team = run(&m, Mode::Team);
+    let alone = run(&m, Mode::UsvOnly);
+    let (t, a) = (team.summary.mean_distance_m, alone.summary.mean_distance_m);
+    assert!(t < a, "team {t} m vs USV-only {a} m");
+    // Regression bounds around what the tuned defaults reach (0.34 / 0.89 m).
+    assert!(t < 0.5, "team mean distance {t} m");
+    assert!(team.summary.uav_min_altitude_m.is_some_and(|z| z > 1.0));
+    assert!(
+        team.summary.slack_fraction < 0.05,
+        "slack {}",
+        team.summary.slack_fraction
+    );
+    assert_eq!(team.summary.fallbacks, 0);
+    assert!(!team.summary.degraded_to_usv_only);
+    // The whole lap was flown.
+    assert!(team.summary.duration_s > 125.0);
+}
+
+#[test]
+fn the_line_is_tracked_within_15_cm() {
+    let m = Mission::paper_line();
+    for mode in [Mode::Team, Mode::UsvOnly] {
+        let r = run(&m, mode);
+        assert!(
+            r.summary.mean_distance_m < 0.15,
+            "{mode:?}: {}",
+            r.summary.mean_distance_m
+        );
+        assert!(r.summary.duration_s > 59.0);
+    }
+}
+
+#[test]
+fn no_nan_anywhere_in_a_run() {
+    let r = run(&Mission::paper_line(), Mode::Team);
+    assert!(!r.summary.nan_detected);
+    for s in &r.samples {
+        let all = [
+            s.t_s,
+            s.distance_m,
+            s.object[0],
+            s.object[1],
+            s.object[2],
+            s.usv[0],
+            s.usv[1],
+            s.usv[2],
+        ];
+        assert!(all.iter().all(|v| v.is_finite()), "{s:?}");
+        assert!(s.uav.is_some_and(|u| u.iter().all(|v| v.is_finite())));
+        assert!(s.usv_tension_n.is_finite() && s.uav_tension_n.is_finite());
+    }
+}
+
+#[test]
+fn mission_file_errors_name_file_line_and_key() {
+    let dir = std::env::temp_dir().join(format!("tether-team-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let f = dir.join("bad.toml");
+    std::fs::write(
+        &f,
+        "[path]\nspeed = 1.0\nsegments = [\n  { arc = { radius = 0.2, angle_deg = 90.0 } },\n]\n",
+    )
+    .expect("write");
+    let e = Mission::load(&f).expect_err("must fail").to_string();
+    assert!(
+        e.contains("bad.toml") && e.contains("line 4") && e.contains("segments[0].arc.radius"),
+        "{e}"
+    );
+    let missing = Mission::load(&dir.join("nope.toml"))
+        .expect_err("must fail")
+        .to_string();
+    assert!(
+        missing.contains("nope.toml") && missing.contains("cannot read"),
+        "{missing}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn mcap_log_reopens_and_holds_every_channel() {
+    let dir = std::env::temp_dir().join(format!("tether-team-mcap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("run.mcap");
+    let text = "[path]\nspeed = 1.0\nsegments = [{ line = { length = 10.0 } }]\n";
+    let m = Mission::from_toml_str(text, "short.toml", "short").expect("mission");
+    let mut o = RunOptions::new(Mode::Team, 3);
+    o.log_path = Some(path.clone());
+    let r = run_mission(&Config::default(), &m, &o).expect("run");
+    assert!(r.samples.len() > 90);
+    let bytes = std::fs::read(&path).expect("read back");
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    for msg in mcap::MessageStream::new(&bytes).expect("mcap header") {
+        let msg = msg.expect("a valid message");
+        *seen.entry(msg.channel.topic.clone()).or_default() += 1;
+        if msg.channel.topic == Topic::Distance.name() {
+            assert_eq!(msg.channel.message_encoding, "ros1");
+            assert_eq!(msg.data.len(), 8);
+        }
+    }
+    for t in Topic::ALL {
+        // Events only appear when something happens; the run has OffboardRequested at least.
+        assert!(
+            seen.get(t.name()).copied().unwrap_or(0) > 0,
+            "no messages on {}",
+            t.name()
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
