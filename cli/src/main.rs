@@ -4,6 +4,7 @@
 mod alloc_count;
 mod bench;
 mod bench_mpc;
+mod experiment;
 mod plot;
 mod sim;
 mod tow;
@@ -40,6 +41,9 @@ enum Command {
     Tow(tow::TowArgs),
     /// Configuration helpers.
     Config(ConfigArgs),
+    /// The paper's experiments.
+    #[command(subcommand)]
+    Experiment(experiment::ExperimentCommand),
     /// Benchmarks, printed as JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -95,5 +99,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Bench(b) => bench::run(&cfg, &b),
+        Command::Experiment(e) => experiment::run(&cfg, &e),
     }
 }

@@ -1,0 +1,273 @@
+//! `tether-team experiment paper`: the paper's evaluation on the simulated
+//! team, both modes, with the paper's figures beside ours.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use config::Config;
+use mission::{Direction, Disturbance, Mission, Mode, Path, Piece};
+use rand::{Rng, SeedableRng};
+use runner::{run_mission, RunOptions, Summary};
+use serde::Serialize;
+
+#[derive(Debug, Subcommand)]
+pub enum ExperimentCommand {
+    /// Line, circle, circle with a 1 kN hit, and random missions; both modes.
+    Paper(PaperArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Random missions of 3 to 6 lines and arcs.
+    #[arg(long, default_value_t = 60)]
+    runs: usize,
+    /// Where summaries go (one JSON line per run).
+    #[arg(long, default_value = "out/experiment")]
+    out: PathBuf,
+    /// Parallel runs.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    #[arg(long)]
+    json: bool,
+}
+
+/// A random mission as the paper's statistical evaluation: 3 to 6 segments,
+/// arcs of radius 10-30 m, lines of 10-40 m.
+pub fn random_mission(seed: u64) -> Mission {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let n = rng.random_range(3..=6);
+    let pieces: Vec<Piece> = (0..n)
+        .map(|_| {
+            if rng.random_bool(0.5) {
+                Piece::Line {
+                    length_m: rng.random_range(10.0..=40.0),
+                }
+            } else {
+                let angle: f64 = rng.random_range(45.0_f64..=180.0).to_radians();
+                Piece::Arc {
+                    radius_m: rng.random_range(10.0..=30.0),
+                    angle_rad: if rng.random_bool(0.5) { angle } else { -angle },
+                }
+            }
+        })
+        .collect();
+    Mission {
+        name: format!("random-{seed}"),
+        path: Path::from_pieces([0.0, 0.0], 0.0, &pieces),
+        speed_m_s: 1.0,
+        start: [0.0, 0.0],
+        heading_rad: 0.0,
+        disturbances: Vec::new(),
+        environment: None,
+        object_start: None,
+        usv_heading_rad: None,
+    }
+}
+
+fn circle_hit() -> Mission {
+    let mut m = Mission::paper_circle();
+    m.name = "paper-circle-hit".into();
+    m.disturbances.push(Disturbance {
+        at_s: 40.0,
+        force_n: 1000.0,
+        duration_s: 0.5,
+        direction: Direction::Left,
+    });
+    m
+}
+
+#[derive(Debug, Serialize)]
+struct Row {
+    experiment: &'static str,
+    metric: &'static str,
+    team: Option<f64>,
+    usv_only: Option<f64>,
+    /// usv-only / team (how many times better the team is).
+    ratio: Option<f64>,
+    team_sd: Option<f64>,
+    usv_only_sd: Option<f64>,
+    paper_team: f64,
+    paper_usv_only: f64,
+    paper_ratio: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    rows: Vec<Row>,
+    random_runs: usize,
+    failed_runs: usize,
+    wall_s: f64,
+}
+
+fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
+    if v.is_empty() {
+        return (None, None);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0).max(1.0);
+    (Some(m), Some(var.sqrt()))
+}
+
+pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
+    let ExperimentCommand::Paper(a) = cmd;
+    let wall = std::time::Instant::now();
+    let mut jobs: Vec<(&'static str, Mission, Mode, u64)> = Vec::new();
+    for mode in [Mode::Team, Mode::UsvOnly] {
+        // The same seed for both modes of a mission: the same gusts and noise.
+        jobs.push(("line", Mission::paper_line(), mode, 0));
+        jobs.push(("circle", Mission::paper_circle(), mode, 0));
+        jobs.push(("disturbance", circle_hit(), mode, 0));
+        for k in 0..a.runs {
+            let seed = 1000 + k as u64;
+            jobs.push(("random", random_mission(seed), mode, seed));
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, anyhow::Result<Summary>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some((_, m, mode, seed)) = jobs.get(i) else {
+                    break;
+                };
+                let r = run_mission(cfg, m, &RunOptions::new(*mode, *seed))
+                    .map(|r| r.summary)
+                    .map_err(anyhow::Error::new);
+                if let Ok(mut g) = results.lock() {
+                    g.push((i, r));
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut lines = String::new();
+    let mut failed = 0;
+    let by = |exp: &str, mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
+        results
+            .iter()
+            .filter(|(i, _)| jobs[*i].0 == exp && jobs[*i].2 == mode)
+            .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
+            .collect()
+    };
+    let mean = |s: &Summary| Some(s.mean_distance_m);
+    let approach = |s: &Summary| s.approach_time_s;
+    let recovery = |s: &Summary| s.recovery_time_s;
+    let row = |experiment, metric, t: Vec<f64>, u: Vec<f64>, pt: f64, pu: f64| {
+        let (tm, tsd) = mean_sd(&t);
+        let (um, usd) = mean_sd(&u);
+        Row {
+            experiment,
+            metric,
+            team: tm,
+            usv_only: um,
+            ratio: tm.zip(um).map(|(t, u)| u / t),
+            team_sd: if t.len() > 1 { tsd } else { None },
+            usv_only_sd: if u.len() > 1 { usd } else { None },
+            paper_team: pt,
+            paper_usv_only: pu,
+            paper_ratio: pu / pt,
+        }
+    };
+    let rows = vec![
+        row(
+            "line",
+            "mean distance (m)",
+            by("line", Mode::Team, mean),
+            by("line", Mode::UsvOnly, mean),
+            0.08,
+            0.09,
+        ),
+        row(
+            "circle",
+            "mean distance (m)",
+            by("circle", Mode::Team, mean),
+            by("circle", Mode::UsvOnly, mean),
+            0.32,
+            1.15,
+        ),
+        row(
+            "circle",
+            "approach time (s)",
+            by("circle", Mode::Team, approach),
+            by("circle", Mode::UsvOnly, approach),
+            1.0,
+            2.0,
+        ),
+        row(
+            "disturbance",
+            "recovery time (s)",
+            by("disturbance", Mode::Team, recovery),
+            by("disturbance", Mode::UsvOnly, recovery),
+            3.3,
+            13.0,
+        ),
+        row(
+            "random",
+            "mean of run means (m)",
+            by("random", Mode::Team, mean),
+            by("random", Mode::UsvOnly, mean),
+            0.51,
+            0.83,
+        ),
+    ];
+    for (i, r) in &results {
+        match r {
+            Ok(s) => {
+                lines.push_str(&serde_json::to_string(
+                    &serde_json::json!({"experiment": jobs[*i].0, "summary": s}),
+                )?);
+                lines.push('\n');
+            }
+            Err(e) => {
+                failed += 1;
+                tracing::error!(run = i, error = %e, "run failed");
+            }
+        }
+    }
+    std::fs::write(a.out.join("runs.jsonl"), lines)?;
+    let report = Report {
+        rows,
+        random_runs: a.runs,
+        failed_runs: failed,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    std::fs::write(
+        a.out.join("report.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"));
+    println!(
+        "{:<12} {:<24} {:>8} {:>9} {:>6} | {:>10} {:>10} {:>6}",
+        "experiment", "metric", "team", "usv-only", "ratio", "paper team", "paper usv", "ratio"
+    );
+    for r in &report.rows {
+        let sd = |m: Option<f64>, s: Option<f64>| match (m, s) {
+            (Some(m), Some(s)) => format!("{m:.2}({s:.2})"),
+            _ => f(m),
+        };
+        println!(
+            "{:<12} {:<24} {:>8} {:>9} {:>6} | {:>10.2} {:>10.2} {:>6.2}",
+            r.experiment,
+            r.metric,
+            sd(r.team, r.team_sd),
+            sd(r.usv_only, r.usv_only_sd),
+            f(r.ratio),
+            r.paper_team,
+            r.paper_usv_only,
+            r.paper_ratio
+        );
+    }
+    println!("{} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.random_runs, failed, report.wall_s);
+    Ok(())
+}
