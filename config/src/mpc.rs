@@ -94,6 +94,12 @@ pub struct MpcConfig {
     /// 3 m gave 0.89 m mean distance against 1.80 m at 8 m (2 m: 0.82 m
     /// with 6 % slack; 1.5 m went unstable).
     pub los_lookahead_usv_only_m: f64,
+    /// Couple a robot's acceleration to the object only while its tether is
+    /// taut (ramping to nothing at 0.5 m slack); false is the paper's model,
+    /// always coupled. Measured on the circle with the 1 kN hit: the team's
+    /// mean distance went from 8.8 m to 4.3 m, the boat alone recovered in
+    /// 39 s instead of 53 s; no change on the undisturbed circle.
+    pub slack_aware_coupling: bool,
     /// Offset-free MPC: gain of the disturbance estimate (per tick, 0 turns
     /// it off) and its limits. The paper's model omits the object's drag and
     /// the tether's load on the boat; this learns them as constant
@@ -154,6 +160,7 @@ impl Default for MpcConfig {
             terminal_factor: 10.0,
             los_lookahead_m: 8.0,
             los_lookahead_usv_only_m: 3.0,
+            slack_aware_coupling: true,
             disturbance_gain: 0.0,
             disturbance_max_object_m_s2: 2.0,
             disturbance_max_usv_m_s2: 0.5,

@@ -92,6 +92,11 @@ pub struct ModelParams {
     pub thruster_separation_m: f64,
     pub uav_a1: f64,
     pub uav_b1: f64,
+    /// How much of each robot's acceleration reaches the object, 0..1: 1
+    /// with its tether taut (the paper's coupling), 0 with it slack (a slack
+    /// line carries nothing). Set every tick from the geometry.
+    pub usv_coupling: f64,
+    pub uav_coupling: f64,
 }
 
 impl ModelParams {
@@ -119,6 +124,8 @@ impl ModelParams {
             thruster_separation_m: u.thruster_separation_m,
             uav_a1: cfg.mpc.uav_a1,
             uav_b1: cfg.mpc.uav_b1,
+            usv_coupling: 1.0,
+            uav_coupling: 1.0,
         }
     }
 }
@@ -155,20 +162,20 @@ pub fn continuous(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> (DMatrix<f64>, D
     }
     // USV planar acceleration is the rows UB, VB of (A x + B u).
     for j in 0..dims.nx {
-        a[(VO, j)] += a[(UB, j)];
-        a[(VO + 1, j)] += a[(VB, j)];
+        a[(VO, j)] += p.usv_coupling * a[(UB, j)];
+        a[(VO + 1, j)] += p.usv_coupling * a[(VB, j)];
     }
     for j in 0..2 {
-        b[(VO, j)] += b[(UB, j)];
-        b[(VO + 1, j)] += b[(VB, j)];
+        b[(VO, j)] += p.usv_coupling * b[(UB, j)];
+        b[(VO + 1, j)] += p.usv_coupling * b[(VB, j)];
     }
     if dims.with_uav {
         for (pos, vel, inp) in [(XU, UU, AX), (YU, VU, AY), (ZU, WU, AZ)] {
             a[(pos, vel)] = p.uav_a1;
             b[(vel, inp)] = p.uav_b1;
         }
-        b[(VO, AX)] += p.uav_b1;
-        b[(VO + 1, AY)] += p.uav_b1;
+        b[(VO, AX)] += p.uav_coupling * p.uav_b1;
+        b[(VO + 1, AY)] += p.uav_coupling * p.uav_b1;
     }
     (a, b)
 }
@@ -217,16 +224,16 @@ pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> Dis
         m[(VO + i, VO + i)] = -kd;
     }
     for j in 0..N {
-        m[(VO, j)] += m[(UB, j)];
-        m[(VO + 1, j)] += m[(VB, j)];
+        m[(VO, j)] += p.usv_coupling * m[(UB, j)];
+        m[(VO + 1, j)] += p.usv_coupling * m[(VB, j)];
     }
     if dims.with_uav {
         for (pos, vel, inp) in [(XU, UU, AX), (YU, VU, AY), (ZU, WU, AZ)] {
             m[(pos, vel)] = p.uav_a1;
             m[(vel, bcol(inp))] = p.uav_b1;
         }
-        m[(VO, bcol(AX))] += p.uav_b1;
-        m[(VO + 1, bcol(AY))] += p.uav_b1;
+        m[(VO, bcol(AX))] += p.uav_coupling * p.uav_b1;
+        m[(VO + 1, bcol(AY))] += p.uav_coupling * p.uav_b1;
     }
     let dcol = |j: usize| NX_MAX + NU_MAX + j;
     m[(VO, dcol(0))] = 1.0;

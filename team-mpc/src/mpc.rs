@@ -500,6 +500,10 @@ impl TeamMpc {
             state.usv.sway_m_s,
             state.usv.yaw_rate_rad_s,
         ];
+        if self.cfg.mpc.slack_aware_coupling {
+            self.params.usv_coupling = self.usv_coupling(state);
+            self.params.uav_coupling = self.uav_coupling(state);
+        }
         let models = Models {
             fine: discrete_fixed(&self.params, self.dims, nu, self.dt),
             coarse: discrete_fixed(&self.params, self.dims, nu, self.cfg.mpc.coarse_dt_s),
@@ -759,6 +763,25 @@ impl TeamMpc {
         }
     }
 
+    /// 1 with the boat's tether taut, falling to 0 as it goes 0.5 m slack.
+    fn usv_coupling(&self, st: &TeamState) -> f64 {
+        let (s, c) = st.usv.yaw_rad.sin_cos();
+        let ax = self.cfg.usv.tether_attach_x_m;
+        let d = (st.usv.position.x + c * ax - st.object_position.x)
+            .hypot(st.usv.position.y + s * ax - st.object_position.y);
+        taut_fraction(d, self.cfg.tethers.usv.length_m)
+    }
+
+    /// The same for the UAV's tether.
+    fn uav_coupling(&self, st: &TeamState) -> f64 {
+        st.uav.map_or(0.0, |u| {
+            taut_fraction(
+                u.position.distance(st.object_position),
+                self.cfg.tethers.uav.length_m,
+            )
+        })
+    }
+
     /// Offset-free correction: what the last plan predicted for now against
     /// what is measured, integrated into constant disturbance accelerations.
     fn update_disturbance(&mut self, st: &TeamState) {
@@ -976,6 +999,12 @@ impl TeamMpc {
         }
         &mut self.out
     }
+}
+
+/// 1 at or beyond taut, 0 at 0.5 m slack, linear between.
+fn taut_fraction(distance_m: f64, length_m: f64) -> f64 {
+    const RAMP_M: f64 = 0.5;
+    ((distance_m - (length_m - RAMP_M)) / RAMP_M).clamp(0.0, 1.0)
 }
 
 fn status_name(s: SolverStatus) -> &'static str {

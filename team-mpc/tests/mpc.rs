@@ -100,6 +100,14 @@ impl LinearPlant {
     }
 }
 
+/// The configuration of "the paper's model alone": always-taut coupling,
+/// as the linear plant has.
+fn paper_config() -> Config {
+    let mut cfg = Config::default();
+    cfg.mpc.slack_aware_coupling = false;
+    cfg
+}
+
 fn fixed_reference(n: usize) -> Vec<ReferencePoint> {
     vec![
         ReferencePoint {
@@ -113,7 +121,7 @@ fn fixed_reference(n: usize) -> Vec<ReferencePoint> {
 
 #[test]
 fn displaced_object_is_brought_back_in_the_linear_model() {
-    let cfg = Config::default();
+    let cfg = paper_config();
     for with_uav in [true, false] {
         let mut mpc = TeamMpc::new(&cfg, with_uav).expect("mpc");
         let uav = with_uav.then_some([-4.5, 0.0, 2.3]);
@@ -159,7 +167,7 @@ fn moving_reference(times: &[f64]) -> Vec<ReferencePoint> {
 
 #[test]
 fn plans_respect_hard_bounds_and_the_tether_band_up_to_slack() {
-    let cfg = Config::default();
+    let cfg = paper_config();
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
     let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.5, 2.3]));
     let reference = moving_reference(mpc.stage_times());
@@ -220,7 +228,7 @@ fn plans_respect_hard_bounds_and_the_tether_band_up_to_slack() {
 
 #[test]
 fn infeasible_start_uses_slack_then_recovers() {
-    let cfg = Config::default();
+    let cfg = paper_config();
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
     // UAV 15 m away and 8 m up: far outside the band and the altitude limit.
     let mut plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-15.0, 3.0, 8.0]));
@@ -251,7 +259,7 @@ fn infeasible_start_uses_slack_then_recovers() {
 
 #[test]
 fn nan_state_is_an_error_not_a_panic() {
-    let cfg = Config::default();
+    let cfg = paper_config();
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
     let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.0, 2.3]));
     let mut s = plant.state();
@@ -296,7 +304,7 @@ fn nan_state_is_an_error_not_a_panic() {
 
 #[test]
 fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
-    let mut cfg = Config::default();
+    let mut cfg = paper_config();
     // Too few iterations to ever converge: every tick after the first fails.
     cfg.mpc.solver_max_iterations = 5;
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
