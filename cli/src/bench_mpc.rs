@@ -13,7 +13,7 @@ use config::Config;
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
-use team_mpc::{ReferencePoint, TeamMpc, TeamState, UavKinematics, UsvState, THRUST_UNIT_N};
+use team_mpc::{ReferencePoint, TeamMpc, TeamState, UavKinematics, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
 
@@ -60,21 +60,12 @@ fn circle(t: f64) -> ReferencePoint {
 }
 
 fn team_state(w: &World) -> TeamState {
-    let p = w.usv_pose();
     TeamState {
-        object_position: w.object_position(),
-        object_velocity: w.object_velocity(),
-        usv: UsvState {
-            position: EnuPoint::new(p.x_m, p.y_m, 0.0),
-            yaw_rad: p.yaw_rad,
-            surge_m_s: p.u_m_s,
-            sway_m_s: p.v_m_s,
-            yaw_rate_rad_s: p.r_rad_s,
-        },
         uav: Some(UavKinematics {
             position: w.uav_position(),
             velocity: w.uav_velocity(),
         }),
+        ..runner::team_state(w)
     }
 }
 

@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use config::Config;
-use mission::{Direction, Disturbance, Mission, Mode, Path, Piece};
+use mission::{Direction, Disturbance, Mission, Mode, Piece};
 use rand::{Rng, SeedableRng};
 use runner::{run_mission, RunOptions, Summary};
 use serde::Serialize;
@@ -54,17 +54,7 @@ pub fn random_mission(seed: u64) -> Mission {
             }
         })
         .collect();
-    Mission {
-        name: format!("random-{seed}"),
-        path: Path::from_pieces([0.0, 0.0], 0.0, &pieces),
-        speed_m_s: 1.0,
-        start: [0.0, 0.0],
-        heading_rad: 0.0,
-        disturbances: Vec::new(),
-        environment: None,
-        object_start: None,
-        usv_heading_rad: None,
-    }
+    Mission::from_pieces(&format!("random-{seed}"), [0.0, 0.0], 0.0, 1.0, &pieces)
 }
 
 fn circle_hit() -> Mission {

@@ -1,6 +1,7 @@
 //! `tether-team sim`: one mission on the simulated team, with the paper's
 //! figures, plots, the MCAP log and a summary.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -56,15 +57,25 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut opts = RunOptions::new(a.mode.into(), a.seed);
     opts.log_path = Some(out.join("run.mcap"));
-    if !a.json {
-        eprintln!(
-            "running {} ({}, seed {}) ...",
-            mission.name,
-            Mode::from(a.mode).name(),
-            a.seed
+    // A progress bar on a terminal; none with --json or when piped.
+    let bar = (!a.json && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({elapsed})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
+        b.set_message(format!("{} ({})", mission.name, Mode::from(a.mode).name()));
+        b
+    });
+    if let Some(b) = bar.clone() {
+        opts.progress = Some(std::sync::Arc::new(move |f: f64| {
+            b.set_position(std::time::Duration::from_secs_f64(f.clamp(0.0, 1.0) * 1000.0).as_secs())
+        }));
     }
     let r = run_mission(cfg, &mission, &opts)?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
     std::fs::write(
         out.join("summary.json"),
         serde_json::to_string_pretty(&r.summary)?,

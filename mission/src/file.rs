@@ -401,22 +401,21 @@ impl Mission {
         })
     }
 
-    /// The paper's circle: radius 20 m about the origin from (0, -20),
-    /// counter-clockwise, one lap at 1 m/s.
-    pub fn paper_circle() -> Mission {
+    /// A mission of `pieces` from `start`, first heading `heading_rad`, at
+    /// `speed_m_s`; no disturbance, calm water, the default start posture.
+    pub fn from_pieces(
+        name: &str,
+        start: [f64; 2],
+        heading_rad: f64,
+        speed_m_s: f64,
+        pieces: &[Piece],
+    ) -> Mission {
         Mission {
-            name: "paper-circle".into(),
-            path: Path::from_pieces(
-                [0.0, -20.0],
-                0.0,
-                &[Piece::Arc {
-                    radius_m: 20.0,
-                    angle_rad: std::f64::consts::TAU,
-                }],
-            ),
-            speed_m_s: 1.0,
-            start: [0.0, -20.0],
-            heading_rad: 0.0,
+            name: name.into(),
+            path: Path::from_pieces(start, heading_rad, pieces),
+            speed_m_s,
+            start,
+            heading_rad,
             disturbances: Vec::new(),
             environment: None,
             object_start: None,
@@ -424,19 +423,25 @@ impl Mission {
         }
     }
 
+    /// The paper's circle: radius 20 m about the origin from (0, -20),
+    /// counter-clockwise, one lap at 1 m/s.
+    pub fn paper_circle() -> Mission {
+        let lap = Piece::Arc {
+            radius_m: 20.0,
+            angle_rad: std::f64::consts::TAU,
+        };
+        Self::from_pieces("paper-circle", [0.0, -20.0], 0.0, 1.0, &[lap])
+    }
+
     /// The paper's straight line: 60 m east from the origin at 1 m/s.
     pub fn paper_line() -> Mission {
-        Mission {
-            name: "paper-line".into(),
-            path: Path::from_pieces([0.0, 0.0], 0.0, &[Piece::Line { length_m: 60.0 }]),
-            speed_m_s: 1.0,
-            start: [0.0, 0.0],
-            heading_rad: 0.0,
-            disturbances: Vec::new(),
-            environment: None,
-            object_start: None,
-            usv_heading_rad: None,
-        }
+        Self::from_pieces(
+            "paper-line",
+            [0.0, 0.0],
+            0.0,
+            1.0,
+            &[Piece::Line { length_m: 60.0 }],
+        )
     }
 }
 

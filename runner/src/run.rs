@@ -13,8 +13,12 @@ use team_mpc::{MpcStatus, TeamState, UsvState};
 use crate::log::{RunLog, Topic};
 use crate::metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
 
-#[derive(Debug, Clone)]
+/// Called with the fraction of the mission done, about once a simulated second.
+pub type Progress = std::sync::Arc<dyn Fn(f64) + Send + Sync>;
+
+#[derive(Clone)]
 pub struct RunOptions {
+    pub progress: Option<Progress>,
     pub mode: Mode,
     pub seed: u64,
     /// Write the MCAP log here.
@@ -25,9 +29,22 @@ pub struct RunOptions {
     pub recovery: bool,
 }
 
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("mode", &self.mode)
+            .field("seed", &self.seed)
+            .field("log_path", &self.log_path)
+            .field("disturbances", &self.disturbances)
+            .field("recovery", &self.recovery)
+            .finish_non_exhaustive()
+    }
+}
+
 impl RunOptions {
     pub fn new(mode: Mode, seed: u64) -> Self {
         RunOptions {
+            progress: None,
             mode,
             seed,
             log_path: None,
@@ -56,7 +73,9 @@ pub enum RunError {
 
 const TICK_NS: u64 = 10_000_000;
 
-fn team_state(w: &World) -> TeamState {
+/// The team's true state (the UAV part left out: the loop takes it from the
+/// UAV's own estimate).
+pub fn team_state(w: &World) -> TeamState {
     let p = w.usv_pose();
     TeamState {
         object_position: w.object_position(),
@@ -91,6 +110,7 @@ pub fn run_mission(
     if opts.disturbances && opts.recovery {
         if let Some(first) = mission.disturbances.first() {
             let twin_opts = RunOptions {
+                progress: None,
                 log_path: None,
                 disturbances: false,
                 recovery: false,
@@ -298,6 +318,11 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
         }
         if report.done || report.mission_time_s > limit_s {
             break;
+        }
+        if let Some(p) = &opts.progress {
+            if t_ns.is_multiple_of(1_000_000_000) {
+                p((report.mission_time_s / reference.duration_s().max(1e-9)).min(1.0));
+            }
         }
         sim.world()
             .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
