@@ -121,7 +121,9 @@ fn print_summary(r: &RunResult, out: &Path) {
     if s.degraded_to_usv_only {
         println!("  the UAV was lost: the team went on as USV-only");
     }
-    println!("  the paper's means       circle 0.32 m (team) / 1.15 m (USV only); line 0.08 / 0.09 m");
+    println!(
+        "  the paper's means       circle 0.32 m (team) / 1.15 m (USV only); line 0.08 / 0.09 m"
+    );
     println!("  wrote                   {}/{{run.mcap, summary.json, samples.csv, trajectory.svg, distance.svg, velocities.svg, tensions.svg}}", out.display());
 }
 
