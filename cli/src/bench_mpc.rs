@@ -81,12 +81,7 @@ fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<Refe
     let limits = thrusters.limits();
     let hold = sim.world().uav_position();
     for _ in 0..30 {
-        uav.send_setpoint(&UavSetpoint {
-            position: hold,
-            velocity: None,
-            acceleration: None,
-            yaw_rad: None,
-        })?;
+        uav.send_setpoint(&UavSetpoint::hold_at(hold))?;
         sim.world().run_for(0.05);
     }
     uav.request_offboard()?;

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use anyhow::{anyhow, Context};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 pub type Series = (&'static str, Vec<(f64, f64)>);
@@ -38,6 +39,27 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plot: {e}")
 }
 
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Every series as a coloured line, with its legend.
+fn draw_lines<'b>(chart: &mut Chart<'b, 'b>, series: &[Series]) -> anyhow::Result<()> {
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
+            .map_err(err)?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
 /// A top view with equal axes (x east, y north, metres).
 pub fn xy(path: &Path, title: &str, series: &[Series]) -> anyhow::Result<()> {
     let (mut x0, mut x1, mut y0, mut y1) = bounds(series.iter().flat_map(|s| s.1.iter()));
@@ -65,20 +87,7 @@ pub fn xy(path: &Path, title: &str, series: &[Series]) -> anyhow::Result<()> {
         .y_desc("north (m)")
         .draw()
         .map_err(err)?;
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let c = COLOURS[i % COLOURS.len()];
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-            .map_err(err)?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    draw_lines(&mut chart, series)?;
     root.present()
         .map_err(err)
         .with_context(|| format!("writing {}", path.display()))
@@ -111,22 +120,7 @@ pub fn time_series(path: &Path, panels: &[Panel]) -> anyhow::Result<()> {
             .x_desc("time (s)")
             .draw()
             .map_err(err)?;
-        for (i, (name, pts)) in panel.series.iter().enumerate() {
-            let c = COLOURS[i % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-                .map_err(err)?
-                .label(*name)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err)?;
+        draw_lines(&mut chart, &panel.series)?;
     }
     root.present().map_err(err)
 }

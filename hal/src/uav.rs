@@ -54,6 +54,16 @@ pub struct UavSetpoint {
 }
 
 impl UavSetpoint {
+    /// Hold `position`: no velocity or acceleration feedforward, heading kept.
+    pub fn hold_at(position: EnuPoint) -> Self {
+        UavSetpoint {
+            position,
+            velocity: None,
+            acceleration: None,
+            yaw_rad: None,
+        }
+    }
+
     pub fn is_finite(&self) -> bool {
         self.position.is_finite()
             && self.velocity.is_none_or(|v| v.is_finite())

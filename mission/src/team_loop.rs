@@ -230,12 +230,7 @@ impl TeamLoop {
                     hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),
                 });
                 let sp = match phase {
-                    UavPhase::Streaming { hold, .. } => Some(UavSetpoint {
-                        position: hold,
-                        velocity: None,
-                        acceleration: None,
-                        yaw_rad: None,
-                    }),
+                    UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
                     UavPhase::Offboard => self.uav_setpoint_now(now),
                     UavPhase::Gone => None,
                 };

@@ -113,13 +113,8 @@ fn steady_1kn_pull_stretches_no_tether_over_one_percent() {
     // The UAV holds a point on its tether circle, behind the object.
     let hold = sim.world().uav_position();
     for _ in 0..30 {
-        uav.send_setpoint(&UavSetpoint {
-            position: hold,
-            velocity: None,
-            acceleration: None,
-            yaw_rad: None,
-        })
-        .expect("setpoint");
+        uav.send_setpoint(&UavSetpoint::hold_at(hold))
+            .expect("setpoint");
         sim.world().run_for(0.05);
     }
     uav.request_offboard()
@@ -136,13 +131,8 @@ fn steady_1kn_pull_stretches_no_tether_over_one_percent() {
     let mut max_uav: f64 = 0.0;
     let mut peak_tension: f64 = 0.0;
     for _ in 0..200 {
-        uav.send_setpoint(&UavSetpoint {
-            position: hold,
-            velocity: None,
-            acceleration: None,
-            yaw_rad: None,
-        })
-        .expect("setpoint");
+        uav.send_setpoint(&UavSetpoint::hold_at(hold))
+            .expect("setpoint");
         let mut w = sim.world();
         w.set_thruster_commands(1.0, 1.0);
         for _ in 0..25 {
@@ -265,13 +255,8 @@ fn default_step_converges_through_a_1kn_hit() {
         let mut track = Vec::new();
         for k in 0..300 {
             let hold = sim.world().uav_target();
-            uav.send_setpoint(&UavSetpoint {
-                position: hold,
-                velocity: None,
-                acceleration: None,
-                yaw_rad: None,
-            })
-            .expect("setpoint");
+            uav.send_setpoint(&UavSetpoint::hold_at(hold))
+                .expect("setpoint");
             if k == 30 {
                 uav.request_offboard().expect("offboard");
             }
