@@ -1,1 +1,5 @@
-//! ROS 1 and MAVLink drivers (issues 5 and 6). Not built yet: empty placeholder.
+//! The field drivers: ROS 1 on the vessel computer ([`ros`]) and, later,
+//! MAVLink to the PX4 UAV. Everything here is glue between a wire format and
+//! the `hal` types; the control logic lives in `mission` and `team-mpc`.
+
+pub mod ros;

@@ -9,8 +9,11 @@ pub mod file;
 pub mod path;
 pub mod team_loop;
 pub mod usv_control;
+pub mod vessel;
 
 pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
-pub use team_loop::{Event, LoopError, Mode, TeamLoop, TickReport};
+pub use team_loop::{
+    Commander, CommanderReport, Event, LoopError, Mode, TeamLoop, TickReport, UsvFollower,
+};
 pub use usv_control::{UsvControlGains, UsvController, UsvSetpoint};

@@ -1,6 +1,8 @@
-//! The team loop on the `hal` traits: MPC at 10 Hz, UAV setpoints at 20 Hz,
-//! the USV reference controller at 100 Hz. Call [`TeamLoop::tick`] every
-//! 10 ms with the injected clock's time; it never sleeps and never panics.
+//! The team loop on the `hal` traits: MPC at 10 Hz, UAV setpoints at 20 Hz
+//! ([`Commander`]), the USV reference controller at 100 Hz ([`UsvFollower`]).
+//! In one process [`TeamLoop`] runs both; on the vessel they are two ROS
+//! nodes joined by the USV plan. Call `tick` every 10 ms with the injected
+//! clock's time; nothing here sleeps or panics.
 
 use config::Config;
 use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
@@ -8,6 +10,7 @@ use team_mpc::{MpcOutput, ReferencePoint, TeamMpc, TeamState, UavKinematics};
 
 use crate::path::{Reference, ReferenceSample};
 use crate::usv_control::{sample_plan, UsvControlGains, UsvController};
+use team_mpc::UsvWaypoint;
 
 /// Which robots pull the object.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,7 +41,22 @@ pub enum Event {
     Finished,
 }
 
-/// What one tick did.
+/// What one commander tick did.
+#[derive(Debug, Clone)]
+pub struct CommanderReport {
+    pub mission_time_s: f64,
+    pub reference: ReferenceSample,
+    /// Set on the ticks where the MPC ran.
+    pub mpc_ran: bool,
+    pub uav_setpoint: Option<UavSetpoint>,
+    pub mode: Mode,
+    pub events: Vec<Event>,
+    pub done: bool,
+    /// The state the commander used (with the UAV's own estimate).
+    pub state: TeamState,
+}
+
+/// What one tick of the whole loop did.
 #[derive(Debug, Clone)]
 pub struct TickReport {
     pub mission_time_s: f64,
@@ -67,12 +85,12 @@ const MPC_PERIOD_NS: u64 = 100_000_000;
 const UAV_PERIOD_NS: u64 = 50_000_000;
 const STREAM_BEFORE_OFFBOARD_NS: u64 = 1_500_000_000;
 
-pub struct TeamLoop {
+/// The MPC and the UAV: plans for both robots, setpoints to the UAV.
+pub struct Commander {
     cfg: Config,
     mode: Mode,
     mpc: TeamMpc,
     reference: Reference,
-    usv: UsvController,
     plan: Option<(Timestamp, MpcOutput)>,
     start: Option<Timestamp>,
     next_mpc: Timestamp,
@@ -82,9 +100,9 @@ pub struct TeamLoop {
     finished: bool,
 }
 
-impl std::fmt::Debug for TeamLoop {
+impl std::fmt::Debug for Commander {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TeamLoop")
+        f.debug_struct("Commander")
             .field("mode", &self.mode)
             .field("mpc", &self.mpc)
             .finish_non_exhaustive()
@@ -97,16 +115,15 @@ pub enum LoopError {
     Mpc(#[from] team_mpc::MpcError),
 }
 
-impl TeamLoop {
-    pub fn new(cfg: &Config, mode: Mode, reference: Reference) -> Result<TeamLoop, LoopError> {
+impl Commander {
+    pub fn new(cfg: &Config, mode: Mode, reference: Reference) -> Result<Commander, LoopError> {
         let mpc = TeamMpc::new(cfg, mode == Mode::Team)?;
-        Ok(TeamLoop {
+        Ok(Commander {
             cfg: cfg.clone(),
             mode,
             refs: Vec::with_capacity(mpc.horizon()),
             mpc,
             reference,
-            usv: UsvController::new(&cfg.usv, UsvControlGains::default()),
             plan: None,
             start: None,
             next_mpc: Timestamp::ZERO,
@@ -149,15 +166,22 @@ impl TeamLoop {
         }
     }
 
-    /// One 10 ms tick. `state` is the team's state with the USV and the
-    /// object (its `uav` part is replaced by the UAV's own estimate).
-    pub fn tick<T: UsvThrusters, U: Uav>(
+    /// The USV part of the latest plan, with when it was made.
+    pub fn usv_plan(&self) -> Option<(Timestamp, &[UsvWaypoint])> {
+        self.plan
+            .as_ref()
+            .map(|(at, p)| (*at, p.usv_trajectory.as_slice()))
+    }
+
+    /// One tick (every 10 ms, or at least every 50 ms for the UAV stream).
+    /// `state` is the team's state with the USV and the object (its `uav`
+    /// part is replaced by the UAV's own estimate).
+    pub fn tick<U: Uav>(
         &mut self,
         now: Timestamp,
         state: &TeamState,
-        thrusters: &mut T,
         mut uav: Option<&mut U>,
-    ) -> TickReport {
+    ) -> CommanderReport {
         let mut events = Vec::new();
         let start = *self.start.get_or_insert(now);
         let t = now.saturating_since(start).as_secs_f64();
@@ -268,36 +292,20 @@ impl TeamLoop {
             }
         }
 
-        // USV, 100 Hz.
-        let limits = thrusters.limits();
-        let thrust = match &self.plan {
-            Some((at, p)) => {
-                let age = now.saturating_since(*at).as_secs_f64();
-                sample_plan(&p.usv_trajectory, age).map_or(ThrustCommand::ZERO, |sp| {
-                    self.usv.command(&sp, &st.usv, limits)
-                })
-            }
-            None => ThrustCommand::ZERO,
-        };
-        if let Err(e) = thrusters.set_thrust(thrust) {
-            tracing::error!(error = %e, "thrusters refused the command");
-            events.push(Event::ThrustRefused(e.to_string()));
-        }
-
         let done = t >= self.reference.duration_s();
         if done && !self.finished {
             self.finished = true;
             events.push(Event::Finished);
         }
-        TickReport {
+        CommanderReport {
             mission_time_s: t,
             reference,
             mpc_ran,
-            thrust,
             uav_setpoint,
             mode: self.mode,
             events,
             done,
+            state: st,
         }
     }
 
@@ -334,5 +342,100 @@ impl TeamLoop {
             acceleration: Some(b.acceleration),
             yaw_rad: None,
         })
+    }
+}
+
+/// The USV reference controller on a plan: the 100 Hz half of the loop.
+#[derive(Debug, Clone)]
+pub struct UsvFollower {
+    usv: UsvController,
+}
+
+impl UsvFollower {
+    pub fn new(cfg: &Config, gains: UsvControlGains) -> Self {
+        UsvFollower {
+            usv: UsvController::new(&cfg.usv, gains),
+        }
+    }
+
+    /// Thrust at `now` for a plan made at `plan.0`; zero without a plan.
+    pub fn command(
+        &self,
+        now: Timestamp,
+        plan: Option<(Timestamp, &[UsvWaypoint])>,
+        state: &team_mpc::UsvState,
+        limits: hal::ThrustLimits,
+    ) -> ThrustCommand {
+        let Some((at, p)) = plan else {
+            return ThrustCommand::ZERO;
+        };
+        let age = now.saturating_since(at).as_secs_f64();
+        sample_plan(p, age).map_or(ThrustCommand::ZERO, |sp| {
+            self.usv.command(&sp, state, limits)
+        })
+    }
+}
+
+/// Commander and follower in one process (simulation, or one computer).
+#[derive(Debug)]
+pub struct TeamLoop {
+    commander: Commander,
+    follower: UsvFollower,
+}
+
+impl TeamLoop {
+    pub fn new(cfg: &Config, mode: Mode, reference: Reference) -> Result<TeamLoop, LoopError> {
+        Ok(TeamLoop {
+            commander: Commander::new(cfg, mode, reference)?,
+            follower: UsvFollower::new(cfg, UsvControlGains::default()),
+        })
+    }
+
+    pub fn commander(&self) -> &Commander {
+        &self.commander
+    }
+    pub fn mode(&self) -> Mode {
+        self.commander.mode()
+    }
+    pub fn mpc(&self) -> &TeamMpc {
+        self.commander.mpc()
+    }
+    pub fn plan(&self) -> Option<&(Timestamp, MpcOutput)> {
+        self.commander.plan()
+    }
+    pub fn reference(&self) -> &Reference {
+        self.commander.reference()
+    }
+
+    /// One 10 ms tick.
+    pub fn tick<T: UsvThrusters, U: Uav>(
+        &mut self,
+        now: Timestamp,
+        state: &TeamState,
+        thrusters: &mut T,
+        uav: Option<&mut U>,
+    ) -> TickReport {
+        let c = self.commander.tick(now, state, uav);
+        let mut events = c.events;
+        let thrust = self.follower.command(
+            now,
+            self.commander.usv_plan(),
+            &c.state.usv,
+            thrusters.limits(),
+        );
+        if let Err(e) = thrusters.set_thrust(thrust) {
+            tracing::error!(error = %e, "thrusters refused the command");
+            events.push(Event::ThrustRefused(e.to_string()));
+        }
+        TickReport {
+            mission_time_s: c.mission_time_s,
+            reference: c.reference,
+            mpc_ran: c.mpc_ran,
+            thrust,
+            uav_setpoint: c.uav_setpoint,
+            mode: c.mode,
+            events,
+            done: c.done,
+        }
     }
 }

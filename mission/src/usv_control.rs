@@ -86,6 +86,11 @@ pub fn sample_plan(plan: &[UsvWaypoint], t_s: f64) -> Option<UsvSetpoint> {
 }
 
 impl UsvController {
+    /// Surge inertia with added mass, kg.
+    pub fn m11(&self) -> f64 {
+        self.m11
+    }
+
     pub fn new(usv: &UsvConfig, gains: UsvControlGains) -> Self {
         let [m11, _, m33] = usv.inertia();
         UsvController {

@@ -1,0 +1,439 @@
+//! ROS messages <-> `hal` and `team-mpc` types. Pure functions, no I/O:
+//! every bad field (NaN, infinities, wrong frame, empty arrays) gives a
+//! [`ConvertError`], never a panic.
+
+use hal::{
+    EnuPoint, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion, Timestamp,
+};
+
+use super::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs};
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConvertError {
+    #[error("{field} is not finite")]
+    NotFinite { field: &'static str },
+    #[error("{field} = {value} is outside {allowed}")]
+    OutOfRange {
+        field: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    #[error("the IMU gives no orientation (orientation_covariance[0] = -1)")]
+    NoOrientation,
+    #[error("quaternion has zero length")]
+    ZeroQuaternion,
+    #[error("frame '{got}' where '{want}' is expected")]
+    WrongFrame { got: String, want: String },
+    #[error("path stamps do not increase (pose {index})")]
+    StampsNotIncreasing { index: usize },
+}
+
+fn finite(field: &'static str, v: f64) -> Result<f64, ConvertError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(ConvertError::NotFinite { field })
+    }
+}
+
+/// ROS time (wall clock since the Unix epoch) as a `hal` timestamp.
+pub fn stamp(t: rosrust::Time) -> Timestamp {
+    Timestamp::from_nanos(u64::from(t.sec) * 1_000_000_000 + u64::from(t.nsec))
+}
+
+/// A `hal` timestamp as ROS time (saturates past 2106).
+pub fn ros_time(t: Timestamp) -> rosrust::Time {
+    let ns = t.as_nanos();
+    rosrust::Time {
+        sec: u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX),
+        nsec: u32::try_from(ns % 1_000_000_000).unwrap_or(0),
+    }
+}
+
+/// The message's stamp, or `received` when the sender left it at zero.
+fn stamp_or(h: &std_msgs::Header, received: Timestamp) -> Timestamp {
+    if h.stamp.sec == 0 && h.stamp.nsec == 0 {
+        received
+    } else {
+        stamp(h.stamp)
+    }
+}
+
+pub fn header(t: Timestamp, frame_id: &str) -> std_msgs::Header {
+    std_msgs::Header {
+        seq: 0,
+        stamp: ros_time(t),
+        frame_id: frame_id.to_owned(),
+    }
+}
+
+/// sensor_msgs/NavSatFix -> GnssFix. A status of NO_FIX converts (as
+/// `GnssStatus::NoFix`); the estimator decides what to do with it.
+pub fn gnss_fix(m: &sensor_msgs::NavSatFix, received: Timestamp) -> Result<GnssFix, ConvertError> {
+    let lat = finite("latitude", m.latitude)?;
+    let lon = finite("longitude", m.longitude)?;
+    let alt = finite("altitude", m.altitude)?;
+    if !(-90.0..=90.0).contains(&lat) {
+        return Err(ConvertError::OutOfRange {
+            field: "latitude",
+            value: lat,
+            allowed: "[-90, 90] degrees",
+        });
+    }
+    if !(-180.0..=180.0).contains(&lon) {
+        return Err(ConvertError::OutOfRange {
+            field: "longitude",
+            value: lon,
+            allowed: "[-180, 180] degrees",
+        });
+    }
+    let status = match m.status.status {
+        s if s < 0 => GnssStatus::NoFix,
+        0 => GnssStatus::Fix,
+        1 => GnssStatus::SbasFix,
+        _ => GnssStatus::GbasFix,
+    };
+    // Unknown covariance (type 0) or a bad one: zeros, so the estimator
+    // uses its configured noise.
+    let known =
+        m.position_covariance_type > 0 && m.position_covariance.iter().all(|v| v.is_finite());
+    let covariance_enu_m2 = if known {
+        m.position_covariance
+    } else {
+        [0.0; 9]
+    };
+    Ok(GnssFix {
+        stamp: stamp_or(&m.header, received),
+        position: GeodeticPosition {
+            latitude_deg: lat,
+            longitude_deg: lon,
+            altitude_m: alt,
+        },
+        covariance_enu_m2,
+        status,
+    })
+}
+
+pub fn navsatfix(f: &GnssFix, frame_id: &str) -> sensor_msgs::NavSatFix {
+    let status = match f.status {
+        GnssStatus::NoFix => -1,
+        GnssStatus::Fix => 0,
+        GnssStatus::SbasFix => 1,
+        _ => 2,
+    };
+    sensor_msgs::NavSatFix {
+        header: header(f.stamp, frame_id),
+        status: sensor_msgs::NavSatStatus { status, service: 1 },
+        latitude: f.position.latitude_deg,
+        longitude: f.position.longitude_deg,
+        altitude: f.position.altitude_m,
+        position_covariance: f.covariance_enu_m2,
+        // COVARIANCE_TYPE_DIAGONAL_KNOWN when we know it.
+        position_covariance_type: if f.covariance_enu_m2[0] > 0.0 { 2 } else { 0 },
+    }
+}
+
+fn quaternion(q: &geometry_msgs::Quaternion) -> Result<Quaternion, ConvertError> {
+    let (w, x, y, z) = (
+        finite("orientation.w", q.w)?,
+        finite("orientation.x", q.x)?,
+        finite("orientation.y", q.y)?,
+        finite("orientation.z", q.z)?,
+    );
+    let n = (w * w + x * x + y * y + z * z).sqrt();
+    if n < 1e-9 {
+        return Err(ConvertError::ZeroQuaternion);
+    }
+    Ok(Quaternion {
+        w: w / n,
+        x: x / n,
+        y: y / n,
+        z: z / n,
+    })
+}
+
+fn ros_quaternion(q: &Quaternion) -> geometry_msgs::Quaternion {
+    geometry_msgs::Quaternion {
+        x: q.x,
+        y: q.y,
+        z: q.z,
+        w: q.w,
+    }
+}
+
+pub fn yaw_quaternion(yaw_rad: f64) -> geometry_msgs::Quaternion {
+    ros_quaternion(&Quaternion::from_euler(0.0, 0.0, yaw_rad))
+}
+
+/// sensor_msgs/Imu (orientation in ENU, rates and acceleration in FLU, as
+/// REP 103/145 say) -> ImuSample. An IMU without orientation is refused: the
+/// boat's heading comes from it.
+pub fn imu_sample(m: &sensor_msgs::Imu, received: Timestamp) -> Result<ImuSample, ConvertError> {
+    if m.orientation_covariance[0] == -1.0 {
+        return Err(ConvertError::NoOrientation);
+    }
+    let orientation = quaternion(&m.orientation)?;
+    let w = &m.angular_velocity;
+    let a = &m.linear_acceleration;
+    let angular_velocity_rad_s = [
+        finite("angular_velocity.x", w.x)?,
+        finite("angular_velocity.y", w.y)?,
+        finite("angular_velocity.z", w.z)?,
+    ];
+    let linear_acceleration_m_s2 = [
+        finite("linear_acceleration.x", a.x)?,
+        finite("linear_acceleration.y", a.y)?,
+        finite("linear_acceleration.z", a.z)?,
+    ];
+    let clean = |c: &[f64; 9]| {
+        if c.iter().all(|v| v.is_finite()) {
+            *c
+        } else {
+            [0.0; 9]
+        }
+    };
+    Ok(ImuSample {
+        stamp: stamp_or(&m.header, received),
+        orientation,
+        orientation_covariance: clean(&m.orientation_covariance),
+        angular_velocity_rad_s,
+        angular_velocity_covariance: clean(&m.angular_velocity_covariance),
+        linear_acceleration_m_s2,
+        linear_acceleration_covariance: clean(&m.linear_acceleration_covariance),
+    })
+}
+
+pub fn imu_msg(s: &ImuSample, frame_id: &str) -> sensor_msgs::Imu {
+    let [wx, wy, wz] = s.angular_velocity_rad_s;
+    let [ax, ay, az] = s.linear_acceleration_m_s2;
+    sensor_msgs::Imu {
+        header: header(s.stamp, frame_id),
+        orientation: ros_quaternion(&s.orientation),
+        orientation_covariance: s.orientation_covariance,
+        angular_velocity: geometry_msgs::Vector3 {
+            x: wx,
+            y: wy,
+            z: wz,
+        },
+        angular_velocity_covariance: s.angular_velocity_covariance,
+        linear_acceleration: geometry_msgs::Vector3 {
+            x: ax,
+            y: ay,
+            z: az,
+        },
+        linear_acceleration_covariance: s.linear_acceleration_covariance,
+    }
+}
+
+fn point(p: &geometry_msgs::Point) -> Result<EnuPoint, ConvertError> {
+    Ok(EnuPoint::new(
+        finite("position.x", p.x)?,
+        finite("position.y", p.y)?,
+        finite("position.z", p.z)?,
+    ))
+}
+
+pub fn ros_point(p: EnuPoint) -> geometry_msgs::Point {
+    geometry_msgs::Point {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+fn check_frame(h: &std_msgs::Header, world_frame: &str) -> Result<(), ConvertError> {
+    // An empty frame is taken as the world frame (many simple publishers).
+    let f = h.frame_id.trim_start_matches('/');
+    if f.is_empty() || f == world_frame.trim_start_matches('/') {
+        Ok(())
+    } else {
+        Err(ConvertError::WrongFrame {
+            got: h.frame_id.clone(),
+            want: world_frame.to_owned(),
+        })
+    }
+}
+
+/// geometry_msgs/PointStamped in the world ENU frame -> ObjectFix with an
+/// unknown covariance (zeros).
+pub fn object_fix(
+    m: &geometry_msgs::PointStamped,
+    world_frame: &str,
+    received: Timestamp,
+) -> Result<ObjectFix, ConvertError> {
+    check_frame(&m.header, world_frame)?;
+    Ok(ObjectFix {
+        stamp: stamp_or(&m.header, received),
+        position: point(&m.point)?,
+        covariance_m2: [0.0; 9],
+        velocity: None,
+    })
+}
+
+/// The USV as nav_msgs/Odometry reports it: pose in the world frame, twist
+/// in the body frame (REP 105: the twist is in `child_frame_id`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Odom {
+    pub stamp: Timestamp,
+    pub position: EnuPoint,
+    pub yaw_rad: f64,
+    pub surge_m_s: f64,
+    pub sway_m_s: f64,
+    pub yaw_rate_rad_s: f64,
+    /// Horizontal position variance (x + y), m^2.
+    pub position_variance_m2: f64,
+}
+
+pub fn odom(
+    m: &nav_msgs::Odometry,
+    world_frame: &str,
+    received: Timestamp,
+) -> Result<Odom, ConvertError> {
+    check_frame(&m.header, world_frame)?;
+    let p = point(&m.pose.pose.position)?;
+    let q = quaternion(&m.pose.pose.orientation)?;
+    let t = &m.twist.twist;
+    Ok(Odom {
+        stamp: stamp_or(&m.header, received),
+        position: p,
+        yaw_rad: q.yaw_rad(),
+        surge_m_s: finite("twist.linear.x", t.linear.x)?,
+        sway_m_s: finite("twist.linear.y", t.linear.y)?,
+        yaw_rate_rad_s: finite("twist.angular.z", t.angular.z)?,
+        position_variance_m2: m.pose.covariance[0] + m.pose.covariance[7],
+    })
+}
+
+pub fn odometry_msg(o: &Odom, world_frame: &str, body_frame: &str) -> nav_msgs::Odometry {
+    let mut pose_cov = [0.0; 36];
+    let v = (o.position_variance_m2 / 2.0).max(0.0);
+    pose_cov[0] = v;
+    pose_cov[7] = v;
+    nav_msgs::Odometry {
+        header: header(o.stamp, world_frame),
+        child_frame_id: body_frame.to_owned(),
+        pose: geometry_msgs::PoseWithCovariance {
+            pose: geometry_msgs::Pose {
+                position: ros_point(o.position),
+                orientation: yaw_quaternion(o.yaw_rad),
+            },
+            covariance: pose_cov,
+        },
+        twist: geometry_msgs::TwistWithCovariance {
+            twist: geometry_msgs::Twist {
+                linear: geometry_msgs::Vector3 {
+                    x: o.surge_m_s,
+                    y: o.sway_m_s,
+                    z: 0.0,
+                },
+                angular: geometry_msgs::Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: o.yaw_rate_rad_s,
+                },
+            },
+            covariance: [0.0; 36],
+        },
+    }
+}
+
+/// One pose of a planned USV track.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    pub stamp: Timestamp,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub yaw_rad: f64,
+}
+
+/// nav_msgs/Path -> track points with strictly increasing stamps. An empty
+/// path is valid: it means "stop".
+pub fn track(m: &nav_msgs::Path, world_frame: &str) -> Result<Vec<TrackPoint>, ConvertError> {
+    check_frame(&m.header, world_frame)?;
+    let mut out: Vec<TrackPoint> = Vec::with_capacity(m.poses.len());
+    for (i, p) in m.poses.iter().enumerate() {
+        check_frame(&p.header, world_frame)?;
+        let pos = point(&p.pose.position)?;
+        let q = quaternion(&p.pose.orientation)?;
+        let t = stamp(p.header.stamp);
+        if out.last().is_some_and(|l| t <= l.stamp) {
+            return Err(ConvertError::StampsNotIncreasing { index: i });
+        }
+        out.push(TrackPoint {
+            stamp: t,
+            x_m: pos.x,
+            y_m: pos.y,
+            yaw_rad: q.yaw_rad(),
+        });
+    }
+    Ok(out)
+}
+
+pub fn path_msg(stamp_now: Timestamp, points: &[TrackPoint], world_frame: &str) -> nav_msgs::Path {
+    nav_msgs::Path {
+        header: header(stamp_now, world_frame),
+        poses: points
+            .iter()
+            .map(|p| geometry_msgs::PoseStamped {
+                header: header(p.stamp, world_frame),
+                pose: geometry_msgs::Pose {
+                    position: geometry_msgs::Point {
+                        x: p.x_m,
+                        y: p.y_m,
+                        z: 0.0,
+                    },
+                    orientation: yaw_quaternion(p.yaw_rad),
+                },
+            })
+            .collect(),
+    }
+}
+
+pub fn pose_stamped(
+    t: Timestamp,
+    p: EnuPoint,
+    yaw_rad: f64,
+    frame: &str,
+) -> geometry_msgs::PoseStamped {
+    geometry_msgs::PoseStamped {
+        header: header(t, frame),
+        pose: geometry_msgs::Pose {
+            position: ros_point(p),
+            orientation: yaw_quaternion(yaw_rad),
+        },
+    }
+}
+
+pub fn point_stamped(t: Timestamp, p: EnuPoint, frame: &str) -> geometry_msgs::PointStamped {
+    geometry_msgs::PointStamped {
+        header: header(t, frame),
+        point: ros_point(p),
+    }
+}
+
+/// A thrust command in VRX's normalised range [-1, 1].
+pub fn thrust_cmd(v: f64) -> std_msgs::Float32 {
+    #[allow(clippy::cast_possible_truncation)]
+    let data = if v.is_finite() {
+        v.clamp(-1.0, 1.0) as f32
+    } else {
+        0.0
+    };
+    std_msgs::Float32 { data }
+}
+
+/// A received thrust command, checked: non-finite is refused, outside
+/// [-1, 1] is refused (VRX clamps; we would rather know).
+pub fn thrust_value(m: &std_msgs::Float32) -> Result<f64, ConvertError> {
+    let v = f64::from(m.data);
+    let v = finite("data", v)?;
+    if (-1.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ConvertError::OutOfRange {
+            field: "data",
+            value: v,
+            allowed: "[-1, 1]",
+        })
+    }
+}

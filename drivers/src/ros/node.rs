@@ -1,0 +1,237 @@
+//! What every node shares: start-up against a master that may not be there
+//! yet, typed parameters, the clock, and tracing forwarded to /rosout.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use config::Config;
+use hal::{Clock, GeodeticPosition, Timestamp};
+
+use super::convert;
+
+/// A node start-up or parameter error; the node prints it and exits non-zero.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("parameter {name}: {why}")]
+    Param { name: String, why: String },
+    #[error("{0}")]
+    Config(#[from] config::ConfigError),
+    #[error("{0}")]
+    Mission(#[from] mission::MissionError),
+    #[error("ROS: {0}")]
+    Ros(String),
+    #[error("{0}")]
+    Other(String),
+}
+
+pub fn ros_err(e: impl std::fmt::Display) -> NodeError {
+    NodeError::Ros(e.to_string())
+}
+
+/// Sets up tracing to stderr (RUST_LOG, default info) and, once the node is
+/// up, to /rosout for warnings and errors.
+pub fn init_tracing() {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::Layer as _;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_filter(tracing_subscriber::filter::filter_fn(|m| {
+                    // Once the node is up, rosrust's logger prints INFO and
+                    // above itself (and sends them to /rosout).
+                    *m.level() > tracing::Level::INFO || !rosrust::is_initialized()
+                })),
+        )
+        .with(RosoutLayer)
+        .try_init();
+}
+
+/// Forwards tracing events (INFO and above) to rosrust's logger, which
+/// publishes them on /rosout.
+struct RosoutLayer;
+
+struct Fields(String);
+
+impl tracing::field::Visit for Fields {
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        use std::fmt::Write as _;
+        if field.name() == "message" {
+            let _ = write!(self.0, "{value:?}");
+        } else {
+            let _ = write!(self.0, " {}={value:?}", field.name());
+        }
+    }
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        use std::fmt::Write as _;
+        if field.name() == "message" {
+            self.0.push_str(value);
+        } else {
+            let _ = write!(self.0, " {}={value}", field.name());
+        }
+    }
+}
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
+    fn on_event(
+        &self,
+        event: &tracing::Event<'_>,
+        _ctx: tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        if !rosrust::is_initialized() {
+            return;
+        }
+        let level = match *event.metadata().level() {
+            tracing::Level::ERROR => 8,
+            tracing::Level::WARN => 4,
+            tracing::Level::INFO => 2,
+            _ => return,
+        };
+        let mut f = Fields(String::new());
+        event.record(&mut f);
+        rosrust::log(
+            level,
+            f.0,
+            event.metadata().file().unwrap_or(""),
+            event.metadata().line().unwrap_or(0),
+        );
+    }
+}
+
+/// Connects to the master, retrying (with a log line every few seconds)
+/// until one answers or the process is interrupted.
+pub fn init(default_name: &str) {
+    let master =
+        std::env::var("ROS_MASTER_URI").unwrap_or_else(|_| "http://localhost:11311/".into());
+    let mut attempt: u32 = 0;
+    loop {
+        match rosrust::try_init(default_name) {
+            Ok(()) => {
+                if attempt > 0 {
+                    tracing::info!(%master, attempts = attempt + 1, "ROS master answered");
+                }
+                return;
+            }
+            Err(e) => {
+                if attempt % 10 == 0 {
+                    tracing::warn!(%master, error = %e, "no ROS master yet; retrying every 0.5 s");
+                }
+                attempt = attempt.saturating_add(1);
+                std::thread::sleep(Duration::from_millis(500));
+            }
+        }
+    }
+}
+
+/// ROS time as the robot's clock (wall time; simulated time is not used).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RosClock;
+
+impl Clock for RosClock {
+    fn now(&self) -> Timestamp {
+        convert::stamp(rosrust::now())
+    }
+}
+
+fn param_raw<T: serde::de::DeserializeOwned>(name: &str) -> Result<Option<T>, NodeError> {
+    let Some(p) = rosrust::param(name) else {
+        return Err(NodeError::Param {
+            name: name.into(),
+            why: "not a valid parameter name".into(),
+        });
+    };
+    if !p.exists().unwrap_or(false) {
+        return Ok(None);
+    }
+    p.get::<T>().map(Some).map_err(|e| NodeError::Param {
+        name: name.into(),
+        why: format!("wrong type: {e}"),
+    })
+}
+
+/// A float parameter within `[lo, hi]`, or `default` when unset.
+pub fn param_f64(name: &str, default: f64, lo: f64, hi: f64) -> Result<f64, NodeError> {
+    // Integers are accepted where floats are expected (`_rate:=100`).
+    let v = match param_raw::<f64>(name) {
+        Ok(v) => v,
+        Err(_) => param_raw::<i32>(name)?.map(f64::from),
+    }
+    .unwrap_or(default);
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(NodeError::Param {
+            name: name.into(),
+            why: format!("{v} is outside [{lo}, {hi}]"),
+        })
+    }
+}
+
+pub fn param_string(name: &str, default: &str) -> Result<String, NodeError> {
+    Ok(param_raw::<String>(name)?.unwrap_or_else(|| default.to_owned()))
+}
+
+/// `~config`: a TOML file (else the built-in defaults).
+pub fn load_config() -> Result<Config, NodeError> {
+    match param_raw::<String>("~config")? {
+        Some(p) if !p.is_empty() => {
+            let c = Config::load(&PathBuf::from(&p))?;
+            tracing::info!(file = %p, "config loaded");
+            Ok(c)
+        }
+        _ => Ok(Config::default()),
+    }
+}
+
+/// The shared datum parameter every node agrees on.
+pub const SHARED_DATUM: &str = "/tether_team/datum";
+
+fn parse_datum(name: &str, v: &[f64]) -> Result<GeodeticPosition, NodeError> {
+    let bad = |why: &str| NodeError::Param {
+        name: name.into(),
+        why: why.into(),
+    };
+    let p = match v {
+        [lat, lon] => GeodeticPosition {
+            latitude_deg: *lat,
+            longitude_deg: *lon,
+            altitude_m: 0.0,
+        },
+        [lat, lon, alt] => GeodeticPosition {
+            latitude_deg: *lat,
+            longitude_deg: *lon,
+            altitude_m: *alt,
+        },
+        _ => return Err(bad("expected [lat, lon] or [lat, lon, alt] in degrees")),
+    };
+    if p.is_valid() {
+        Ok(p)
+    } else {
+        Err(bad(
+            "latitude must be in [-90, 90], longitude in [-180, 180]",
+        ))
+    }
+}
+
+/// `~datum`, else the shared `/tether_team/datum`, else `None` (the caller
+/// takes the first fix and publishes it as the shared datum).
+pub fn datum() -> Result<Option<GeodeticPosition>, NodeError> {
+    for name in ["~datum", SHARED_DATUM] {
+        if let Some(v) = param_raw::<Vec<f64>>(name)? {
+            return parse_datum(name, &v).map(Some);
+        }
+    }
+    Ok(None)
+}
+
+pub fn publish_shared_datum(p: &GeodeticPosition) {
+    if let Some(param) = rosrust::param(SHARED_DATUM) {
+        if let Err(e) = param.set(&vec![p.latitude_deg, p.longitude_deg, p.altitude_m]) {
+            tracing::warn!(error = %e, "cannot set {SHARED_DATUM}");
+        }
+    }
+}

@@ -1,0 +1,195 @@
+//! A horizontal constant-velocity Kalman filter: state (x, y, vx, vy) in ENU,
+//! white-noise acceleration, position measurements with their covariance.
+
+use hal::Timestamp;
+use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2, Vector4};
+
+/// What a measurement did to the filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Update {
+    Accepted,
+    /// Outside the gate: ignored as an outlier.
+    Rejected,
+    /// Too many outliers in a row (or the first fix): restarted on it.
+    Reset,
+    /// Not finite, or older than the filter: ignored.
+    Invalid,
+}
+
+/// Squared Mahalanobis distance beyond which a fix is an outlier
+/// (chi-square, 2 degrees of freedom, p = 0.999).
+const GATE_CHI2: f64 = 13.8;
+/// Consecutive outliers after which the filter trusts the sensor again.
+const RESET_AFTER: u32 = 5;
+
+#[derive(Debug, Clone)]
+pub struct CvFilter {
+    x: Vector4<f64>,
+    p: Matrix4<f64>,
+    t: Option<Timestamp>,
+    /// Acceleration noise spectral density, m^2/s^3.
+    q: f64,
+    /// Velocity variance when (re)started, (m/s)^2.
+    v0_var: f64,
+    outliers_in_row: u32,
+    pub rejected: u64,
+}
+
+impl CvFilter {
+    pub fn new(accel_noise_m2_s3: f64, initial_speed_std_m_s: f64) -> Self {
+        CvFilter {
+            x: Vector4::zeros(),
+            p: Matrix4::identity(),
+            t: None,
+            q: accel_noise_m2_s3.max(1e-9),
+            v0_var: initial_speed_std_m_s.powi(2).max(1e-9),
+            outliers_in_row: 0,
+            rejected: 0,
+        }
+    }
+
+    pub fn is_started(&self) -> bool {
+        self.t.is_some()
+    }
+
+    /// Stamp of the last accepted measurement.
+    pub fn last_update(&self) -> Option<Timestamp> {
+        self.t
+    }
+
+    fn predicted(&self, dt: f64) -> (Vector4<f64>, Matrix4<f64>) {
+        let mut f = Matrix4::identity();
+        f[(0, 2)] = dt;
+        f[(1, 3)] = dt;
+        let (d2, d3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
+        let q = self.q;
+        let mut qm = Matrix4::zeros();
+        for i in 0..2 {
+            qm[(i, i)] = d3 * q;
+            qm[(i, i + 2)] = d2 * q;
+            qm[(i + 2, i)] = d2 * q;
+            qm[(i + 2, i + 2)] = dt * q;
+        }
+        (f * self.x, f * self.p * f.transpose() + qm)
+    }
+
+    /// Position (x, y) and velocity (vx, vy) predicted to `now`, with the
+    /// position variance trace; `None` before the first fix.
+    pub fn at(&self, now: Timestamp) -> Option<([f64; 2], [f64; 2], f64)> {
+        let t = self.t?;
+        let dt = now.saturating_since(t).as_secs_f64();
+        let (x, p) = self.predicted(dt);
+        Some(([x[0], x[1]], [x[2], x[3]], p[(0, 0)] + p[(1, 1)]))
+    }
+
+    fn reset(&mut self, stamp: Timestamp, z: Vector2<f64>, r: Matrix2<f64>) {
+        self.x = Vector4::new(z[0], z[1], 0.0, 0.0);
+        self.p = Matrix4::zeros();
+        self.p.fixed_view_mut::<2, 2>(0, 0).copy_from(&r);
+        self.p[(2, 2)] = self.v0_var;
+        self.p[(3, 3)] = self.v0_var;
+        self.t = Some(stamp);
+        self.outliers_in_row = 0;
+    }
+
+    /// A position fix `(x, y)` with its 2x2 covariance (row-major, m^2).
+    pub fn update(&mut self, stamp: Timestamp, xy: [f64; 2], cov: [f64; 4]) -> Update {
+        let z = Vector2::new(xy[0], xy[1]);
+        let r = Matrix2::new(cov[0], cov[1], cov[2], cov[3]);
+        if !z.iter().chain(r.iter()).all(|v| v.is_finite()) || r[(0, 0)] <= 0.0 || r[(1, 1)] <= 0.0
+        {
+            return Update::Invalid;
+        }
+        let Some(t) = self.t else {
+            self.reset(stamp, z, r);
+            return Update::Reset;
+        };
+        if stamp < t {
+            return Update::Invalid;
+        }
+        let dt = stamp.saturating_since(t).as_secs_f64();
+        let (x, p) = self.predicted(dt);
+        let h = Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+        let y = z - h * x;
+        let s = h * p * h.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else {
+            return Update::Invalid;
+        };
+        let d2 = (y.transpose() * s_inv * y)[(0, 0)];
+        if !(d2 <= GATE_CHI2) {
+            self.rejected += 1;
+            self.outliers_in_row += 1;
+            if self.outliers_in_row >= RESET_AFTER {
+                tracing::warn!(
+                    outliers = self.outliers_in_row,
+                    "position fixes keep disagreeing with the filter: restarting on them"
+                );
+                self.reset(stamp, z, r);
+                return Update::Reset;
+            }
+            return Update::Rejected;
+        }
+        let k = p * h.transpose() * s_inv;
+        self.x = x + k * y;
+        // Joseph form keeps P symmetric positive semi-definite.
+        let i_kh = Matrix4::identity() - k * h;
+        self.p = i_kh * p * i_kh.transpose() + k * r * k.transpose();
+        self.t = Some(stamp);
+        self.outliers_in_row = 0;
+        Update::Accepted
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ts(s: f64) -> Timestamp {
+        Timestamp::from_secs_f64(s)
+    }
+
+    #[test]
+    fn converges_on_constant_velocity_and_gates_a_jump() {
+        let mut f = CvFilter::new(0.05, 2.0);
+        for i in 0..100 {
+            let t = f64::from(i) * 0.1;
+            f.update(ts(t), [1.5 * t, -0.5 * t], [0.01, 0.0, 0.0, 0.01]);
+        }
+        let (p, v, _) = f.at(ts(9.9)).unwrap();
+        assert!(
+            (v[0] - 1.5).abs() < 0.05 && (v[1] + 0.5).abs() < 0.05,
+            "{v:?}"
+        );
+        assert!((p[0] - 14.85).abs() < 0.05);
+        assert_eq!(
+            f.update(ts(10.0), [100.0, 0.0], [0.01, 0.0, 0.0, 0.01]),
+            Update::Rejected
+        );
+        assert_eq!(
+            f.update(ts(10.0), [f64::NAN, 0.0], [0.01, 0.0, 0.0, 0.01]),
+            Update::Invalid
+        );
+        assert_eq!(
+            f.update(ts(10.1), [15.15, -5.05], [0.01, 0.0, 0.0, 0.01]),
+            Update::Accepted
+        );
+    }
+
+    #[test]
+    fn restarts_after_a_run_of_outliers() {
+        let mut f = CvFilter::new(0.05, 2.0);
+        f.update(ts(0.0), [0.0, 0.0], [0.01, 0.0, 0.0, 0.01]);
+        f.update(ts(0.1), [0.0, 0.0], [0.01, 0.0, 0.0, 0.01]);
+        let mut last = Update::Accepted;
+        for i in 0..RESET_AFTER {
+            last = f.update(
+                ts(0.2 + f64::from(i) * 0.1),
+                [50.0, 50.0],
+                [0.01, 0.0, 0.0, 0.01],
+            );
+        }
+        assert_eq!(last, Update::Reset);
+        let (p, _, _) = f.at(ts(0.7)).unwrap();
+        assert!((p[0] - 50.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,61 @@
+//! The towed object's position and velocity from tracker fixes.
+
+use hal::{EnuPoint, EnuVector, ObjectFix, Timestamp};
+
+use crate::cv::{CvFilter, Update};
+
+#[derive(Debug, Clone)]
+pub struct ObjectEstimator {
+    filter: CvFilter,
+    z_m: f64,
+    default_std_m: f64,
+    pub refused: u64,
+}
+
+impl ObjectEstimator {
+    /// `default_std_m`: the fix std when a fix carries no covariance.
+    pub fn new(accel_noise_m2_s3: f64, default_std_m: f64) -> Self {
+        ObjectEstimator {
+            filter: CvFilter::new(accel_noise_m2_s3, 1.0),
+            z_m: 0.0,
+            default_std_m,
+            refused: 0,
+        }
+    }
+
+    pub fn fix(&mut self, f: &ObjectFix) -> bool {
+        let c = &f.covariance_m2;
+        let known = c[0] > 0.0 && c[4] > 0.0 && c.iter().all(|v| v.is_finite());
+        let cov = if known {
+            [c[0], c[1], c[3], c[4]]
+        } else {
+            let v = self.default_std_m.powi(2);
+            [v, 0.0, 0.0, v]
+        };
+        let ok = f.position.is_finite()
+            && matches!(
+                self.filter
+                    .update(f.stamp, [f.position.x, f.position.y], cov),
+                Update::Accepted | Update::Reset
+            );
+        if ok {
+            self.z_m = f.position.z;
+        } else {
+            self.refused += 1;
+        }
+        ok
+    }
+
+    /// Position, velocity and the age of the last fix at `now`.
+    pub fn at(&self, now: Timestamp) -> Option<(EnuPoint, EnuVector, f64)> {
+        let (p, v, _) = self.filter.at(now)?;
+        let age = now
+            .saturating_since(self.filter.last_update()?)
+            .as_secs_f64();
+        Some((
+            EnuPoint::new(p[0], p[1], self.z_m),
+            EnuVector::new(v[0], v[1], 0.0),
+            age,
+        ))
+    }
+}
