@@ -29,4 +29,4 @@ pub use sensors::{
     Quaternion,
 };
 pub use thrusters::{ThrustCommand, ThrustLimits, UsvThrusters};
-pub use uav::{Uav, UavLink, UavMode, UavSetpoint, UavState};
+pub use uav::{NoUav, Uav, UavLink, UavMode, UavSetpoint, UavState};

@@ -108,3 +108,33 @@ impl<T: Uav + ?Sized> Uav for &mut T {
         (**self).land()
     }
 }
+
+/// The absence of a UAV, for loops that run without one (usv-only mode):
+/// `Option::<&mut NoUav>::None`. Uninhabited, so none of its methods can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoUav {}
+
+impl ErrorType for NoUav {
+    type Error = crate::error::ErrorKind;
+}
+
+impl Uav for NoUav {
+    fn state(&mut self) -> Result<UavState, Self::Error> {
+        match *self {}
+    }
+    fn arm(&mut self) -> Result<(), Self::Error> {
+        match *self {}
+    }
+    fn request_offboard(&mut self) -> Result<(), Self::Error> {
+        match *self {}
+    }
+    fn send_setpoint(&mut self, _: &UavSetpoint) -> Result<(), Self::Error> {
+        match *self {}
+    }
+    fn hold(&mut self) -> Result<(), Self::Error> {
+        match *self {}
+    }
+    fn land(&mut self) -> Result<(), Self::Error> {
+        match *self {}
+    }
+}

@@ -3,8 +3,10 @@
 //! when the plan or the state goes stale.
 //!
 //! A track carries poses only, not the MPC's thrust; the feedforward is
-//! rebuilt from the boat's model (inertia and damping) and an integral on
-//! surge takes up the tow load the model does not see.
+//! rebuilt from the boat's model (inertia and damping), and the tow load the
+//! model does not see is estimated from the IMU's surge acceleration and the
+//! thrust applied (a first-order disturbance observer), with a small surge
+//! integral for what is left.
 
 use config::{Config, UsvConfig};
 use hal::frame::wrap_angle;
@@ -111,6 +113,8 @@ pub struct VesselSettings {
     pub surge_integral: f64,
     /// Largest integral force, N.
     pub integral_limit_n: f64,
+    /// Time constant of the tow-load observer, s (0: off).
+    pub tow_observer_s: f64,
 }
 
 impl Default for VesselSettings {
@@ -119,6 +123,7 @@ impl Default for VesselSettings {
             plan_timeout_s: 0.5,
             surge_integral: 0.6,
             integral_limit_n: 250.0,
+            tow_observer_s: 1.0,
         }
     }
 }
@@ -133,7 +138,14 @@ pub struct Vessel {
     /// (time of the first pose, when it was received, plan)
     plan: Option<(Timestamp, Timestamp, Vec<UsvWaypoint>)>,
     stopped_by_commander: bool,
+    /// The plan's thrust came from the planner (not rebuilt from the model).
+    planner_thrust: bool,
     integral_n: f64,
+    /// Estimated external surge force (the tow), N, negative pulling back.
+    tow_n: f64,
+    /// Surge force of the last command, N.
+    last_x_n: f64,
+    last_accel: Option<Timestamp>,
     last_step: Option<Timestamp>,
     stop: Option<StopReason>,
 }
@@ -157,21 +169,42 @@ impl Vessel {
             limits,
             plan: None,
             stopped_by_commander: false,
+            planner_thrust: false,
             integral_n: 0.0,
+            tow_n: 0.0,
+            last_x_n: 0.0,
+            last_accel: None,
             last_step: None,
             stop: Some(StopReason::NoPlan),
         }
     }
 
     /// A new track from the commander, received at `now`. Empty: stop.
-    pub fn set_track(&mut self, now: Timestamp, track: &[TrackPose]) {
+    /// `thrust`: the planner's thrust per pose, when it sent one; it replaces
+    /// the model feedforward (and the tow observer, which it already covers).
+    pub fn set_track(
+        &mut self,
+        now: Timestamp,
+        track: &[TrackPose],
+        thrust: Option<&[ThrustCommand]>,
+    ) {
         if track.is_empty() {
             self.plan = None;
             self.stopped_by_commander = true;
             return;
         }
         self.stopped_by_commander = false;
-        let plan = plan_from_track(track, &self.usv_cfg, self.limits);
+        let mut plan = plan_from_track(track, &self.usv_cfg, self.limits);
+        self.planner_thrust = false;
+        if let Some(th) = thrust.filter(|t| t.len() == plan.len()) {
+            for (w, t) in plan.iter_mut().zip(th) {
+                w.thrust = ThrustCommand {
+                    port_n: self.limits.clamp(t.port_n),
+                    starboard_n: self.limits.clamp(t.starboard_n),
+                };
+            }
+            self.planner_thrust = true;
+        }
         if plan.is_empty() {
             tracing::warn!(
                 poses = track.len(),
@@ -180,6 +213,51 @@ impl Vessel {
             return;
         }
         self.plan = Some((track[0].stamp, now, plan));
+    }
+
+    /// Attaches the planner's thrust to the current plan when `stamp` is its
+    /// first pose's stamp (the thrust may arrive after the track). `true`
+    /// when attached.
+    pub fn attach_thrust(&mut self, stamp: Timestamp, thrust: &[ThrustCommand]) -> bool {
+        let Some((t0, _, plan)) = self.plan.as_mut() else {
+            return false;
+        };
+        if *t0 != stamp || plan.len() != thrust.len() || self.planner_thrust {
+            return false;
+        }
+        for (w, t) in plan.iter_mut().zip(thrust) {
+            w.thrust = ThrustCommand {
+                port_n: self.limits.clamp(t.port_n),
+                starboard_n: self.limits.clamp(t.starboard_n),
+            };
+        }
+        self.planner_thrust = true;
+        true
+    }
+
+    /// The tow-load estimate, N (negative: pulling the boat back).
+    pub fn tow_estimate_n(&self) -> f64 {
+        self.tow_n
+    }
+
+    /// A measured surge acceleration (the IMU's body-x specific force), m/s^2,
+    /// at surge speed `surge_m_s`: updates the tow-load observer.
+    pub fn measure_surge_accel(&mut self, stamp: Timestamp, accel_m_s2: f64, surge_m_s: f64) {
+        if !(accel_m_s2.is_finite() && surge_m_s.is_finite()) || self.settings.tow_observer_s <= 0.0
+        {
+            return;
+        }
+        let dt = self
+            .last_accel
+            .map_or(0.0, |t| stamp.saturating_since(t).as_secs_f64().min(0.5));
+        self.last_accel = Some(stamp);
+        let u = &self.usv_cfg;
+        let drag =
+            (u.damping_surge_linear + u.damping_surge_quadratic * surge_m_s.abs()) * surge_m_s;
+        let sample = self.controller.m11() * accel_m_s2 - self.last_x_n + drag;
+        let k = (dt / self.settings.tow_observer_s).min(1.0);
+        let lim = 2.0 * self.limits.max_forward_n;
+        self.tow_n = (self.tow_n + k * (sample - self.tow_n)).clamp(-lim, lim);
     }
 
     /// One step at `now` on the state (or why there is none).
@@ -195,6 +273,7 @@ impl Vessel {
                 (ThrustCommand::ZERO, Some(r))
             }
         };
+        self.last_x_n = thrust.port_n + thrust.starboard_n;
         let changed = reason != self.stop
             && !matches!(
                 (&reason, &self.stop),
@@ -242,7 +321,11 @@ impl Vessel {
         let Some(sp) = sample_plan(plan, t) else {
             return Err(StopReason::NoPlan);
         };
-        let lim = self.settings.integral_limit_n;
+        let lim = if self.planner_thrust {
+            0.0
+        } else {
+            self.settings.integral_limit_n
+        };
         self.integral_n = (self.integral_n
             + self.controller.m11()
                 * self.settings.surge_integral
@@ -250,8 +333,10 @@ impl Vessel {
                 * dt)
             .clamp(-lim, lim);
         let mut sp = sp;
-        sp.thrust.port_n += 0.5 * self.integral_n;
-        sp.thrust.starboard_n += 0.5 * self.integral_n;
+        let tow = if self.planner_thrust { 0.0 } else { self.tow_n };
+        let extra = 0.5 * (self.integral_n - tow);
+        sp.thrust.port_n += extra;
+        sp.thrust.starboard_n += extra;
         Ok(self.controller.command(&sp, &st, self.limits))
     }
 }
@@ -312,14 +397,14 @@ mod tests {
         let now = Timestamp::from_secs_f64(100.0);
         let s = v.step(now, Ok(state(5.0, 0.0)));
         assert_eq!(s.stopped, Some(StopReason::NoPlan));
-        v.set_track(now, &straight_track(100.0, 30, 1.0));
+        v.set_track(now, &straight_track(100.0, 30, 1.0), None);
         let s = v.step(Timestamp::from_secs_f64(100.05), Ok(state(5.0, 0.0)));
         assert!(s.stopped.is_none() && s.changed);
         assert!(s.thrust.port_n > 0.0 && s.thrust.starboard_n > 0.0, "{s:?}");
         let s = v.step(Timestamp::from_secs_f64(100.6), Ok(state(5.5, 1.0)));
         assert!(matches!(s.stopped, Some(StopReason::PlanStale { .. })));
         assert_eq!(s.thrust, ThrustCommand::ZERO);
-        v.set_track(Timestamp::from_secs_f64(100.7), &[]);
+        v.set_track(Timestamp::from_secs_f64(100.7), &[], None);
         let s = v.step(Timestamp::from_secs_f64(100.71), Ok(state(5.5, 1.0)));
         assert_eq!(s.stopped, Some(StopReason::Stopped));
         let s = v.step(Timestamp::from_secs_f64(100.72), Err("IMU stale".into()));

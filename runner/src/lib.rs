@@ -11,4 +11,4 @@ mod run;
 
 pub use log::{LogError, RunLog, Topic};
 pub use metrics::{approach_time_s, recovery_time_s, Sample, Summary};
-pub use run::{run_mission, team_state, RunError, RunOptions, RunResult};
+pub use run::{build_sim, run_mission, team_state, RunError, RunOptions, RunResult};

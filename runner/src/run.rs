@@ -124,10 +124,19 @@ pub fn run_mission(
     Ok(result)
 }
 
-fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunResult, RunError> {
-    let wall = Instant::now();
+/// The simulated world for a mission: the mission's environment applied to
+/// the config, vehicles in a towing posture at the start, the mission's
+/// disturbances scheduled (when asked). Returns the config used, the
+/// object's reference and the world.
+pub fn build_sim(
+    cfg: &Config,
+    mission: &Mission,
+    mode: Mode,
+    seed: u64,
+    disturbances: bool,
+) -> Result<(Config, Reference, Sim), RunError> {
     let mut cfg = cfg.clone();
-    cfg.sim.seed = opts.seed;
+    cfg.sim.seed = seed;
     if let Some(env) = mission.environment {
         cfg.environment.current_m_s = env.current_m_s;
         cfg.environment.wind_m_s = env.wind_m_s;
@@ -140,22 +149,20 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
         speed_m_s: mission.speed_m_s,
     };
     let r0 = reference.at(0.0);
-    let with_uav = opts.mode == Mode::Team;
-    let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
     let object = mission
         .object_start
         .map_or(r0.position, |o| EnuPoint::new(o[0], o[1], 0.0));
     let heading = mission.usv_heading_rad.unwrap_or(r0.heading_rad);
-    let (lo, hi) = team.mpc().altitude_band_m();
+    let (lo, hi) = team_mpc::altitude_band(&cfg);
     let object_z = cfg.object.radius_m * 0.66;
     let init = InitialState::towing(&cfg, object, heading, object_z + 0.5 * (lo + hi), 0.05);
     let presence = Presence {
         object: true,
         usv: true,
-        uav: with_uav,
+        uav: mode == Mode::Team,
     };
     let sim = Sim::new(World::new(&cfg, presence, &init)?);
-    if opts.disturbances {
+    if disturbances {
         for d in &mission.disturbances {
             let h = reference.at(d.at_s).heading_rad;
             let dir = match d.direction {
@@ -170,6 +177,14 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
             });
         }
     }
+    Ok((cfg, reference, sim))
+}
+
+fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunResult, RunError> {
+    let wall = Instant::now();
+    let with_uav = opts.mode == Mode::Team;
+    let (cfg, reference, sim) = build_sim(cfg, mission, opts.mode, opts.seed, opts.disturbances)?;
+    let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
     let clock = sim.clock();
     let mut thrusters = sim.thrusters();
     let mut uav: Option<SimUav> = with_uav.then(|| sim.uav());

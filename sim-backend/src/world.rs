@@ -338,6 +338,11 @@ impl World {
         th.last_command_ns = Some(self.t_ns);
     }
 
+    /// The thruster commands in force, [-1, 1] (port, starboard).
+    pub fn thruster_commands(&self) -> (f64, f64) {
+        (self.thrusters.port_cmd, self.thrusters.starboard_cmd)
+    }
+
     pub fn add_object_force_pulse(&mut self, pulse: ForcePulse) {
         self.pulses.push(pulse);
     }

@@ -26,6 +26,6 @@ mod sparse;
 
 pub use model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};
 pub use mpc::{
-    FallbackKind, MpcError, MpcOutput, MpcStats, MpcStatus, QpSnapshot, ReferencePoint, TeamMpc,
-    TeamState, UavKinematics, UavWaypoint, UsvState, UsvWaypoint,
+    altitude_band, FallbackKind, MpcError, MpcOutput, MpcStats, MpcStatus, QpSnapshot,
+    ReferencePoint, TeamMpc, TeamState, UavKinematics, UavWaypoint, UsvState, UsvWaypoint,
 };

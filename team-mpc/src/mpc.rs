@@ -1134,7 +1134,7 @@ fn input_bounds(cfg: &Config, dims: Dims) -> (Vec<f64>, Vec<f64>) {
 
 /// (lowest, highest) UAV altitude above the object's centre, m: the floor,
 /// and the no-lift ceiling (see the crate docs).
-fn altitude_band(cfg: &Config) -> (f64, f64) {
+pub fn altitude_band(cfg: &Config) -> (f64, f64) {
     let g = cfg.physics.gravity_m_s2;
     let spare = (cfg.uav.max_thrust_n - cfg.uav.mass_kg * g).max(1e-3);
     let sin_max = (cfg.mpc.no_lift_fraction * cfg.object.mass_kg * g / spare).min(0.95);

@@ -6,7 +6,7 @@ use hal::{
     EnuPoint, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion, Timestamp,
 };
 
-use super::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs};
+use super::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs, trajectory_msgs};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConvertError {
@@ -436,4 +436,61 @@ pub fn thrust_value(m: &std_msgs::Float32) -> Result<f64, ConvertError> {
             allowed: "[-1, 1]",
         })
     }
+}
+
+/// The joints of a thrust plan, in this order.
+pub const THRUSTER_JOINTS: [&str; 2] = ["port_thruster", "starboard_thruster"];
+
+/// The MPC's planned thrust per track pose as trajectory_msgs/JointTrajectory:
+/// joints `port_thruster`, `starboard_thruster`, effort in newtons,
+/// `time_from_start` from the header stamp (the plan's time).
+pub fn thrust_plan_msg(
+    plan_stamp: Timestamp,
+    points: &[(f64, hal::ThrustCommand)],
+    frame: &str,
+) -> trajectory_msgs::JointTrajectory {
+    trajectory_msgs::JointTrajectory {
+        header: header(plan_stamp, frame),
+        joint_names: THRUSTER_JOINTS.iter().map(|s| (*s).to_owned()).collect(),
+        points: points
+            .iter()
+            .map(|(t, c)| trajectory_msgs::JointTrajectoryPoint {
+                effort: vec![c.port_n, c.starboard_n],
+                time_from_start: rosrust::Duration::from_nanos(
+                    i64::try_from(Timestamp::from_secs_f64(*t).as_nanos()).unwrap_or(i64::MAX),
+                ),
+                ..Default::default()
+            })
+            .collect(),
+    }
+}
+
+/// A thrust plan back: its stamp and the thrust per point.
+pub fn thrust_plan(
+    m: &trajectory_msgs::JointTrajectory,
+) -> Result<(Timestamp, Vec<hal::ThrustCommand>), ConvertError> {
+    let names: Vec<&str> = m.joint_names.iter().map(String::as_str).collect();
+    if names != THRUSTER_JOINTS {
+        return Err(ConvertError::WrongFrame {
+            got: names.join(","),
+            want: THRUSTER_JOINTS.join(","),
+        });
+    }
+    let mut out = Vec::with_capacity(m.points.len());
+    for p in &m.points {
+        match p.effort.as_slice() {
+            [a, b] => out.push(hal::ThrustCommand {
+                port_n: finite("effort[0]", *a)?,
+                starboard_n: finite("effort[1]", *b)?,
+            }),
+            _ => {
+                return Err(ConvertError::OutOfRange {
+                    field: "effort.len()",
+                    value: p.effort.len() as f64,
+                    allowed: "2 (port, starboard)",
+                })
+            }
+        }
+    }
+    Ok((stamp(m.header.stamp), out))
 }

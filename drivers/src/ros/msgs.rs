@@ -23,5 +23,7 @@ rosrust::rosmsg_include!(
     nav_msgs / Odometry,
     visualization_msgs / Marker,
     visualization_msgs / MarkerArray,
-    std_srvs / Trigger
+    std_srvs / Trigger,
+    trajectory_msgs / JointTrajectory,
+    trajectory_msgs / JointTrajectoryPoint
 );

@@ -103,8 +103,9 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
 }
 
 /// Connects to the master, retrying (with a log line every few seconds)
-/// until one answers or the process is interrupted.
-pub fn init(default_name: &str) {
+/// until one answers. Bad command-line arguments (a `_param:=` that is not
+/// YAML, a name that does not resolve) are an error, not a reason to wait.
+pub fn init(default_name: &str) -> Result<(), NodeError> {
     let master =
         std::env::var("ROS_MASTER_URI").unwrap_or_else(|_| "http://localhost:11311/".into());
     let mut attempt: u32 = 0;
@@ -114,7 +115,18 @@ pub fn init(default_name: &str) {
                 if attempt > 0 {
                     tracing::info!(%master, attempts = attempt + 1, "ROS master answered");
                 }
-                return;
+                return Ok(());
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    rosrust::error::ErrorKind::BadYamlData(_)
+                        | rosrust::error::ErrorKind::CannotResolveName(_)
+                        | rosrust::error::ErrorKind::Naming(_)
+                        | rosrust::error::ErrorKind::MultipleInitialization
+                ) =>
+            {
+                return Err(NodeError::Ros(format!("cannot start the node: {e}")));
             }
             Err(e) => {
                 if attempt % 10 == 0 {

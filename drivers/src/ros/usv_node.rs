@@ -15,13 +15,15 @@ use mission::vessel::{TrackPose, Vessel, VesselSettings};
 
 use super::convert::{self, Odom};
 use super::inbox::Inbox;
-use super::msgs::{nav_msgs, sensor_msgs, std_msgs};
+use super::msgs::{nav_msgs, sensor_msgs, std_msgs, trajectory_msgs};
 use super::node::{self, ros_err, NodeError, RosClock};
 use super::thrusters::RosThrusters;
 
 pub const GPS_TOPIC: &str = "wamv/sensors/gps/gps/fix";
 pub const IMU_TOPIC: &str = "wamv/sensors/imu/imu/data";
 pub const REFERENCE_TOPIC: &str = "tether_team/usv/reference";
+/// The planner's thrust along the reference (optional; paired by stamp).
+pub const THRUST_PLAN_TOPIC: &str = "tether_team/usv/thrust_plan";
 pub const LEFT_TOPIC: &str = "wamv/thrusters/left_thrust_cmd";
 pub const RIGHT_TOPIC: &str = "wamv/thrusters/right_thrust_cmd";
 pub const ODOM_TOPIC: &str = "tether_team/usv/odom";
@@ -53,7 +55,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 pub fn main() -> Result<(), NodeError> {
     node::init_tracing();
-    node::init("usv_node");
+    node::init("usv_node")?;
     let result = run();
     if let Err(e) = &result {
         tracing::error!("usv_node stops: {e}");
@@ -68,6 +70,18 @@ fn run() -> Result<(), NodeError> {
     let body_frame = node::param_string("~body_frame", "wamv/base_link")?;
     let settings = VesselSettings {
         plan_timeout_s: node::param_f64("~reference_timeout", 0.5, 0.05, 10.0)?,
+        surge_integral: node::param_f64(
+            "~surge_integral",
+            VesselSettings::default().surge_integral,
+            0.0,
+            20.0,
+        )?,
+        tow_observer_s: node::param_f64(
+            "~tow_observer_s",
+            VesselSettings::default().tow_observer_s,
+            0.0,
+            30.0,
+        )?,
         ..VesselSettings::default()
     };
     let est_cfg = UsvEstimatorConfig {
@@ -84,7 +98,8 @@ fn run() -> Result<(), NodeError> {
 
     let inbox = Inbox::default();
     let rejects = Arc::new(Rejects::default());
-    let track: Shared<Option<(Vec<TrackPose>, hal::Timestamp)>> = Arc::default();
+    let track: Shared<Option<(Vec<TrackPose>, hal::Timestamp, hal::Timestamp)>> = Arc::default();
+    let thrust_plan: Shared<Option<(hal::Timestamp, Vec<hal::ThrustCommand>)>> = Arc::default();
     let clock = RosClock;
 
     let _gps_sub =
@@ -131,10 +146,22 @@ fn run() -> Result<(), NodeError> {
                             yaw_rad: p.yaw_rad,
                         })
                         .collect();
-                    *lock(&track) = Some((poses, RosClock.now()));
+                    *lock(&track) = Some((poses, convert::stamp(m.header.stamp), RosClock.now()));
                     inbox.wake();
                 }
                 Err(e) => rejects.note(REFERENCE_TOPIC, &e),
+            },
+        )
+        .map_err(ros_err)?
+    };
+    let _thrust_sub = {
+        let (rejects, thrust_plan) = (rejects.clone(), thrust_plan.clone());
+        rosrust::subscribe(
+            THRUST_PLAN_TOPIC,
+            2,
+            move |m: trajectory_msgs::JointTrajectory| match convert::thrust_plan(&m) {
+                Ok(p) => *lock(&thrust_plan) = Some(p),
+                Err(e) => rejects.note(THRUST_PLAN_TOPIC, &e),
             },
         )
         .map_err(ros_err)?
@@ -184,7 +211,15 @@ fn run() -> Result<(), NodeError> {
                 }
             }
             last_imu = Some(s.stamp);
-            estimator.imu(&s);
+            if estimator.imu(&s) {
+                if let Ok(st) = estimator.state(s.stamp) {
+                    vessel.measure_surge_accel(
+                        s.stamp,
+                        s.linear_acceleration_m_s2[0],
+                        st.surge_m_s,
+                    );
+                }
+            }
         }
         if !datum_shared {
             if let Some(d) = estimator.datum() {
@@ -192,8 +227,16 @@ fn run() -> Result<(), NodeError> {
                 datum_shared = true;
             }
         }
-        if let Some((poses, received)) = lock(&track).take() {
-            vessel.set_track(received, &poses);
+        if let Some((poses, stamp, received)) = lock(&track).take() {
+            let th = lock(&thrust_plan);
+            let ff = th
+                .as_ref()
+                .filter(|(t, _)| *t == stamp)
+                .map(|(_, v)| v.as_slice());
+            vessel.set_track(received, &poses, ff);
+        }
+        if let Some((t, th)) = lock(&thrust_plan).as_ref() {
+            vessel.attach_thrust(*t, th);
         }
         let state = estimator.state(now);
         let step = vessel.step(now, state.clone().map_err(|e| e.to_string()));

@@ -1,0 +1,13 @@
+<!-- The mission commander (MPC at 10 Hz). Start with: rosservice call /tether_team/start -->
+<launch>
+  <arg name="config" default=""/>
+  <arg name="mission" default="" doc="mission TOML (empty: the paper's circle)"/>
+  <arg name="mode" default="usv-only"/>
+  <arg name="autostart" default="false"/>
+  <node pkg="tether_team" type="commander_node" name="commander_node" output="screen" required="true">
+    <param name="config" value="$(arg config)"/>
+    <param name="mission" value="$(arg mission)"/>
+    <param name="mode" value="$(arg mode)"/>
+    <param name="autostart" value="$(arg autostart)"/>
+  </node>
+</launch>
