@@ -19,8 +19,11 @@ pub enum Update {
 /// Squared Mahalanobis distance beyond which a fix is an outlier
 /// (chi-square, 2 degrees of freedom, p = 0.999).
 const GATE_CHI2: f64 = 13.8;
-/// Consecutive outliers after which the filter trusts the sensor again.
-const RESET_AFTER: u32 = 5;
+/// Consecutive outliers after which the filter restarts on the sensor.
+const RESET_AFTER: u32 = 8;
+/// Covariance growth per consecutive outlier: a real manoeuvre the model
+/// missed is accepted after a few fixes, a lone glitch is not.
+const INFLATE: f64 = 2.0;
 
 #[derive(Debug, Clone)]
 pub struct CvFilter {
@@ -82,8 +85,13 @@ impl CvFilter {
         Some(([x[0], x[1]], [x[2], x[3]], p[(0, 0)] + p[(1, 1)]))
     }
 
-    fn reset(&mut self, stamp: Timestamp, z: Vector2<f64>, r: Matrix2<f64>) {
-        self.x = Vector4::new(z[0], z[1], 0.0, 0.0);
+    fn reset(&mut self, stamp: Timestamp, z: Vector2<f64>, r: Matrix2<f64>, keep_velocity: bool) {
+        let v = if keep_velocity {
+            (self.x[2], self.x[3])
+        } else {
+            (0.0, 0.0)
+        };
+        self.x = Vector4::new(z[0], z[1], v.0, v.1);
         self.p = Matrix4::zeros();
         self.p.fixed_view_mut::<2, 2>(0, 0).copy_from(&r);
         self.p[(2, 2)] = self.v0_var;
@@ -101,7 +109,7 @@ impl CvFilter {
             return Update::Invalid;
         }
         let Some(t) = self.t else {
-            self.reset(stamp, z, r);
+            self.reset(stamp, z, r, false);
             return Update::Reset;
         };
         if stamp < t {
@@ -116,7 +124,7 @@ impl CvFilter {
             return Update::Invalid;
         };
         let d2 = (y.transpose() * s_inv * y)[(0, 0)];
-        if !(d2 <= GATE_CHI2) {
+        if d2.is_nan() || d2 > GATE_CHI2 {
             self.rejected += 1;
             self.outliers_in_row += 1;
             if self.outliers_in_row >= RESET_AFTER {
@@ -124,9 +132,10 @@ impl CvFilter {
                     outliers = self.outliers_in_row,
                     "position fixes keep disagreeing with the filter: restarting on them"
                 );
-                self.reset(stamp, z, r);
+                self.reset(stamp, z, r, true);
                 return Update::Reset;
             }
+            self.p *= INFLATE;
             return Update::Rejected;
         }
         let k = p * h.transpose() * s_inv;

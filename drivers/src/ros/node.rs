@@ -28,6 +28,15 @@ pub fn ros_err(e: impl std::fmt::Display) -> NodeError {
     NodeError::Ros(e.to_string())
 }
 
+/// Set once the node is registered. The tracing layers read this and never
+/// `rosrust::is_initialized()`: rosrust logs (through the `log` bridge) while
+/// holding its own lock during start-up, and asking it then deadlocks.
+static ROS_UP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn ros_up() -> bool {
+    ROS_UP.load(std::sync::atomic::Ordering::Acquire)
+}
+
 /// Sets up tracing to stderr (RUST_LOG, default info) and, once the node is
 /// up, to /rosout for warnings and errors.
 pub fn init_tracing() {
@@ -44,7 +53,7 @@ pub fn init_tracing() {
                 .with_filter(tracing_subscriber::filter::filter_fn(|m| {
                     // Once the node is up, rosrust's logger prints INFO and
                     // above itself (and sends them to /rosout).
-                    *m.level() > tracing::Level::INFO || !rosrust::is_initialized()
+                    *m.level() > tracing::Level::INFO || !ros_up()
                 })),
         )
         .with(RosoutLayer)
@@ -82,7 +91,7 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
         event: &tracing::Event<'_>,
         _ctx: tracing_subscriber::layer::Context<'_, S>,
     ) {
-        if !rosrust::is_initialized() {
+        if !ros_up() {
             return;
         }
         let level = match *event.metadata().level() {
@@ -112,6 +121,7 @@ pub fn init(default_name: &str) -> Result<(), NodeError> {
     loop {
         match rosrust::try_init(default_name) {
             Ok(()) => {
+                ROS_UP.store(true, std::sync::atomic::Ordering::Release);
                 if attempt > 0 {
                     tracing::info!(%master, attempts = attempt + 1, "ROS master answered");
                 }
@@ -129,7 +139,7 @@ pub fn init(default_name: &str) -> Result<(), NodeError> {
                 return Err(NodeError::Ros(format!("cannot start the node: {e}")));
             }
             Err(e) => {
-                if attempt % 10 == 0 {
+                if attempt.is_multiple_of(10) {
                     tracing::warn!(%master, error = %e, "no ROS master yet; retrying every 0.5 s");
                 }
                 attempt = attempt.saturating_add(1);

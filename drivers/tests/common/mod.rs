@@ -1,0 +1,264 @@
+//! Test harness: a private roscore per test, the nodes as child processes,
+//! rospy peers on Debian's /usr/bin/python3.
+
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn require(prog: &str) {
+    let found = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).any(|d| d.join(prog).is_file()))
+        .unwrap_or(false);
+    assert!(
+        found || Path::new(prog).is_file(),
+        "{prog} not found: this test needs Debian's ROS 1 (run scripts/test-all, which installs ros-core)"
+    );
+}
+
+/// A command with the loopback ROS environment of `port`.
+pub fn command_on(port: u16, log_dir: &Path, prog: &str) -> Command {
+    require(prog);
+    let mut c = Command::new(prog);
+    c.env("ROS_MASTER_URI", format!("http://127.0.0.1:{port}"))
+        .env("ROS_IP", "127.0.0.1")
+        .env("ROS_HOSTNAME", "127.0.0.1")
+        .env("ROS_LOG_DIR", log_dir)
+        .env_remove("ROS_NAMESPACE");
+    c
+}
+
+pub fn command(prog: &str) -> Command {
+    require(prog);
+    Command::new(prog)
+}
+
+fn interrupt(c: &mut Child, grace: Duration) {
+    let _ = Command::new("kill")
+        .args(["-INT", &c.id().to_string()])
+        .status();
+    let t = Instant::now();
+    while t.elapsed() < grace {
+        if let Ok(Some(_)) = c.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
+}
+
+pub struct Master {
+    pub port: u16,
+    pub dir: tempfile::TempDir,
+    child: Child,
+}
+
+impl Master {
+    pub fn start() -> Master {
+        Master::start_on(free_port())
+    }
+
+    pub fn start_on(port: u16) -> Master {
+        let dir = tempfile::tempdir().unwrap();
+        let log = std::fs::File::create(dir.path().join("roscore.log")).unwrap();
+        let child = command_on(port, dir.path(), "roscore")
+            .args(["-p", &port.to_string()])
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("roscore starts");
+        let m = Master { port, dir, child };
+        let up = m.wait_for(Duration::from_secs(30), || {
+            m.command("rosparam")
+                .args(["get", "/rosdistro"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        });
+        assert!(up, "roscore on port {port} did not come up");
+        m
+    }
+
+    pub fn command(&self, prog: &str) -> Command {
+        command_on(self.port, self.dir.path(), prog)
+    }
+
+    pub fn output(&self, prog: &str, args: &[&str]) -> String {
+        let o = self.command(prog).args(args).output().unwrap();
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    }
+
+    pub fn wait_for(&self, timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if f() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        false
+    }
+}
+
+impl Drop for Master {
+    fn drop(&mut self) {
+        interrupt(&mut self.child, Duration::from_secs(5));
+    }
+}
+
+pub fn bin(name: &str) -> &'static str {
+    match name {
+        "usv_node" => env!("CARGO_BIN_EXE_usv_node"),
+        "commander_node" => env!("CARGO_BIN_EXE_commander_node"),
+        "sim_node" => env!("CARGO_BIN_EXE_sim_node"),
+        other => panic!("no node {other}"),
+    }
+}
+
+pub struct Node {
+    child: Option<Child>,
+    stderr_path: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+impl Node {
+    pub fn spawn(m: &Master, name: &str, args: &[&str]) -> Node {
+        Node::spawn_on_port(m.port, name, args)
+    }
+
+    pub fn spawn_on_port(port: u16, name: &str, args: &[&str]) -> Node {
+        let dir = tempfile::tempdir().unwrap();
+        let stderr_path = dir.path().join("stderr.log");
+        let child = command_on(port, dir.path(), bin(name))
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&stderr_path).unwrap())
+            .spawn()
+            .unwrap();
+        Node {
+            child: Some(child),
+            stderr_path,
+            _dir: dir,
+        }
+    }
+
+    pub fn run_to_end(m: &Master, name: &str, args: &[&str], timeout: Duration) -> Output {
+        let mut child = m
+            .command(bin(name))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if let Ok(Some(_)) = child.try_wait() {
+                return child.wait_with_output().unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("{name} did not exit within {timeout:?}");
+    }
+
+    pub fn is_running(&self) -> bool {
+        self.child.as_ref().is_some_and(|_| true)
+            && std::fs::metadata(&self.stderr_path).is_ok()
+            && self.child_alive()
+    }
+
+    fn child_alive(&self) -> bool {
+        // try_wait needs &mut; check /proc instead.
+        self.child.as_ref().is_some_and(|c| {
+            Path::new(&format!("/proc/{}/stat", c.id())).exists() && !zombie(c.id())
+        })
+    }
+
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
+    }
+
+    pub fn interrupt_and_wait(mut self) {
+        if let Some(mut c) = self.child.take() {
+            interrupt(&mut c, Duration::from_secs(5));
+        }
+    }
+}
+
+fn zombie(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| s.split_whitespace().nth(2) == Some("Z"))
+        .unwrap_or(true)
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            interrupt(&mut c, Duration::from_secs(3));
+        }
+    }
+}
+
+/// Runs a rospy peer from drivers/tests/peers and parses its JSON line.
+pub fn peer(m: &Master, script: &str, args: &[&str]) -> serde_json::Value {
+    let py = "/usr/bin/python3";
+    let path = repo_root().join("drivers/tests/peers").join(script);
+    let o = m.command(py).arg(&path).args(args).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let line = out.lines().rev().find(|l| l.starts_with('{')).unwrap_or_else(|| {
+        panic!(
+            "{script} printed no result (rospy missing? scripts/test-all installs it)\nstdout: {out}\nstderr: {}",
+            String::from_utf8_lossy(&o.stderr)
+        )
+    });
+    serde_json::from_str(line).unwrap()
+}
+
+/// The tether_team ROS package in a temp dir, with the test build's nodes.
+pub struct Package {
+    dir: tempfile::TempDir,
+}
+
+impl Package {
+    pub fn install() -> Package {
+        let dir = tempfile::tempdir().unwrap();
+        let src = repo_root().join("ros/tether_team");
+        let dst = dir.path().join("tether_team");
+        std::fs::create_dir_all(dst.join("launch")).unwrap();
+        std::fs::create_dir_all(dst.join("bin")).unwrap();
+        std::fs::copy(src.join("package.xml"), dst.join("package.xml")).unwrap();
+        for e in std::fs::read_dir(src.join("launch")).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), dst.join("launch").join(e.file_name())).unwrap();
+        }
+        for n in ["usv_node", "commander_node", "sim_node"] {
+            std::os::unix::fs::symlink(bin(n), dst.join("bin").join(n)).unwrap();
+        }
+        Package { dir }
+    }
+
+    pub fn command(&self, m: &Master, prog: &str) -> Command {
+        let mut c = m.command(prog);
+        c.env("ROS_PACKAGE_PATH", self.dir.path());
+        c
+    }
+}
