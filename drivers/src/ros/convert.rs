@@ -494,3 +494,147 @@ pub fn thrust_plan(
     }
     Ok((stamp(m.header.stamp), out))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fix() -> sensor_msgs::NavSatFix {
+        sensor_msgs::NavSatFix {
+            latitude: -33.7,
+            longitude: 150.7,
+            position_covariance: [0.09, 0.0, 0.0, 0.0, 0.09, 0.0, 0.0, 0.0, 0.25],
+            position_covariance_type: 2,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn navsatfix_checks_and_round_trips() {
+        let t = Timestamp::from_secs_f64(5.0);
+        let f = gnss_fix(&fix(), t).unwrap();
+        assert_eq!(f.stamp, t, "a zero stamp takes the receive time");
+        assert_eq!(f.status, GnssStatus::Fix);
+        let back = gnss_fix(&navsatfix(&f, "gps"), t).unwrap();
+        assert_eq!(back.position, f.position);
+        for bad in [
+            sensor_msgs::NavSatFix {
+                latitude: f64::NAN,
+                ..fix()
+            },
+            sensor_msgs::NavSatFix {
+                longitude: 200.0,
+                ..fix()
+            },
+            sensor_msgs::NavSatFix {
+                altitude: f64::INFINITY,
+                ..fix()
+            },
+        ] {
+            assert!(gnss_fix(&bad, t).is_err());
+        }
+        let unknown = sensor_msgs::NavSatFix {
+            position_covariance_type: 0,
+            ..fix()
+        };
+        assert_eq!(gnss_fix(&unknown, t).unwrap().covariance_enu_m2, [0.0; 9]);
+    }
+
+    #[test]
+    fn imu_needs_orientation_and_finite_values() {
+        let t = Timestamp::from_secs_f64(1.0);
+        let mut m = sensor_msgs::Imu::default();
+        m.orientation.w = 2.0; // not unit: normalised
+        let s = imu_sample(&m, t).unwrap();
+        assert!((s.orientation.w - 1.0).abs() < 1e-12);
+        let mut none = m.clone();
+        none.orientation_covariance[0] = -1.0;
+        assert_eq!(imu_sample(&none, t), Err(ConvertError::NoOrientation));
+        let mut zero = m.clone();
+        zero.orientation.w = 0.0;
+        assert_eq!(imu_sample(&zero, t), Err(ConvertError::ZeroQuaternion));
+        let mut nan = m;
+        nan.angular_velocity.z = f64::NAN;
+        assert!(imu_sample(&nan, t).is_err());
+    }
+
+    #[test]
+    fn paths_need_increasing_stamps_and_the_world_frame() {
+        let pts: Vec<TrackPoint> = (0..3)
+            .map(|i| TrackPoint {
+                stamp: Timestamp::from_secs_f64(10.0 + f64::from(i)),
+                x_m: f64::from(i),
+                y_m: 0.0,
+                yaw_rad: 0.5,
+            })
+            .collect();
+        let m = path_msg(pts[0].stamp, &pts, "map");
+        let back = track(&m, "map").unwrap();
+        assert_eq!(back.len(), 3);
+        assert!((back[2].yaw_rad - 0.5).abs() < 1e-12 && back[2].stamp == pts[2].stamp);
+        assert!(matches!(
+            track(&m, "odom"),
+            Err(ConvertError::WrongFrame { .. })
+        ));
+        let mut dup = m.clone();
+        dup.poses[2].header.stamp = dup.poses[1].header.stamp;
+        assert_eq!(
+            track(&dup, "map"),
+            Err(ConvertError::StampsNotIncreasing { index: 2 })
+        );
+        let mut nan = m;
+        nan.poses[1].pose.position.x = f64::NAN;
+        assert!(track(&nan, "map").is_err());
+        assert!(track(&path_msg(pts[0].stamp, &[], "map"), "map")
+            .unwrap()
+            .is_empty());
+    }
+
+    #[test]
+    fn thrust_values_are_checked_both_ways() {
+        assert_eq!(thrust_cmd(f64::NAN).data, 0.0);
+        assert_eq!(thrust_cmd(3.0).data, 1.0);
+        assert!(thrust_value(&std_msgs::Float32 { data: 1.5 }).is_err());
+        assert!(thrust_value(&std_msgs::Float32 { data: f32::NAN }).is_err());
+        assert_eq!(
+            thrust_value(&std_msgs::Float32 { data: -0.5 }).unwrap(),
+            -0.5
+        );
+        let plan = [
+            (
+                0.0,
+                hal::ThrustCommand {
+                    port_n: 10.0,
+                    starboard_n: -5.0,
+                },
+            ),
+            (0.1, hal::ThrustCommand::ZERO),
+        ];
+        let m = thrust_plan_msg(Timestamp::from_secs_f64(3.0), &plan, "map");
+        let (t, back) = thrust_plan(&m).unwrap();
+        assert_eq!(t, Timestamp::from_secs_f64(3.0));
+        assert_eq!(back[0].starboard_n, -5.0);
+        let mut short = m;
+        short.points[0].effort.pop();
+        assert!(thrust_plan(&short).is_err());
+    }
+
+    #[test]
+    fn odometry_round_trips_in_enu() {
+        let o = Odom {
+            stamp: Timestamp::from_secs_f64(2.0),
+            position: EnuPoint::new(1.0, 10.0, 0.0),
+            yaw_rad: 1.0,
+            surge_m_s: 0.8,
+            sway_m_s: -0.1,
+            yaw_rate_rad_s: 0.05,
+            position_variance_m2: 0.2,
+        };
+        let m = odometry_msg(&o, "map", "wamv/base_link");
+        let back = odom(&m, "map", Timestamp::ZERO).unwrap();
+        assert!((back.yaw_rad - 1.0).abs() < 1e-12 && back.position == o.position);
+        assert!(
+            (back.surge_m_s - 0.8).abs() < 1e-12 && (back.position_variance_m2 - 0.2).abs() < 1e-12
+        );
+    }
+}

@@ -8,6 +8,5 @@ pub mod convert;
 pub mod inbox;
 pub mod msgs;
 pub mod node;
-pub mod sim_node;
 pub mod thrusters;
 pub mod usv_node;

@@ -1,0 +1,202 @@
+//! Benchmark of the vessel node's path from sensor to thrust over a real
+//! roscore: `cargo run --release -p drivers --bin ros_bench -- [--duration 60]`.
+//!
+//! Starts a private roscore and the sibling `usv_node` binary, then acts as
+//! the peer: IMU at 100 Hz, GNSS at 15 Hz, a reference at 10 Hz, and times
+//! each IMU message to the first thrust message after it. Prints JSON:
+//! latency p50/p99/max (ms), thrust periods missed (a 10 ms IMU period with no
+//! thrust message), thrust rate.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use drivers::ros::convert::{self, TrackPoint};
+use drivers::ros::msgs::{sensor_msgs, std_msgs};
+use drivers::ros::{msgs::nav_msgs, usv_node};
+use hal::Clock;
+
+#[derive(Parser, Debug)]
+struct Args {
+    /// Seconds of measurement.
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+}
+
+struct Kill(Child);
+impl Drop for Kill {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.0.id().to_string()])
+            .status();
+        std::thread::sleep(Duration::from_millis(500));
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let uri = format!("http://127.0.0.1:{port}");
+    let log_dir = std::env::temp_dir().join(format!("ros_bench_{port}"));
+    std::fs::create_dir_all(&log_dir)?;
+    for (k, v) in [
+        ("ROS_MASTER_URI", uri.as_str()),
+        ("ROS_IP", "127.0.0.1"),
+        ("ROS_HOSTNAME", "127.0.0.1"),
+    ] {
+        // Single-threaded here: nothing else reads the environment yet.
+        std::env::set_var(k, v);
+    }
+    std::env::set_var("ROS_LOG_DIR", &log_dir);
+    let _core = Kill(
+        Command::new("roscore")
+            .args(["-p", &port.to_string()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| anyhow::anyhow!("roscore: {e} (install Debian's ros-core)"))?,
+    );
+    let node_bin = std::env::current_exe()?.with_file_name("usv_node");
+    std::thread::sleep(Duration::from_secs(3));
+    let _node = Kill(
+        Command::new(&node_bin)
+            .arg("_datum:=[-33.724223, 150.679736]")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", node_bin.display()))?,
+    );
+    rosrust::loop_init("ros_bench", 200);
+
+    let arrivals: Arc<Mutex<Vec<Instant>>> = Arc::default();
+    let _sub = {
+        let a = arrivals.clone();
+        rosrust::subscribe(usv_node::LEFT_TOPIC, 100, move |_m: std_msgs::Float32| {
+            if let Ok(mut v) = a.lock() {
+                v.push(Instant::now());
+            }
+        })
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+    };
+    let imu = rosrust::publish::<sensor_msgs::Imu>(usv_node::IMU_TOPIC, 10)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let gps = rosrust::publish::<sensor_msgs::NavSatFix>(usv_node::GPS_TOPIC, 10)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let path = rosrust::publish::<nav_msgs::Path>(usv_node::REFERENCE_TOPIC, 2)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let t_wait = Instant::now();
+    while (imu.subscriber_count() == 0
+        || gps.subscriber_count() == 0
+        || path.subscriber_count() == 0)
+        && t_wait.elapsed() < Duration::from_secs(20)
+    {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    let clock = drivers::ros::node::RosClock;
+    let period = Duration::from_millis(10);
+    let warmup = 200; // 2 s before measuring
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = (args.duration * 100.0) as usize + warmup;
+    let mut sent: Vec<Instant> = Vec::with_capacity(n);
+    let start = Instant::now();
+    for k in 0..n {
+        let due = start + period * u32::try_from(k).unwrap_or(u32::MAX);
+        if let Some(d) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        let now = clock.now();
+        if k % 10 == 0 {
+            let points: Vec<TrackPoint> = (0..21)
+                .map(|i| TrackPoint {
+                    stamp: now.saturating_add(Duration::from_millis(100 * i)),
+                    x_m: 0.1 * f64::from(u32::try_from(i).unwrap_or(0)),
+                    y_m: 0.0,
+                    yaw_rad: 0.0,
+                })
+                .collect();
+            let _ = path.send(convert::path_msg(now, &points, "map"));
+        }
+        if k % 7 == 0 {
+            let f = hal::GnssFix {
+                stamp: now,
+                position: hal::GeodeticPosition {
+                    latitude_deg: -33.724223,
+                    longitude_deg: 150.679736,
+                    altitude_m: 0.0,
+                },
+                covariance_enu_m2: [0.09, 0.0, 0.0, 0.0, 0.09, 0.0, 0.0, 0.0, 0.25],
+                status: hal::GnssStatus::Fix,
+            };
+            let _ = gps.send(convert::navsatfix(&f, "gps"));
+        }
+        let s = hal::ImuSample {
+            stamp: now,
+            orientation: hal::Quaternion::IDENTITY,
+            orientation_covariance: [0.0; 9],
+            angular_velocity_rad_s: [0.0; 3],
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration_m_s2: [0.0, 0.0, 9.81],
+            linear_acceleration_covariance: [0.0; 9],
+        };
+        sent.push(Instant::now());
+        let _ = imu.send(convert::imu_msg(&s, "imu"));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let got = arrivals.lock().map(|v| v.clone()).unwrap_or_default();
+
+    // Each IMU message -> first thrust message after it, before the next IMU.
+    let mut lat_ms = Vec::new();
+    let mut missed = 0u64;
+    let mut j = 0;
+    for k in warmup..sent.len().saturating_sub(1) {
+        while j < got.len() && got[j] < sent[k] {
+            j += 1;
+        }
+        if j < got.len() && got[j] < sent[k + 1] {
+            lat_ms.push(got[j].duration_since(sent[k]).as_secs_f64() * 1e3);
+        } else {
+            missed += 1;
+        }
+    }
+    lat_ms.sort_by(f64::total_cmp);
+    let span = got
+        .iter()
+        .filter(|t| **t >= sent[warmup.min(sent.len() - 1)])
+        .collect::<Vec<_>>();
+    let rate = if span.len() > 1 {
+        (span.len() - 1) as f64 / span[span.len() - 1].duration_since(*span[0]).as_secs_f64()
+    } else {
+        0.0
+    };
+    println!(
+        "{}",
+        serde_json::json!({
+            "benchmark": "ros_sensor_to_thrust",
+            "duration_s": args.duration,
+            "imu_messages": sent.len() - warmup,
+            "thrust_messages": span.len(),
+            "thrust_rate_hz": rate,
+            "latency_ms_p50": percentile(&lat_ms, 0.5),
+            "latency_ms_p99": percentile(&lat_ms, 0.99),
+            "latency_ms_max": lat_ms.last().copied().unwrap_or(f64::NAN),
+            "missed_periods": missed,
+        })
+    );
+    rosrust::shutdown();
+    Ok(())
+}
