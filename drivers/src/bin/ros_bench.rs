@@ -4,8 +4,9 @@
 //! Starts a private roscore and the sibling `usv_node` binary, then acts as
 //! the peer: IMU at 100 Hz, GNSS at 15 Hz, a reference at 10 Hz, and times
 //! each IMU message to the first thrust message after it. Prints JSON:
-//! latency p50/p99/max (ms), thrust periods missed (a 10 ms IMU period with no
-//! thrust message), thrust rate.
+//! latency p50/p99/max (ms), missed periods (an IMU message with no thrust
+//! reply before the next one), thrust gaps over 15 ms (these follow gaps in
+//! the peer's own stream: the node's fallback timer fills them), thrust rate.
 
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -178,6 +179,15 @@ fn main() -> anyhow::Result<()> {
         .iter()
         .filter(|t| **t >= sent[warmup.min(sent.len() - 1)])
         .collect::<Vec<_>>();
+    // A missed period: a gap between thrust messages over 1.5 periods.
+    let gaps_missed = span
+        .windows(2)
+        .filter(|w| w[1].duration_since(*w[0]) > Duration::from_millis(15))
+        .count();
+    let max_gap_ms = span
+        .windows(2)
+        .map(|w| w[1].duration_since(*w[0]).as_secs_f64() * 1e3)
+        .fold(0.0, f64::max);
     let rate = if span.len() > 1 {
         (span.len() - 1) as f64 / span[span.len() - 1].duration_since(*span[0]).as_secs_f64()
     } else {
@@ -195,6 +205,8 @@ fn main() -> anyhow::Result<()> {
             "latency_ms_p99": percentile(&lat_ms, 0.99),
             "latency_ms_max": lat_ms.last().copied().unwrap_or(f64::NAN),
             "missed_periods": missed,
+            "thrust_gaps_over_15ms": gaps_missed,
+            "max_thrust_gap_ms": max_gap_ms,
         })
     );
     rosrust::shutdown();
