@@ -2,4 +2,5 @@
 //! MAVLink to the PX4 UAV. Everything here is glue between a wire format and
 //! the `hal` types; the control logic lives in `mission` and `team-mpc`.
 
+pub mod mavlink;
 pub mod ros;

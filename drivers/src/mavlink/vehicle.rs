@@ -1,0 +1,644 @@
+//! `hal::Uav` over MAVLink 2 to a PX4 (or any MAVLink) flight controller.
+//!
+//! One I/O thread (a tokio current-thread runtime) owns the transport: it
+//! reads and checks frames, keeps the vehicle's latest state, sends our
+//! heartbeat at 1 Hz, the setpoints as they are given, and commands with
+//! acknowledgement, time-out and retries. The `hal` calls never block: they
+//! read the shared state or queue a message.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use hal::{EnuPoint, EnuVector, ErrorType, Timestamp, UavLink, UavMode, UavSetpoint, UavState};
+use mavlink::dialects::common::{
+    MavAutopilot, MavCmd, MavLandedState, MavMessage, MavModeFlag, MavResult, MavState, MavType,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA,
+};
+use mavlink::{MavHeader, SigningConfig, SigningData};
+use tokio::sync::mpsc;
+
+use super::framing::{encode, Deframer, RxCounts};
+use super::link::{LinkError, LinkUrl, Transport};
+use super::wire::{self, px4, LocalOrigin};
+
+/// What to do when the vehicle is released (battery low, link back after a loss).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReleaseAction {
+    /// Stop commanding; PX4's own failsafe takes over.
+    Nothing,
+    Hold,
+    Land,
+    ReturnToLaunch,
+}
+
+#[derive(Debug, Clone)]
+pub struct MavlinkConfig {
+    pub url: LinkUrl,
+    /// Our ids (an onboard computer by default).
+    pub system_id: u8,
+    pub component_id: u8,
+    /// Accept only a PX4 autopilot's heartbeat (else any vehicle's).
+    pub require_px4: bool,
+    /// No heartbeat for this long: the link is lost, s.
+    pub heartbeat_timeout_s: f64,
+    /// Arm after OFFBOARD is confirmed.
+    pub arm: bool,
+    /// Battery fraction under which the vehicle is released.
+    pub battery_min_fraction: f64,
+    pub on_release: ReleaseAction,
+    pub origin: LocalOrigin,
+    /// Signing: key, link id, and whether unsigned frames are refused.
+    pub signing: Option<([u8; 32], u8, bool)>,
+    pub command_timeout_s: f64,
+    pub command_retries: u8,
+}
+
+impl MavlinkConfig {
+    pub fn new(url: LinkUrl) -> Self {
+        MavlinkConfig {
+            url,
+            system_id: 1,
+            component_id: 191, // MAV_COMP_ID_ONBOARD_COMPUTER
+            require_px4: true,
+            heartbeat_timeout_s: 1.0,
+            arm: false,
+            battery_min_fraction: 0.2,
+            on_release: ReleaseAction::Nothing,
+            origin: LocalOrigin::default(),
+            signing: None,
+            command_timeout_s: 0.5,
+            command_retries: 3,
+        }
+    }
+}
+
+/// Reads a 32-byte signing key from a file (raw 32 bytes or 64 hex digits).
+pub fn load_key(path: &std::path::Path) -> Result<[u8; 32], MavlinkError> {
+    let bytes =
+        std::fs::read(path).map_err(|e| MavlinkError::Key(format!("{}: {e}", path.display())))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let hex = text.trim();
+    let mut key = [0u8; 32];
+    if bytes.len() == 32 {
+        key.copy_from_slice(&bytes);
+        return Ok(key);
+    }
+    if hex.len() == 64 && hex.chars().all(|c| c.is_ascii_hexdigit()) {
+        for (i, k) in key.iter_mut().enumerate() {
+            *k = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16)
+                .map_err(|e| MavlinkError::Key(e.to_string()))?;
+        }
+        return Ok(key);
+    }
+    Err(MavlinkError::Key(format!(
+        "{}: expected 32 raw bytes or 64 hex digits",
+        path.display()
+    )))
+}
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum MavlinkError {
+    #[error("no heartbeat from the flight controller yet")]
+    NotReady,
+    #[error("flight controller silent for {0:.2} s")]
+    LinkLost(f64),
+    #[error("vehicle released: {0}")]
+    Released(String),
+    #[error("setpoint not finite")]
+    BadSetpoint,
+    #[error("I/O thread gone")]
+    Closed,
+    #[error("signing key: {0}")]
+    Key(String),
+    #[error("{0}")]
+    Link(String),
+}
+
+impl hal::Error for MavlinkError {
+    fn kind(&self) -> hal::ErrorKind {
+        match self {
+            MavlinkError::NotReady => hal::ErrorKind::NotReady,
+            MavlinkError::LinkLost(_) | MavlinkError::Closed | MavlinkError::Link(_) => {
+                hal::ErrorKind::LinkLost
+            }
+            MavlinkError::Released(_) => hal::ErrorKind::Released,
+            MavlinkError::BadSetpoint => hal::ErrorKind::OutOfRange,
+            MavlinkError::Key(_) => hal::ErrorKind::Other,
+        }
+    }
+}
+
+/// The latest of everything the flight controller said.
+#[derive(Debug, Clone, Default)]
+struct Vehicle {
+    target: Option<(u8, u8)>,
+    last_heartbeat: Option<Instant>,
+    custom_mode: u32,
+    armed: bool,
+    position: Option<(EnuPoint, EnuVector)>,
+    yaw_rad: f64,
+    battery: Option<f64>,
+    landed: bool,
+    /// OFFBOARD was seen after we asked for it.
+    offboard_confirmed: bool,
+    /// We asked for a mode other than OFFBOARD (hold, land): not a takeover.
+    left_offboard_on_request: bool,
+    released: Option<String>,
+    last_ack: Option<(MavCmd, MavResult)>,
+}
+
+/// Counters, for logs and tests.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    pub rx: RxCounts,
+    /// Datagrams from a sender that is not our flight controller.
+    pub stray_datagrams: u64,
+    pub setpoints_sent: u64,
+    pub send_errors: u64,
+    pub commands_failed: u64,
+}
+
+#[derive(Debug, Default)]
+struct Shared {
+    vehicle: Vehicle,
+    stats: LinkStats,
+    link_error: Option<String>,
+}
+
+enum Out {
+    Message(Box<MavMessage>),
+    Command(MavCmd, [f32; 7]),
+}
+
+pub struct MavlinkUav {
+    cfg: MavlinkConfig,
+    shared: Arc<Mutex<Shared>>,
+    tx: mpsc::UnboundedSender<Out>,
+    started: Instant,
+    _thread: std::thread::JoinHandle<()>,
+}
+
+impl std::fmt::Debug for MavlinkUav {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MavlinkUav")
+            .field("url", &self.cfg.url)
+            .finish_non_exhaustive()
+    }
+}
+
+fn lock(m: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
+    }
+}
+
+impl MavlinkUav {
+    /// Opens the link and starts the I/O thread.
+    pub fn connect(cfg: MavlinkConfig) -> Result<MavlinkUav, MavlinkError> {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| MavlinkError::Link(e.to_string()))?;
+        let transport = rt
+            .block_on(Transport::open(&cfg.url))
+            .map_err(|e| MavlinkError::Link(e.to_string()))?;
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        let (tx, rx) = mpsc::unbounded_channel();
+        let io = Io {
+            cfg: cfg.clone(),
+            shared: shared.clone(),
+            signing: cfg.signing.map(|(key, link, require)| {
+                SigningData::from_config(SigningConfig::new(key, link, true, !require))
+            }),
+            seq: 0,
+            arm_requested: false,
+        };
+        let thread = std::thread::Builder::new()
+            .name("mavlink-io".into())
+            .spawn(move || rt.block_on(io.run(transport, rx)))
+            .map_err(|e| MavlinkError::Link(e.to_string()))?;
+        tracing::info!(url = ?cfg.url, "MAVLink link open; waiting for the flight controller");
+        Ok(MavlinkUav {
+            cfg,
+            shared,
+            tx,
+            started: Instant::now(),
+            _thread: thread,
+        })
+    }
+
+    pub fn stats(&self) -> LinkStats {
+        lock(&self.shared).stats
+    }
+
+    /// The last COMMAND_ACK heard.
+    pub fn last_ack(&self) -> Option<(MavCmd, MavResult)> {
+        lock(&self.shared).vehicle.last_ack
+    }
+
+    fn check(&self) -> Result<Vehicle, MavlinkError> {
+        let g = lock(&self.shared);
+        if let Some(e) = &g.link_error {
+            return Err(MavlinkError::Link(e.clone()));
+        }
+        let v = &g.vehicle;
+        if let Some(r) = &v.released {
+            return Err(MavlinkError::Released(r.clone()));
+        }
+        let Some(hb) = v.last_heartbeat else {
+            return Err(MavlinkError::NotReady);
+        };
+        let age = hb.elapsed().as_secs_f64();
+        if age > self.cfg.heartbeat_timeout_s {
+            return Err(MavlinkError::LinkLost(age));
+        }
+        Ok(v.clone())
+    }
+
+    fn queue(&self, out: Out) -> Result<(), MavlinkError> {
+        self.tx.send(out).map_err(|_| MavlinkError::Closed)
+    }
+
+    fn set_mode(&self, main: u32, sub: u32) -> Result<(), MavlinkError> {
+        #[allow(clippy::cast_precision_loss)]
+        self.queue(Out::Command(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [
+                px4::BASE_MODE_CUSTOM,
+                main as f32,
+                sub as f32,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+        ))
+    }
+
+    fn leave_offboard(&self) {
+        lock(&self.shared).vehicle.left_offboard_on_request = true;
+    }
+}
+
+impl ErrorType for MavlinkUav {
+    type Error = MavlinkError;
+}
+
+impl hal::Uav for MavlinkUav {
+    fn state(&mut self) -> Result<UavState, MavlinkError> {
+        let v = self.check()?;
+        let (position, velocity) = v.position.ok_or(MavlinkError::NotReady)?;
+        Ok(UavState {
+            stamp: Timestamp::from_secs_f64(self.started.elapsed().as_secs_f64()),
+            position,
+            velocity,
+            yaw_rad: v.yaw_rad,
+            armed: v.armed,
+            mode: wire::px4_mode(v.custom_mode),
+            link: UavLink::Up,
+            landed: v.landed,
+            battery_fraction: v.battery,
+        })
+    }
+
+    fn arm(&mut self) -> Result<(), MavlinkError> {
+        self.check()?;
+        self.queue(Out::Command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ))
+    }
+
+    fn request_offboard(&mut self) -> Result<(), MavlinkError> {
+        self.check()?;
+        lock(&self.shared).vehicle.left_offboard_on_request = false;
+        self.set_mode(px4::MAIN_OFFBOARD, 0)
+    }
+
+    fn send_setpoint(&mut self, sp: &UavSetpoint) -> Result<(), MavlinkError> {
+        let v = self.check()?;
+        let target = v.target.ok_or(MavlinkError::NotReady)?;
+        #[allow(clippy::cast_possible_truncation)]
+        let ms = self.started.elapsed().as_millis() as u32;
+        let m = wire::setpoint_message(sp, &self.cfg.origin, ms, target)
+            .ok_or(MavlinkError::BadSetpoint)?;
+        self.queue(Out::Message(Box::new(m)))
+    }
+
+    fn hold(&mut self) -> Result<(), MavlinkError> {
+        self.check()?;
+        self.leave_offboard();
+        self.set_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LOITER)
+    }
+
+    fn land(&mut self) -> Result<(), MavlinkError> {
+        self.check()?;
+        self.leave_offboard();
+        self.queue(Out::Command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]))
+    }
+}
+
+struct Io {
+    cfg: MavlinkConfig,
+    shared: Arc<Mutex<Shared>>,
+    signing: Option<SigningData>,
+    seq: u8,
+    /// OFFBOARD was accepted and arming is configured: arm next.
+    arm_requested: bool,
+}
+
+struct Pending {
+    cmd: MavCmd,
+    params: [f32; 7],
+    confirmation: u8,
+    deadline: tokio::time::Instant,
+}
+
+impl Io {
+    fn header(&mut self) -> MavHeader {
+        self.seq = self.seq.wrapping_add(1);
+        MavHeader {
+            system_id: u32::from(self.cfg.system_id),
+            component_id: self.cfg.component_id,
+            sequence: self.seq,
+        }
+    }
+
+    async fn send(&mut self, t: &mut Transport, m: &MavMessage) {
+        let h = self.header();
+        let bytes = encode(h, m, self.signing.as_ref());
+        match t.send(&bytes).await {
+            Ok(()) => {
+                if matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)) {
+                    lock(&self.shared).stats.setpoints_sent += 1;
+                }
+            }
+            Err(LinkError::NoPeer) => lock(&self.shared).stats.send_errors += 1,
+            Err(e) => {
+                let mut g = lock(&self.shared);
+                g.stats.send_errors += 1;
+                if g.stats.send_errors.is_power_of_two() {
+                    tracing::warn!(error = %e, errors = g.stats.send_errors, "MAVLink send failed");
+                }
+            }
+        }
+    }
+
+    fn command_message(&self, p: &Pending) -> Option<MavMessage> {
+        let (ts, tc) = lock(&self.shared).vehicle.target?;
+        Some(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p.params[0],
+            param2: p.params[1],
+            param3: p.params[2],
+            param4: p.params[3],
+            param5: p.params[4],
+            param6: p.params[5],
+            param7: p.params[6],
+            command: p.cmd,
+            target_system: ts,
+            target_component: tc,
+            confirmation: p.confirmation,
+        }))
+    }
+
+    async fn run(mut self, mut t: Transport, mut rx: mpsc::UnboundedReceiver<Out>) {
+        let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
+        let mut watchdog = tokio::time::interval(Duration::from_millis(100));
+        let mut queue: std::collections::VecDeque<Pending> = Default::default();
+        let mut pending: Option<Pending> = None;
+        let mut deframer = Deframer::default();
+        let mut buf = vec![0u8; 4096];
+        let timeout = Duration::from_secs_f64(self.cfg.command_timeout_s.max(0.05));
+        loop {
+            let deadline = pending.as_ref().map(|p| p.deadline);
+            tokio::select! {
+                _ = heartbeat.tick() => {
+                    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                        custom_mode: 0,
+                        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+                        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                        base_mode: MavModeFlag::empty(),
+                        system_status: MavState::MAV_STATE_ACTIVE,
+                        mavlink_version: 3,
+                    });
+                    self.send(&mut t, &hb).await;
+                }
+                _ = watchdog.tick() => self.failsafes(&mut queue),
+                out = rx.recv() => match out {
+                    Some(Out::Message(m)) => self.send(&mut t, &m).await,
+                    Some(Out::Command(cmd, params)) => queue.push_back(Pending {
+                        cmd, params, confirmation: 0, deadline: tokio::time::Instant::now(),
+                    }),
+                    None => return, // the MavlinkUav was dropped
+                },
+                r = t.recv(&mut buf) => match r {
+                    Ok((n, from, from_peer)) => {
+                        let bytes = buf.get(..n).unwrap_or(&[]);
+                        if let (Some(addr), false) = (from, from_peer) {
+                            // udpin before the lock: only a flight controller's heartbeat locks.
+                            let mut probe = Deframer::default();
+                            probe.push(bytes);
+                            let mut is_fc = false;
+                            while let Some((h, m)) = probe.next(self.signing.as_ref()) {
+                                if self.is_flight_controller(&h, &m) {
+                                    is_fc = true;
+                                }
+                            }
+                            if is_fc && t.lock_peer(addr) {
+                                tracing::info!(%addr, "locked to the flight controller");
+                            } else {
+                                lock(&self.shared).stats.stray_datagrams += 1;
+                                continue;
+                            }
+                        }
+                        deframer.push(bytes);
+                        while let Some((h, m)) = deframer.next(self.signing.as_ref()) {
+                            if let Some(done) = self.on_message(&h, &m, pending.as_ref()) {
+                                if done {
+                                    pending = None;
+                                }
+                            }
+                        }
+                        lock(&self.shared).stats.rx = deframer.counts;
+                    }
+                    Err(e) => {
+                        tracing::error!(error = %e, "MAVLink link failed");
+                        lock(&self.shared).link_error = Some(e.to_string());
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                },
+                _ = async { if let Some(d) = deadline { tokio::time::sleep_until(d).await } else { std::future::pending::<()>().await } } => {
+                    if let Some(mut p) = pending.take() {
+                        if p.confirmation >= self.cfg.command_retries {
+                            tracing::warn!(command = ?p.cmd, "no COMMAND_ACK after retries");
+                            lock(&self.shared).stats.commands_failed += 1;
+                        } else {
+                            p.confirmation += 1;
+                            p.deadline = tokio::time::Instant::now() + timeout;
+                            if let Some(m) = self.command_message(&p) { self.send(&mut t, &m).await; }
+                            pending = Some(p);
+                        }
+                    }
+                }
+            }
+            if pending.is_none() {
+                if let Some(mut p) = queue.pop_front() {
+                    p.deadline = tokio::time::Instant::now() + timeout;
+                    if let Some(m) = self.command_message(&p) {
+                        self.send(&mut t, &m).await;
+                        pending = Some(p);
+                    } else {
+                        tracing::warn!(command = ?p.cmd, "no flight controller to command yet");
+                    }
+                }
+            }
+        }
+    }
+
+    fn is_flight_controller(&self, _h: &MavHeader, m: &MavMessage) -> bool {
+        match m {
+            MavMessage::HEARTBEAT(hb) => {
+                let vehicle = !matches!(
+                    hb.mavtype,
+                    MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
+                ) && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID;
+                vehicle
+                    && (!self.cfg.require_px4 || hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4)
+            }
+            _ => false,
+        }
+    }
+
+    /// Updates the vehicle from one message; `Some(true)` when it
+    /// acknowledged the pending command.
+    fn on_message(
+        &mut self,
+        h: &MavHeader,
+        m: &MavMessage,
+        pending: Option<&Pending>,
+    ) -> Option<bool> {
+        let is_fc = self.is_flight_controller(h, m);
+        let mut g = lock(&self.shared);
+        let v = &mut g.vehicle;
+        let sys = u8::try_from(h.system_id).unwrap_or(0);
+        if v.target.is_none() && is_fc {
+            v.target = Some((sys, h.component_id));
+            tracing::info!(
+                system = h.system_id,
+                component = h.component_id,
+                "flight controller found"
+            );
+        }
+        if v.target.map(|t| t.0) != Some(sys) {
+            return None;
+        }
+        match m {
+            MavMessage::HEARTBEAT(hb) if is_fc => {
+                v.last_heartbeat = Some(Instant::now());
+                let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
+                v.custom_mode = hb.custom_mode;
+                v.armed = hb
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                let now_offboard = wire::px4_mode(hb.custom_mode) == UavMode::Offboard;
+                if now_offboard && !was_offboard {
+                    v.offboard_confirmed = true;
+                    tracing::info!(armed = v.armed, "flight controller in OFFBOARD");
+                }
+                if v.offboard_confirmed
+                    && !now_offboard
+                    && !v.left_offboard_on_request
+                    && v.released.is_none()
+                {
+                    let why = format!(
+                        "left OFFBOARD without our request (custom_mode {:#x})",
+                        hb.custom_mode
+                    );
+                    tracing::warn!("UAV released: {why}");
+                    v.released = Some(why);
+                }
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                if let Some(s) = wire::local_position(p, &self.cfg.origin) {
+                    v.position = Some(s);
+                }
+            }
+            MavMessage::ATTITUDE(a) => {
+                if let Some(y) = wire::attitude_yaw_enu(a) {
+                    v.yaw_rad = y;
+                }
+            }
+            MavMessage::SYS_STATUS(s) if s.battery_remaining >= 0 => {
+                v.battery = Some(f64::from(s.battery_remaining) / 100.0);
+            }
+            MavMessage::EXTENDED_SYS_STATE(s) => {
+                v.landed = s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND;
+            }
+            MavMessage::COMMAND_ACK(a) => {
+                v.last_ack = Some((a.command, a.result));
+                if pending.is_some_and(|p| p.cmd == a.command) {
+                    if a.result != MavResult::MAV_RESULT_ACCEPTED
+                        && a.result != MavResult::MAV_RESULT_IN_PROGRESS
+                    {
+                        tracing::warn!(command = ?a.command, result = ?a.result, "command refused");
+                    } else if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.arm && !v.armed {
+                        drop(g);
+                        tracing::info!("OFFBOARD accepted; arming as configured");
+                        self.arm_requested = true;
+                        return Some(true);
+                    }
+                    return Some(true);
+                }
+            }
+            _ => {}
+        }
+        None
+    }
+
+    fn failsafes(&mut self, queue: &mut std::collections::VecDeque<Pending>) {
+        if std::mem::take(&mut self.arm_requested) {
+            queue.push_back(Pending {
+                cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                confirmation: 0,
+                deadline: tokio::time::Instant::now(),
+            });
+        }
+        let mut g = lock(&self.shared);
+        let v = &mut g.vehicle;
+        if v.released.is_some() {
+            return;
+        }
+        let low = v.battery.filter(|b| *b < self.cfg.battery_min_fraction);
+        if let Some(b) = low {
+            let why = format!(
+                "battery {:.0} % under {:.0} %",
+                100.0 * b,
+                100.0 * self.cfg.battery_min_fraction
+            );
+            tracing::warn!(action = ?self.cfg.on_release, "UAV released: {why}");
+            v.released = Some(why);
+            v.left_offboard_on_request = true;
+            let action = match self.cfg.on_release {
+                ReleaseAction::Nothing => None,
+                ReleaseAction::Hold => Some((
+                    MavCmd::MAV_CMD_DO_SET_MODE,
+                    [px4::BASE_MODE_CUSTOM, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
+                )),
+                ReleaseAction::Land => Some((MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])),
+                ReleaseAction::ReturnToLaunch => {
+                    Some((MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7]))
+                }
+            };
+            if let Some((cmd, params)) = action {
+                queue.push_back(Pending {
+                    cmd,
+                    params,
+                    confirmation: 0,
+                    deadline: tokio::time::Instant::now(),
+                });
+            }
+        }
+    }
+}

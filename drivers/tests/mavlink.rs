@@ -1,0 +1,375 @@
+//! The MAVLink UAV driver against independent peers over loopback: a
+//! PX4-like pymavlink vehicle (drivers/tests/peers/px4_vehicle.py), over UDP
+//! both ways and over a socat pty pair. These fail (never skip) when the
+//! peers are missing: scripts/test-all installs them.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use drivers::mavlink::{LinkUrl, MavlinkConfig, MavlinkError, MavlinkUav};
+use hal::{EnuPoint, EnuVector, Uav as _, UavMode, UavSetpoint};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn python() -> PathBuf {
+    let p = repo().join(".venv-peers/bin/python");
+    assert!(
+        p.is_file(),
+        "{} missing: run scripts/test-all, which makes the venv with pymavlink",
+        p.display()
+    );
+    p
+}
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+struct Peer(Option<Child>);
+
+impl Peer {
+    fn start(url: &str, duration_s: f64, extra: &[&str]) -> Peer {
+        let child = Command::new(python())
+            .arg(repo().join("drivers/tests/peers/px4_vehicle.py"))
+            .arg(url)
+            .arg(duration_s.to_string())
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        Peer(Some(child))
+    }
+
+    fn result(mut self) -> serde_json::Value {
+        let out = self.0.take().unwrap().wait_with_output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        let line = text
+            .lines()
+            .rev()
+            .find(|l| l.starts_with('{'))
+            .unwrap_or_else(|| {
+                panic!(
+                    "peer printed no result: {text}\n{}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            });
+        serde_json::from_str(line).unwrap()
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+const TARGET: EnuPoint = EnuPoint::new(3.0, 4.0, 5.0);
+
+fn setpoint() -> UavSetpoint {
+    UavSetpoint {
+        position: TARGET,
+        velocity: Some(EnuVector::new(1.0, 0.0, 0.0)),
+        acceleration: Some(EnuVector::new(0.0, 0.0, 0.5)),
+        yaw_rad: None,
+    }
+}
+
+fn wait_ready(uav: &mut MavlinkUav, within: Duration) {
+    let t = Instant::now();
+    while t.elapsed() < within {
+        if uav.state().is_ok() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!(
+        "no state from the vehicle: {:?} {:?}",
+        uav.state(),
+        uav.stats()
+    );
+}
+
+/// Streams setpoints at 20 Hz for `secs`, asking for OFFBOARD after 1.5 s
+/// (as the team loop does). Returns the last state error, if any.
+fn fly(uav: &mut MavlinkUav, secs: f64) -> Option<MavlinkError> {
+    let start = Instant::now();
+    let mut asked = false;
+    let mut k = 0u32;
+    while start.elapsed().as_secs_f64() < secs {
+        let due = start + Duration::from_millis(50) * k;
+        if let Some(d) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        k += 1;
+        if let Err(e) = uav.send_setpoint(&setpoint()) {
+            return Some(e);
+        }
+        if !asked && start.elapsed() > Duration::from_millis(1500) {
+            uav.request_offboard().unwrap();
+            asked = true;
+        }
+    }
+    uav.state().err()
+}
+
+fn cfg(url: &str) -> MavlinkConfig {
+    let mut c = MavlinkConfig::new(url.parse::<LinkUrl>().unwrap());
+    c.arm = true;
+    c
+}
+
+#[test]
+fn px4_like_vehicle_reaches_offboard_armed_and_gets_ned_setpoints_at_20_hz() {
+    let port = free_udp_port();
+    let peer = Peer::start(&format!("udpin:127.0.0.1:{port}"), 7.5, &[]);
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    // Too early: PX4 refuses OFFBOARD without a setpoint stream.
+    uav.request_offboard().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(uav.state().unwrap().mode, UavMode::Other);
+    assert!(fly(&mut uav, 5.0).is_none());
+    let s = uav.state().unwrap();
+    assert_eq!(s.mode, UavMode::Offboard);
+    assert!(s.armed, "arming was configured");
+    assert!(
+        s.position.distance(TARGET) < 0.5,
+        "vehicle at {:?}, ENU target {TARGET:?}",
+        s.position
+    );
+    let r = peer.result();
+    assert!(r["offboard_denied"].as_u64().unwrap() >= 1, "{r}");
+    let rate = r["offboard_rate_hz"].as_f64().unwrap();
+    assert!(
+        (18.0..=22.0).contains(&rate),
+        "setpoint rate {rate} Hz: {r}"
+    );
+    let sp = &r["last_setpoint"];
+    // ENU (3, 4, 5) is NED (4, 3, -5); ENU velocity east is NED y.
+    for (k, want) in [
+        ("x", 4.0),
+        ("y", 3.0),
+        ("z", -5.0),
+        ("vx", 0.0),
+        ("vy", 1.0),
+        ("afz", -0.5),
+    ] {
+        assert!((sp[k].as_f64().unwrap() - want).abs() < 1e-5, "{k}: {sp}");
+    }
+    assert_eq!(sp["frame"], 1, "MAV_FRAME_LOCAL_NED");
+    let mask = sp["type_mask"].as_u64().unwrap();
+    assert_eq!(mask & 512, 0, "force bit set: PX4 would reject");
+    assert_eq!(mask & 1024, 1024, "yaw not given: ignored");
+}
+
+#[test]
+fn signing_same_key_works_wrong_key_and_unsigned_are_rejected_and_counted() {
+    let key = "11".repeat(32);
+    // Same key both ways, unsigned refused by both.
+    let port = free_udp_port();
+    let peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        5.0,
+        &["--key", &key, "--require-signing"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
+    c.signing = Some(([0x11; 32], 1, true));
+    let mut uav = MavlinkUav::connect(c).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 3.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    let r = peer.result();
+    assert_eq!(r["unsigned_rejected"], 0, "{r}");
+    assert!(r["setpoints"].as_u64().unwrap() > 40, "{r}");
+
+    // A wrong key: neither side accepts the other; we count the rejects.
+    let port = free_udp_port();
+    let peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        3.0,
+        &["--key", &key, "--require-signing"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
+    c.signing = Some(([0x22; 32], 1, true));
+    let mut uav = MavlinkUav::connect(c).unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(matches!(uav.state(), Err(MavlinkError::NotReady)));
+    assert!(uav.stats().rx.bad_signature > 0, "{:?}", uav.stats());
+    let r = peer.result();
+    assert_eq!(r["setpoints"], 0, "{r}");
+
+    // An unsigned vehicle while we require signing.
+    let port = free_udp_port();
+    let _peer = Peer::start(&format!("udpin:127.0.0.1:{port}"), 3.0, &[]);
+    std::thread::sleep(Duration::from_millis(700));
+    let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
+    c.signing = Some(([0x11; 32], 1, true));
+    let mut uav = MavlinkUav::connect(c).unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(matches!(uav.state(), Err(MavlinkError::NotReady)));
+    assert!(uav.stats().rx.unsigned_rejected > 0, "{:?}", uav.stats());
+}
+
+#[test]
+fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
+    let port = free_udp_port();
+    let _peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        7.0,
+        &["--silent-at", "4.5"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 3.0).is_none());
+    std::thread::sleep(Duration::from_millis(2500));
+    let e = uav.state().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::LinkLost, "{e}");
+    assert!(
+        uav.send_setpoint(&setpoint()).is_err(),
+        "no setpoints to a lost link"
+    );
+
+    let port = free_udp_port();
+    let _peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        7.0,
+        &["--posctl-at", "4.5"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 3.0).is_none());
+    std::thread::sleep(Duration::from_millis(2000));
+    let e = uav.state().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
+}
+
+#[test]
+fn battery_under_threshold_releases_the_vehicle() {
+    let port = free_udp_port();
+    let _peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        4.0,
+        &["--battery", "12"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let e = uav.state().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
+    assert!(e.to_string().contains("battery"), "{e}");
+}
+
+/// A bound socket locks to the first flight controller; a stray sender
+/// (junk and a PX4-looking heartbeat) changes nothing and hears nothing.
+#[test]
+fn udpin_locks_to_the_first_flight_controller() {
+    let port = free_udp_port();
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpin:127.0.0.1:{port}"))).unwrap();
+    let peer = Peer::start(&format!("udpout:127.0.0.1:{port}"), 6.0, &[]);
+    wait_ready(&mut uav, Duration::from_secs(5));
+    let stray = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    stray
+        .set_read_timeout(Some(Duration::from_millis(10)))
+        .unwrap();
+    let hb = drivers::mavlink::framing::encode(
+        mavlink::MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        },
+        &mavlink::dialects::common::MavMessage::HEARTBEAT(
+            mavlink::dialects::common::HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: mavlink::dialects::common::MavType::MAV_TYPE_QUADROTOR,
+                autopilot: mavlink::dialects::common::MavAutopilot::MAV_AUTOPILOT_PX4,
+                base_mode: mavlink::dialects::common::MavModeFlag::empty(),
+                system_status: mavlink::dialects::common::MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            },
+        ),
+        None,
+    );
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let heard = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let spam = {
+        let (stop, heard) = (stop.clone(), heard.clone());
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 512];
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let _ = stray.send_to(b"\xfd\x09junkjunkjunk", ("127.0.0.1", port));
+                let _ = stray.send_to(&hb, ("127.0.0.1", port));
+                if stray.recv_from(&mut buf).is_ok() {
+                    heard.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        })
+    };
+    assert!(fly(&mut uav, 4.0).is_none());
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    spam.join().unwrap();
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    assert_eq!(
+        heard.load(std::sync::atomic::Ordering::Relaxed),
+        0,
+        "the stray heard us"
+    );
+    assert!(uav.stats().stray_datagrams > 20, "{:?}", uav.stats());
+    let r = peer.result();
+    let rate = r["offboard_rate_hz"].as_f64().unwrap();
+    assert!(
+        (18.0..=22.0).contains(&rate),
+        "setpoints diverted: {rate} Hz {r}"
+    );
+}
+
+/// The same over a serial line: a socat pty pair at 57600 baud.
+#[test]
+fn serial_over_a_socat_pty_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("fc"), dir.path().join("us"));
+    let socat = Command::new("socat")
+        .args([
+            &format!("pty,raw,echo=0,link={}", a.display()),
+            &format!("pty,raw,echo=0,link={}", b.display()),
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("socat missing: run scripts/test-all, which installs it");
+    let mut socat = Peer(Some(socat));
+    let t = Instant::now();
+    while !(a.exists() && b.exists()) && t.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let peer = Peer::start(&format!("serial:{}:57600", a.display()), 6.0, &[]);
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("serial:{}:57600", b.display()))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 4.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    let r = peer.result();
+    let rate = r["offboard_rate_hz"].as_f64().unwrap();
+    assert!((18.0..=22.0).contains(&rate), "{rate} Hz: {r}");
+    drop(socat.0.take().map(|mut c| c.kill()));
+}

@@ -1,0 +1,137 @@
+#!/usr/bin/env python3
+"""A PX4-like vehicle on pymavlink (an independent MAVLink implementation):
+a point mass that follows SET_POSITION_TARGET_LOCAL_NED in OFFBOARD and, like
+PX4, refuses OFFBOARD unless setpoints have streamed for the last second.
+Prints one JSON line when done.
+
+usage: px4_vehicle.py URL DURATION_S [--key HEX] [--require-signing]
+       [--silent-at S] [--posctl-at S] [--battery PCT]
+"""
+import argparse
+import json
+import os
+import time
+
+os.environ["MAVLINK20"] = "1"  # MAVLink 2 (and so signing), as PX4 speaks
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mav
+
+p = argparse.ArgumentParser()
+p.add_argument("url")
+p.add_argument("duration", type=float)
+p.add_argument("--key")
+p.add_argument("--require-signing", action="store_true")
+p.add_argument("--silent-at", type=float, default=None, help="stop all output (heartbeat loss)")
+p.add_argument("--posctl-at", type=float, default=None, help="pilot switches to POSCTL")
+p.add_argument("--battery", type=int, default=90)
+a = p.parse_args()
+
+if a.url.startswith("serial:"):
+    path, baud = a.url[len("serial:"):].rsplit(":", 1)
+    m = mavutil.mavlink_connection(path, baud=int(baud), source_system=1, source_component=1, dialect="common")
+else:
+    m = mavutil.mavlink_connection(a.url, source_system=1, source_component=1, dialect="common")
+m.mav.srcSystem, m.mav.srcComponent = 1, 1
+unsigned_rejected = [0]
+if a.key:
+    def allow_unsigned(mav_, msgId):
+        if a.require_signing:
+            unsigned_rejected[0] += 1
+            return False
+        return True
+    m.setup_signing(bytes.fromhex(a.key), sign_outgoing=True, allow_unsigned_callback=allow_unsigned)
+
+OFFBOARD = 6 << 16
+POSCTL = 3 << 16
+mode = POSCTL
+armed = False
+pos = [0.0, 0.0, -2.0]
+vel = [0.0, 0.0, 0.0]
+target = None
+setpoint_times = []
+offboard_times = []
+last_sp = None
+denied = 0
+accepted_at = None
+heartbeats_from_gcs = 0
+t0 = time.time()
+last_hb = 0.0
+last_pos = 0.0
+last_step = t0
+
+while time.time() - t0 < a.duration:
+    now = time.time()
+    t = now - t0
+    silent = a.silent_at is not None and t >= a.silent_at
+    if a.posctl_at is not None and t >= a.posctl_at and mode == OFFBOARD:
+        mode = POSCTL
+    msg = m.recv_match(blocking=True, timeout=0.005)
+    if msg is not None and not silent:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            heartbeats_from_gcs += 1
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            setpoint_times.append(now)
+            if mode == OFFBOARD:
+                offboard_times.append(now)
+            last_sp = {"x": msg.x, "y": msg.y, "z": msg.z, "vx": msg.vx, "vy": msg.vy, "vz": msg.vz,
+                       "afx": msg.afx, "afy": msg.afy, "afz": msg.afz, "yaw": msg.yaw,
+                       "type_mask": msg.type_mask, "frame": msg.coordinate_frame,
+                       "target_system": msg.target_system}
+            target = (msg.x, msg.y, msg.z)
+        elif kind == "COMMAND_LONG":
+            result = mav.MAV_RESULT_UNSUPPORTED
+            if msg.command == mav.MAV_CMD_DO_SET_MODE:
+                custom = (int(msg.param2) << 16) | (int(msg.param3) << 24)
+                if int(msg.param2) == 6:
+                    recent = [s for s in setpoint_times if now - s <= 1.0]
+                    streamed = setpoint_times and now - setpoint_times[0] >= 1.0 and len(recent) >= 10
+                    if streamed:
+                        mode, result = OFFBOARD, mav.MAV_RESULT_ACCEPTED
+                        accepted_at = accepted_at or t
+                    else:
+                        result = mav.MAV_RESULT_DENIED
+                        denied += 1
+                else:
+                    mode, result = custom, mav.MAV_RESULT_ACCEPTED
+            elif msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+                armed, result = msg.param1 > 0.5, mav.MAV_RESULT_ACCEPTED
+            elif msg.command == mav.MAV_CMD_NAV_LAND:
+                mode, result = (4 << 16) | (6 << 24), mav.MAV_RESULT_ACCEPTED
+            m.mav.command_ack_send(msg.command, result)
+    # Point mass: first-order towards the target in OFFBOARD.
+    dt = now - last_step
+    last_step = now
+    if mode == OFFBOARD and target is not None:
+        for i in range(3):
+            v = (target[i] - pos[i]) * 1.5
+            vel[i] = v
+            pos[i] += v * dt
+    if not silent and now - last_hb >= 0.5:
+        last_hb = now
+        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        m.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode, mav.MAV_STATE_ACTIVE)
+        m.mav.sys_status_send(0, 0, 0, 500, 12000, 100, a.battery, 0, 0, 0, 0, 0, 0)
+        m.mav.extended_sys_state_send(0, mav.MAV_LANDED_STATE_IN_AIR)
+    if not silent and now - last_pos >= 0.05:
+        last_pos = now
+        m.mav.local_position_ned_send(int(t * 1000), pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
+        m.mav.attitude_send(int(t * 1000), 0.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+
+win = offboard_times[len(offboard_times) // 4:]
+rate = (len(win) - 1) / (win[-1] - win[0]) if len(win) > 2 else 0.0
+sig = m.mav.signing if a.key else None
+print(json.dumps({
+    "setpoints": len(setpoint_times),
+    "offboard_setpoints": len(offboard_times),
+    "offboard_rate_hz": rate,
+    "offboard_accepted_at_s": accepted_at,
+    "offboard_denied": denied,
+    "armed": armed,
+    "mode": mode,
+    "last_setpoint": last_sp,
+    "heartbeats_from_gcs": heartbeats_from_gcs,
+    "unsigned_rejected": unsigned_rejected[0],
+    "bad_signature": getattr(sig, "badsig_count", None) if sig else None,
+    "good_signed": getattr(sig, "goodsig_count", None) if sig else None,
+}))
