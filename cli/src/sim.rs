@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use config::Config;
+use drivers::mavlink::{load_key, LinkUrl, MavlinkConfig, MavlinkUav};
 use mission::{Mission, Mode};
 use runner::{run_mission, RunOptions, RunResult};
 
@@ -42,6 +43,19 @@ pub struct SimArgs {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// SITL mode: a real MAVLink vehicle replaces the simulated UAV
+    /// (`udpin:0.0.0.0:14540` for PX4 SITL, `udpout:HOST:PORT`, `tcpout:...`,
+    /// `serial:PATH:BAUD`). Runs in real time, team mode; the tethers' pull is
+    /// not applied to that vehicle.
+    #[arg(long)]
+    pub uav_link: Option<String>,
+    /// MAVLink 2 signing key file (32 bytes or 64 hex digits); unsigned
+    /// frames are then refused.
+    #[arg(long, requires = "uav_link")]
+    pub uav_key: Option<PathBuf>,
+    /// Arm the vehicle once OFFBOARD is accepted.
+    #[arg(long, requires = "uav_link")]
+    pub uav_arm: bool,
 }
 
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
@@ -72,7 +86,21 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
             b.set_position(std::time::Duration::from_secs_f64(f.clamp(0.0, 1.0) * 1000.0).as_secs())
         }));
     }
-    let r = run_mission(cfg, &mission, &opts)?;
+    let r = match &a.uav_link {
+        None => run_mission(cfg, &mission, &opts)?,
+        Some(url) => {
+            let mut c = MavlinkConfig::new(url.parse::<LinkUrl>()?);
+            c.arm = a.uav_arm;
+            c.require_px4 = false;
+            if let Some(k) = &a.uav_key {
+                c.signing = Some((load_key(k)?, 1, true));
+            }
+            let mut uav = MavlinkUav::connect(c)?;
+            let r = runner::run_mission_with_uav(cfg, &mission, &opts, &mut uav)?;
+            tracing::info!(stats = ?uav.stats(), "MAVLink link");
+            r
+        }
+    };
     if let Some(b) = bar {
         b.finish_and_clear();
     }

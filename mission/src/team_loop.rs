@@ -208,43 +208,8 @@ impl Commander {
             st.uav = None;
         }
 
-        // MPC, 10 Hz.
-        let mut mpc_ran = false;
-        if now >= self.next_mpc {
-            self.next_mpc = now.saturating_add(core::time::Duration::from_nanos(MPC_PERIOD_NS));
-            self.refs.clear();
-            // The boat's place: a boat-to-object distance further along the path.
-            let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
-                / self.reference.speed_m_s.max(1e-3);
-            for &dt in self.mpc.stage_times() {
-                let r = self.reference.at(t + dt);
-                let a = self.reference.at_extended(t + dt + lead_s);
-                self.refs.push(ReferencePoint {
-                    position: r.position,
-                    velocity: r.velocity,
-                    ahead: Some((a.position, a.velocity)),
-                });
-            }
-            match self.mpc.solve(&st, &self.refs) {
-                Ok(out) => {
-                    mpc_ran = true;
-                    match &mut self.plan {
-                        Some((at, p)) => {
-                            *at = now;
-                            p.clone_from(out);
-                        }
-                        None => self.plan = Some((now, out.clone())),
-                    }
-                }
-                Err(e) => {
-                    tracing::error!(error = %e, "MPC refused the tick; holding");
-                    events.push(Event::MpcRefused(e.to_string()));
-                    self.plan = None;
-                }
-            }
-        }
-
-        // UAV, 20 Hz.
+        // UAV, 20 Hz, before the MPC: the setpoint stream keeps its period
+        // whatever the solve takes (the plan it samples is at most 0.1 s old).
         let mut uav_setpoint = None;
         if self.mode == Mode::Team && now >= self.next_uav {
             self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
@@ -288,6 +253,42 @@ impl Commander {
                             Err(e) => events.push(Event::OffboardRefused(e.to_string())),
                         }
                     }
+                }
+            }
+        }
+
+        // MPC, 10 Hz.
+        let mut mpc_ran = false;
+        if now >= self.next_mpc {
+            self.next_mpc = now.saturating_add(core::time::Duration::from_nanos(MPC_PERIOD_NS));
+            self.refs.clear();
+            // The boat's place: a boat-to-object distance further along the path.
+            let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
+                / self.reference.speed_m_s.max(1e-3);
+            for &dt in self.mpc.stage_times() {
+                let r = self.reference.at(t + dt);
+                let a = self.reference.at_extended(t + dt + lead_s);
+                self.refs.push(ReferencePoint {
+                    position: r.position,
+                    velocity: r.velocity,
+                    ahead: Some((a.position, a.velocity)),
+                });
+            }
+            match self.mpc.solve(&st, &self.refs) {
+                Ok(out) => {
+                    mpc_ran = true;
+                    match &mut self.plan {
+                        Some((at, p)) => {
+                            *at = now;
+                            p.clone_from(out);
+                        }
+                        None => self.plan = Some((now, out.clone())),
+                    }
+                }
+                Err(e) => {
+                    tracing::error!(error = %e, "MPC refused the tick; holding");
+                    events.push(Event::MpcRefused(e.to_string()));
+                    self.plan = None;
                 }
             }
         }

@@ -11,4 +11,6 @@ mod run;
 
 pub use log::{LogError, RunLog, Topic};
 pub use metrics::{approach_time_s, recovery_time_s, Sample, Summary};
-pub use run::{build_sim, run_mission, team_state, RunError, RunOptions, RunResult};
+pub use run::{
+    build_sim, run_mission, run_mission_with_uav, team_state, RunError, RunOptions, RunResult,
+};

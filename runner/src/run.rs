@@ -4,10 +4,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use config::Config;
-use hal::{Clock, EnuPoint, EnuVector, Gnss, Imu, ObjectTracker, Timestamp};
+use hal::{Clock, EnuPoint, EnuVector, Gnss, Imu, ObjectTracker, Timestamp, Uav};
 use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
 use serde_json::json;
-use sim_backend::{ForcePulse, InitialState, Presence, Sim, SimUav, World};
+use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::{MpcStatus, TeamState, UsvState};
 
 use crate::log::{RunLog, Topic};
@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub disturbances: bool,
     /// With disturbances: also run the undisturbed twin to measure recovery.
     pub recovery: bool,
+    /// Pace the loop to the wall clock (with a real vehicle in the loop).
+    pub realtime: bool,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -50,6 +52,7 @@ impl RunOptions {
             log_path: None,
             disturbances: true,
             recovery: true,
+            realtime: false,
         }
     }
 }
@@ -69,6 +72,8 @@ pub enum RunError {
     Loop(#[from] mission::LoopError),
     #[error("log: {0}")]
     Log(#[from] crate::log::LogError),
+    #[error("UAV: {0}")]
+    Uav(String),
 }
 
 const TICK_NS: u64 = 10_000_000;
@@ -181,13 +186,83 @@ pub fn build_sim(
 }
 
 fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunResult, RunError> {
-    let wall = Instant::now();
     let with_uav = opts.mode == Mode::Team;
-    let (cfg, reference, sim) = build_sim(cfg, mission, opts.mode, opts.seed, opts.disturbances)?;
+    run_loop(
+        cfg,
+        mission,
+        opts,
+        opts.mode,
+        |sim: &Sim| with_uav.then(|| sim.uav()),
+        false,
+    )
+}
+
+/// Runs `mission` in team mode with the simulated USV and object and a real
+/// UAV (a MAVLink vehicle: PX4 SITL, or hardware) in place of the simulated
+/// one, paced to the wall clock. The tethers' pull is not applied to that
+/// vehicle (it flies free), and the world has no UAV tether: the object is
+/// pulled by the USV alone, whatever the MPC plans for the UAV.
+pub fn run_mission_with_uav<U: Uav>(
+    cfg: &Config,
+    mission: &Mission,
+    opts: &RunOptions,
+    uav: &mut U,
+) -> Result<RunResult, RunError>
+where
+    U::Error: std::fmt::Display,
+{
+    // The vehicle must be heard from before the mission starts; a UAV that
+    // never answers is an error, not a silent USV-only run.
+    let t = Instant::now();
+    let mut last = String::new();
+    loop {
+        match uav.state() {
+            Ok(_) => break,
+            Err(e) if t.elapsed() > std::time::Duration::from_secs(15) => {
+                return Err(RunError::Uav(format!("no state from the UAV in 15 s: {e}")));
+            }
+            Err(e) => {
+                let now = e.to_string();
+                if now != last {
+                    tracing::info!(status = %now, "waiting for the UAV");
+                    last = now;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+        }
+    }
+    let opts = RunOptions {
+        realtime: true,
+        recovery: false,
+        mode: Mode::Team,
+        ..opts.clone()
+    };
+    run_loop(
+        cfg,
+        mission,
+        &opts,
+        Mode::UsvOnly,
+        move |_: &Sim| Some(uav),
+        true,
+    )
+}
+
+/// The loop. `world_mode` decides whether the world holds a UAV; `make_uav`
+/// hands the loop its UAV device (the world's, or an external one).
+fn run_loop<U: Uav>(
+    cfg: &Config,
+    mission: &Mission,
+    opts: &RunOptions,
+    world_mode: Mode,
+    make_uav: impl FnOnce(&Sim) -> Option<U>,
+    external_uav: bool,
+) -> Result<RunResult, RunError> {
+    let wall = Instant::now();
+    let (cfg, reference, sim) = build_sim(cfg, mission, world_mode, opts.seed, opts.disturbances)?;
     let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
     let clock = sim.clock();
     let mut thrusters = sim.thrusters();
-    let mut uav: Option<SimUav> = with_uav.then(|| sim.uav());
+    let mut uav: Option<U> = make_uav(&sim);
     let (mut gnss, mut imu, mut tracker) = (sim.gnss(), sim.imu(), sim.tracker());
     let mut log = match &opts.log_path {
         Some(p) => Some(RunLog::create(p)?),
@@ -209,6 +284,13 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
             break;
         }
         let report = team.tick(now, &state, &mut thrusters, uav.as_mut());
+        let ext_uav = if external_uav && report.mpc_ran {
+            uav.as_mut()
+                .and_then(|u| u.state().ok())
+                .map(|s| (s.position, s.velocity))
+        } else {
+            None
+        };
         for e in &report.events {
             if matches!(e, Event::DegradedToUsvOnly(_)) {
                 degraded = true;
@@ -275,7 +357,18 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
                 matches!(plan.status, MpcStatus::Fallback(_)),
                 plan.max_slack,
             );
-            let uav_p = (team.mode() == Mode::Team).then(|| w.uav_position().to_array());
+            let uav_p = if external_uav {
+                ext_uav
+                    .map(|(p, _)| p.to_array())
+                    .filter(|_| team.mode() == Mode::Team)
+            } else {
+                (team.mode() == Mode::Team).then(|| w.uav_position().to_array())
+            };
+            let uav_speed = if external_uav {
+                ext_uav.map(|(_, v)| v.norm())
+            } else {
+                uav_p.map(|_| w.uav_velocity().norm())
+            };
             let sample = Sample {
                 t_s: report.mission_time_s,
                 distance_m: o.horizontal_distance(r),
@@ -285,7 +378,7 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
                 uav: uav_p,
                 object_speed_m_s: w.object_velocity().horizontal_norm(),
                 usv_speed_m_s: w.usv_velocity().horizontal_norm(),
-                uav_speed_m_s: uav_p.map(|_| w.uav_velocity().norm()),
+                uav_speed_m_s: uav_speed,
                 usv_tension_n: ten.usv.tension_n,
                 uav_tension_n: ten.uav.tension_n,
                 mpc_solve_us: solve_us,
@@ -341,6 +434,12 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
         }
         sim.world()
             .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
+        if opts.realtime {
+            let due = wall + std::time::Duration::from_nanos(t_ns + TICK_NS);
+            if let Some(d) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+        }
     }
     if let Some(l) = log {
         l.finish()?;
