@@ -3,6 +3,7 @@
 #[allow(unsafe_code)]
 mod alloc_count;
 mod bench;
+mod bench_link;
 mod bench_mpc;
 mod experiment;
 mod plot;

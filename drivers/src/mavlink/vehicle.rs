@@ -216,7 +216,17 @@ impl MavlinkUav {
         };
         let thread = std::thread::Builder::new()
             .name("mavlink-io".into())
-            .spawn(move || rt.block_on(io.run(transport, rx)))
+            .spawn(move || {
+                // The control thread's MPC must not delay the setpoints: ask
+                // for real-time priority (needs root or CAP_SYS_NICE; logged
+                // and carried on without when refused).
+                if let Err(e) = thread_priority::set_current_thread_priority(
+                    thread_priority::ThreadPriority::Max,
+                ) {
+                    tracing::warn!(error = ?e, "MAVLink I/O thread keeps normal priority");
+                }
+                rt.block_on(io.run(transport, rx))
+            })
             .map_err(|e| MavlinkError::Link(e.to_string()))?;
         tracing::info!(url = ?cfg.url, "MAVLink link open; waiting for the flight controller");
         Ok(MavlinkUav {
