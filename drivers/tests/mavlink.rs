@@ -373,3 +373,41 @@ fn serial_over_a_socat_pty_pair() {
     assert!((18.0..=22.0).contains(&rate), "{rate} Hz: {r}");
     drop(socat.0.take().map(|mut c| c.kill()));
 }
+
+/// MAVProxy (PyPI) as a router between us and the vehicle.
+#[test]
+fn through_mavproxy_as_a_router() {
+    let (fc, us) = (free_udp_port(), free_udp_port());
+    let peer = Peer::start(&format!("udpin:127.0.0.1:{fc}"), 7.0, &[]);
+    std::thread::sleep(Duration::from_millis(500));
+    let dir = tempfile::tempdir().unwrap();
+    let mavproxy = repo().join(".venv-peers/bin/mavproxy.py");
+    assert!(mavproxy.is_file(), "MAVProxy missing: run scripts/test-all");
+    let router = Command::new(python())
+        .arg(&mavproxy)
+        .args([
+            &format!("--master=udpout:127.0.0.1:{fc}"),
+            &format!("--out=udpout:127.0.0.1:{us}"),
+            "--daemon",
+            "--non-interactive",
+            "--default-modules=",
+        ])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _router = Peer(Some(router));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpin:127.0.0.1:{us}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(5));
+    assert!(fly(&mut uav, 4.0).is_none());
+    let s = uav.state().unwrap();
+    assert_eq!(s.mode, UavMode::Offboard);
+    assert!(s.armed);
+    let r = peer.result();
+    let rate = r["offboard_rate_hz"].as_f64().unwrap();
+    assert!(
+        (18.0..=22.0).contains(&rate),
+        "{rate} Hz through MAVProxy: {r}"
+    );
+}
