@@ -411,3 +411,18 @@ fn through_mavproxy_as_a_router() {
         "{rate} Hz through MAVProxy: {r}"
     );
 }
+
+/// The same over TCP (the vehicle listens, as PX4's TCP port does).
+#[test]
+fn over_tcp() {
+    let port = free_udp_port();
+    let peer = Peer::start(&format!("tcpin:127.0.0.1:{port}"), 6.0, &[]);
+    std::thread::sleep(Duration::from_millis(800));
+    let mut uav = MavlinkUav::connect(cfg(&format!("tcpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 4.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    let r = peer.result();
+    let rate = r["offboard_rate_hz"].as_f64().unwrap();
+    assert!((18.0..=22.0).contains(&rate), "{rate} Hz over TCP: {r}");
+}

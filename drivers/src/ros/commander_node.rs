@@ -96,6 +96,36 @@ fn run() -> Result<(), NodeError> {
         path: mission.path.clone(),
         speed_m_s: mission.speed_m_s,
     };
+    // Team mode: the UAV over MAVLink (`~uav_link`, `~uav_key`, `~uav_arm`).
+    let mut uav = if mode == Mode::Team {
+        let url = node::param_string("~uav_link", "")?;
+        if url.is_empty() {
+            return Err(NodeError::Param {
+                name: "~uav_link".into(),
+                why: "team mode needs the UAV's MAVLink URL (udpin:0.0.0.0:14540, serial:/dev/ttyUSB0:57600...)".into(),
+            });
+        }
+        let bad = |why: String| NodeError::Param {
+            name: "~uav_link".into(),
+            why,
+        };
+        let mut c = crate::mavlink::MavlinkConfig::new(
+            url.parse()
+                .map_err(|e: crate::mavlink::link::LinkError| bad(e.to_string()))?,
+        );
+        c.arm = rosrust::param("~uav_arm")
+            .and_then(|p| p.get::<bool>().ok())
+            .unwrap_or(false);
+        let key = node::param_string("~uav_key", "")?;
+        if !key.is_empty() {
+            let k = crate::mavlink::load_key(std::path::Path::new(&key))
+                .map_err(|e| bad(e.to_string()))?;
+            c.signing = Some((k, 1, true));
+        }
+        Some(crate::mavlink::MavlinkUav::connect(c).map_err(|e| bad(e.to_string()))?)
+    } else {
+        None
+    };
 
     let inbox = Inbox::default();
     let rejects = Arc::new(Rejects::default());
@@ -264,7 +294,7 @@ fn run() -> Result<(), NodeError> {
                 continue;
             }
         };
-        let report = c.tick::<hal::NoUav>(now, &state, None);
+        let report = c.tick(now, &state, uav.as_mut());
         for e in &report.events {
             tracing::info!(event = ?e, "commander");
         }
