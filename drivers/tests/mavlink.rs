@@ -426,3 +426,42 @@ fn over_tcp() {
     let rate = r["offboard_rate_hz"].as_f64().unwrap();
     assert!((18.0..=22.0).contains(&rate), "{rate} Hz over TCP: {r}");
 }
+
+/// MAVSDK's vehicle side (a second, independent implementation; it reports a
+/// generic autopilot, so the PX4 check is off).
+#[test]
+fn mavsdk_vehicle_side_as_a_second_peer() {
+    let port = free_udp_port();
+    let child = Command::new(python())
+        .arg(repo().join("drivers/tests/peers/mavsdk_vehicle.py"))
+        .args([&format!("udpin://127.0.0.1:{port}"), "7"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let peer = Peer(Some(child));
+    std::thread::sleep(Duration::from_millis(1000));
+    let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
+    c.require_px4 = false;
+    let mut uav = MavlinkUav::connect(c).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(4));
+    assert!(fly(&mut uav, 4.0).is_none());
+    let s = uav.state().unwrap();
+    assert!(
+        s.position.distance(TARGET) < 1e-3,
+        "MAVSDK's NED (4, 3, -5) is ENU {TARGET:?}: {:?}",
+        s.position
+    );
+    let r = peer.result();
+    assert_eq!(r["offboard_requested"], true, "{r}");
+    assert_eq!(s.mode, UavMode::Offboard, "{r}");
+    assert_eq!(r["armed"], true, "{r}");
+    let rate = r["rate_hz"].as_f64().unwrap();
+    assert!((18.0..=22.0).contains(&rate), "{rate} Hz: {r}");
+    let sp = &r["last_setpoint"];
+    assert!(
+        (sp["x"].as_f64().unwrap() - 4.0).abs() < 1e-5
+            && (sp["z"].as_f64().unwrap() + 5.0).abs() < 1e-5,
+        "{sp}"
+    );
+}
