@@ -78,9 +78,18 @@ fn check(r: &runner::RunResult) {
         r.summary.duration_s
     );
     assert!(!r.summary.nan_detected, "NaN in the run");
+    // Before the fault the MPC plans for a UAV whose pull never comes (the
+    // SITL vehicle flies free): errors of a few metres are expected there.
+    // After the switch the boat alone brings the object back.
     assert!(
-        r.summary.max_distance_m < 3.0,
+        r.summary.max_distance_m < 8.0,
         "object lost: {:?}",
+        r.summary
+    );
+    let end = r.samples.last().map_or(f64::INFINITY, |s| s.distance_m);
+    assert!(
+        end < 1.5,
+        "object {end} m from its reference at the end: {:?}",
         r.summary
     );
 }
