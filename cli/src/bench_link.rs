@@ -123,15 +123,6 @@ impl hal::Uav for Timed<'_> {
     }
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
 fn as_vehicle(port: u16, secs: f64) -> anyhow::Result<()> {
     let sock = UdpSocket::bind(("127.0.0.1", port))?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -225,15 +216,15 @@ pub fn run(cfg: &Config, a: &LinkBenchArgs) -> anyhow::Result<()> {
             "benchmark": "uav_link_setpoint_period",
             "mission_s": a.seconds,
             "setpoints": t.len(),
-            "period_ms_p01": percentile(&periods, 0.01),
-            "period_ms_p50": percentile(&periods, 0.5),
-            "period_ms_p99": percentile(&periods, 0.99),
-            "jitter_ms_p50": percentile(&jitter, 0.5),
-            "jitter_ms_p99": percentile(&jitter, 0.99),
+            "period_ms_p01": runner::percentile(&mut periods, 10),
+            "period_ms_p50": runner::percentile(&mut periods, 500),
+            "period_ms_p99": runner::percentile(&mut periods, 990),
+            "jitter_ms_p50": runner::percentile(&mut jitter, 500),
+            "jitter_ms_p99": runner::percentile(&mut jitter, 990),
             "jitter_ms_max": jitter.last().copied().unwrap_or(f64::NAN),
             "mpc_p99_us": mpc_p99,
-            "call_jitter_ms_p50": percentile(&call_jitter, 0.5),
-            "call_jitter_ms_p99": percentile(&call_jitter, 0.99),
+            "call_jitter_ms_p50": runner::percentile(&mut call_jitter, 500),
+            "call_jitter_ms_p99": runner::percentile(&mut call_jitter, 990),
             "link": format!("{:?}", uav.stats()),
         })
     );

@@ -10,7 +10,7 @@ mod ros1;
 mod run;
 
 pub use log::{LogError, RunLog, Topic};
-pub use metrics::{approach_time_s, recovery_time_s, Sample, Summary};
+pub use metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
 pub use run::{
     build_sim, run_mission, run_mission_with_uav, team_state, RunError, RunOptions, RunResult,
 };

@@ -75,7 +75,8 @@ fn settle_time(samples: &[Sample], from_s: f64, level: f64, hold_s: f64) -> Opti
     None
 }
 
-pub(crate) fn percentile(v: &mut [f64], per_mille: usize) -> f64 {
+/// The `per_mille`-th value of `v` (sorted in place); NaN when empty.
+pub fn percentile(v: &mut [f64], per_mille: usize) -> f64 {
     v.sort_by(f64::total_cmp);
     let i = (v.len().saturating_sub(1) * per_mille + 500) / 1000;
     v.get(i).copied().unwrap_or(f64::NAN)

@@ -37,15 +37,6 @@ impl Drop for Kill {
     }
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
-}
-
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
@@ -201,8 +192,8 @@ fn main() -> anyhow::Result<()> {
             "imu_messages": sent.len() - warmup,
             "thrust_messages": span.len(),
             "thrust_rate_hz": rate,
-            "latency_ms_p50": percentile(&lat_ms, 0.5),
-            "latency_ms_p99": percentile(&lat_ms, 0.99),
+            "latency_ms_p50": runner::percentile(&mut lat_ms, 500),
+            "latency_ms_p99": runner::percentile(&mut lat_ms, 990),
             "latency_ms_max": lat_ms.last().copied().unwrap_or(f64::NAN),
             "missed_periods": missed,
             "thrust_gaps_over_15ms": gaps_missed,

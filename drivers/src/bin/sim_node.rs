@@ -22,22 +22,8 @@ use drivers::ros::usv_node::{Rejects, GPS_TOPIC, IMU_TOPIC, LEFT_TOPIC, RIGHT_TO
 pub const TRUTH_OBJECT_TOPIC: &str = "tether_team/sim/truth/object";
 pub const TRUTH_USV_TOPIC: &str = "tether_team/sim/truth/usv";
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    match m.lock() {
-        Ok(g) => g,
-        Err(p) => p.into_inner(),
-    }
-}
-
 fn node_main() -> Result<(), NodeError> {
-    node::init_tracing();
-    node::init("sim_node")?;
-    let result = run();
-    if let Err(e) = &result {
-        tracing::error!("sim_node stops: {e}");
-    }
-    rosrust::shutdown();
-    result
+    node::run_node("sim_node", run)
 }
 
 fn run() -> Result<(), NodeError> {
@@ -81,7 +67,7 @@ fn run() -> Result<(), NodeError> {
             let (c, r) = (commands.clone(), rejects.clone());
             rosrust::subscribe(LEFT_TOPIC, 10, move |m: std_msgs::Float32| {
                 match convert::thrust_value(&m) {
-                    Ok(v) => lock(&c).0 = Some(v),
+                    Ok(v) => node::lock(&c).0 = Some(v),
                     Err(e) => r.note(LEFT_TOPIC, &e),
                 }
             })
@@ -92,7 +78,7 @@ fn run() -> Result<(), NodeError> {
             let (c, r) = (commands.clone(), rejects.clone());
             rosrust::subscribe(RIGHT_TOPIC, 10, move |m: std_msgs::Float32| {
                 match convert::thrust_value(&m) {
-                    Ok(v) => lock(&c).1 = Some(v),
+                    Ok(v) => node::lock(&c).1 = Some(v),
                     Err(e) => r.note(RIGHT_TOPIC, &e),
                 }
             })
@@ -119,7 +105,7 @@ fn run() -> Result<(), NodeError> {
     tracing::info!(mission = %mission.name, seed, "sim_node running in real time");
 
     while rosrust::is_ok() {
-        let (l, r) = std::mem::take(&mut *lock(&commands));
+        let (l, r) = std::mem::take(&mut *node::lock(&commands));
         if l.is_some() || r.is_some() {
             let mut w = sim.world();
             let (pl, pr) = w.thruster_commands();
@@ -183,11 +169,5 @@ fn run() -> Result<(), NodeError> {
 }
 
 fn main() -> std::process::ExitCode {
-    match node_main() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("sim_node: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    node::exit_code("sim_node", node_main())
 }

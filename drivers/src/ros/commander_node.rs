@@ -29,13 +29,6 @@ pub const STOP_SERVICE: &str = "tether_team/stop";
 /// Inputs older than this stop the mission's commands, s.
 const STALE_S: f64 = 0.5;
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    match m.lock() {
-        Ok(g) => g,
-        Err(p) => p.into_inner(),
-    }
-}
-
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 enum Request {
     #[default]
@@ -51,14 +44,7 @@ struct Control {
 }
 
 pub fn main() -> Result<(), NodeError> {
-    node::init_tracing();
-    node::init("commander_node")?;
-    let result = run();
-    if let Err(e) = &result {
-        tracing::error!("commander_node stops: {e}");
-    }
-    rosrust::shutdown();
-    result
+    node::run_node("commander_node", run)
 }
 
 fn load_mission() -> Result<Mission, NodeError> {
@@ -145,7 +131,7 @@ fn run() -> Result<(), NodeError> {
             ODOM_TOPIC,
             10,
             move |m: nav_msgs::Odometry| match convert::odom(&m, &wf, RosClock.now()) {
-                Ok(o) => *lock(&odom) = Some(o),
+                Ok(o) => *node::lock(&odom) = Some(o),
                 Err(e) => rejects.note(ODOM_TOPIC, &e),
             },
         )
@@ -174,7 +160,7 @@ fn run() -> Result<(), NodeError> {
                 Ok(f) => f,
                 Err(e) => return rejects.note(OBJECT_FIX_TOPIC, &e),
             };
-            let mut d = lock(&datum);
+            let mut d = node::lock(&datum);
             if d.is_none() {
                 *d = node::datum().ok().flatten().and_then(LocalDatum::new);
             }
@@ -199,7 +185,7 @@ fn run() -> Result<(), NodeError> {
     let _start = {
         let control = control.clone();
         rosrust::service::<std_srvs::Trigger, _>(START_SERVICE, move |_| {
-            let mut c = lock(&control);
+            let mut c = node::lock(&control);
             Ok(if c.running {
                 std_srvs::TriggerRes {
                     success: false,
@@ -218,7 +204,7 @@ fn run() -> Result<(), NodeError> {
     let _stop = {
         let control = control.clone();
         rosrust::service::<std_srvs::Trigger, _>(STOP_SERVICE, move |_| {
-            lock(&control).request = Request::Stop;
+            node::lock(&control).request = Request::Stop;
             Ok(std_srvs::TriggerRes {
                 success: true,
                 message: "stopping: the USV's thrust goes to 0".into(),
@@ -254,14 +240,14 @@ fn run() -> Result<(), NodeError> {
         while let Ok(Some(f)) = tracker.poll_fix() {
             object.fix(&f);
         }
-        let request = std::mem::take(&mut lock(&control).request);
+        let request = std::mem::take(&mut node::lock(&control).request);
         match request {
             Request::Start if commander.is_none() => {
                 match Commander::new(&cfg, mode, reference.clone()) {
                     Ok(c) => {
                         tracing::info!("mission started");
                         commander = Some(c);
-                        lock(&control).running = true;
+                        node::lock(&control).running = true;
                     }
                     Err(e) => tracing::error!(error = %e, "cannot start the mission"),
                 }
@@ -269,7 +255,7 @@ fn run() -> Result<(), NodeError> {
             Request::Stop if commander.is_some() => {
                 tracing::warn!("mission stopped by request");
                 commander = None;
-                lock(&control).running = false;
+                node::lock(&control).running = false;
                 send_stop(&plan_pub, now, &world_frame);
             }
             _ => {}
@@ -277,7 +263,7 @@ fn run() -> Result<(), NodeError> {
         let Some(c) = commander.as_mut() else {
             continue;
         };
-        let state = team_state(now, *lock(&odom), object.at(now));
+        let state = team_state(now, *node::lock(&odom), object.at(now));
         let state = match state {
             Ok(s) => {
                 if stale_logged {
@@ -346,7 +332,7 @@ fn run() -> Result<(), NodeError> {
         if report.done {
             tracing::info!("mission finished: stopping the USV");
             commander = None;
-            lock(&control).running = false;
+            node::lock(&control).running = false;
             send_stop(&plan_pub, now, &world_frame);
         }
     }

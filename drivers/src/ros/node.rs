@@ -111,6 +111,39 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
     }
 }
 
+/// A node's whole life: tracing, the master, `run`, the error logged, and
+/// `rosrust::shutdown()` so the master forgets the node.
+pub fn run_node(name: &str, run: impl FnOnce() -> Result<(), NodeError>) -> Result<(), NodeError> {
+    init_tracing();
+    init(name)?;
+    let result = run();
+    if let Err(e) = &result {
+        tracing::error!("{name} stops: {e}");
+    }
+    rosrust::shutdown();
+    result
+}
+
+/// The process exit code for a node's result (the error on stderr).
+pub fn exit_code(name: &str, r: Result<(), NodeError>) -> std::process::ExitCode {
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Locks a mutex whose data stays consistent even if a holder panicked
+/// (every update under these locks is a single assignment or push).
+pub fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
+    }
+}
+
 /// Connects to the master, retrying (with a log line every few seconds)
 /// until one answers. Bad command-line arguments (a `_param:=` that is not
 /// YAML, a name that does not resolve) are an error, not a reason to wait.

@@ -46,22 +46,8 @@ impl Rejects {
 
 type Shared<T> = Arc<Mutex<T>>;
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    match m.lock() {
-        Ok(g) => g,
-        Err(p) => p.into_inner(),
-    }
-}
-
 pub fn main() -> Result<(), NodeError> {
-    node::init_tracing();
-    node::init("usv_node")?;
-    let result = run();
-    if let Err(e) = &result {
-        tracing::error!("usv_node stops: {e}");
-    }
-    rosrust::shutdown();
-    result
+    node::run_node("usv_node", run)
 }
 
 fn run() -> Result<(), NodeError> {
@@ -146,7 +132,8 @@ fn run() -> Result<(), NodeError> {
                             yaw_rad: p.yaw_rad,
                         })
                         .collect();
-                    *lock(&track) = Some((poses, convert::stamp(m.header.stamp), RosClock.now()));
+                    *node::lock(&track) =
+                        Some((poses, convert::stamp(m.header.stamp), RosClock.now()));
                     inbox.wake();
                 }
                 Err(e) => rejects.note(REFERENCE_TOPIC, &e),
@@ -160,7 +147,7 @@ fn run() -> Result<(), NodeError> {
             THRUST_PLAN_TOPIC,
             2,
             move |m: trajectory_msgs::JointTrajectory| match convert::thrust_plan(&m) {
-                Ok(p) => *lock(&thrust_plan) = Some(p),
+                Ok(p) => *node::lock(&thrust_plan) = Some(p),
                 Err(e) => rejects.note(THRUST_PLAN_TOPIC, &e),
             },
         )
@@ -227,15 +214,15 @@ fn run() -> Result<(), NodeError> {
                 datum_shared = true;
             }
         }
-        if let Some((poses, stamp, received)) = lock(&track).take() {
-            let th = lock(&thrust_plan);
+        if let Some((poses, stamp, received)) = node::lock(&track).take() {
+            let th = node::lock(&thrust_plan);
             let ff = th
                 .as_ref()
                 .filter(|(t, _)| *t == stamp)
                 .map(|(_, v)| v.as_slice());
             vessel.set_track(received, &poses, ff);
         }
-        if let Some((t, th)) = lock(&thrust_plan).as_ref() {
+        if let Some((t, th)) = node::lock(&thrust_plan).as_ref() {
             vessel.attach_thrust(*t, th);
         }
         let state = estimator.state(now);
