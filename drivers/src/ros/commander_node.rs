@@ -230,6 +230,7 @@ fn run() -> Result<(), NodeError> {
     let mut object = ObjectEstimator::new(q, cfg.sensors.tracker.position_std_m.max(0.01));
     let mut commander: Option<Commander> = None;
     let mut last_marker = Timestamp::ZERO;
+    let path_line = path_points(&reference);
     let mut stale_logged = false;
     let rate = rosrust::rate(100.0);
     tracing::info!(mission = %mission.name, mode = mode.name(), autostart, "commander ready; call {START_SERVICE} to start");
@@ -327,7 +328,7 @@ fn run() -> Result<(), NodeError> {
         }
         if now.saturating_since(last_marker) >= Duration::from_millis(500) {
             last_marker = now;
-            let _ = marker_pub.send(markers(now, &world_frame, c.reference(), &state));
+            let _ = marker_pub.send(markers(now, &world_frame, &path_line, &state));
         }
         if report.done {
             tracing::info!("mission finished: stopping the USV");
@@ -378,20 +379,29 @@ fn team_state(
     })
 }
 
+/// The path as a polyline for RViz: sampled once, it does not change.
+fn path_points(reference: &Reference) -> Vec<geometry_msgs::Point> {
+    let n = 200;
+    let dur = reference.duration_s();
+    (0..=n)
+        .map(|i| convert::ros_point(reference.at(dur * f64::from(i) / f64::from(n)).position))
+        .collect()
+}
+
 fn markers(
     now: Timestamp,
     frame: &str,
-    reference: &Reference,
+    path: &[geometry_msgs::Point],
     s: &TeamState,
 ) -> visualization_msgs::MarkerArray {
-    let color = |r: f32, g: f32, b: f32| std_msgs::ColorRGBA { r, g, b, a: 1.0 };
+    use visualization_msgs::Marker;
     let marker =
-        |id: i32, kind: i32, scale: f64, c: std_msgs::ColorRGBA| visualization_msgs::Marker {
+        |id: i32, kind: u8, scale: f64, rgb: [f32; 3], points: Vec<geometry_msgs::Point>| Marker {
             header: convert::header(now, frame),
             ns: "tether_team".into(),
             id,
-            type_: kind,
-            action: visualization_msgs::Marker::ADD as i32,
+            type_: i32::from(kind),
+            action: Marker::ADD as i32,
             pose: geometry_msgs::Pose {
                 orientation: convert::yaw_quaternion(0.0),
                 ..Default::default()
@@ -401,41 +411,26 @@ fn markers(
                 y: scale,
                 z: scale,
             },
-            color: c,
+            color: std_msgs::ColorRGBA {
+                r: rgb[0],
+                g: rgb[1],
+                b: rgb[2],
+                a: 1.0,
+            },
+            points,
             ..Default::default()
         };
-    let n = 200;
-    let dur = reference.duration_s();
-    let mut path = marker(
-        0,
-        visualization_msgs::Marker::LINE_STRIP as i32,
-        0.2,
-        color(0.2, 0.6, 1.0),
-    );
-    path.points = (0..=n)
-        .map(|i| convert::ros_point(reference.at(dur * f64::from(i) / f64::from(n)).position))
-        .collect();
-    let mut tether = marker(
-        1,
-        visualization_msgs::Marker::LINE_LIST as i32,
-        0.05,
-        color(0.9, 0.9, 0.2),
-    );
-    tether.points = vec![
-        convert::ros_point(s.usv.position),
-        convert::ros_point(s.object_position),
-    ];
-    let mut robots = marker(
-        2,
-        visualization_msgs::Marker::SPHERE_LIST as i32,
-        1.0,
-        color(1.0, 0.3, 0.2),
-    );
-    robots.points = vec![
-        convert::ros_point(s.usv.position),
-        convert::ros_point(s.object_position),
-    ];
+    let pair = || {
+        vec![
+            convert::ros_point(s.usv.position),
+            convert::ros_point(s.object_position),
+        ]
+    };
     visualization_msgs::MarkerArray {
-        markers: vec![path, tether, robots],
+        markers: vec![
+            marker(0, Marker::LINE_STRIP, 0.2, [0.2, 0.6, 1.0], path.to_vec()),
+            marker(1, Marker::LINE_LIST, 0.05, [0.9, 0.9, 0.2], pair()),
+            marker(2, Marker::SPHERE_LIST, 1.0, [1.0, 0.3, 0.2], pair()),
+        ],
     }
 }

@@ -33,14 +33,14 @@ fn push<T>(q: &mut VecDeque<T>, v: T, dropped: &mut u64) {
 }
 
 impl Inbox {
-    fn with<R>(&self, f: impl FnOnce(&mut Queues) -> R) -> Option<R> {
+    fn with<R>(&self, f: impl FnOnce(&mut Queues) -> R) -> R {
         // A poisoned lock means a callback panicked; the queues are still
         // consistent (every update is one push), so carry on.
         let mut g = match self.0 .0.lock() {
             Ok(g) => g,
             Err(p) => p.into_inner(),
         };
-        Some(f(&mut g))
+        f(&mut g)
     }
 
     pub fn push_gnss(&self, f: GnssFix) {
@@ -64,7 +64,7 @@ impl Inbox {
     }
 
     pub fn dropped(&self) -> u64 {
-        self.with(|q| q.dropped).unwrap_or(0)
+        self.with(|q| q.dropped)
     }
 
     /// Waits until woken or `deadline`; `true` when woken.
@@ -123,16 +123,16 @@ impl ErrorType for InboxTracker {
 
 impl hal::Gnss for InboxGnss {
     fn poll_fix(&mut self) -> Result<Option<GnssFix>, ErrorKind> {
-        Ok(self.0.with(|q| q.gnss.pop_front()).flatten())
+        Ok(self.0.with(|q| q.gnss.pop_front()))
     }
 }
 impl hal::Imu for InboxImu {
     fn poll_sample(&mut self) -> Result<Option<ImuSample>, ErrorKind> {
-        Ok(self.0.with(|q| q.imu.pop_front()).flatten())
+        Ok(self.0.with(|q| q.imu.pop_front()))
     }
 }
 impl hal::ObjectTracker for InboxTracker {
     fn poll_fix(&mut self) -> Result<Option<ObjectFix>, ErrorKind> {
-        Ok(self.0.with(|q| q.object.pop_front()).flatten())
+        Ok(self.0.with(|q| q.object.pop_front()))
     }
 }
