@@ -32,6 +32,9 @@ pub struct PaperArgs {
     jobs: usize,
     #[arg(long)]
     json: bool,
+    /// Control on ground truth instead of the estimators.
+    #[arg(long)]
+    ideal_state: bool,
 }
 
 /// A random mission as the paper's statistical evaluation: 3 to 6 segments,
@@ -86,6 +89,7 @@ struct Row {
 
 #[derive(Debug, Serialize)]
 struct Report {
+    state: &'static str,
     rows: Vec<Row>,
     random_runs: usize,
     failed_runs: usize,
@@ -125,7 +129,9 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
                 let Some((_, m, mode, seed)) = jobs.get(i) else {
                     break;
                 };
-                let r = run_mission(cfg, m, &RunOptions::new(*mode, *seed))
+                let mut o = RunOptions::new(*mode, *seed);
+                o.ideal_state = a.ideal_state;
+                let r = run_mission(cfg, m, &o)
                     .map(|r| r.summary)
                     .map_err(anyhow::Error::new);
                 if let Ok(mut g) = results.lock() {
@@ -223,6 +229,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     }
     std::fs::write(a.out.join("runs.jsonl"), lines)?;
     let report = Report {
+        state: if a.ideal_state { "ideal" } else { "estimated" },
         rows,
         random_runs: a.runs,
         failed_runs: failed,

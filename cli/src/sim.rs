@@ -56,6 +56,10 @@ pub struct SimArgs {
     /// Arm the vehicle once OFFBOARD is accepted.
     #[arg(long, requires = "uav_link")]
     pub uav_arm: bool,
+    /// Control on the simulator's ground truth instead of the estimators
+    /// on the simulated GNSS, IMU and tracker (for comparison).
+    #[arg(long)]
+    pub ideal_state: bool,
 }
 
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
@@ -71,6 +75,7 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut opts = RunOptions::new(a.mode.into(), a.seed);
     opts.log_path = Some(out.join("run.mcap"));
+    opts.ideal_state = a.ideal_state;
     // A progress bar on a terminal; none with --json or when piped.
     let bar = (!a.json && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(1000);
@@ -146,8 +151,17 @@ fn print_summary(r: &RunResult, out: &Path) {
         "  MPC solve               median {:.0} us, p99 {:.0} us, {} fallback ticks",
         s.mpc_median_us, s.mpc_p99_us, s.fallbacks
     );
+    match (s.object_estimate_rms_m, s.usv_estimate_rms_m) {
+        (Some(o), Some(u)) => println!(
+            "  state                   estimated (error RMS object {o:.2} m, USV {u:.2} m)"
+        ),
+        _ => println!("  state                   {}", s.state),
+    }
     if s.degraded_to_usv_only {
         println!("  the UAV was lost: the team went on as USV-only");
+    }
+    if s.stops > 0 {
+        println!("  stopped {} time(s) for want of a state", s.stops);
     }
     println!(
         "  the paper's means       circle 0.32 m (team) / 1.15 m (USV only); line 0.08 / 0.09 m"

@@ -161,6 +161,9 @@ pub struct TrackerConfig {
     pub rate_hz: f64,
     /// Position noise per axis, m. *Assumed*.
     pub position_std_m: f64,
+    /// Velocity noise per axis, m/s; 0: no velocity reported. *Assumed*: a
+    /// GNSS receiver on the object reports Doppler velocity to ~0.05 m/s.
+    pub velocity_std_m_s: f64,
     pub dropout_probability: f64,
 }
 
@@ -169,6 +172,7 @@ impl Default for TrackerConfig {
         TrackerConfig {
             rate_hz: 10.0,
             position_std_m: 0.05,
+            velocity_std_m_s: 0.05,
             dropout_probability: 0.0,
         }
     }
@@ -208,6 +212,7 @@ impl SensorsConfig {
             let t = &self.tracker;
             c.between("rate_hz", t.rate_hz, 0.1, 1000.0);
             c.non_negative("position_std_m", t.position_std_m);
+            c.non_negative("velocity_std_m_s", t.velocity_std_m_s);
             c.between("dropout_probability", t.dropout_probability, 0.0, 1.0);
         });
     }

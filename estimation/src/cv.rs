@@ -19,6 +19,8 @@ pub enum Update {
 /// Squared Mahalanobis distance beyond which a fix is an outlier
 /// (chi-square, 2 degrees of freedom, p = 0.999).
 const GATE_CHI2: f64 = 13.8;
+/// The same for position and velocity (4 degrees of freedom, p = 0.999).
+const GATE_CHI2_PV: f64 = 18.5;
 /// Consecutive outliers after which the filter restarts on the sensor.
 const RESET_AFTER: u32 = 8;
 /// Covariance growth per consecutive outlier: a real manoeuvre the model
@@ -98,6 +100,99 @@ impl CvFilter {
         self.p[(3, 3)] = self.v0_var;
         self.t = Some(stamp);
         self.outliers_in_row = 0;
+    }
+
+    /// Restarts the filter on a state from elsewhere (dead reckoning through
+    /// a sensor gap), with isotropic variances.
+    pub fn reseed(
+        &mut self,
+        stamp: Timestamp,
+        p: [f64; 2],
+        v: [f64; 2],
+        pos_var: f64,
+        vel_var: f64,
+    ) {
+        if !(p.iter().chain(&v).all(|x| x.is_finite()) && pos_var > 0.0 && vel_var > 0.0) {
+            return;
+        }
+        self.x = Vector4::new(p[0], p[1], v[0], v[1]);
+        self.p = Matrix4::from_diagonal(&Vector4::new(pos_var, pos_var, vel_var, vel_var));
+        self.t = Some(stamp);
+        self.outliers_in_row = 0;
+    }
+
+    /// A fix of position (2x2 covariance, row-major, m^2) and velocity
+    /// (`v_var`, (m/s)^2 per axis), as a GNSS receiver with Doppler gives.
+    pub fn update_with_velocity(
+        &mut self,
+        stamp: Timestamp,
+        xy: [f64; 2],
+        cov: [f64; 4],
+        v: [f64; 2],
+        v_var: f64,
+    ) -> Update {
+        let z = Vector4::new(xy[0], xy[1], v[0], v[1]);
+        let mut r = Matrix4::zeros();
+        r[(0, 0)] = cov[0];
+        r[(0, 1)] = cov[1];
+        r[(1, 0)] = cov[2];
+        r[(1, 1)] = cov[3];
+        r[(2, 2)] = v_var;
+        r[(3, 3)] = v_var;
+        if !z.iter().chain(r.iter()).all(|v| v.is_finite())
+            || cov[0] <= 0.0
+            || cov[3] <= 0.0
+            || v_var <= 0.0
+        {
+            return Update::Invalid;
+        }
+        let Some(t) = self.t else {
+            self.reset(
+                stamp,
+                z.fixed_rows::<2>(0).into(),
+                Matrix2::new(cov[0], cov[1], cov[2], cov[3]),
+                false,
+            );
+            self.x[2] = v[0];
+            self.x[3] = v[1];
+            self.p[(2, 2)] = v_var;
+            self.p[(3, 3)] = v_var;
+            return Update::Reset;
+        };
+        if stamp < t {
+            return Update::Invalid;
+        }
+        let (x, p) = self.predicted(stamp.saturating_since(t).as_secs_f64());
+        let y = z - x;
+        let s = p + r;
+        let Some(s_inv) = s.try_inverse() else {
+            return Update::Invalid;
+        };
+        let d2 = (y.transpose() * s_inv * y)[(0, 0)];
+        if d2.is_nan() || d2 > GATE_CHI2_PV {
+            self.rejected += 1;
+            self.outliers_in_row += 1;
+            if self.outliers_in_row >= RESET_AFTER {
+                tracing::warn!(
+                    outliers = self.outliers_in_row,
+                    "fixes keep disagreeing with the filter: restarting on them"
+                );
+                self.x = z;
+                self.p = r;
+                self.t = Some(stamp);
+                self.outliers_in_row = 0;
+                return Update::Reset;
+            }
+            self.p *= INFLATE;
+            return Update::Rejected;
+        }
+        let k = p * s_inv;
+        self.x = x + k * y;
+        let i_k = Matrix4::identity() - k;
+        self.p = i_k * p * i_k.transpose() + k * r * k.transpose();
+        self.t = Some(stamp);
+        self.outliers_in_row = 0;
+        Update::Accepted
     }
 
     /// A position fix `(x, y)` with its 2x2 covariance (row-major, m^2).

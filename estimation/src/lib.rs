@@ -7,9 +7,11 @@
 pub mod cv;
 pub mod geodesy;
 pub mod object;
+pub mod team;
 pub mod usv;
 
 pub use cv::{CvFilter, Update};
 pub use geodesy::LocalDatum;
 pub use object::ObjectEstimator;
-pub use usv::{UsvEstimator, UsvEstimatorConfig};
+pub use team::{Health, TeamEstimator, TeamEstimatorConfig, TeamNotReady};
+pub use usv::{NotReady, UsvEstimator, UsvEstimatorConfig, UsvSource};

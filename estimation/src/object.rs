@@ -34,8 +34,18 @@ impl ObjectEstimator {
         };
         let ok = f.position.is_finite()
             && matches!(
-                self.filter
-                    .update(f.stamp, [f.position.x, f.position.y], cov),
+                match f.velocity.filter(|_| f.velocity_variance_m2_s2 > 0.0) {
+                    Some(v) => self.filter.update_with_velocity(
+                        f.stamp,
+                        [f.position.x, f.position.y],
+                        cov,
+                        [v.x, v.y],
+                        f.velocity_variance_m2_s2,
+                    ),
+                    None => self
+                        .filter
+                        .update(f.stamp, [f.position.x, f.position.y], cov),
+                },
                 Update::Accepted | Update::Reset
             );
         if ok {

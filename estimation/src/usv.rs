@@ -3,6 +3,13 @@
 //! Position and velocity: [`CvFilter`] on the fixes in the local ENU frame.
 //! Heading and yaw rate: the IMU's orientation and gyro (an AHRS already fuses
 //! them on any marine IMU). Surge and sway are the velocity in the body axes.
+//!
+//! Degraded modes, each logged when entered and left:
+//! - GNSS silent past its timeout: dead reckoning, the body-frame velocity of
+//!   the last good estimate turned with the IMU heading, for at most
+//!   `dead_reckoning_s`; the first fix after it restarts the filter there.
+//! - IMU stale, NaN or frozen (identical readings): heading from the GNSS
+//!   course over ground while the boat makes way, yaw rate taken as zero.
 
 use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, Timestamp};
 use team_mpc::UsvState;
@@ -16,10 +23,14 @@ pub struct UsvEstimatorConfig {
     pub accel_noise_m2_s3: f64,
     /// Horizontal std used when a fix carries no covariance, m.
     pub default_gnss_std_m: f64,
-    /// A fix older than this makes the state stale, s.
+    /// A fix older than this starts dead reckoning, s.
     pub gnss_timeout_s: f64,
-    /// An IMU sample older than this makes the state stale, s.
+    /// Dead reckoning lasts at most this long; then the state is stale, s.
+    pub dead_reckoning_s: f64,
+    /// An IMU sample older than this makes the heading come from the course, s.
     pub imu_timeout_s: f64,
+    /// Below this speed the course says nothing of the heading, m/s.
+    pub course_min_speed_m_s: f64,
 }
 
 impl Default for UsvEstimatorConfig {
@@ -28,7 +39,9 @@ impl Default for UsvEstimatorConfig {
             accel_noise_m2_s3: 0.1,
             default_gnss_std_m: 0.5,
             gnss_timeout_s: 1.0,
+            dead_reckoning_s: 10.0,
             imu_timeout_s: 0.2,
+            course_min_speed_m_s: 0.3,
         }
     }
 }
@@ -40,10 +53,34 @@ pub enum NotReady {
     NoFix,
     #[error("no IMU sample yet")]
     NoImu,
-    #[error("GNSS stale ({age_s:.2} s old)")]
+    #[error("GNSS stale ({age_s:.2} s old), past dead reckoning")]
     StaleGnss { age_s: f64 },
-    #[error("IMU stale ({age_s:.2} s old)")]
+    #[error("IMU stale ({age_s:.2} s old) and too slow for a course heading")]
     StaleImu { age_s: f64 },
+}
+
+/// Where the estimate comes from now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UsvSource {
+    Nominal,
+    /// GNSS lost: position from the heading and the last speed.
+    DeadReckoning,
+    /// IMU lost: heading from the course over ground.
+    CourseHeading,
+}
+
+/// Readings before a repeated IMU value counts as frozen.
+const FROZEN_AFTER: u32 = 5;
+/// Speed uncertainty while dead reckoning, m/s (grows the position variance).
+const DR_SPEED_STD_M_S: f64 = 0.1;
+
+#[derive(Debug, Clone, Copy)]
+struct DeadReckoning {
+    since: Timestamp,
+    t: Timestamp,
+    p: [f64; 2],
+    body_v: [f64; 2],
+    var0: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -54,8 +91,16 @@ pub struct UsvEstimator {
     yaw_rad: f64,
     yaw_rate_rad_s: f64,
     imu_stamp: Option<Timestamp>,
-    /// Readings refused (not finite, no fix, outliers).
+    last_raw: Option<[f64; 7]>,
+    repeats: u32,
+    dr: Option<DeadReckoning>,
+    /// Readings refused (not finite, no fix, outliers, frozen).
     pub refused: u64,
+}
+
+fn rotate(yaw: f64, v: [f64; 2]) -> [f64; 2] {
+    let (s, c) = yaw.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1]]
 }
 
 impl UsvEstimator {
@@ -68,6 +113,9 @@ impl UsvEstimator {
             yaw_rad: 0.0,
             yaw_rate_rad_s: 0.0,
             imu_stamp: None,
+            last_raw: None,
+            repeats: 0,
+            dr: None,
             refused: 0,
         }
     }
@@ -101,6 +149,18 @@ impl UsvEstimator {
             let v = self.cfg.default_gnss_std_m.powi(2);
             [v, 0.0, 0.0, v]
         };
+        if let Some(dr) = self.dr.take() {
+            // Restart where dead reckoning says the boat is, so the first fix
+            // back is weighed against that and not a straight-line guess.
+            let (p_dr, var) = self.dead_reckoned(&dr, fix.stamp);
+            let v = rotate(self.yaw_rad, dr.body_v);
+            self.filter
+                .reseed(fix.stamp, p_dr, v, var / 2.0, DR_SPEED_STD_M_S.powi(2));
+            tracing::info!(
+                after_s = fix.stamp.saturating_since(dr.since).as_secs_f64(),
+                "GNSS back: dead reckoning ended"
+            );
+        }
         match self.filter.update(fix.stamp, [p.x, p.y], cov) {
             Update::Accepted | Update::Reset => Some(p),
             Update::Rejected | Update::Invalid => {
@@ -119,42 +179,145 @@ impl UsvEstimator {
             self.refused += 1;
             return false;
         }
+        // A live sensor never repeats itself to the last bit.
+        let q = s.orientation;
+        let w = s.angular_velocity_rad_s;
+        let raw = [q.w, q.x, q.y, q.z, w[0], w[1], w[2]];
+        if self.last_raw == Some(raw) {
+            self.repeats += 1;
+            if self.repeats == FROZEN_AFTER {
+                tracing::warn!("IMU frozen (identical readings): ignoring it");
+            }
+            if self.repeats >= FROZEN_AFTER {
+                self.refused += 1;
+                return false;
+            }
+        } else {
+            if self.repeats >= FROZEN_AFTER {
+                tracing::info!("IMU alive again");
+            }
+            self.repeats = 0;
+            self.last_raw = Some(raw);
+        }
         self.yaw_rad = yaw;
         self.yaw_rate_rad_s = r;
         self.imu_stamp = Some(s.stamp);
+        self.dead_reckon(s.stamp);
         true
+    }
+
+    /// Starts or advances dead reckoning when GNSS has gone quiet.
+    fn dead_reckon(&mut self, now: Timestamp) {
+        let Some(last_fix) = self.filter.last_update() else {
+            return;
+        };
+        if now.saturating_since(last_fix).as_secs_f64() <= self.cfg.gnss_timeout_s {
+            return;
+        }
+        match &mut self.dr {
+            Some(dr) => {
+                let dt = now.saturating_since(dr.t).as_secs_f64();
+                let v = rotate(self.yaw_rad, dr.body_v);
+                dr.p = [dr.p[0] + v[0] * dt, dr.p[1] + v[1] * dt];
+                dr.t = now;
+            }
+            None => {
+                let Some((p, v, var)) = self.filter.at(now) else {
+                    return;
+                };
+                let (s, c) = self.yaw_rad.sin_cos();
+                let body_v = [c * v[0] + s * v[1], -s * v[0] + c * v[1]];
+                tracing::warn!(
+                    speed_m_s = v[0].hypot(v[1]),
+                    "GNSS silent: dead reckoning on the IMU heading"
+                );
+                self.dr = Some(DeadReckoning {
+                    since: now,
+                    t: now,
+                    p,
+                    body_v,
+                    var0: var,
+                });
+            }
+        }
+    }
+
+    fn dead_reckoned(&self, dr: &DeadReckoning, now: Timestamp) -> ([f64; 2], f64) {
+        let dt = now.saturating_since(dr.t).as_secs_f64();
+        let v = rotate(self.yaw_rad, dr.body_v);
+        let age = now.saturating_since(dr.since).as_secs_f64();
+        (
+            [dr.p[0] + v[0] * dt, dr.p[1] + v[1] * dt],
+            dr.var0 + 2.0 * (DR_SPEED_STD_M_S * age).powi(2),
+        )
     }
 
     /// The state predicted to `now`, or why there is none.
     pub fn state(&self, now: Timestamp) -> Result<UsvState, NotReady> {
+        self.estimate(now).map(|(s, _)| s)
+    }
+
+    /// Where the estimate at `now` comes from (or why there is none).
+    pub fn source(&self, now: Timestamp) -> Result<UsvSource, NotReady> {
+        self.estimate(now).map(|(_, s)| s)
+    }
+
+    fn estimate(&self, now: Timestamp) -> Result<(UsvState, UsvSource), NotReady> {
         let imu_t = self.imu_stamp.ok_or(NotReady::NoImu)?;
         let gnss_t = self.filter.last_update().ok_or(NotReady::NoFix)?;
-        let imu_age = now.saturating_since(imu_t).as_secs_f64();
-        if imu_age > self.cfg.imu_timeout_s {
-            return Err(NotReady::StaleImu { age_s: imu_age });
-        }
         let gnss_age = now.saturating_since(gnss_t).as_secs_f64();
-        if gnss_age > self.cfg.gnss_timeout_s {
-            return Err(NotReady::StaleGnss { age_s: gnss_age });
-        }
-        let (p, v, _) = self.filter.at(now).ok_or(NotReady::NoFix)?;
-        let (s, c) = self.yaw_rad.sin_cos();
-        Ok(UsvState {
-            position: EnuPoint::new(p[0], p[1], 0.0),
-            yaw_rad: self.yaw_rad,
-            surge_m_s: c * v[0] + s * v[1],
-            sway_m_s: -s * v[0] + c * v[1],
-            yaw_rate_rad_s: self.yaw_rate_rad_s,
-        })
+        let imu_age = now.saturating_since(imu_t).as_secs_f64();
+        let imu_ok = imu_age <= self.cfg.imu_timeout_s;
+        let (p, v, mut source) = if gnss_age <= self.cfg.gnss_timeout_s || self.dr.is_none() {
+            if gnss_age > self.cfg.gnss_timeout_s + self.cfg.imu_timeout_s {
+                // No IMU to reckon on (dead reckoning starts from IMU samples).
+                return Err(NotReady::StaleGnss { age_s: gnss_age });
+            }
+            let (p, v, _) = self.filter.at(now).ok_or(NotReady::NoFix)?;
+            (p, v, UsvSource::Nominal)
+        } else {
+            let dr = self.dr.as_ref().ok_or(NotReady::NoFix)?;
+            if now.saturating_since(dr.since).as_secs_f64() > self.cfg.dead_reckoning_s || !imu_ok {
+                return Err(NotReady::StaleGnss { age_s: gnss_age });
+            }
+            let (p, _) = self.dead_reckoned(dr, now);
+            (p, rotate(self.yaw_rad, dr.body_v), UsvSource::DeadReckoning)
+        };
+        let (yaw, r) = if imu_ok {
+            (self.yaw_rad, self.yaw_rate_rad_s)
+        } else if source == UsvSource::Nominal && v[0].hypot(v[1]) >= self.cfg.course_min_speed_m_s
+        {
+            source = UsvSource::CourseHeading;
+            (v[1].atan2(v[0]), 0.0)
+        } else {
+            return Err(NotReady::StaleImu { age_s: imu_age });
+        };
+        let (s, c) = yaw.sin_cos();
+        Ok((
+            UsvState {
+                position: EnuPoint::new(p[0], p[1], 0.0),
+                yaw_rad: yaw,
+                surge_m_s: c * v[0] + s * v[1],
+                sway_m_s: -s * v[0] + c * v[1],
+                yaw_rate_rad_s: r,
+            },
+            source,
+        ))
     }
 
     /// World-frame velocity at `now`, m/s (for odometry).
     pub fn velocity(&self, now: Timestamp) -> Option<[f64; 2]> {
-        self.filter.at(now).map(|(_, v, _)| v)
+        match (self.dr, self.source(now)) {
+            (Some(dr), Ok(UsvSource::DeadReckoning)) => Some(rotate(self.yaw_rad, dr.body_v)),
+            _ => self.filter.at(now).map(|(_, v, _)| v),
+        }
     }
 
     /// Horizontal position variance (trace), m^2.
     pub fn position_variance(&self, now: Timestamp) -> Option<f64> {
-        self.filter.at(now).map(|(_, _, var)| var)
+        match (self.dr, self.source(now)) {
+            (Some(dr), Ok(UsvSource::DeadReckoning)) => Some(self.dead_reckoned(&dr, now).1),
+            _ => self.filter.at(now).map(|(_, _, var)| var),
+        }
     }
 }

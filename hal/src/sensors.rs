@@ -108,8 +108,10 @@ pub struct ObjectFix {
     pub position: EnuPoint,
     /// Row-major 3x3 covariance, m^2.
     pub covariance_m2: [f64; 9],
-    /// Velocity, when the tracker measures it.
+    /// Velocity, when the tracker measures it (a GNSS receiver's Doppler).
     pub velocity: Option<EnuVector>,
+    /// Variance of each horizontal velocity component, (m/s)^2; 0: unknown.
+    pub velocity_variance_m2_s2: f64,
 }
 
 /// A GNSS receiver.

@@ -7,6 +7,7 @@ use std::path::Path as FsPath;
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::fault::{Fault, FaultKind, ImuFailure, Side};
 use crate::path::{Path, Piece};
 
 /// A parsed and checked mission.
@@ -23,6 +24,7 @@ pub struct Mission {
     pub object_start: Option<[f64; 2]>,
     /// Boat heading at the start, when not along the path.
     pub usv_heading_rad: Option<f64>,
+    pub faults: Vec<Fault>,
 }
 
 /// A push on the object (the paper's 1 kN for 0.5 s).
@@ -78,6 +80,24 @@ struct FileSpec {
     disturbance: Vec<Spanned<DisturbanceSpec>>,
     environment: Option<Spanned<EnvironmentSpec>>,
     start: Option<Spanned<StartSpec>>,
+    #[serde(default)]
+    fault: Vec<Spanned<FaultSpec>>,
+}
+
+/// One `[[fault]]`: the keys beyond `kind`, `at_s` and `duration_s` belong
+/// to one kind each; a key given to the wrong kind is an error.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultSpec {
+    kind: String,
+    at_s: f64,
+    duration_s: f64,
+    imu: Option<String>,
+    side: Option<String>,
+    delay_ms: Option<f64>,
+    force_n: Option<f64>,
+    speed_m_s: Option<f64>,
+    direction_deg: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -388,7 +408,12 @@ impl Mission {
             }
             None => (None, None),
         };
+        let mut faults = Vec::with_capacity(spec.fault.len());
+        for (i, f) in spec.fault.iter().enumerate() {
+            faults.push(parse_fault(&cx, i, f)?);
+        }
         Ok(Mission {
+            faults,
             name: spec.name.unwrap_or_else(|| default_name.to_string()),
             path,
             speed_m_s: speed,
@@ -420,6 +445,7 @@ impl Mission {
             environment: None,
             object_start: None,
             usv_heading_rad: None,
+            faults: Vec::new(),
         }
     }
 
@@ -443,6 +469,106 @@ impl Mission {
             &[Piece::Line { length_m: 60.0 }],
         )
     }
+}
+
+fn parse_fault(cx: &Ctx<'_>, i: usize, f: &Spanned<FaultSpec>) -> Result<Fault, MissionError> {
+    let span = f.span();
+    let f = f.get_ref();
+    let key = |k: &str| format!("fault[{i}].{k}");
+    if !(f.at_s.is_finite() && f.at_s >= 0.0) {
+        return cx.err(span, &key("at_s"), "must be a time >= 0 s");
+    }
+    if !(f.duration_s.is_finite() && f.duration_s > 0.0 && f.duration_s <= 1e5) {
+        return cx.err(span, &key("duration_s"), "must be in (0, 100000] s");
+    }
+    // Each optional key with the kind it belongs to.
+    let given: [(&str, bool, &str); 6] = [
+        ("imu", f.imu.is_some(), "imu_invalid"),
+        ("side", f.side.is_some(), "thruster_failure"),
+        ("delay_ms", f.delay_ms.is_some(), "link_delay"),
+        ("force_n", f.force_n.is_some(), "tether_slack"),
+        ("speed_m_s", f.speed_m_s.is_some(), "gust"),
+        ("direction_deg", f.direction_deg.is_some(), "gust"),
+    ];
+    if !FaultKind::NAMES.contains(&f.kind.as_str()) {
+        return cx.err(
+            span,
+            &key("kind"),
+            format!(
+                "= {:?}: must be one of {}",
+                f.kind,
+                FaultKind::NAMES.join(", ")
+            ),
+        );
+    }
+    if let Some((k, _, owner)) = given.iter().find(|(_, g, owner)| *g && *owner != f.kind) {
+        return cx.err(span, &key(k), format!("belongs to kind \"{owner}\" only"));
+    }
+    let kind = match f.kind.as_str() {
+        "uav_lost" => FaultKind::UavLost,
+        "gnss_dropout" => FaultKind::GnssDropout,
+        "tracker_dropout" => FaultKind::TrackerDropout,
+        "imu_invalid" => FaultKind::ImuInvalid(match f.imu.as_deref() {
+            None | Some("nan") => ImuFailure::NotANumber,
+            Some("frozen") => ImuFailure::Frozen,
+            Some(o) => {
+                return cx.err(
+                    span,
+                    &key("imu"),
+                    format!("= {o:?}: must be \"nan\" or \"frozen\""),
+                )
+            }
+        }),
+        "thruster_failure" => FaultKind::ThrusterFailure(match f.side.as_deref() {
+            Some("port") => Side::Port,
+            Some("starboard") => Side::Starboard,
+            Some(o) => {
+                return cx.err(
+                    span,
+                    &key("side"),
+                    format!("= {o:?}: must be \"port\" or \"starboard\""),
+                )
+            }
+            None => return cx.err(span, &key("side"), "is required: \"port\" or \"starboard\""),
+        }),
+        "link_delay" => {
+            let d = f.delay_ms.unwrap_or(f64::NAN);
+            if !(d.is_finite() && d > 0.0 && d <= 10_000.0) {
+                return cx.err(span, &key("delay_ms"), "is required, in (0, 10000] ms");
+            }
+            FaultKind::LinkDelay { delay_s: d * 1e-3 }
+        }
+        "tether_slack" => {
+            let n = f.force_n.unwrap_or(30.0);
+            if !(n.is_finite() && n > 0.0 && n <= 1000.0) {
+                return cx.err(span, &key("force_n"), "must be in (0, 1000] N");
+            }
+            FaultKind::TetherSlack { force_n: n }
+        }
+        _ => {
+            let v = f.speed_m_s.unwrap_or(f64::NAN);
+            if !(v.is_finite() && v > 0.0 && v <= 40.0) {
+                return cx.err(span, &key("speed_m_s"), "is required, in (0, 40] m/s");
+            }
+            let d = f.direction_deg.unwrap_or(f64::NAN);
+            if !d.is_finite() {
+                return cx.err(
+                    span,
+                    &key("direction_deg"),
+                    "is required: where the gust blows to, degrees from east, counter-clockwise",
+                );
+            }
+            let (s, c) = d.to_radians().sin_cos();
+            FaultKind::Gust {
+                wind_m_s: [v * c, v * s],
+            }
+        }
+    };
+    Ok(Fault {
+        at_s: f.at_s,
+        duration_s: f.duration_s,
+        kind,
+    })
 }
 
 #[cfg(test)]
@@ -522,5 +648,52 @@ wind = [0.0, 2.0]
         );
         let e = error_of("[path]\nspeed = 1.0\n");
         assert!(e.contains("segments") && e.contains("waypoints"), "{e}");
+    }
+
+    const LINE: &str = "[path]\nspeed = 1.0\nsegments = [{ line = { length = 50.0 } }]\n";
+
+    #[test]
+    fn faults_parse_with_their_own_keys() {
+        let t = format!("{LINE}[[fault]]\nkind = \"gust\"\nat_s = 10\nduration_s = 5\nspeed_m_s = 8\ndirection_deg = 90\n[[fault]]\nkind = \"thruster_failure\"\nat_s = 20\nduration_s = 3\nside = \"port\"\n[[fault]]\nkind = \"imu_invalid\"\nat_s = 1\nduration_s = 1\nimu = \"frozen\"\n");
+        let m = Mission::from_toml_str(&t, "f.toml", "f").expect("parses");
+        assert_eq!(m.faults.len(), 3);
+        match m.faults[0].kind {
+            FaultKind::Gust { wind_m_s } => {
+                assert!(wind_m_s[0].abs() < 1e-9 && (wind_m_s[1] - 8.0).abs() < 1e-9)
+            }
+            k => panic!("{k:?}"),
+        }
+        assert_eq!(m.faults[1].kind, FaultKind::ThrusterFailure(Side::Port));
+        assert_eq!(m.faults[2].kind, FaultKind::ImuInvalid(ImuFailure::Frozen));
+        assert!(m.faults[1].active(22.9) && !m.faults[1].active(23.0));
+    }
+
+    #[test]
+    fn fault_errors_name_the_key_and_the_choices() {
+        let e = error_of(&format!(
+            "{LINE}[[fault]]\nkind = \"meteor\"\nat_s = 1\nduration_s = 1\n"
+        ));
+        assert!(
+            e.contains("line 4") && e.contains("fault[0].kind") && e.contains("gnss_dropout"),
+            "{e}"
+        );
+        let e = error_of(&format!(
+            "{LINE}[[fault]]\nkind = \"gnss_dropout\"\nat_s = 1\nduration_s = 1\nside = \"port\"\n"
+        ));
+        assert!(
+            e.contains("fault[0].side") && e.contains("thruster_failure"),
+            "{e}"
+        );
+        let e = error_of(&format!(
+            "{LINE}[[fault]]\nkind = \"link_delay\"\nat_s = 1\nduration_s = 1\n"
+        ));
+        assert!(
+            e.contains("fault[0].delay_ms") && e.contains("required"),
+            "{e}"
+        );
+        let e = error_of(&format!(
+            "{LINE}[[fault]]\nkind = \"uav_lost\"\nat_s = -1\nduration_s = 1\n"
+        ));
+        assert!(e.contains("fault[0].at_s"), "{e}");
     }
 }

@@ -5,12 +5,14 @@
 //! `sim-backend` or `drivers`. The state it is given comes from whoever runs
 //! it (ground truth in simulation today; the estimators of issue 7 later).
 
+pub mod fault;
 pub mod file;
 pub mod path;
 pub mod team_loop;
 pub mod usv_control;
 pub mod vessel;
 
+pub use fault::{Fault, FaultKind, ImuFailure, Side};
 pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
 pub use team_loop::{

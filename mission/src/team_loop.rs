@@ -38,6 +38,10 @@ pub enum Event {
     DegradedToUsvOnly(String),
     MpcRefused(String),
     ThrustRefused(String),
+    /// No state to control on: thrust 0, the UAV told to hold.
+    Stopped(String),
+    /// A state again after a stop: the mission goes on.
+    Resumed,
     Finished,
 }
 
@@ -98,6 +102,7 @@ pub struct Commander {
     uav_phase: Option<UavPhase>,
     refs: Vec<ReferencePoint>,
     finished: bool,
+    stopped: bool,
 }
 
 impl std::fmt::Debug for Commander {
@@ -130,7 +135,54 @@ impl Commander {
             next_uav: Timestamp::ZERO,
             uav_phase: None,
             finished: false,
+            stopped: false,
         })
+    }
+
+    /// A tick without a state to control on (the estimators have none): no
+    /// plan, so the boat's thrust goes to 0, and the UAV is told to hold once.
+    /// The mission clock runs on; the next [`Commander::tick`] resumes, and
+    /// the UAV streams and asks for OFFBOARD again before it is flown.
+    pub fn stop_tick<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        why: &str,
+        uav: Option<&mut U>,
+    ) -> CommanderReport {
+        let mut events = Vec::new();
+        let start = *self.start.get_or_insert(now);
+        let t = now.saturating_since(start).as_secs_f64();
+        if !self.stopped {
+            self.stopped = true;
+            tracing::error!(reason = why, t, "no state: thrust 0, UAV holding");
+            events.push(Event::Stopped(why.to_string()));
+            self.plan = None;
+            if self.mode == Mode::Team {
+                if let Some(u) = uav {
+                    if let Err(e) = u.hold() {
+                        tracing::warn!(error = %e, "UAV hold refused");
+                    }
+                }
+                if self.uav_phase != Some(UavPhase::Gone) {
+                    self.uav_phase = None;
+                }
+            }
+        }
+        let done = t >= self.reference.duration_s();
+        if done && !self.finished {
+            self.finished = true;
+            events.push(Event::Finished);
+        }
+        CommanderReport {
+            mission_time_s: t,
+            reference: self.reference.at(t),
+            mpc_ran: false,
+            uav_setpoint: None,
+            mode: self.mode,
+            events,
+            done,
+            state: TeamState::default(),
+        }
     }
 
     pub fn mode(&self) -> Mode {
@@ -187,6 +239,12 @@ impl Commander {
         let t = now.saturating_since(start).as_secs_f64();
         let reference = self.reference.at(t);
         let mut st = *state;
+        if self.stopped {
+            self.stopped = false;
+            tracing::info!(t, "state back: resuming");
+            events.push(Event::Resumed);
+            self.next_mpc = now;
+        }
 
         // The UAV's own estimate, and the link's health.
         if self.mode == Mode::Team {
@@ -382,6 +440,11 @@ impl UsvFollower {
 pub struct TeamLoop {
     commander: Commander,
     follower: UsvFollower,
+    /// Plans in flight to the follower when the link is slowed
+    /// ([`TeamLoop::set_plan_delay`]): (made at, USV trajectory).
+    in_flight: std::collections::VecDeque<(Timestamp, Vec<UsvWaypoint>)>,
+    delivered: Option<(Timestamp, Vec<UsvWaypoint>)>,
+    plan_delay: core::time::Duration,
 }
 
 impl TeamLoop {
@@ -389,7 +452,40 @@ impl TeamLoop {
         Ok(TeamLoop {
             commander: Commander::new(cfg, mode, reference)?,
             follower: UsvFollower::new(cfg, UsvControlGains::default()),
+            in_flight: std::collections::VecDeque::new(),
+            delivered: None,
+            plan_delay: core::time::Duration::ZERO,
         })
+    }
+
+    /// Delivers each plan to the USV controller `delay` after it was made,
+    /// as a slow link between commander and vessel would (fault injection and
+    /// tests). The controller samples a plan at its true age, so a late plan
+    /// is older, not wrong; one older than its horizon stops the boat.
+    pub fn set_plan_delay(&mut self, delay: core::time::Duration) {
+        if delay.is_zero() && !self.plan_delay.is_zero() {
+            self.in_flight.clear();
+            self.delivered = None;
+        }
+        self.plan_delay = delay;
+    }
+
+    /// Moves delayed plans along; call once per tick.
+    fn deliver(&mut self, now: Timestamp, mpc_ran: bool) {
+        if self.plan_delay.is_zero() {
+            return;
+        }
+        if mpc_ran {
+            if let Some((at, p)) = self.commander.usv_plan() {
+                self.in_flight.push_back((at, p.to_vec()));
+            }
+        }
+        while let Some((at, _)) = self.in_flight.front() {
+            if now < at.saturating_add(self.plan_delay) {
+                break;
+            }
+            self.delivered = self.in_flight.pop_front();
+        }
     }
 
     pub fn commander(&self) -> &Commander {
@@ -408,6 +504,34 @@ impl TeamLoop {
         self.commander.reference()
     }
 
+    /// A 10 ms tick without a state: see [`Commander::stop_tick`].
+    pub fn stop_tick<T: UsvThrusters, U: Uav>(
+        &mut self,
+        now: Timestamp,
+        why: &str,
+        thrusters: &mut T,
+        uav: Option<&mut U>,
+    ) -> TickReport {
+        let c = self.commander.stop_tick(now, why, uav);
+        let mut events = c.events;
+        self.in_flight.clear();
+        self.delivered = None;
+        if let Err(e) = thrusters.set_thrust(ThrustCommand::ZERO) {
+            tracing::error!(error = %e, "thrusters refused 0");
+            events.push(Event::ThrustRefused(e.to_string()));
+        }
+        TickReport {
+            mission_time_s: c.mission_time_s,
+            reference: c.reference,
+            mpc_ran: false,
+            thrust: ThrustCommand::ZERO,
+            uav_setpoint: None,
+            mode: c.mode,
+            events,
+            done: c.done,
+        }
+    }
+
     /// One 10 ms tick.
     pub fn tick<T: UsvThrusters, U: Uav>(
         &mut self,
@@ -418,12 +542,15 @@ impl TeamLoop {
     ) -> TickReport {
         let c = self.commander.tick(now, state, uav);
         let mut events = c.events;
-        let thrust = self.follower.command(
-            now,
-            self.commander.usv_plan(),
-            &c.state.usv,
-            thrusters.limits(),
-        );
+        self.deliver(now, c.mpc_ran);
+        let plan = if self.plan_delay.is_zero() {
+            self.commander.usv_plan()
+        } else {
+            self.delivered.as_ref().map(|(at, p)| (*at, p.as_slice()))
+        };
+        let thrust = self
+            .follower
+            .command(now, plan, &c.state.usv, thrusters.limits());
         if let Err(e) = thrusters.set_thrust(thrust) {
             tracing::error!(error = %e, "thrusters refused the command");
             events.push(Event::ThrustRefused(e.to_string()));

@@ -4,6 +4,7 @@
 //!
 //! Architecture invariant: never depends on `drivers`.
 
+mod faults;
 mod log;
 mod metrics;
 mod ros1;

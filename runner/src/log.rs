@@ -28,11 +28,13 @@ pub enum Topic {
     Gnss,
     Imu,
     Tracker,
+    /// What the estimators made of the sensors (absent with ideal state).
+    Estimate,
     Events,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 14] = [
+    pub const ALL: [Topic; 15] = [
         Topic::ObjectPose,
         Topic::ObjectReference,
         Topic::UsvPose,
@@ -46,6 +48,7 @@ impl Topic {
         Topic::Gnss,
         Topic::Imu,
         Topic::Tracker,
+        Topic::Estimate,
         Topic::Events,
     ];
 
@@ -64,6 +67,7 @@ impl Topic {
             Topic::Gnss => "/wamv/sensors/gps/gps/fix",
             Topic::Imu => "/wamv/sensors/imu/imu/data",
             Topic::Tracker => "/tether_team/object/fix",
+            Topic::Estimate => "/tether_team/estimate",
             Topic::Events => "/tether_team/events",
         }
     }

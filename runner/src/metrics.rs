@@ -45,6 +45,13 @@ pub struct Summary {
     pub mpc_p99_us: f64,
     pub fallbacks: u64,
     pub degraded_to_usv_only: bool,
+    /// Times the loop stopped the boat for want of a state.
+    pub stops: u64,
+    /// "estimated" (the estimators on the simulated sensors) or "ideal".
+    pub state: String,
+    /// RMS of estimate minus truth at the control ticks, m (estimated only).
+    pub object_estimate_rms_m: Option<f64>,
+    pub usv_estimate_rms_m: Option<f64>,
     pub nan_detected: bool,
     pub real_time_factor: f64,
 }

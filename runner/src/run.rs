@@ -4,12 +4,14 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use config::Config;
-use hal::{Clock, EnuPoint, EnuVector, Gnss, Imu, ObjectTracker, Timestamp, Uav};
+use estimation::{Health, LocalDatum, TeamEstimator, TeamEstimatorConfig, UsvSource};
+use hal::{Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav};
 use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
 use serde_json::json;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::{MpcStatus, TeamState, UsvState};
 
+use crate::faults::Injector;
 use crate::log::{RunLog, Topic};
 use crate::metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
 
@@ -29,6 +31,8 @@ pub struct RunOptions {
     pub recovery: bool,
     /// Pace the loop to the wall clock (with a real vehicle in the loop).
     pub realtime: bool,
+    /// Control on ground truth instead of the estimators (for comparison).
+    pub ideal_state: bool,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -39,6 +43,7 @@ impl std::fmt::Debug for RunOptions {
             .field("log_path", &self.log_path)
             .field("disturbances", &self.disturbances)
             .field("recovery", &self.recovery)
+            .field("ideal_state", &self.ideal_state)
             .finish_non_exhaustive()
     }
 }
@@ -53,6 +58,7 @@ impl RunOptions {
             disturbances: true,
             recovery: true,
             realtime: false,
+            ideal_state: false,
         }
     }
 }
@@ -268,51 +274,65 @@ fn run_loop<U: Uav>(
         Some(p) => Some(RunLog::create(p)?),
         None => None,
     };
+    // The simulated GNSS's datum is the world's origin: estimates land in the
+    // world's frame, so they compare with ground truth directly.
+    let d = &cfg.sensors.gnss.datum;
+    let datum = LocalDatum {
+        origin: GeodeticPosition {
+            latitude_deg: d.latitude_deg,
+            longitude_deg: d.longitude_deg,
+            altitude_m: d.altitude_m,
+        },
+    };
+    let mut estimator = (!opts.ideal_state)
+        .then(|| TeamEstimator::new(TeamEstimatorConfig::from_config(&cfg), Some(datum)));
+    let mut injector = Injector::new(
+        if opts.disturbances {
+            &mission.faults
+        } else {
+            &[]
+        },
+        external_uav,
+    );
 
     let mut samples = Vec::new();
     let mut events = Vec::new();
     let mut nan = false;
     let mut degraded = false;
+    let mut stops = 0u64;
+    let mut health: Option<Result<Health, String>> = None;
+    let mut est_err = (0.0, 0.0, 0usize);
     let limit_s = reference.duration_s() + 120.0;
     loop {
         let now = clock.now();
         let t_ns = now.as_nanos();
-        let state = team_state(&sim.world());
-        if !finite(&state) {
-            tracing::error!(t = now.as_secs_f64(), "non-finite state: run stopped");
-            nan = true;
-            break;
+        let mut tick_events: Vec<String> = Vec::new();
+        for c in injector.apply(now.as_secs_f64(), &mut sim.world(), &mut team) {
+            let verb = if c.started { "started" } else { "ended" };
+            tracing::warn!(fault = c.name, t = now.as_secs_f64(), "fault {verb}");
+            tick_events.push(format!(
+                "Fault{}({})",
+                if c.started { "Started" } else { "Ended" },
+                c.name
+            ));
         }
-        let report = team.tick(now, &state, &mut thrusters, uav.as_mut());
-        let ext_uav = if external_uav && report.mpc_ran {
-            uav.as_mut()
-                .and_then(|u| u.state().ok())
-                .map(|s| (s.position, s.velocity))
-        } else {
-            None
-        };
-        for e in &report.events {
-            if matches!(e, Event::DegradedToUsvOnly(_)) {
-                degraded = true;
+        // Sensors: into the log and the estimators, before the state is asked for.
+        while let Ok(Some(f)) = gnss.poll_fix() {
+            if let Some(e) = estimator.as_mut() {
+                e.gnss(&f);
             }
-            events.push((report.mission_time_s, format!("{e:?}")));
             if let Some(l) = log.as_mut() {
-                l.json(Topic::Events, t_ns, &json!({ "event": format!("{e:?}") }))?;
-            }
-        }
-        if let Some(l) = log.as_mut() {
-            l.json(
-                Topic::Thrust,
-                t_ns,
-                &json!({"port_n": report.thrust.port_n, "starboard_n": report.thrust.starboard_n}),
-            )?;
-            while let Ok(Some(f)) = gnss.poll_fix() {
                 l.json(Topic::Gnss, f.stamp.as_nanos(), &json!({
                     "latitude": f.position.latitude_deg, "longitude": f.position.longitude_deg,
                     "altitude": f.position.altitude_m, "position_covariance": f.covariance_enu_m2,
                 }))?;
             }
-            while let Ok(Some(s)) = imu.poll_sample() {
+        }
+        while let Ok(Some(s)) = imu.poll_sample() {
+            if let Some(e) = estimator.as_mut() {
+                e.imu(&s);
+            }
+            if let Some(l) = log.as_mut() {
                 let q = s.orientation;
                 l.json(
                     Topic::Imu,
@@ -324,7 +344,12 @@ fn run_loop<U: Uav>(
                     }),
                 )?;
             }
-            while let Ok(Some(f)) = tracker.poll_fix() {
+        }
+        while let Ok(Some(f)) = tracker.poll_fix() {
+            if let Some(e) = estimator.as_mut() {
+                e.tracker(&f);
+            }
+            if let Some(l) = log.as_mut() {
                 l.json(
                     Topic::Tracker,
                     f.stamp.as_nanos(),
@@ -333,6 +358,85 @@ fn run_loop<U: Uav>(
                     }),
                 )?;
             }
+        }
+        let truth = team_state(&sim.world());
+        if !finite(&truth) {
+            tracing::error!(t = now.as_secs_f64(), "non-finite world state: run stopped");
+            nan = true;
+            break;
+        }
+        let estimate = match estimator.as_ref() {
+            None => Ok((truth, None)),
+            Some(e) => match e.state(now) {
+                Ok((s, h)) if finite(&s) => Ok((s, Some(h))),
+                Ok(_) => Err("the estimate is not finite".to_string()),
+                Err(e) => Err(e.to_string()),
+            },
+        };
+        if estimator.is_some() {
+            let h = estimate
+                .as_ref()
+                .map(|(_, h)| {
+                    h.unwrap_or(Health {
+                        usv: UsvSource::Nominal,
+                        object_age_s: 0.0,
+                        object_constrained: false,
+                    })
+                })
+                .map_err(Clone::clone);
+            let changed = match (&health, &h) {
+                (None, _) => true,
+                (Some(Ok(a)), Ok(b)) => {
+                    a.usv != b.usv || a.object_constrained != b.object_constrained
+                }
+                (Some(Err(_)), Err(_)) => false,
+                _ => true,
+            };
+            if changed && t_ns > 0 {
+                let text = match &h {
+                    Ok(h) => format!(
+                        "Estimate(usv: {:?}, object held by tether: {})",
+                        h.usv, h.object_constrained
+                    ),
+                    Err(e) => format!("EstimateLost({e})"),
+                };
+                tracing::info!(t = now.as_secs_f64(), "{text}");
+                tick_events.push(text);
+            }
+            health = Some(h);
+        }
+        let report = match &estimate {
+            Ok((state, _)) => team.tick(now, state, &mut thrusters, uav.as_mut()),
+            Err(why) => team.stop_tick(now, why, &mut thrusters, uav.as_mut()),
+        };
+        let stopped = estimate.is_err();
+        let ext_uav = if external_uav && report.mpc_ran {
+            uav.as_mut()
+                .and_then(|u| u.state().ok())
+                .map(|s| (s.position, s.velocity))
+        } else {
+            None
+        };
+        for e in &report.events {
+            match e {
+                Event::DegradedToUsvOnly(_) => degraded = true,
+                Event::Stopped(_) => stops += 1,
+                _ => {}
+            }
+            tick_events.push(format!("{e:?}"));
+        }
+        for e in tick_events {
+            if let Some(l) = log.as_mut() {
+                l.json(Topic::Events, t_ns, &json!({ "event": e }))?;
+            }
+            events.push((report.mission_time_s, e));
+        }
+        if let Some(l) = log.as_mut() {
+            l.json(
+                Topic::Thrust,
+                t_ns,
+                &json!({"port_n": report.thrust.port_n, "starboard_n": report.thrust.starboard_n}),
+            )?;
             if let Some(sp) = report.uav_setpoint {
                 l.json(
                     Topic::UavSetpoint,
@@ -345,24 +449,27 @@ fn run_loop<U: Uav>(
                 )?;
             }
         }
-        if let (true, Some((_, plan))) = (report.mpc_ran, team.plan()) {
+        let sample_tick = report.mpc_ran || (stopped && t_ns.is_multiple_of(100_000_000));
+        if sample_tick {
+            let plan = team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p);
             let w = sim.world();
             let o = w.object_position();
             let r = report.reference.position;
             let p = w.usv_pose();
             let ten = w.tensions();
-            let status = plan;
-            let (solve_us, fallback, slack) = (
-                plan.solve_time_us,
-                matches!(plan.status, MpcStatus::Fallback(_)),
-                plan.max_slack,
-            );
+            let (solve_us, fallback, slack) = plan.map_or((f64::NAN, false, 0.0), |plan| {
+                (
+                    plan.solve_time_us,
+                    matches!(plan.status, MpcStatus::Fallback(_)),
+                    plan.max_slack,
+                )
+            });
             let uav_p = if external_uav {
                 ext_uav
                     .map(|(p, _)| p.to_array())
                     .filter(|_| team.mode() == Mode::Team)
             } else {
-                (team.mode() == Mode::Team).then(|| w.uav_position().to_array())
+                w.presence().uav.then(|| w.uav_position().to_array())
             };
             let uav_speed = if external_uav {
                 ext_uav.map(|(_, v)| v.norm())
@@ -385,6 +492,32 @@ fn run_loop<U: Uav>(
                 fallback,
                 max_slack: slack,
             };
+            if let (Some(_), Ok((est, h))) = (estimator.as_ref(), &estimate) {
+                let eo = est.object_position.horizontal_distance(o);
+                let eu = est
+                    .usv
+                    .position
+                    .horizontal_distance(EnuPoint::new(p.x_m, p.y_m, 0.0));
+                est_err = (est_err.0 + eo * eo, est_err.1 + eu * eu, est_err.2 + 1);
+                if let (Some(l), Some(h)) = (log.as_mut(), h) {
+                    l.json(
+                        Topic::Estimate,
+                        t_ns,
+                        &json!({
+                            "object_position": est.object_position.to_array(),
+                            "object_velocity": est.object_velocity.to_array(),
+                            "usv_position": est.usv.position.to_array(),
+                            "usv_yaw_rad": est.usv.yaw_rad,
+                            "usv_surge_m_s": est.usv.surge_m_s,
+                            "usv_yaw_rate_rad_s": est.usv.yaw_rate_rad_s,
+                            "usv_source": format!("{:?}", h.usv),
+                            "object_fix_age_s": h.object_age_s,
+                            "object_held_by_tether": h.object_constrained,
+                            "object_error_m": eo, "usv_error_m": eu,
+                        }),
+                    )?;
+                }
+            }
             if let Some(l) = log.as_mut() {
                 l.pose(Topic::ObjectPose, t_ns, o.to_array(), 0.0)?;
                 l.pose(
@@ -406,21 +539,23 @@ fn run_loop<U: Uav>(
                         "usv_stretch_m": ten.usv.stretch_m, "uav_stretch_m": ten.uav.stretch_m,
                     }),
                 )?;
-                l.json(
-                    Topic::MpcStatus,
-                    t_ns,
-                    &json!({
-                        "mode": team.mode().name(), "status": format!("{:?}", status.status),
-                        "solver_status": status.solver_status, "iterations": status.iterations,
-                        "solve_time_us": status.solve_time_us, "max_slack": status.max_slack,
-                    }),
-                )?;
-                let plan: Vec<_> = status
-                    .usv_trajectory
-                    .iter()
-                    .map(|w| json!({"t_s": w.t_s, "x": w.position.x, "y": w.position.y, "yaw": w.yaw_rad}))
-                    .collect();
-                l.json(Topic::UsvPlan, t_ns, &plan)?;
+                if let Some(status) = plan {
+                    l.json(
+                        Topic::MpcStatus,
+                        t_ns,
+                        &json!({
+                            "mode": team.mode().name(), "status": format!("{:?}", status.status),
+                            "solver_status": status.solver_status, "iterations": status.iterations,
+                            "solve_time_us": status.solve_time_us, "max_slack": status.max_slack,
+                        }),
+                    )?;
+                    let plan: Vec<_> = status
+                        .usv_trajectory
+                        .iter()
+                        .map(|w| json!({"t_s": w.t_s, "x": w.position.x, "y": w.position.y, "yaw": w.yaw_rad}))
+                        .collect();
+                    l.json(Topic::UsvPlan, t_ns, &plan)?;
+                }
             }
             samples.push(sample);
         }
@@ -458,7 +593,12 @@ fn run_loop<U: Uav>(
         .iter()
         .filter_map(|s| s.uav.map(|u| u[2]))
         .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |m| m.min(z))));
-    let mut solve: Vec<f64> = samples.iter().map(|s| s.mpc_solve_us).collect();
+    let mut solve: Vec<f64> = samples
+        .iter()
+        .map(|s| s.mpc_solve_us)
+        .filter(|v| v.is_finite())
+        .collect();
+    let rms = |sum: f64| (est_err.2 > 0).then(|| (sum / est_err.2 as f64).sqrt());
     let summary = Summary {
         mission: mission.name.clone(),
         mode: opts.mode.name().into(),
@@ -474,6 +614,15 @@ fn run_loop<U: Uav>(
         mpc_p99_us: percentile(&mut solve, 990),
         fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
         degraded_to_usv_only: degraded,
+        stops,
+        state: if opts.ideal_state {
+            "ideal"
+        } else {
+            "estimated"
+        }
+        .into(),
+        object_estimate_rms_m: rms(est_err.0),
+        usv_estimate_rms_m: rms(est_err.1),
         nan_detected: nan,
         real_time_factor: duration_s / wall_s.max(1e-9),
     };

@@ -56,7 +56,6 @@ impl Sim {
     pub fn uav(&self) -> SimUav {
         SimUav {
             world: self.world.clone(),
-            link_up: true,
         }
     }
 }
@@ -152,19 +151,23 @@ impl UsvThrusters for SimThrusters {
 #[derive(Debug, Clone)]
 pub struct SimUav {
     world: Shared,
-    link_up: bool,
 }
 
 impl SimUav {
-    /// Cuts or restores the command link (fault injection). With the link
-    /// down, commands fail with `LinkLost` and the vehicle, like PX4 after
-    /// COM_OF_LOSS_T, falls back to holding.
-    pub fn set_link(&mut self, up: bool) {
-        self.link_up = up;
+    /// Cuts or restores the command link (fault injection; the same as
+    /// [`World::set_uav_link`]). With the link down, commands fail with
+    /// `LinkLost` and the vehicle, like PX4 after COM_OF_LOSS_T, holds.
+    pub fn set_link(&mut self, up: bool) -> Result<(), SimError> {
+        with(&self.world, |w| w.set_uav_link(up))
     }
 
     fn up(&self) -> Result<(), SimError> {
-        if self.link_up {
+        let up = self
+            .world
+            .try_borrow()
+            .map_err(|_| SimError::Busy)?
+            .uav_link_up();
+        if up {
             Ok(())
         } else {
             Err(SimError::LinkLost)

@@ -19,10 +19,10 @@ mod world;
 
 pub use devices::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker, SimUav};
 pub use object::{cap_volume, ObjectModel};
-pub use sensors::SensorId;
+pub use sensors::{ImuFault, SensorId};
 pub use tether::{tether_force, TetherForce};
 pub use usv::{UsvLoads, UsvModel, UsvPose};
-pub use world::{ForcePulse, InitialState, Presence, Tensions, World};
+pub use world::{ForcePulse, InitialState, Presence, Tensions, Thruster, World};
 
 use hal::ErrorKind;
 

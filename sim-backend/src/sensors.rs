@@ -20,6 +20,7 @@ pub(crate) struct Truth {
     pub usv: UsvPose,
     pub usv_specific_force: [f64; 3],
     pub object: EnuPoint,
+    pub object_velocity: hal::EnuVector,
 }
 
 /// Readings not yet taken are kept up to this many; older ones are dropped.
@@ -85,12 +86,23 @@ impl<T> Channel<T> {
     }
 }
 
+/// How a failing IMU misbehaves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImuFault {
+    /// Every value NaN (a driver passing on a failed read).
+    NotANumber,
+    /// The last good values repeated with fresh stamps (a hung sensor).
+    Frozen,
+}
+
 #[derive(Debug)]
 pub(crate) struct Sensors {
     gnss: Channel<GnssFix>,
     imu: Channel<ImuSample>,
     tracker: Channel<ObjectFix>,
     cfg: config::SensorsConfig,
+    imu_fault: Option<ImuFault>,
+    last_imu: Option<ImuSample>,
 }
 
 fn diag(a: f64, b: f64, c: f64) -> [f64; 9] {
@@ -110,7 +122,13 @@ impl Sensors {
                 rng_for(seed, 4),
             ),
             cfg: s.clone(),
+            imu_fault: None,
+            last_imu: None,
         }
+    }
+
+    pub fn set_imu_fault(&mut self, fault: Option<ImuFault>) {
+        self.imu_fault = fault;
     }
 
     pub fn any_due(&self, t_ns: u64) -> bool {
@@ -164,7 +182,7 @@ impl Sensors {
                 f[1] + self.imu.normal(sa),
                 f[2] + self.imu.normal(sa),
             ];
-            self.imu.push(ImuSample {
+            let good = ImuSample {
                 stamp,
                 orientation: Quaternion::from_euler(roll, pitch, yaw),
                 orientation_covariance: diag(so * so, so * so, so * so),
@@ -172,7 +190,30 @@ impl Sensors {
                 angular_velocity_covariance: diag(sg * sg, sg * sg, sg * sg),
                 linear_acceleration_m_s2: a,
                 linear_acceleration_covariance: diag(sa * sa, sa * sa, sa * sa),
-            });
+            };
+            let sample = match (self.imu_fault, self.last_imu) {
+                (None, _) => {
+                    self.last_imu = Some(good);
+                    good
+                }
+                (Some(ImuFault::Frozen), Some(last)) => ImuSample { stamp, ..last },
+                (Some(_), _) => {
+                    let nan = f64::NAN;
+                    ImuSample {
+                        stamp,
+                        orientation: Quaternion {
+                            x: nan,
+                            y: nan,
+                            z: nan,
+                            w: nan,
+                        },
+                        angular_velocity_rad_s: [nan; 3],
+                        linear_acceleration_m_s2: [nan; 3],
+                        ..good
+                    }
+                }
+            };
+            self.imu.push(sample);
         }
         if self.tracker.tick(truth.t_ns) {
             let s = self.cfg.tracker.position_std_m;
@@ -181,11 +222,21 @@ impl Sensors {
                 truth.object.y + self.tracker.normal(s),
                 truth.object.z + self.tracker.normal(s),
             );
+            let sv = self.cfg.tracker.velocity_std_m_s;
+            let velocity = (sv > 0.0).then(|| {
+                let v = truth.object_velocity;
+                hal::EnuVector::new(
+                    v.x + self.tracker.normal(sv),
+                    v.y + self.tracker.normal(sv),
+                    v.z + self.tracker.normal(sv),
+                )
+            });
             self.tracker.push(ObjectFix {
                 stamp,
                 position: p,
                 covariance_m2: diag(s * s, s * s, s * s),
-                velocity: None,
+                velocity,
+                velocity_variance_m2_s2: sv * sv,
             });
         }
     }

@@ -158,6 +158,26 @@ pub struct World {
     pulses: Vec<ForcePulse>,
     tensions: Tensions,
     pub(crate) sensors: Sensors,
+    faults: Faults,
+}
+
+/// Which of the boat's two thrusters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Thruster {
+    Port,
+    Starboard,
+}
+
+/// Faults injected from outside (a mission's `[[fault]]` entries).
+#[derive(Debug, Clone, Copy, Default)]
+struct Faults {
+    uav_link_down: bool,
+    port_failed: bool,
+    starboard_failed: bool,
+    /// Extra force on the UAV, N, world ENU.
+    uav_push_n: [f64; 3],
+    /// Extra wind on top of the environment's, m/s ENU.
+    gust_m_s: [f64; 2],
 }
 
 /// RNG stream numbers: one per random process, so adding one leaves the others unchanged.
@@ -213,6 +233,7 @@ impl World {
             pulses: Vec::new(),
             tensions: Tensions::default(),
             sensors: Sensors::new(cfg),
+            faults: Faults::default(),
         };
         world.tensions = world.tether_forces(&world.x);
         Ok(world)
@@ -276,8 +297,11 @@ impl World {
     pub fn thrust_n(&self) -> (f64, f64) {
         self.thrust_now()
     }
+    /// The wind now, with any injected gust, m/s ENU.
     pub fn wind_m_s(&self) -> [f64; 2] {
-        self.env.wind_m_s()
+        let w = self.env.wind_m_s();
+        let g = self.faults.gust_m_s;
+        [w[0] + g[0], w[1] + g[1]]
     }
     /// The whole state as numbers, for determinism checks and logs.
     pub fn state_vector(&self) -> [f64; N] {
@@ -315,6 +339,39 @@ impl World {
     /// Turns a simulated sensor off or on (fault injection).
     pub fn set_sensor_enabled(&mut self, which: crate::SensorId, on: bool) {
         self.sensors.set_enabled(which, on);
+    }
+
+    /// Cuts or restores the UAV's command link (fault injection): with it
+    /// down the UAV device refuses every call and the flight controller,
+    /// hearing no setpoints, holds after 1 s as PX4 does.
+    pub fn set_uav_link(&mut self, up: bool) {
+        self.faults.uav_link_down = !up;
+    }
+    pub fn uav_link_up(&self) -> bool {
+        !self.faults.uav_link_down
+    }
+
+    /// A thruster that delivers nothing whatever it is commanded (fault injection).
+    pub fn set_thruster_failed(&mut self, which: Thruster, failed: bool) {
+        match which {
+            Thruster::Port => self.faults.port_failed = failed,
+            Thruster::Starboard => self.faults.starboard_failed = failed,
+        }
+    }
+
+    /// An extra force on the UAV, N ENU, until set back to zero (fault injection).
+    pub fn set_uav_push(&mut self, force_n: EnuVector) {
+        self.faults.uav_push_n = force_n.to_array();
+    }
+
+    /// An extra wind on top of the environment's, m/s ENU (fault injection).
+    pub fn set_gust(&mut self, wind_m_s: [f64; 2]) {
+        self.faults.gust_m_s = wind_m_s;
+    }
+
+    /// Makes the IMU send invalid readings, or valid ones again (fault injection).
+    pub fn set_imu_fault(&mut self, fault: Option<crate::ImuFault>) {
+        self.sensors.set_imu_fault(fault);
     }
 
     // --- Inputs ---
@@ -437,7 +494,7 @@ impl World {
             port_n,
             starboard_n,
             object_force_n,
-            wind: self.env.wind_m_s(),
+            wind: self.wind_m_s(),
             current: self.env.current_m_s,
             uav_demand_n: self.fc.demand_n,
         };
@@ -483,7 +540,15 @@ impl World {
         if !alive || !self.presence.usv {
             return (0.0, 0.0);
         }
-        (th.port_n, th.starboard_n)
+        let f = &self.faults;
+        (
+            if f.port_failed { 0.0 } else { th.port_n },
+            if f.starboard_failed {
+                0.0
+            } else {
+                th.starboard_n
+            },
+        )
     }
 
     fn discrete_updates(&mut self) {
@@ -572,7 +637,12 @@ impl World {
         if self.presence.uav {
             let v = v3(x, UAV_V);
             let thrust = v3(x, UAV_F);
-            let tether = [-t.uav.on_a[0], -t.uav.on_a[1], -t.uav.on_a[2]];
+            let push = self.faults.uav_push_n;
+            let tether = [
+                push[0] - t.uav.on_a[0],
+                push[1] - t.uav.on_a[1],
+                push[2] - t.uav.on_a[2],
+            ];
             let g = self.cfg.physics.gravity_m_s2;
             put3(&mut d, UAV_P, v);
             put3(
@@ -602,7 +672,7 @@ impl World {
             port_n: self.thrust_now().0,
             starboard_n: self.thrust_now().1,
             object_force_n: [0.0; 3],
-            wind: self.env.wind_m_s(),
+            wind: self.wind_m_s(),
             current: self.env.current_m_s,
             uav_demand_n: self.fc.demand_n,
         };
@@ -624,6 +694,7 @@ impl World {
             usv: self.usv_pose(),
             usv_specific_force: self.usv_specific_force(),
             object: self.object_position(),
+            object_velocity: self.object_velocity(),
         };
         self.sensors.sample(&truth);
     }

@@ -17,7 +17,7 @@ use crate::model::{
 use crate::sparse::Assembler;
 
 /// The USV as the MPC sees it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UsvState {
     pub position: EnuPoint,
     pub yaw_rad: f64,
@@ -33,7 +33,7 @@ pub struct UavKinematics {
 }
 
 /// Everything the MPC needs to know about the team now.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TeamState {
     pub object_position: EnuPoint,
     pub object_velocity: EnuVector,

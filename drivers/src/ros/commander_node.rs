@@ -176,6 +176,7 @@ fn run() -> Result<(), NodeError> {
                     position: p,
                     covariance_m2: f.covariance_enu_m2,
                     velocity: None,
+                    velocity_variance_m2_s2: 0.0,
                 }),
                 None => rejects.note(OBJECT_FIX_TOPIC, &"not a valid position"),
             }

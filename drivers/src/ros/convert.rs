@@ -267,6 +267,7 @@ pub fn object_fix(
         position: point(&m.point)?,
         covariance_m2: [0.0; 9],
         velocity: None,
+        velocity_variance_m2_s2: 0.0,
     })
 }
 

@@ -1,0 +1,84 @@
+//! Faults a mission file can schedule (issue 7): what breaks, when, for how
+//! long. Who injects them (the simulator) and who responds (the loop and the
+//! estimators) live elsewhere; this is the vocabulary.
+
+/// One scheduled fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    pub at_s: f64,
+    pub duration_s: f64,
+    pub kind: FaultKind,
+}
+
+impl Fault {
+    pub fn end_s(&self) -> f64 {
+        self.at_s + self.duration_s
+    }
+    /// Active over [at_s, at_s + duration_s).
+    pub fn active(&self, t_s: f64) -> bool {
+        t_s >= self.at_s && t_s < self.end_s()
+    }
+}
+
+/// What breaks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultKind {
+    /// The UAV's command link drops (the UAV holds, as PX4 does).
+    UavLost,
+    GnssDropout,
+    ImuInvalid(ImuFailure),
+    TrackerDropout,
+    /// One thruster delivers nothing.
+    ThrusterFailure(Side),
+    /// The USV's plan reaches its controller late.
+    LinkDelay {
+        delay_s: f64,
+    },
+    /// A push on the UAV towards the object, N: its tether goes slack.
+    TetherSlack {
+        force_n: f64,
+    },
+    /// Extra wind, m/s ENU.
+    Gust {
+        wind_m_s: [f64; 2],
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImuFailure {
+    NotANumber,
+    Frozen,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    Port,
+    Starboard,
+}
+
+impl FaultKind {
+    /// The name used in mission files and reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FaultKind::UavLost => "uav_lost",
+            FaultKind::GnssDropout => "gnss_dropout",
+            FaultKind::ImuInvalid(_) => "imu_invalid",
+            FaultKind::TrackerDropout => "tracker_dropout",
+            FaultKind::ThrusterFailure(_) => "thruster_failure",
+            FaultKind::LinkDelay { .. } => "link_delay",
+            FaultKind::TetherSlack { .. } => "tether_slack",
+            FaultKind::Gust { .. } => "gust",
+        }
+    }
+
+    pub const NAMES: [&'static str; 8] = [
+        "uav_lost",
+        "gnss_dropout",
+        "imu_invalid",
+        "tracker_dropout",
+        "thruster_failure",
+        "link_delay",
+        "tether_slack",
+        "gust",
+    ];
+}
