@@ -17,6 +17,122 @@ use serde::Serialize;
 pub enum ExperimentCommand {
     /// Line, circle, circle with a 1 kN hit, and random missions; both modes.
     Paper(PaperArgs),
+    /// Every fault of a field team on the paper's circle (team mode).
+    Faults(FaultsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// When each fault starts, s (after the approach).
+    #[arg(long, default_value_t = 40.0)]
+    at: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Parallel runs.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Print the list of fault reports as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Where the reports go.
+    #[arg(long, default_value = "out/faults")]
+    out: PathBuf,
+}
+
+fn run_faults(cfg: &Config, a: &FaultsArgs) -> anyhow::Result<()> {
+    let wall = std::time::Instant::now();
+    let mission = Mission::paper_circle();
+    let base = run_mission(cfg, &mission, &RunOptions::new(Mode::Team, a.seed))?;
+    let base_mean = base.summary.mean_distance_m;
+    let suite = runner::fault_suite(a.at);
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, anyhow::Result<runner::FaultReport>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some((fault, variant)) = suite.get(i) else {
+                    break;
+                };
+                let r = runner::run_fault(
+                    cfg,
+                    &mission,
+                    *fault,
+                    variant.clone(),
+                    Mode::Team,
+                    a.seed,
+                    base_mean,
+                )
+                .map(|(rep, _)| rep)
+                .map_err(anyhow::Error::new);
+                if let Ok(mut g) = results.lock() {
+                    g.push((i, r));
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    let mut reports = Vec::new();
+    for (i, r) in results {
+        match r {
+            Ok(rep) => reports.push(rep),
+            Err(e) => {
+                // A run that errs is a fault not survived, not a missing row.
+                let (fault, variant) = &suite[i];
+                tracing::error!(fault = fault.kind.name(), error = %e, "fault run failed");
+                reports.push(runner::FaultReport {
+                    fault: fault.kind.name().into(),
+                    variant: variant.clone(),
+                    at_s: fault.at_s,
+                    duration_s: fault.duration_s,
+                    survived: false,
+                    response: format!("run failed: {e}"),
+                    expected_response: runner::expected_response(&fault.kind),
+                    peak_distance_m: f64::NAN,
+                    distance_after_m: None,
+                    recovery_time_s: None,
+                    uav_min_altitude_m: None,
+                    nan_detected: false,
+                    events: Vec::new(),
+                });
+            }
+        }
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    std::fs::write(
+        a.out.join("faults.json"),
+        serde_json::to_string_pretty(&reports)?,
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+        return Ok(());
+    }
+    let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.1}"));
+    println!(
+        "{:<17} {:<24} {:>8} {:>8} {:>8} {:>9}  response",
+        "fault", "variant", "survived", "peak m", "+20 s m", "recover s"
+    );
+    for r in &reports {
+        println!(
+            "{:<17} {:<24} {:>8} {:>8.2} {:>8} {:>9}  {}",
+            r.fault,
+            r.variant,
+            if r.survived { "yes" } else { "NO" },
+            r.peak_distance_m,
+            r.distance_after_m
+                .map_or_else(|| "-".into(), |d| format!("{d:.2}")),
+            f(r.recovery_time_s),
+            r.response
+        );
+    }
+    println!(
+        "paper circle, team mode, faults at {:.0} s; undisturbed mean {:.3} m; {:.0} s wall",
+        a.at,
+        base_mean,
+        wall.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -107,7 +223,10 @@ fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
 }
 
 pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
-    let ExperimentCommand::Paper(a) = cmd;
+    let a = match cmd {
+        ExperimentCommand::Paper(a) => a,
+        ExperimentCommand::Faults(f) => return run_faults(cfg, f),
+    };
     let wall = std::time::Instant::now();
     let mut jobs: Vec<(&'static str, Mission, Mode, u64)> = Vec::new();
     for mode in [Mode::Team, Mode::UsvOnly] {

@@ -321,3 +321,120 @@ impl UsvEstimator {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hal::{GeodeticPosition, Quaternion};
+
+    fn ts(s: f64) -> Timestamp {
+        Timestamp::from_secs_f64(s)
+    }
+
+    fn datum() -> LocalDatum {
+        LocalDatum {
+            origin: GeodeticPosition {
+                latitude_deg: 45.0,
+                longitude_deg: 7.0,
+                altitude_m: 0.0,
+            },
+        }
+    }
+
+    fn fix(t: f64, e: f64, n: f64) -> GnssFix {
+        GnssFix {
+            stamp: ts(t),
+            position: datum().to_geodetic(EnuPoint::new(e, n, 0.0)),
+            covariance_enu_m2: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01],
+            status: GnssStatus::Fix,
+        }
+    }
+
+    fn imu(t: f64, yaw: f64, r: f64) -> ImuSample {
+        ImuSample {
+            stamp: ts(t),
+            orientation: Quaternion::from_euler(0.0, 0.0, yaw),
+            orientation_covariance: [0.0; 9],
+            angular_velocity_rad_s: [0.0, 0.0, r],
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration_m_s2: [0.0, 0.0, 9.81],
+            linear_acceleration_covariance: [0.0; 9],
+        }
+    }
+
+    /// 1 m/s east for 10 s: GNSS at 10 Hz, IMU at 100 Hz with tiny jitter.
+    fn cruising() -> UsvEstimator {
+        let mut e = UsvEstimator::new(UsvEstimatorConfig::default(), Some(datum()));
+        for k in 0..=1000 {
+            let t = f64::from(k) * 0.01;
+            if k % 10 == 0 {
+                e.gnss(&fix(t, t, 0.0));
+            }
+            e.imu(&imu(t, 1e-6 * f64::from(k % 7), 0.0));
+        }
+        e
+    }
+
+    #[test]
+    fn gnss_silence_is_bridged_by_dead_reckoning_then_declared_stale() {
+        let mut e = cruising();
+        // GNSS goes silent; the boat turns north-east at 0.1 rad/s by the IMU.
+        let mut yaw = 0.0;
+        for k in 1..=500 {
+            let t = 10.0 + f64::from(k) * 0.01;
+            yaw = (0.1 * (t - 10.0)).min(std::f64::consts::FRAC_PI_4);
+            e.imu(&imu(t, yaw, 0.1));
+        }
+        assert_eq!(e.source(ts(15.0)), Ok(UsvSource::DeadReckoning));
+        let s = e.state(ts(15.0)).expect("dead reckoning");
+        // Along the turned heading, not straight on east.
+        assert!(
+            s.position.y > 0.5 && s.position.x > 14.0 && s.position.x < 15.0,
+            "{s:?}"
+        );
+        assert!((s.yaw_rad - yaw).abs() < 1e-6 && (s.surge_m_s - 1.0).abs() < 0.05);
+        // The first fix back restarts the filter there.
+        let back = e.state(ts(15.0)).expect("dr").position;
+        assert!(e.gnss(&fix(15.0, back.x + 0.05, back.y)).is_some());
+        assert_eq!(e.source(ts(15.0)), Ok(UsvSource::Nominal));
+        // A longer silence ends in a stale state, not a made-up one.
+        for k in 1..=1200 {
+            e.imu(&imu(15.0 + f64::from(k) * 0.01, yaw, 0.0));
+        }
+        assert!(matches!(e.state(ts(27.0)), Err(NotReady::StaleGnss { .. })));
+    }
+
+    #[test]
+    fn a_frozen_or_nan_imu_hands_the_heading_to_the_course() {
+        let mut e = cruising();
+        let refused = e.refused;
+        // The same reading over and over: frozen after a few.
+        let frozen = imu(10.0, 0.3, 0.02);
+        for k in 1..=50 {
+            let t = 10.0 + f64::from(k) * 0.01;
+            if k % 10 == 0 {
+                e.gnss(&fix(t, t, 0.0));
+            }
+            e.imu(&ImuSample {
+                stamp: ts(t),
+                ..frozen
+            });
+        }
+        assert!(e.refused >= refused + 40, "frozen samples refused");
+        assert_eq!(e.source(ts(10.5)), Ok(UsvSource::CourseHeading));
+        let s = e.state(ts(10.5)).expect("course heading");
+        assert!(
+            s.yaw_rad.abs() < 0.05,
+            "course east, not the frozen 0.3 rad: {s:?}"
+        );
+        // NaN the same way; and when too slow for a course, no state.
+        let mut e = UsvEstimator::new(UsvEstimatorConfig::default(), Some(datum()));
+        e.gnss(&fix(0.0, 0.0, 0.0));
+        e.imu(&imu(0.0, 0.0, 0.0));
+        let mut nan = imu(0.1, 0.0, 0.0);
+        nan.orientation.w = f64::NAN;
+        assert!(!e.imu(&nan));
+        e.gnss(&fix(0.5, 0.0, 0.0));
+        assert!(matches!(e.state(ts(0.5)), Err(NotReady::StaleImu { .. })));
+    }
+}

@@ -36,6 +36,8 @@ pub enum Event {
     OffboardRefused(String),
     /// The UAV was lost or released; the team goes on as USV-only.
     DegradedToUsvOnly(String),
+    /// The UAV's link came back and stayed up: the team is whole again.
+    Rejoined,
     MpcRefused(String),
     ThrustRefused(String),
     /// No state to control on: thrust 0, the UAV told to hold.
@@ -103,7 +105,14 @@ pub struct Commander {
     refs: Vec<ReferencePoint>,
     finished: bool,
     stopped: bool,
+    /// Degraded by a lost link (not a pilot or a battery): the UAV may rejoin.
+    may_rejoin: bool,
+    /// Since when the lost UAV has answered without a break.
+    answering_since: Option<Timestamp>,
 }
+
+/// A lost UAV must answer this long before it is flown again.
+const REJOIN_AFTER_NS: u128 = 2_000_000_000;
 
 impl std::fmt::Debug for Commander {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -136,7 +145,14 @@ impl Commander {
             uav_phase: None,
             finished: false,
             stopped: false,
+            may_rejoin: false,
+            answering_since: None,
         })
+    }
+
+    /// Starts the mission clock at `t` (else at the first tick).
+    pub fn start_clock(&mut self, t: Timestamp) {
+        self.start.get_or_insert(t);
     }
 
     /// A tick without a state to control on (the estimators have none): no
@@ -199,23 +215,75 @@ impl Commander {
         &self.reference
     }
 
-    fn degrade(&mut self, why: String, events: &mut Vec<Event>) {
+    /// `rejoin`: the cause was the link alone, so the UAV may come back when
+    /// it answers again. A pilot's takeover or a low battery is final.
+    fn degrade(&mut self, why: String, rejoin: bool, events: &mut Vec<Event>) {
         if self.mode == Mode::UsvOnly {
             return;
         }
-        tracing::warn!(reason = %why, "UAV lost: the team goes on as USV-only");
+        tracing::warn!(reason = %why, rejoin, "UAV lost: the team goes on as USV-only");
         match TeamMpc::new(&self.cfg, false) {
             Ok(m) => {
                 self.mpc = m;
                 self.mode = Mode::UsvOnly;
                 self.plan = None;
                 self.uav_phase = Some(UavPhase::Gone);
+                self.may_rejoin = rejoin;
+                self.answering_since = None;
                 events.push(Event::DegradedToUsvOnly(why));
             }
             Err(e) => {
                 tracing::error!(error = %e, "cannot build the USV-only MPC; keeping the team MPC")
             }
         }
+    }
+
+    /// After a lost link: once the UAV has answered, armed and flying, for
+    /// [`REJOIN_AFTER_NS`], the team MPC comes back and the UAV streams and
+    /// asks for OFFBOARD again (it held meanwhile, as PX4 does).
+    /// Returns the UAV's state when it rejoined.
+    fn try_rejoin<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        uav: Option<&mut U>,
+        events: &mut Vec<Event>,
+    ) -> Option<UavKinematics> {
+        let u = uav?;
+        match u.state() {
+            Ok(s) if s.armed && !s.landed => {
+                let since = *self.answering_since.get_or_insert(now);
+                if now.saturating_since(since).as_nanos() < REJOIN_AFTER_NS {
+                    return None;
+                }
+                match TeamMpc::new(&self.cfg, true) {
+                    Ok(m) => {
+                        tracing::info!("UAV answering again: the team is whole");
+                        self.mpc = m;
+                        self.mode = Mode::Team;
+                        self.plan = None;
+                        self.uav_phase = None;
+                        self.may_rejoin = false;
+                        self.next_mpc = now;
+                        events.push(Event::Rejoined);
+                        return Some(UavKinematics {
+                            position: s.position,
+                            velocity: s.velocity,
+                        });
+                    }
+                    Err(e) => {
+                        tracing::error!(error = %e, "cannot rebuild the team MPC; staying USV-only");
+                        self.may_rejoin = false;
+                    }
+                }
+            }
+            Ok(_) => self.answering_since = None,
+            Err(e) if e.kind() == ErrorKind::LinkLost => self.answering_since = None,
+            Err(e) => {
+                tracing::warn!(error = %e, "the lost UAV answers with an error: it stays out");
+                self.may_rejoin = false;
+            }
+        }
+        None
     }
 
     /// The USV part of the latest plan, with when it was made.
@@ -257,10 +325,13 @@ impl Commander {
                 }
                 Some(Err(e)) => {
                     let why = format!("UAV state: {e} ({})", e.kind());
-                    self.degrade(why, &mut events);
+                    self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
                 }
-                None => self.degrade("no UAV given".into(), &mut events),
+                None => self.degrade("no UAV given".into(), false, &mut events),
             }
+        } else if self.may_rejoin && now >= self.next_uav {
+            self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
+            st.uav = self.try_rejoin(now, uav.as_deref_mut(), &mut events);
         }
         if self.mode == Mode::UsvOnly {
             st.uav = None;
@@ -286,7 +357,7 @@ impl Commander {
                         Ok(()) => uav_setpoint = Some(sp),
                         Err(e) => {
                             let why = format!("UAV setpoint: {e} ({})", e.kind());
-                            self.degrade(why, &mut events);
+                            self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
                         }
                     }
                 }
@@ -306,7 +377,7 @@ impl Commander {
                                 ) =>
                             {
                                 let why = format!("offboard: {e}");
-                                self.degrade(why, &mut events);
+                                self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
                             }
                             Err(e) => events.push(Event::OffboardRefused(e.to_string())),
                         }
@@ -502,6 +573,11 @@ impl TeamLoop {
     }
     pub fn reference(&self) -> &Reference {
         self.commander.reference()
+    }
+
+    /// Starts the mission clock at `t` (else at the first tick).
+    pub fn start_clock(&mut self, t: Timestamp) {
+        self.commander.start_clock(t);
     }
 
     /// A 10 ms tick without a state: see [`Commander::stop_tick`].

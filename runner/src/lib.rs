@@ -4,12 +4,14 @@
 //!
 //! Architecture invariant: never depends on `drivers`.
 
+mod fault_trial;
 mod faults;
 mod log;
 mod metrics;
 mod ros1;
 mod run;
 
+pub use fault_trial::{expected_response, fault_suite, run_fault, FaultReport};
 pub use log::{LogError, RunLog, Topic};
 pub use metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
 pub use run::{

@@ -5,7 +5,10 @@ use std::time::Instant;
 
 use config::Config;
 use estimation::{Health, LocalDatum, TeamEstimator, TeamEstimatorConfig, UsvSource};
-use hal::{Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav};
+use hal::{
+    Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav,
+    UsvThrusters,
+};
 use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
 use serde_json::json;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
@@ -80,7 +83,12 @@ pub enum RunError {
     Log(#[from] crate::log::LogError),
     #[error("UAV: {0}")]
     Uav(String),
+    #[error("no state from the estimators in {START_TIMEOUT_S} s: {0}")]
+    NoState(String),
 }
+
+/// The estimators must have a state this soon after the start, s.
+const START_TIMEOUT_S: f64 = 10.0;
 
 const TICK_NS: u64 = 10_000_000;
 
@@ -267,6 +275,9 @@ fn run_loop<U: Uav>(
     let (cfg, reference, sim) = build_sim(cfg, mission, world_mode, opts.seed, opts.disturbances)?;
     let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
     let clock = sim.clock();
+    // Mission time is sim time: faults and disturbances are scheduled on it,
+    // whenever the estimators first have a state.
+    team.start_clock(clock.now());
     let mut thrusters = sim.thrusters();
     let mut uav: Option<U> = make_uav(&sim);
     let (mut gnss, mut imu, mut tracker) = (sim.gnss(), sim.imu(), sim.tracker());
@@ -300,6 +311,7 @@ fn run_loop<U: Uav>(
     let mut nan = false;
     let mut degraded = false;
     let mut stops = 0u64;
+    let mut had_state = false;
     let mut health: Option<Result<Health, String>> = None;
     let mut est_err = (0.0, 0.0, 0usize);
     let limit_s = reference.duration_s() + 120.0;
@@ -392,7 +404,7 @@ fn run_loop<U: Uav>(
                 (Some(Err(_)), Err(_)) => false,
                 _ => true,
             };
-            if changed && t_ns > 0 {
+            if changed && (had_state || h.is_ok()) {
                 let text = match &h {
                     Ok(h) => format!(
                         "Estimate(usv: {:?}, object held by tether: {})",
@@ -406,7 +418,23 @@ fn run_loop<U: Uav>(
             health = Some(h);
         }
         let report = match &estimate {
-            Ok((state, _)) => team.tick(now, state, &mut thrusters, uav.as_mut()),
+            Ok((state, _)) => {
+                had_state = true;
+                team.tick(now, state, &mut thrusters, uav.as_mut())
+            }
+            Err(why) if !had_state => {
+                // Before the first state the mission has not begun: the
+                // estimators wait for their first readings, the boat idles.
+                if now.as_secs_f64() > START_TIMEOUT_S {
+                    return Err(RunError::NoState(why.clone()));
+                }
+                if let Err(e) = thrusters.set_thrust(hal::ThrustCommand::ZERO) {
+                    tracing::error!(error = %e, "thrusters refused 0");
+                }
+                sim.world()
+                    .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
+                continue;
+            }
             Err(why) => team.stop_tick(now, why, &mut thrusters, uav.as_mut()),
         };
         let stopped = estimate.is_err();

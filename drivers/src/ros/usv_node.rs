@@ -72,6 +72,7 @@ fn run() -> Result<(), NodeError> {
     };
     let est_cfg = UsvEstimatorConfig {
         gnss_timeout_s: node::param_f64("~gnss_timeout", 1.0, 0.1, 10.0)?,
+        dead_reckoning_s: node::param_f64("~dead_reckoning", 10.0, 0.0, 60.0)?,
         imu_timeout_s: node::param_f64("~imu_timeout", 0.2, 0.02, 10.0)?,
         default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m,
         ..UsvEstimatorConfig::default()

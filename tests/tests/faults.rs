@@ -1,0 +1,130 @@
+//! The simulated loop on estimated state and under a field team's faults
+//! (issue 7). Seeded; they assert behaviour, not timing. Run in release.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
+use config::Config;
+use mission::{Fault, FaultKind, Mission, Mode};
+use runner::{fault_suite, run_fault, run_mission, RunOptions, Topic};
+
+fn circle(ideal: bool) -> runner::RunResult {
+    let mut o = RunOptions::new(Mode::Team, 0);
+    o.ideal_state = ideal;
+    run_mission(&Config::default(), &Mission::paper_circle(), &o).expect("run")
+}
+
+#[test]
+fn the_circle_on_estimated_state_is_within_10_cm_of_ground_truth() {
+    let est = circle(false);
+    let ideal = circle(true);
+    let (e, i) = (est.summary.mean_distance_m, ideal.summary.mean_distance_m);
+    assert_eq!(est.summary.state, "estimated");
+    assert!(e - i <= 0.1, "estimated {e} m vs ideal {i} m");
+    // The estimators did work: their error is measured and small, not zero.
+    let rms = est.summary.object_estimate_rms_m.expect("measured");
+    assert!(rms > 0.0 && rms < 0.2, "object estimate RMS {rms} m");
+    let rms = est.summary.usv_estimate_rms_m.expect("measured");
+    assert!(rms > 0.0 && rms < 0.5, "USV estimate RMS {rms} m");
+    assert_eq!(est.summary.stops, 0);
+    assert!(est.summary.slack_fraction < 0.05);
+}
+
+#[test]
+fn every_fault_on_the_circle_is_survived_with_its_defined_response() {
+    let cfg = Config::default();
+    let m = Mission::paper_circle();
+    let base = circle(false).summary.mean_distance_m;
+    let suite = fault_suite(40.0);
+    // Two at a time: the CI machine has two cores.
+    let reports: Vec<_> = suite
+        .chunks(2)
+        .flat_map(|pair| {
+            std::thread::scope(|s| {
+                let hs: Vec<_> = pair
+                    .iter()
+                    .map(|(f, v)| {
+                        let (cfg, m) = (&cfg, &m);
+                        s.spawn(move || {
+                            run_fault(cfg, m, *f, v.clone(), Mode::Team, 0, base).expect("run")
+                        })
+                    })
+                    .collect();
+                hs.into_iter()
+                    .map(|h| h.join().expect("no panic"))
+                    .collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    for (rep, run) in &reports {
+        assert!(rep.survived, "{rep:#?}");
+        assert!(!run.summary.nan_detected);
+        // Never a refused (NaN or out of range) thrust command.
+        assert!(
+            !run.events.iter().any(|(_, e)| e.contains("ThrustRefused")),
+            "{}: {:?}",
+            rep.fault,
+            run.events
+        );
+        assert!(
+            rep.events.iter().any(|e| e.contains("FaultStarted")),
+            "{rep:#?}"
+        );
+    }
+    let by = |name: &str| {
+        reports
+            .iter()
+            .find(|(r, _)| r.fault == name)
+            .expect("in the suite")
+    };
+    // UAV lost: the mission goes on as USV-only to its end.
+    let (rep, run) = by("uav_lost");
+    assert!(rep.response.contains("degraded to usv-only"), "{rep:#?}");
+    assert!(run.summary.degraded_to_usv_only);
+    assert!(run.events.iter().any(|(_, e)| e == "Finished"));
+    // GNSS out for 5 s: dead reckoning keeps the object within 2 m.
+    let (rep, _) = by("gnss_dropout");
+    assert!(rep.response.contains("dead reckoning"), "{rep:#?}");
+    assert!(rep.peak_distance_m <= 2.0, "{rep:#?}");
+    // IMU NaN or frozen: the heading comes from the course meanwhile.
+    for (rep, _) in reports.iter().filter(|(r, _)| r.fault == "imu_invalid") {
+        assert!(rep.response.contains("course"), "{rep:#?}");
+    }
+}
+
+#[test]
+fn faults_and_responses_are_in_the_mcap_log() {
+    let dir = std::env::temp_dir().join(format!("tether-team-faults-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("run.mcap");
+    let text = "[path]\nspeed = 1.0\nsegments = [{ line = { length = 25.0 } }]\n\
+        [[fault]]\nkind = \"gnss_dropout\"\nat_s = 12.0\nduration_s = 3.0\n";
+    let m = Mission::from_toml_str(text, "gnss.toml", "gnss").expect("mission");
+    assert_eq!(
+        m.faults,
+        vec![Fault {
+            at_s: 12.0,
+            duration_s: 3.0,
+            kind: FaultKind::GnssDropout
+        }]
+    );
+    let mut o = RunOptions::new(Mode::Team, 2);
+    o.log_path = Some(path.clone());
+    run_mission(&Config::default(), &m, &o).expect("run");
+    let bytes = std::fs::read(&path).expect("read back");
+    let mut events = Vec::new();
+    let mut estimates = 0;
+    for msg in mcap::MessageStream::new(&bytes).expect("mcap") {
+        let msg = msg.expect("valid");
+        if msg.channel.topic == Topic::Events.name() {
+            events.push(String::from_utf8_lossy(&msg.data).into_owned());
+        }
+        if msg.channel.topic == Topic::Estimate.name() {
+            estimates += 1;
+        }
+    }
+    let has = |s: &str| events.iter().any(|e| e.contains(s));
+    assert!(has("FaultStarted(gnss_dropout)"), "{events:?}");
+    assert!(has("DeadReckoning"), "{events:?}");
+    assert!(has("FaultEnded(gnss_dropout)"), "{events:?}");
+    assert!(estimates > 200, "{estimates} estimate messages");
+    let _ = std::fs::remove_dir_all(&dir);
+}
