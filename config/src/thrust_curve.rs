@@ -94,7 +94,14 @@ impl ThrustCurve {
         } else {
             0.0
         };
-        t.clamp(self.max_reverse_n, self.max_forward_n)
+        // Not `clamp`: it panics on NaN bounds, and this runs while a bad
+        // file is being checked.
+        let (lo, hi) = (self.max_reverse_n, self.max_forward_n);
+        if lo <= hi {
+            t.clamp(lo, hi)
+        } else {
+            0.0
+        }
     }
 
     /// Largest forward thrust reachable, N (at command 1, after the clamp).

@@ -56,7 +56,8 @@ fn f32_of(v: f64) -> f32 {
 
 /// SET_POSITION_TARGET_LOCAL_NED for a setpoint: position, velocity and
 /// acceleration when given (never force: PX4 rejects it), yaw when given,
-/// yaw rate ignored. `None` for a non-finite setpoint.
+/// yaw rate ignored. `None` for a non-finite setpoint, or one whose
+/// numbers do not fit MAVLink's f32.
 pub fn setpoint_message(
     sp: &UavSetpoint,
     origin: &LocalOrigin,
@@ -87,6 +88,10 @@ pub fn setpoint_message(
             0.0
         }
     };
+    let fields = [p.x, p.y, p.z, v.x, v.y, v.z, a.x, a.y, a.z, yaw];
+    if !fields.iter().all(|f| f32_of(*f).is_finite()) {
+        return None;
+    }
     Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
         SET_POSITION_TARGET_LOCAL_NED_DATA {
             time_boot_ms,

@@ -140,10 +140,13 @@ fn quaternion(q: &geometry_msgs::Quaternion) -> Result<Quaternion, ConvertError>
         finite("orientation.y", q.y)?,
         finite("orientation.z", q.z)?,
     );
-    let n = (w * w + x * x + y * y + z * z).sqrt();
-    if n < 1e-9 {
+    // Scaled by the largest component first: squares of huge values overflow.
+    let m = w.abs().max(x.abs()).max(y.abs()).max(z.abs());
+    if m < 1e-9 {
         return Err(ConvertError::ZeroQuaternion);
     }
+    let (w, x, y, z) = (w / m, x / m, y / m, z / m);
+    let n = (w * w + x * x + y * y + z * z).sqrt();
     Ok(Quaternion {
         w: w / n,
         x: x / n,
