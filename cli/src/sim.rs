@@ -157,6 +157,18 @@ fn print_summary(r: &RunResult, out: &Path) {
         ),
         _ => println!("  state                   {}", s.state),
     }
+    if s.faults_injected > 0 {
+        let rejoined = r.events.iter().any(|(_, e)| e == "Rejoined");
+        println!(
+            "  faults                  {} injected (events in run.mcap, /tether_team/events){}",
+            s.faults_injected,
+            if rejoined {
+                "; the UAV rejoined after its link came back"
+            } else {
+                ""
+            }
+        );
+    }
     if s.degraded_to_usv_only {
         println!("  the UAV was lost: the team went on as USV-only");
     }

@@ -2,7 +2,11 @@
 //! infinities, huge values), empty or ragged arrays and wrong frames: a
 //! clear error, never a panic, and whatever converts is finite. No ROS or
 //! MAVLink peer needed: these are the pure conversions at the driver edge.
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::cast_possible_truncation)]
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::cast_possible_truncation
+)]
 
 use drivers::mavlink::wire::{local_position, setpoint_message, LocalOrigin};
 use drivers::ros::convert;

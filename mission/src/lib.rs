@@ -3,7 +3,7 @@
 //!
 //! Architecture invariant: generic over the `hal` traits; never names
 //! `sim-backend` or `drivers`. The state it is given comes from whoever runs
-//! it (ground truth in simulation today; the estimators of issue 7 later).
+//! it (the estimators, or ground truth for comparison).
 
 pub mod fault;
 pub mod file;

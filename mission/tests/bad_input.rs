@@ -114,3 +114,18 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn every_shipped_mission_file_parses() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../missions");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("missions/") {
+        let p = entry.expect("entry").path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            let m = Mission::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            check(&m);
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "{n} mission files");
+}

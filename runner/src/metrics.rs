@@ -47,6 +47,8 @@ pub struct Summary {
     pub degraded_to_usv_only: bool,
     /// Times the loop stopped the boat for want of a state.
     pub stops: u64,
+    /// Faults the mission injected (each one's start and end are events).
+    pub faults_injected: u64,
     /// "estimated" (the estimators on the simulated sensors) or "ideal".
     pub state: String,
     /// RMS of estimate minus truth at the control ticks, m (estimated only).

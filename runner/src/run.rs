@@ -643,6 +643,10 @@ fn run_loop<U: Uav>(
         fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
         degraded_to_usv_only: degraded,
         stops,
+        faults_injected: events
+            .iter()
+            .filter(|(_, e)| e.starts_with("FaultStarted"))
+            .count() as u64,
         state: if opts.ideal_state {
             "ideal"
         } else {
