@@ -139,3 +139,84 @@ impl TeamEstimator {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hal::{EnuPoint, EnuVector, GeodeticPosition, GnssStatus, Quaternion};
+
+    fn ts(s: f64) -> Timestamp {
+        Timestamp::from_secs_f64(s)
+    }
+
+    fn setup() -> (TeamEstimator, LocalDatum) {
+        let datum = LocalDatum {
+            origin: GeodeticPosition {
+                latitude_deg: 45.0,
+                longitude_deg: 7.0,
+                altitude_m: 0.0,
+            },
+        };
+        let cfg = TeamEstimatorConfig::from_config(&config::Config::default());
+        (TeamEstimator::new(cfg, Some(datum)), datum)
+    }
+
+    #[test]
+    fn a_silent_tracker_leaves_the_object_within_the_tethers_reach() {
+        let (mut e, datum) = setup();
+        let reach = e.cfg.tether_length_m;
+        // Boat and object both at 1 m/s east, the object a tether behind.
+        for k in 0..=300 {
+            let t = f64::from(k) * 0.01;
+            if k % 10 == 0 {
+                let p = datum.to_geodetic(EnuPoint::new(t, 0.0, 0.0));
+                e.gnss(&GnssFix {
+                    stamp: ts(t),
+                    position: p,
+                    covariance_enu_m2: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01],
+                    status: GnssStatus::Fix,
+                });
+                // The object drifts north across the tow (a current).
+                let v = 0.5;
+                e.tracker(&ObjectFix {
+                    stamp: ts(t),
+                    position: EnuPoint::new(t - 0.9 * reach, v * t, 0.0),
+                    covariance_m2: [0.0025, 0.0, 0.0, 0.0, 0.0025, 0.0, 0.0, 0.0, 0.0025],
+                    velocity: Some(EnuVector::new(1.0, v, 0.0)),
+                    velocity_variance_m2_s2: 0.0025,
+                });
+            }
+            e.imu(&ImuSample {
+                stamp: ts(t),
+                orientation: Quaternion::from_euler(0.0, 0.0, 1e-6 * f64::from(k % 5)),
+                orientation_covariance: [0.0; 9],
+                angular_velocity_rad_s: [0.0, 0.0, 1e-6 * f64::from(k % 3)],
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration_m_s2: [0.0, 0.0, 9.81],
+                linear_acceleration_covariance: [0.0; 9],
+            });
+        }
+        // Fresh: the fixes are believed.
+        let (_, h) = e.state(ts(3.0)).expect("state");
+        assert!(!h.object_constrained);
+        // Silent for 5 s more (the IMU goes on): a constant-velocity guess
+        // drifts on north; the tether keeps it within reach of the boat.
+        for k in 301..=800 {
+            let t = f64::from(k) * 0.01;
+            e.imu(&ImuSample {
+                stamp: ts(t),
+                orientation: Quaternion::from_euler(0.0, 0.0, 1e-6 * f64::from(k % 5)),
+                orientation_covariance: [0.0; 9],
+                angular_velocity_rad_s: [0.0, 0.0, 0.0],
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration_m_s2: [0.0, 0.0, 9.81],
+                linear_acceleration_covariance: [0.0; 9],
+            });
+        }
+        let (s, h) = e.state(ts(8.0)).expect("dead reckoning, object predicted");
+        assert!(h.object_constrained && h.object_age_s > 4.9, "{h:?}");
+        let attach = s.usv.position.x + e.cfg.tether_attach_x_m;
+        let d = (s.object_position.x - attach).hypot(s.object_position.y - s.usv.position.y);
+        assert!(d <= reach + 1e-9, "{d} m from the boat, reach {reach} m");
+    }
+}
