@@ -39,6 +39,23 @@ pub struct FaultsArgs {
     out: PathBuf,
 }
 
+/// Writes `value` as JSON to `dir/name` and, with `print`, on stdout too;
+/// true when printed (the table is then left out).
+fn write_report<T: Serialize>(
+    dir: &std::path::Path,
+    name: &str,
+    value: &T,
+    print: bool,
+) -> anyhow::Result<bool> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(dir.join(name), &text)?;
+    if print {
+        println!("{text}");
+    }
+    Ok(print)
+}
+
 fn run_faults(cfg: &Config, a: &FaultsArgs) -> anyhow::Result<()> {
     let wall = std::time::Instant::now();
     let mission = Mission::paper_circle();
@@ -99,13 +116,7 @@ fn run_faults(cfg: &Config, a: &FaultsArgs) -> anyhow::Result<()> {
             }
         }
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    std::fs::write(
-        a.out.join("faults.json"),
-        serde_json::to_string_pretty(&reports)?,
-    )?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&reports)?);
+    if write_report(&a.out, "faults.json", &reports, a.json)? {
         return Ok(());
     }
     let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.1}"));
@@ -354,12 +365,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
         failed_runs: failed,
         wall_s: wall.elapsed().as_secs_f64(),
     };
-    std::fs::write(
-        a.out.join("report.json"),
-        serde_json::to_string_pretty(&report)?,
-    )?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    if write_report(&a.out, "report.json", &report, a.json)? {
         return Ok(());
     }
     let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"));

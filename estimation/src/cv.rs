@@ -102,6 +102,24 @@ impl CvFilter {
         self.outliers_in_row = 0;
     }
 
+    /// A fix outside the gate: counted, and the covariance inflated; after
+    /// a run of them the filter restarts on the fix (`restart`).
+    fn outlier(&mut self, restart: impl FnOnce(&mut Self)) -> Update {
+        self.rejected += 1;
+        self.outliers_in_row += 1;
+        if self.outliers_in_row >= RESET_AFTER {
+            tracing::warn!(
+                outliers = self.outliers_in_row,
+                "fixes keep disagreeing with the filter: restarting on them"
+            );
+            restart(self);
+            self.outliers_in_row = 0;
+            return Update::Reset;
+        }
+        self.p *= INFLATE;
+        Update::Rejected
+    }
+
     /// Restarts the filter on a state from elsewhere (dead reckoning through
     /// a sensor gap), with isotropic variances.
     pub fn reseed(
@@ -170,21 +188,11 @@ impl CvFilter {
         };
         let d2 = (y.transpose() * s_inv * y)[(0, 0)];
         if d2.is_nan() || d2 > GATE_CHI2_PV {
-            self.rejected += 1;
-            self.outliers_in_row += 1;
-            if self.outliers_in_row >= RESET_AFTER {
-                tracing::warn!(
-                    outliers = self.outliers_in_row,
-                    "fixes keep disagreeing with the filter: restarting on them"
-                );
-                self.x = z;
-                self.p = r;
-                self.t = Some(stamp);
-                self.outliers_in_row = 0;
-                return Update::Reset;
-            }
-            self.p *= INFLATE;
-            return Update::Rejected;
+            return self.outlier(|f| {
+                f.x = z;
+                f.p = r;
+                f.t = Some(stamp);
+            });
         }
         let k = p * s_inv;
         self.x = x + k * y;
@@ -220,18 +228,7 @@ impl CvFilter {
         };
         let d2 = (y.transpose() * s_inv * y)[(0, 0)];
         if d2.is_nan() || d2 > GATE_CHI2 {
-            self.rejected += 1;
-            self.outliers_in_row += 1;
-            if self.outliers_in_row >= RESET_AFTER {
-                tracing::warn!(
-                    outliers = self.outliers_in_row,
-                    "position fixes keep disagreeing with the filter: restarting on them"
-                );
-                self.reset(stamp, z, r, true);
-                return Update::Reset;
-            }
-            self.p *= INFLATE;
-            return Update::Rejected;
+            return self.outlier(|f| f.reset(stamp, z, r, true));
         }
         let k = p * h.transpose() * s_inv;
         self.x = x + k * y;

@@ -184,6 +184,20 @@ impl Commander {
                 }
             }
         }
+        let reference = self.reference.at(t);
+        self.report(t, reference, false, None, events, TeamState::default())
+    }
+
+    /// The tick's report; says `Finished` once, at the end of the path.
+    fn report(
+        &mut self,
+        t: f64,
+        reference: ReferenceSample,
+        mpc_ran: bool,
+        uav_setpoint: Option<UavSetpoint>,
+        mut events: Vec<Event>,
+        state: TeamState,
+    ) -> CommanderReport {
         let done = t >= self.reference.duration_s();
         if done && !self.finished {
             self.finished = true;
@@ -191,13 +205,13 @@ impl Commander {
         }
         CommanderReport {
             mission_time_s: t,
-            reference: self.reference.at(t),
-            mpc_ran: false,
-            uav_setpoint: None,
+            reference,
+            mpc_ran,
+            uav_setpoint,
             mode: self.mode,
             events,
             done,
-            state: TeamState::default(),
+            state,
         }
     }
 
@@ -422,21 +436,7 @@ impl Commander {
             }
         }
 
-        let done = t >= self.reference.duration_s();
-        if done && !self.finished {
-            self.finished = true;
-            events.push(Event::Finished);
-        }
-        CommanderReport {
-            mission_time_s: t,
-            reference,
-            mpc_ran,
-            uav_setpoint,
-            mode: self.mode,
-            events,
-            done,
-            state: st,
-        }
+        self.report(t, reference, mpc_ran, uav_setpoint, events, st)
     }
 
     /// The plan's UAV point for now: position, velocity and acceleration.
