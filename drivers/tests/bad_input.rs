@@ -131,6 +131,17 @@ proptest! {
     }
 
     #[test]
+    fn object_velocity(h in header(), v in vec3()) {
+        let m = geometry_msgs::TwistStamped {
+            header: h,
+            twist: geometry_msgs::Twist { linear: v, angular: geometry_msgs::Vector3::default() },
+        };
+        if let Ok((_, v)) = convert::object_velocity(&m, "map", t0()) {
+            prop_assert!(v.is_finite() && v.norm() <= 50.0);
+        }
+    }
+
+    #[test]
     fn usv_path(h in header(), poses in prop::collection::vec(pose_stamped(), 0..30)) {
         let m = nav_msgs::Path { header: h, poses };
         if let Ok(track) = convert::track(&m, "map") {

@@ -31,6 +31,10 @@ fn message_md5_sums_match_rosmsg() {
             "geometry_msgs/PoseStamped",
             msgs::geometry_msgs::PoseStamped::md5sum(),
         ),
+        (
+            "geometry_msgs/TwistStamped",
+            msgs::geometry_msgs::TwistStamped::md5sum(),
+        ),
         ("nav_msgs/Path", msgs::nav_msgs::Path::md5sum()),
         ("nav_msgs/Odometry", msgs::nav_msgs::Odometry::md5sum()),
         (

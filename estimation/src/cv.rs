@@ -53,6 +53,13 @@ impl CvFilter {
         }
     }
 
+    /// Changes the acceleration noise for the predictions from now on.
+    pub fn set_accel_noise(&mut self, accel_noise_m2_s3: f64) {
+        if accel_noise_m2_s3.is_finite() && accel_noise_m2_s3 > 0.0 {
+            self.q = accel_noise_m2_s3;
+        }
+    }
+
     pub fn is_started(&self) -> bool {
         self.t.is_some()
     }

@@ -7,6 +7,9 @@ use crate::cv::{CvFilter, Update};
 #[derive(Debug, Clone)]
 pub struct ObjectEstimator {
     filter: CvFilter,
+    /// Acceleration noise with position-only fixes, and with velocity too.
+    q_position_only: f64,
+    q_with_velocity: f64,
     z_m: f64,
     default_std_m: f64,
     pub refused: u64,
@@ -17,10 +20,20 @@ impl ObjectEstimator {
     pub fn new(accel_noise_m2_s3: f64, default_std_m: f64) -> Self {
         ObjectEstimator {
             filter: CvFilter::new(accel_noise_m2_s3, 1.0),
+            q_position_only: accel_noise_m2_s3,
+            q_with_velocity: accel_noise_m2_s3,
             z_m: 0.0,
             default_std_m,
             refused: 0,
         }
+    }
+
+    /// A different acceleration noise for fixes that carry velocity: a
+    /// measured velocity lets the filter follow the object's real jerks
+    /// without passing on the position noise.
+    pub fn with_velocity_accel_noise(mut self, accel_noise_m2_s3: f64) -> Self {
+        self.q_with_velocity = accel_noise_m2_s3;
+        self
     }
 
     pub fn fix(&mut self, f: &ObjectFix) -> bool {
@@ -35,16 +48,21 @@ impl ObjectEstimator {
         let ok = f.position.is_finite()
             && matches!(
                 match f.velocity.filter(|_| f.velocity_variance_m2_s2 > 0.0) {
-                    Some(v) => self.filter.update_with_velocity(
-                        f.stamp,
-                        [f.position.x, f.position.y],
-                        cov,
-                        [v.x, v.y],
-                        f.velocity_variance_m2_s2,
-                    ),
-                    None => self
-                        .filter
-                        .update(f.stamp, [f.position.x, f.position.y], cov),
+                    Some(v) => {
+                        self.filter.set_accel_noise(self.q_with_velocity);
+                        self.filter.update_with_velocity(
+                            f.stamp,
+                            [f.position.x, f.position.y],
+                            cov,
+                            [v.x, v.y],
+                            f.velocity_variance_m2_s2,
+                        )
+                    }
+                    None => {
+                        self.filter.set_accel_noise(self.q_position_only);
+                        self.filter
+                            .update(f.stamp, [f.position.x, f.position.y], cov)
+                    }
                 },
                 Update::Accepted | Update::Reset
             );

@@ -31,6 +31,10 @@ pub struct UsvEstimatorConfig {
     pub imu_timeout_s: f64,
     /// Below this speed the course says nothing of the heading, m/s.
     pub course_min_speed_m_s: f64,
+    /// This many bit-identical IMU readings in a row mean a frozen sensor
+    /// (a live one always has noise); 0 turns the check off (a noise-free
+    /// simulated IMU at rest repeats itself legitimately).
+    pub imu_frozen_after: u32,
 }
 
 impl Default for UsvEstimatorConfig {
@@ -42,6 +46,7 @@ impl Default for UsvEstimatorConfig {
             dead_reckoning_s: 10.0,
             imu_timeout_s: 0.2,
             course_min_speed_m_s: 0.3,
+            imu_frozen_after: 20,
         }
     }
 }
@@ -69,8 +74,6 @@ pub enum UsvSource {
     CourseHeading,
 }
 
-/// Readings before a repeated IMU value counts as frozen.
-const FROZEN_AFTER: u32 = 5;
 /// Speed uncertainty while dead reckoning, m/s (grows the position variance).
 const DR_SPEED_STD_M_S: f64 = 0.1;
 
@@ -183,17 +186,21 @@ impl UsvEstimator {
         let q = s.orientation;
         let w = s.angular_velocity_rad_s;
         let raw = [q.w, q.x, q.y, q.z, w[0], w[1], w[2]];
-        if self.last_raw == Some(raw) {
+        let frozen_after = self.cfg.imu_frozen_after;
+        if self.last_raw == Some(raw) && frozen_after > 0 {
             self.repeats += 1;
-            if self.repeats == FROZEN_AFTER {
-                tracing::warn!("IMU frozen (identical readings): ignoring it");
+            if self.repeats == frozen_after {
+                tracing::warn!(
+                    repeats = frozen_after,
+                    "IMU frozen (identical readings): ignoring it"
+                );
             }
-            if self.repeats >= FROZEN_AFTER {
+            if self.repeats >= frozen_after {
                 self.refused += 1;
                 return false;
             }
         } else {
-            if self.repeats >= FROZEN_AFTER {
+            if frozen_after > 0 && self.repeats >= frozen_after {
                 tracing::info!("IMU alive again");
             }
             self.repeats = 0;
@@ -420,7 +427,7 @@ mod tests {
                 ..frozen
             });
         }
-        assert!(e.refused >= refused + 40, "frozen samples refused");
+        assert!(e.refused >= refused + 25, "frozen samples refused");
         assert_eq!(e.source(ts(10.5)), Ok(UsvSource::CourseHeading));
         let s = e.state(ts(10.5)).expect("course heading");
         assert!(

@@ -2,7 +2,7 @@
 //! whole ROS system runs closed loop on one machine without Gazebo.
 //!
 //! Out: GNSS (NavSatFix), IMU, the object's tracker fix (PointStamped in ENU
-//! and NavSatFix), ground truth under `tether_team/sim/truth/`. In: VRX thrust
+//! and NavSatFix) and velocity (TwistStamped), ground truth under `tether_team/sim/truth/`. In: VRX thrust
 //! commands. The world's clock is the wall clock (no /clock): stamps are
 //! ROS time at start plus simulated time.
 
@@ -13,7 +13,9 @@ use estimation::LocalDatum;
 use hal::{Clock as _, Gnss as _, Imu as _, ObjectTracker as _, Timestamp};
 use mission::{Mission, Mode};
 
-use drivers::ros::commander_node::{OBJECT_FIX_TOPIC, OBJECT_POSITION_TOPIC};
+use drivers::ros::commander_node::{
+    OBJECT_FIX_TOPIC, OBJECT_POSITION_TOPIC, OBJECT_VELOCITY_TOPIC,
+};
 use drivers::ros::convert::{self, Odom};
 use drivers::ros::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs};
 use drivers::ros::node::{self, ros_err, NodeError, RosClock};
@@ -90,6 +92,8 @@ fn run() -> Result<(), NodeError> {
         .map_err(ros_err)?;
     let obj_fix_pub =
         rosrust::publish::<sensor_msgs::NavSatFix>(OBJECT_FIX_TOPIC, 10).map_err(ros_err)?;
+    let obj_vel_pub = rosrust::publish::<geometry_msgs::TwistStamped>(OBJECT_VELOCITY_TOPIC, 10)
+        .map_err(ros_err)?;
     let truth_obj =
         rosrust::publish::<geometry_msgs::PointStamped>(TRUTH_OBJECT_TOPIC, 10).map_err(ros_err)?;
     let truth_usv = rosrust::publish::<nav_msgs::Odometry>(TRUTH_USV_TOPIC, 10).map_err(ros_err)?;
@@ -126,6 +130,10 @@ fn run() -> Result<(), NodeError> {
         }
         while let Ok(Some(f)) = tracker.poll_fix() {
             let stamp = at(f.stamp);
+            // The velocity first: the commander pairs it with the next fix.
+            if let Some(v) = f.velocity {
+                let _ = obj_vel_pub.send(convert::twist_stamped(stamp, v, &world_frame));
+            }
             let _ = obj_pub.send(convert::point_stamped(stamp, f.position, &world_frame));
             let g = hal::GnssFix {
                 stamp,

@@ -20,6 +20,30 @@ use super::usv_node::{Rejects, ODOM_TOPIC, REFERENCE_TOPIC, THRUST_PLAN_TOPIC};
 
 pub const OBJECT_POSITION_TOPIC: &str = "tether_team/object/position";
 pub const OBJECT_FIX_TOPIC: &str = "tether_team/object/fix";
+/// The object's velocity (TwistStamped, world ENU), as a GNSS receiver's
+/// Doppler; paired with the fix nearest in time.
+pub const OBJECT_VELOCITY_TOPIC: &str = "tether_team/object/velocity";
+
+/// A velocity pairs with a fix at most this far apart in time.
+const VELOCITY_PAIRING: Duration = Duration::from_millis(250);
+
+type LatestVelocity = Arc<Mutex<Option<(Timestamp, hal::EnuVector)>>>;
+
+/// `f` with the latest velocity when that is close enough in time.
+fn with_velocity(mut f: hal::ObjectFix, latest: &LatestVelocity, var_m2_s2: f64) -> hal::ObjectFix {
+    if let Some((t, v)) = *node::lock(latest) {
+        let apart = if t > f.stamp {
+            t.saturating_since(f.stamp)
+        } else {
+            f.stamp.saturating_since(t)
+        };
+        if apart <= VELOCITY_PAIRING {
+            f.velocity = Some(v);
+            f.velocity_variance_m2_s2 = var_m2_s2;
+        }
+    }
+    f
+}
 pub const OBJECT_REFERENCE_TOPIC: &str = "tether_team/object/reference";
 pub const DISTANCE_TOPIC: &str = "tether_team/tracking/distance";
 pub const MARKERS_TOPIC: &str = "tether_team/markers";
@@ -137,14 +161,43 @@ fn run() -> Result<(), NodeError> {
         )
         .map_err(ros_err)?
     };
+    let latest_velocity: LatestVelocity = Arc::new(Mutex::new(None));
+    let v_std = node::param_f64(
+        "~object_velocity_std",
+        cfg.sensors.tracker.velocity_std_m_s.max(0.01),
+        1e-3,
+        10.0,
+    )?;
+    let v_var = v_std * v_std;
+    let _velocity_sub = {
+        let (latest, rejects, wf) = (
+            latest_velocity.clone(),
+            rejects.clone(),
+            world_frame.clone(),
+        );
+        rosrust::subscribe(
+            OBJECT_VELOCITY_TOPIC,
+            10,
+            move |m: geometry_msgs::TwistStamped| match convert::object_velocity(
+                &m,
+                &wf,
+                RosClock.now(),
+            ) {
+                Ok(v) => *node::lock(&latest) = Some(v),
+                Err(e) => rejects.note(OBJECT_VELOCITY_TOPIC, &e),
+            },
+        )
+        .map_err(ros_err)?
+    };
     let _point_sub = {
         let (inbox, rejects, wf) = (inbox.clone(), rejects.clone(), world_frame.clone());
+        let latest = latest_velocity.clone();
         rosrust::subscribe(
             OBJECT_POSITION_TOPIC,
             10,
             move |m: geometry_msgs::PointStamped| match convert::object_fix(&m, &wf, RosClock.now())
             {
-                Ok(f) => inbox.push_object(f),
+                Ok(f) => inbox.push_object(with_velocity(f, &latest, v_var)),
                 Err(e) => rejects.note(OBJECT_POSITION_TOPIC, &e),
             },
         )
@@ -155,6 +208,7 @@ fn run() -> Result<(), NodeError> {
         Arc::new(Mutex::new(node::datum()?.and_then(LocalDatum::new)));
     let _fix_sub = {
         let (inbox, rejects, datum) = (inbox.clone(), rejects.clone(), datum.clone());
+        let latest = latest_velocity.clone();
         rosrust::subscribe(OBJECT_FIX_TOPIC, 10, move |m: sensor_msgs::NavSatFix| {
             let f = match convert::gnss_fix(&m, RosClock.now()) {
                 Ok(f) => f,
@@ -171,13 +225,17 @@ fn run() -> Result<(), NodeError> {
                 );
             };
             match d.to_enu(&f.position) {
-                Some(p) => inbox.push_object(hal::ObjectFix {
-                    stamp: f.stamp,
-                    position: p,
-                    covariance_m2: f.covariance_enu_m2,
-                    velocity: None,
-                    velocity_variance_m2_s2: 0.0,
-                }),
+                Some(p) => inbox.push_object(with_velocity(
+                    hal::ObjectFix {
+                        stamp: f.stamp,
+                        position: p,
+                        covariance_m2: f.covariance_enu_m2,
+                        velocity: None,
+                        velocity_variance_m2_s2: 0.0,
+                    },
+                    &latest,
+                    v_var,
+                )),
                 None => rejects.note(OBJECT_FIX_TOPIC, &"not a valid position"),
             }
         })
@@ -225,10 +283,15 @@ fn run() -> Result<(), NodeError> {
 
     let clock = RosClock;
     let mut tracker = inbox.tracker();
-    // Acceleration noise of the towed object, m^2/s^3: low, it is heavy and
-    // pulled smoothly; higher follows hits faster but passes more noise.
+    // Acceleration noise of the towed object, m^2/s^3. Position-only fixes:
+    // low, it is heavy and pulled smoothly (measured through ROS, usv-only,
+    // line: 0.01 -> 0.008 m, 0.05 -> 0.22 m). With a velocity: higher, so
+    // the gate passes the object's real jerks (in-process, team, circle:
+    // 0.01 -> 0.56 m, 0.1-1.0 -> 0.28 m).
     let q = node::param_f64("~object_accel_noise", 0.01, 1e-5, 10.0)?;
-    let mut object = ObjectEstimator::new(q, cfg.sensors.tracker.position_std_m.max(0.01));
+    let q_v = node::param_f64("~object_accel_noise_with_velocity", 0.3, 1e-5, 10.0)?;
+    let mut object = ObjectEstimator::new(q, cfg.sensors.tracker.position_std_m.max(0.01))
+        .with_velocity_accel_noise(q_v);
     let mut commander: Option<Commander> = None;
     let mut last_marker = Timestamp::ZERO;
     let path_line = path_points(&reference);

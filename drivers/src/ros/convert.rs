@@ -3,7 +3,8 @@
 //! [`ConvertError`], never a panic.
 
 use hal::{
-    EnuPoint, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion, Timestamp,
+    EnuPoint, EnuVector, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion,
+    Timestamp,
 };
 
 use super::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs, trajectory_msgs};
@@ -272,6 +273,44 @@ pub fn object_fix(
         velocity: None,
         velocity_variance_m2_s2: 0.0,
     })
+}
+
+/// geometry_msgs/TwistStamped in the world ENU frame (a GNSS receiver's
+/// Doppler velocity, as nmea_navsat_driver's `vel`) -> stamp and velocity.
+pub fn object_velocity(
+    m: &geometry_msgs::TwistStamped,
+    world_frame: &str,
+    received: Timestamp,
+) -> Result<(Timestamp, EnuVector), ConvertError> {
+    check_frame(&m.header, world_frame)?;
+    let v = &m.twist.linear;
+    let v = EnuVector::new(
+        finite("twist.linear.x", v.x)?,
+        finite("twist.linear.y", v.y)?,
+        finite("twist.linear.z", v.z)?,
+    );
+    if v.norm() > 50.0 {
+        return Err(ConvertError::OutOfRange {
+            field: "twist.linear",
+            value: v.norm(),
+            allowed: "a speed up to 50 m/s",
+        });
+    }
+    Ok((stamp_or(&m.header, received), v))
+}
+
+pub fn twist_stamped(t: Timestamp, v: EnuVector, frame: &str) -> geometry_msgs::TwistStamped {
+    geometry_msgs::TwistStamped {
+        header: header(t, frame),
+        twist: geometry_msgs::Twist {
+            linear: geometry_msgs::Vector3 {
+                x: v.x,
+                y: v.y,
+                z: v.z,
+            },
+            angular: geometry_msgs::Vector3::default(),
+        },
+    }
 }
 
 /// The USV as nav_msgs/Odometry reports it: pose in the world frame, twist

@@ -17,6 +17,7 @@ rosrust::rosmsg_include!(
     geometry_msgs / PoseWithCovariance,
     geometry_msgs / Quaternion,
     geometry_msgs / Twist,
+    geometry_msgs / TwistStamped,
     geometry_msgs / TwistWithCovariance,
     geometry_msgs / Vector3,
     nav_msgs / Path,

@@ -62,6 +62,8 @@ while time.time() < end:
         m.header.stamp = rospy.Time.now()
         m.header.frame_id = "wamv/imu_wamv_link"
         m.orientation.w = 1.0  # heading east
+        # A live gyro is never exactly still (a frozen IMU repeats itself).
+        m.angular_velocity.z = 1e-5 * ((k % 5) - 2)
         m.orientation_covariance = [1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4]
         m.linear_acceleration.z = 9.81
         imu.publish(m)
