@@ -265,6 +265,49 @@ fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
 }
 
 #[test]
+fn offboard_lost_with_the_link_can_be_taken_back() {
+    let port = free_udp_port();
+    let peer = Peer::start(
+        &format!("udpin:127.0.0.1:{port}"),
+        14.0,
+        &["--silent-at", "5.0", "--silent-for", "2.5"],
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    assert!(fly(&mut uav, 3.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    // Stream on into the silence: the link is lost, setpoints refused.
+    let t = Instant::now();
+    let lost = loop {
+        std::thread::sleep(Duration::from_millis(50));
+        if let Err(e) = uav.send_setpoint(&setpoint()) {
+            break e;
+        }
+        assert!(t.elapsed() < Duration::from_secs(5), "the link never went");
+    };
+    assert_eq!(hal::Error::kind(&lost), hal::ErrorKind::LinkLost, "{lost}");
+    // Back: PX4 held meanwhile (its own failsafe), which is no release.
+    let t = Instant::now();
+    let back = loop {
+        match uav.state() {
+            Ok(s) => break s,
+            Err(e) if t.elapsed() < Duration::from_secs(6) => {
+                assert_eq!(hal::Error::kind(&e), hal::ErrorKind::LinkLost, "{e}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => panic!("the link did not come back: {e}"),
+        }
+    };
+    assert_eq!(back.mode, UavMode::Hold);
+    // And OFFBOARD can be asked for again.
+    assert!(fly(&mut uav, 3.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    let out = peer.result();
+    assert!(out["offboard_accepted"].as_u64().unwrap_or(0) >= 2, "{out}");
+}
+
+#[test]
 fn battery_under_threshold_releases_the_vehicle() {
     let port = free_udp_port();
     let _peer = Peer::start(

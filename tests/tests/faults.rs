@@ -78,6 +78,8 @@ fn every_fault_on_the_circle_is_survived_with_its_defined_response() {
     // UAV lost: the mission goes on as USV-only to its end.
     let (rep, run) = by("uav_lost");
     assert!(rep.response.contains("degraded to usv-only"), "{rep:#?}");
+    // Its link came back after 10 s: the UAV is flown again.
+    assert!(rep.response.contains("rejoined"), "{rep:#?}");
     assert!(run.summary.degraded_to_usv_only);
     assert!(run.events.iter().any(|(_, e)| e == "Finished"));
     // GNSS out for 5 s: dead reckoning keeps the object within 2 m.

@@ -545,6 +545,7 @@ impl Io {
         }
         match m {
             MavMessage::HEARTBEAT(hb) if is_fc => {
+                let gap_s = v.last_heartbeat.map(|t| t.elapsed().as_secs_f64());
                 v.last_heartbeat = Some(Instant::now());
                 let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
                 v.custom_mode = hb.custom_mode;
@@ -556,11 +557,21 @@ impl Io {
                     v.offboard_confirmed = true;
                     tracing::info!(armed = v.armed, "flight controller in OFFBOARD");
                 }
-                if v.offboard_confirmed
+                let left = v.offboard_confirmed
                     && !now_offboard
                     && !v.left_offboard_on_request
-                    && v.released.is_none()
-                {
+                    && v.released.is_none();
+                if left && gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s) {
+                    // Out of OFFBOARD across a silence: we could not stream,
+                    // so PX4's own setpoint-loss failsafe (COM_OF_LOSS_T)
+                    // did it. Not a pilot: the vehicle may be taken back.
+                    tracing::warn!(
+                        gap_s,
+                        custom_mode = hb.custom_mode,
+                        "OFFBOARD ended during a link loss (the vehicle's failsafe)"
+                    );
+                    v.offboard_confirmed = false;
+                } else if left {
                     let why = format!(
                         "left OFFBOARD without our request (custom_mode {:#x})",
                         hb.custom_mode

@@ -5,7 +5,10 @@ PX4, refuses OFFBOARD unless setpoints have streamed for the last second.
 Prints one JSON line when done.
 
 usage: px4_vehicle.py URL DURATION_S [--key HEX] [--require-signing]
-       [--silent-at S] [--posctl-at S] [--battery PCT]
+       [--silent-at S [--silent-for S]] [--posctl-at S] [--battery PCT]
+
+Like PX4 (COM_OF_LOSS_T 1 s), OFFBOARD without a setpoint for 1 s falls back
+to AUTO_LOITER (hold).
 """
 import argparse
 import json
@@ -22,6 +25,7 @@ p.add_argument("duration", type=float)
 p.add_argument("--key")
 p.add_argument("--require-signing", action="store_true")
 p.add_argument("--silent-at", type=float, default=None, help="stop all output (heartbeat loss)")
+p.add_argument("--silent-for", type=float, default=None, help="how long the silence lasts (default: to the end)")
 p.add_argument("--posctl-at", type=float, default=None, help="pilot switches to POSCTL")
 p.add_argument("--battery", type=int, default=90)
 a = p.parse_args()
@@ -43,6 +47,7 @@ if a.key:
 
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16
+LOITER = (4 << 16) | (3 << 24)
 mode = POSCTL
 armed = False
 pos = [0.0, 0.0, -2.0]
@@ -52,6 +57,7 @@ setpoint_times = []
 offboard_times = []
 last_sp = None
 denied = 0
+offboard_accepted = 0
 accepted_at = None
 heartbeats_from_gcs = 0
 t0 = time.time()
@@ -62,7 +68,10 @@ last_step = t0
 while time.time() - t0 < a.duration:
     now = time.time()
     t = now - t0
-    silent = a.silent_at is not None and t >= a.silent_at
+    silent = a.silent_at is not None and t >= a.silent_at and (
+        a.silent_for is None or t < a.silent_at + a.silent_for)
+    if mode == OFFBOARD and setpoint_times and now - setpoint_times[-1] > 1.0:
+        mode = LOITER
     if a.posctl_at is not None and t >= a.posctl_at and mode == OFFBOARD:
         mode = POSCTL
     msg = m.recv_match(blocking=True, timeout=0.005)
@@ -89,6 +98,7 @@ while time.time() - t0 < a.duration:
                     if streamed:
                         mode, result = OFFBOARD, mav.MAV_RESULT_ACCEPTED
                         accepted_at = accepted_at or t
+                        offboard_accepted += 1
                     else:
                         result = mav.MAV_RESULT_DENIED
                         denied += 1
@@ -127,6 +137,7 @@ print(json.dumps({
     "offboard_rate_hz": rate,
     "offboard_accepted_at_s": accepted_at,
     "offboard_denied": denied,
+    "offboard_accepted": offboard_accepted,
     "armed": armed,
     "mode": mode,
     "last_setpoint": last_sp,
