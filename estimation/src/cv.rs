@@ -36,6 +36,9 @@ pub struct CvFilter {
     q: f64,
     /// Velocity variance when (re)started, (m/s)^2.
     v0_var: f64,
+    /// A measured acceleration (ENU, m/s^2) held over the predictions, with
+    /// the noise (m^2/s^3) for what it misses: see [`CvFilter::set_accel_input`].
+    input: Option<([f64; 2], f64)>,
     outliers_in_row: u32,
     pub rejected: u64,
 }
@@ -48,6 +51,7 @@ impl CvFilter {
             t: None,
             q: accel_noise_m2_s3.max(1e-9),
             v0_var: initial_speed_std_m_s.powi(2).max(1e-9),
+            input: None,
             outliers_in_row: 0,
             rejected: 0,
         }
@@ -58,6 +62,13 @@ impl CvFilter {
         if accel_noise_m2_s3.is_finite() && accel_noise_m2_s3 > 0.0 {
             self.q = accel_noise_m2_s3;
         }
+    }
+
+    /// Predicts with a measured acceleration from now on (an IMU's, in ENU),
+    /// its noise `accel_noise_m2_s3` replacing the white-acceleration model's;
+    /// `None` goes back to constant velocity.
+    pub fn set_accel_input(&mut self, input: Option<([f64; 2], f64)>) {
+        self.input = input.filter(|(a, q)| a.iter().all(|v| v.is_finite()) && *q > 0.0);
     }
 
     pub fn is_started(&self) -> bool {
@@ -74,7 +85,7 @@ impl CvFilter {
         f[(0, 2)] = dt;
         f[(1, 3)] = dt;
         let (d2, d3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
-        let q = self.q;
+        let q = self.input.map_or(self.q, |(_, q)| q);
         let mut qm = Matrix4::zeros();
         for i in 0..2 {
             qm[(i, i)] = d3 * q;
@@ -82,7 +93,14 @@ impl CvFilter {
             qm[(i + 2, i)] = d2 * q;
             qm[(i + 2, i + 2)] = dt * q;
         }
-        (f * self.x, f * self.p * f.transpose() + qm)
+        let mut x = f * self.x;
+        if let Some((a, _)) = self.input {
+            x[0] += d2 * a[0];
+            x[1] += d2 * a[1];
+            x[2] += dt * a[0];
+            x[3] += dt * a[1];
+        }
+        (x, f * self.p * f.transpose() + qm)
     }
 
     /// Position (x, y) and velocity (vx, vy) predicted to `now`, with the

@@ -1,6 +1,8 @@
 //! The USV's position, velocity, heading and yaw rate from GNSS and IMU.
 //!
-//! Position and velocity: [`CvFilter`] on the fixes in the local ENU frame.
+//! Position and velocity: [`CvFilter`] on the fixes in the local ENU frame,
+//! optionally predicting between them with the IMU's acceleration (turned to
+//! ENU by its orientation, gravity removed).
 //! Heading and yaw rate: the IMU's orientation and gyro (an AHRS already fuses
 //! them on any marine IMU). Surge and sway are the velocity in the body axes.
 //!
@@ -35,6 +37,11 @@ pub struct UsvEstimatorConfig {
     /// (a live one always has noise); 0 turns the check off (a noise-free
     /// simulated IMU at rest repeats itself legitimately).
     pub imu_frozen_after: u32,
+    /// IMU-aided prediction: between fixes the filter integrates the IMU's
+    /// acceleration (turned to ENU by its orientation, gravity removed),
+    /// with this noise, m^2/s^3, for what it misses; 0 predicts at constant
+    /// velocity with `accel_noise_m2_s3` instead.
+    pub imu_accel_noise_m2_s3: f64,
 }
 
 impl Default for UsvEstimatorConfig {
@@ -47,6 +54,12 @@ impl Default for UsvEstimatorConfig {
             imu_timeout_s: 0.2,
             course_min_speed_m_s: 0.3,
             imu_frozen_after: 20,
+            // Off by default. Measured on the paper's circle (sim IMU 15 Hz,
+            // 0.02 m/s^2, 0.01 rad), 0 against 0.003: the USV's RMS error
+            // 0.17 -> 0.11 m, but the team's mean distance over seeds 0-3
+            // 0.273 -> 0.278 m, and seed 1's slack 2 % -> 12 %: the loop is
+            // that close to its edge (see issue 4's notes).
+            imu_accel_noise_m2_s3: 0.0,
         }
     }
 }
@@ -210,6 +223,13 @@ impl UsvEstimator {
         self.yaw_rate_rad_s = r;
         self.imu_stamp = Some(s.stamp);
         self.dead_reckon(s.stamp);
+        if self.cfg.imu_accel_noise_m2_s3 > 0.0 {
+            let a = s.orientation.rotate(s.linear_acceleration_m_s2);
+            // Horizontal only; beyond 2 g it is a knock, not the boat.
+            let input =
+                (a[0].hypot(a[1]) < 20.0).then_some(([a[0], a[1]], self.cfg.imu_accel_noise_m2_s3));
+            self.filter.set_accel_input(input);
+        }
         true
     }
 
@@ -409,6 +429,39 @@ mod tests {
             e.imu(&imu(15.0 + f64::from(k) * 0.01, yaw, 0.0));
         }
         assert!(matches!(e.state(ts(27.0)), Err(NotReady::StaleGnss { .. })));
+    }
+
+    #[test]
+    fn the_imus_acceleration_carries_the_velocity_between_fixes() {
+        // From rest, 0.5 m/s^2 east for 4 s: fixes at 2 Hz, the IMU at 100 Hz.
+        let run = |aided: f64| {
+            let cfg = UsvEstimatorConfig {
+                imu_accel_noise_m2_s3: aided,
+                ..UsvEstimatorConfig::default()
+            };
+            let mut e = UsvEstimator::new(cfg, Some(datum()));
+            for k in 0..=400 {
+                let t = f64::from(k) * 0.01;
+                if k % 50 == 0 {
+                    e.gnss(&fix(t, 0.25 * t * t, 0.0));
+                }
+                let mut s = imu(t, 1e-6 * f64::from(k % 7), 0.0);
+                s.linear_acceleration_m_s2 = [0.5, 0.0, 9.81];
+                e.imu(&s);
+            }
+            let s = e.state(ts(4.0)).expect("state");
+            ((s.surge_m_s - 2.0).abs(), (s.position.x - 4.0).abs())
+        };
+        let (v_aided, p_aided) = run(0.003);
+        let (v_cv, _) = run(0.0);
+        assert!(
+            v_aided < 0.05 && p_aided < 0.05,
+            "aided: {v_aided} m/s, {p_aided} m"
+        );
+        assert!(
+            v_cv > 3.0 * v_aided,
+            "constant velocity lags: {v_cv} vs {v_aided} m/s"
+        );
     }
 
     #[test]

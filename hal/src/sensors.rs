@@ -81,6 +81,22 @@ impl Quaternion {
         siny.atan2(cosy)
     }
 
+    /// `v` (body FLU) in the world frame (ENU).
+    pub fn rotate(&self, v: [f64; 3]) -> [f64; 3] {
+        let (w, x, y, z) = (self.w, self.x, self.y, self.z);
+        // v + 2 q_v x (q_v x v + w v)
+        let t = [
+            y * v[2] - z * v[1] + w * v[0],
+            z * v[0] - x * v[2] + w * v[1],
+            x * v[1] - y * v[0] + w * v[2],
+        ];
+        [
+            v[0] + 2.0 * (y * t[2] - z * t[1]),
+            v[1] + 2.0 * (z * t[0] - x * t[2]),
+            v[2] + 2.0 * (x * t[1] - y * t[0]),
+        ]
+    }
+
     pub fn is_finite(&self) -> bool {
         self.w.is_finite() && self.x.is_finite() && self.y.is_finite() && self.z.is_finite()
     }
@@ -158,6 +174,21 @@ mod tests {
             let q = Quaternion::from_euler(0.0, 0.0, yaw);
             assert!((q.yaw_rad() - yaw).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn rotation_takes_body_forward_to_the_heading_and_levels_a_pitch() {
+        let q = Quaternion::from_euler(0.0, 0.0, core::f64::consts::FRAC_PI_2);
+        let v = q.rotate([1.0, 0.0, 0.0]);
+        assert!(v[0].abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12, "{v:?}");
+        // Nose down 0.1 rad (pitch +0.1 in FLU): gravity's reading rotates back to up.
+        let q = Quaternion::from_euler(0.0, 0.1, 0.0);
+        let g_body = [-9.81 * 0.1f64.sin(), 0.0, 9.81 * 0.1f64.cos()];
+        let w = q.rotate(g_body);
+        assert!(
+            w[0].abs() < 1e-9 && w[1].abs() < 1e-9 && (w[2] - 9.81).abs() < 1e-9,
+            "{w:?}"
+        );
     }
 
     #[test]
