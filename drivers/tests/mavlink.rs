@@ -128,6 +128,17 @@ fn fly(uav: &mut MavlinkUav, secs: f64) -> Option<MavlinkError> {
     uav.state().err()
 }
 
+/// The pymavlink vehicle on a free UDP port for `duration_s` (with `extra`
+/// arguments), and our driver connected to it and hearing it.
+fn udp_vehicle(duration_s: f64, extra: &[&str]) -> (Peer, MavlinkUav) {
+    let port = free_udp_port();
+    let peer = Peer::start(&format!("udpin:127.0.0.1:{port}"), duration_s, extra);
+    std::thread::sleep(Duration::from_millis(700));
+    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
+    wait_ready(&mut uav, Duration::from_secs(3));
+    (peer, uav)
+}
+
 fn cfg(url: &str) -> MavlinkConfig {
     let mut c = MavlinkConfig::new(url.parse::<LinkUrl>().unwrap());
     c.arm = true;
@@ -136,11 +147,7 @@ fn cfg(url: &str) -> MavlinkConfig {
 
 #[test]
 fn px4_like_vehicle_reaches_offboard_armed_and_gets_ned_setpoints_at_20_hz() {
-    let port = free_udp_port();
-    let peer = Peer::start(&format!("udpin:127.0.0.1:{port}"), 7.5, &[]);
-    std::thread::sleep(Duration::from_millis(700));
-    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
-    wait_ready(&mut uav, Duration::from_secs(3));
+    let (peer, mut uav) = udp_vehicle(7.5, &[]);
     // Too early: PX4 refuses OFFBOARD without a setpoint stream.
     uav.request_offboard().unwrap();
     std::thread::sleep(Duration::from_millis(300));
@@ -231,15 +238,7 @@ fn signing_same_key_works_wrong_key_and_unsigned_are_rejected_and_counted() {
 
 #[test]
 fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
-    let port = free_udp_port();
-    let _peer = Peer::start(
-        &format!("udpin:127.0.0.1:{port}"),
-        7.0,
-        &["--silent-at", "4.5"],
-    );
-    std::thread::sleep(Duration::from_millis(700));
-    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
-    wait_ready(&mut uav, Duration::from_secs(3));
+    let (_peer, mut uav) = udp_vehicle(7.0, &["--silent-at", "4.5"]);
     assert!(fly(&mut uav, 3.0).is_none());
     std::thread::sleep(Duration::from_millis(2500));
     let e = uav.state().unwrap_err();
@@ -249,15 +248,7 @@ fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
         "no setpoints to a lost link"
     );
 
-    let port = free_udp_port();
-    let _peer = Peer::start(
-        &format!("udpin:127.0.0.1:{port}"),
-        7.0,
-        &["--posctl-at", "4.5"],
-    );
-    std::thread::sleep(Duration::from_millis(700));
-    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
-    wait_ready(&mut uav, Duration::from_secs(3));
+    let (_peer, mut uav) = udp_vehicle(7.0, &["--posctl-at", "4.5"]);
     assert!(fly(&mut uav, 3.0).is_none());
     std::thread::sleep(Duration::from_millis(2000));
     let e = uav.state().unwrap_err();
@@ -266,15 +257,7 @@ fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
 
 #[test]
 fn offboard_lost_with_the_link_can_be_taken_back() {
-    let port = free_udp_port();
-    let peer = Peer::start(
-        &format!("udpin:127.0.0.1:{port}"),
-        14.0,
-        &["--silent-at", "5.0", "--silent-for", "2.5"],
-    );
-    std::thread::sleep(Duration::from_millis(700));
-    let mut uav = MavlinkUav::connect(cfg(&format!("udpout:127.0.0.1:{port}"))).unwrap();
-    wait_ready(&mut uav, Duration::from_secs(3));
+    let (peer, mut uav) = udp_vehicle(14.0, &["--silent-at", "5.0", "--silent-for", "2.5"]);
     assert!(fly(&mut uav, 3.0).is_none());
     assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
     // Stream on into the silence: the link is lost, setpoints refused.

@@ -589,23 +589,9 @@ impl TeamLoop {
         uav: Option<&mut U>,
     ) -> TickReport {
         let c = self.commander.stop_tick(now, why, uav);
-        let mut events = c.events;
         self.in_flight.clear();
         self.delivered = None;
-        if let Err(e) = thrusters.set_thrust(ThrustCommand::ZERO) {
-            tracing::error!(error = %e, "thrusters refused 0");
-            events.push(Event::ThrustRefused(e.to_string()));
-        }
-        TickReport {
-            mission_time_s: c.mission_time_s,
-            reference: c.reference,
-            mpc_ran: false,
-            thrust: ThrustCommand::ZERO,
-            uav_setpoint: None,
-            mode: c.mode,
-            events,
-            done: c.done,
-        }
+        apply(c, ThrustCommand::ZERO, thrusters)
     }
 
     /// One 10 ms tick.
@@ -617,7 +603,6 @@ impl TeamLoop {
         uav: Option<&mut U>,
     ) -> TickReport {
         let c = self.commander.tick(now, state, uav);
-        let mut events = c.events;
         self.deliver(now, c.mpc_ran);
         let plan = if self.plan_delay.is_zero() {
             self.commander.usv_plan()
@@ -627,19 +612,29 @@ impl TeamLoop {
         let thrust = self
             .follower
             .command(now, plan, &c.state.usv, thrusters.limits());
-        if let Err(e) = thrusters.set_thrust(thrust) {
-            tracing::error!(error = %e, "thrusters refused the command");
-            events.push(Event::ThrustRefused(e.to_string()));
-        }
-        TickReport {
-            mission_time_s: c.mission_time_s,
-            reference: c.reference,
-            mpc_ran: c.mpc_ran,
-            thrust,
-            uav_setpoint: c.uav_setpoint,
-            mode: c.mode,
-            events,
-            done: c.done,
-        }
+        apply(c, thrust, thrusters)
+    }
+}
+
+/// Sends `thrust` and reports the tick; a refusal is logged and an event.
+fn apply<T: UsvThrusters>(
+    c: CommanderReport,
+    thrust: ThrustCommand,
+    thrusters: &mut T,
+) -> TickReport {
+    let mut events = c.events;
+    if let Err(e) = thrusters.set_thrust(thrust) {
+        tracing::error!(error = %e, "thrusters refused the command");
+        events.push(Event::ThrustRefused(e.to_string()));
+    }
+    TickReport {
+        mission_time_s: c.mission_time_s,
+        reference: c.reference,
+        mpc_ran: c.mpc_ran,
+        thrust,
+        uav_setpoint: c.uav_setpoint,
+        mode: c.mode,
+        events,
+        done: c.done,
     }
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use config::Config;
-use estimation::{Health, LocalDatum, TeamEstimator, TeamEstimatorConfig, UsvSource};
+use estimation::{LocalDatum, TeamEstimator, TeamEstimatorConfig, UsvSource};
 use hal::{
     Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav,
     UsvThrusters,
@@ -312,7 +312,7 @@ fn run_loop<U: Uav>(
     let mut degraded = false;
     let mut stops = 0u64;
     let mut had_state = false;
-    let mut health: Option<Result<Health, String>> = None;
+    let mut last_basis: Option<Option<(UsvSource, bool)>> = None;
     let mut est_err = (0.0, 0.0, 0usize);
     let limit_s = reference.duration_s() + 120.0;
     loop {
@@ -386,36 +386,23 @@ fn run_loop<U: Uav>(
             },
         };
         if estimator.is_some() {
-            let h = estimate
-                .as_ref()
-                .map(|(_, h)| {
-                    h.unwrap_or(Health {
-                        usv: UsvSource::Nominal,
-                        object_age_s: 0.0,
-                        object_constrained: false,
-                    })
-                })
-                .map_err(Clone::clone);
-            let changed = match (&health, &h) {
-                (None, _) => true,
-                (Some(Ok(a)), Ok(b)) => {
-                    a.usv != b.usv || a.object_constrained != b.object_constrained
-                }
-                (Some(Err(_)), Err(_)) => false,
-                _ => true,
+            // What the estimate rests on: an event each time that changes.
+            let basis = match &estimate {
+                Ok((_, Some(h))) => Some((h.usv, h.object_constrained)),
+                _ => None,
             };
-            if changed && (had_state || h.is_ok()) {
-                let text = match &h {
-                    Ok(h) => format!(
-                        "Estimate(usv: {:?}, object held by tether: {})",
-                        h.usv, h.object_constrained
-                    ),
-                    Err(e) => format!("EstimateLost({e})"),
+            if last_basis != Some(basis) && (had_state || basis.is_some()) {
+                let text = match (basis, &estimate) {
+                    (Some((usv, held)), _) => {
+                        format!("Estimate(usv: {usv:?}, object held by tether: {held})")
+                    }
+                    (None, Err(e)) => format!("EstimateLost({e})"),
+                    (None, Ok(_)) => "EstimateLost".to_string(),
                 };
                 tracing::info!(t = now.as_secs_f64(), "{text}");
                 tick_events.push(text);
             }
-            health = Some(h);
+            last_basis = Some(basis);
         }
         let report = match &estimate {
             Ok((state, _)) => {
