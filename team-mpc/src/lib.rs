@@ -22,6 +22,7 @@
 
 mod model;
 mod mpc;
+pub mod ocp;
 mod sparse;
 
 pub use model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};

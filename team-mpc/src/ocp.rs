@@ -1,0 +1,925 @@
+//! A Riccati-based interior-point solver for optimal-control QPs.
+//!
+//! The MPC's QP is an optimal-control problem: stages `k = 0..N-1` with the
+//! state `x_k` (`x_0` given) and the input `u_k`, linear dynamics, a cost
+//! separable by stage, and inequality rows on one stage's `(x_k, u_k)` each,
+//! hard or soft (each soft row has its own slack, priced `l1 s + l2 s^2 / 2`).
+//! A general sparse solver factors the whole KKT matrix every iteration; here
+//! each Newton system is solved by a Riccati recursion, whose cost grows with
+//! `N (nx^2 nu + nnz(A) nx)` and which skips the zeros of the models. The
+//! iteration is Mehrotra's predictor-corrector with one step length.
+//!
+//! No allocation after [`OcpSolver::new`]; failures are statuses, not panics.
+
+use nalgebra::{SMatrix, SVector};
+
+/// Largest number of entries in one inequality row.
+pub const ROW_MAX: usize = 4;
+
+/// One inequality `g' [x_k; u_k] <= h`. Indices below `NX` are states, the
+/// rest inputs (`NX + j` is input `j`). At the last stage only states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    pub idx: [u8; ROW_MAX],
+    pub coef: [f64; ROW_MAX],
+    pub len: u8,
+    pub h: f64,
+    /// Soft rows may be violated at the slack's price.
+    pub soft: bool,
+}
+
+impl Row {
+    /// A row with the given (index, coefficient) entries; more than
+    /// [`ROW_MAX`] are an error at [`OcpSolver::new`], reported then.
+    pub fn new(entries: &[(usize, f64)], h: f64, soft: bool) -> Row {
+        let mut r = Row {
+            idx: [0; ROW_MAX],
+            coef: [0.0; ROW_MAX],
+            len: entries.len().min(ROW_MAX) as u8,
+            h,
+            soft,
+        };
+        for (i, &(j, c)) in entries.iter().take(ROW_MAX).enumerate() {
+            r.idx[i] = j.min(255) as u8;
+            r.coef[i] = c;
+        }
+        if entries.len() > ROW_MAX {
+            r.len = u8::MAX;
+        }
+        r
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OcpSettings {
+    pub max_iterations: u32,
+    /// On the complementarity, the rows' residuals and the stationarity.
+    pub tolerance: f64,
+    /// Price of a soft row's slack: linear and quadratic.
+    pub slack_l1: f64,
+    pub slack_l2: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OcpStatus {
+    Solved,
+    MaxIterations,
+    /// A factorisation failed or a value went non-finite.
+    NumericalError,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum OcpError {
+    #[error("stage {stage}: {what}")]
+    Shape { stage: usize, what: &'static str },
+}
+
+/// The problem's data. Sizes are fixed at [`OcpSolver::new`]; values are
+/// rewritten every tick in place.
+#[derive(Debug, Clone)]
+pub struct OcpQp<const NX: usize, const NU: usize> {
+    /// Stage models `x_{k+1} = a x_k + b u_k + c_k`; stage k uses `models[model_of[k]]`.
+    pub models: Vec<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)>,
+    pub model_of: Vec<usize>,
+    pub c: Vec<SVector<f64, NX>>,
+    pub x0: SVector<f64, NX>,
+    /// Cost of `x_k`, k = 1..=N at index k-1: `x' diag(q_diag) x / 2 + q' x`.
+    pub q_diag: Vec<SVector<f64, NX>>,
+    pub q: Vec<SVector<f64, NX>>,
+    /// Cost of `u_k`: `u' r_mat u / 2 + r' u + u' s x_k`.
+    pub r_mat: Vec<SMatrix<f64, NU, NU>>,
+    pub r: Vec<SVector<f64, NU>>,
+    pub s: Vec<SMatrix<f64, NU, NX>>,
+    /// Rows of stage k = 0..=N (stage 0 may not use `x_0`: it is fixed).
+    pub rows: Vec<Vec<Row>>,
+}
+
+impl<const NX: usize, const NU: usize> OcpQp<NX, NU> {
+    /// Zero data for `n` stages with `models` models.
+    pub fn zeros(n: usize, models: usize) -> Self {
+        OcpQp {
+            models: vec![(SMatrix::zeros(), SMatrix::zeros()); models.max(1)],
+            model_of: vec![0; n],
+            c: vec![SVector::zeros(); n],
+            x0: SVector::zeros(),
+            q_diag: vec![SVector::zeros(); n],
+            q: vec![SVector::zeros(); n],
+            r_mat: vec![SMatrix::zeros(); n],
+            r: vec![SVector::zeros(); n],
+            s: vec![SMatrix::zeros(); n],
+            rows: vec![Vec::new(); n + 1],
+        }
+    }
+    pub fn horizon(&self) -> usize {
+        self.model_of.len()
+    }
+}
+
+/// Nonzeros of a matrix, as (row, column, value).
+type Pattern = Vec<(usize, usize, f64)>;
+
+/// Per-row interior-point variables, in stage order.
+#[derive(Debug, Clone, Default)]
+struct RowVars {
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    s: Vec<f64>,
+    mu: Vec<f64>,
+}
+
+impl RowVars {
+    fn new(m: usize) -> Self {
+        RowVars {
+            t: vec![0.0; m],
+            lam: vec![0.0; m],
+            s: vec![0.0; m],
+            mu: vec![0.0; m],
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct OcpSolver<const NX: usize, const NU: usize> {
+    pub settings: OcpSettings,
+    n: usize,
+    /// First row of each stage in the flat row arrays; `row_start[N+1]` = rows.
+    row_start: Vec<usize>,
+    a_pat: Vec<Pattern>,
+    b_pat: Vec<Pattern>,
+    /// Iterate.
+    pub x: Vec<SVector<f64, NX>>,
+    pub u: Vec<SVector<f64, NU>>,
+    v: RowVars,
+    /// Which rows are soft (have a slack).
+    soft: Vec<bool>,
+    /// Newton direction (affine, then combined).
+    dx: Vec<SVector<f64, NX>>,
+    du: Vec<SVector<f64, NU>>,
+    d: RowVars,
+    /// Per row: g'z, primal residual, soft-slack residual, weight, rhs term.
+    gz: Vec<f64>,
+    rp: Vec<f64>,
+    rs: Vec<f64>,
+    w: Vec<f64>,
+    rho: Vec<f64>,
+    rt: Vec<f64>,
+    rm: Vec<f64>,
+    /// Gradients of the Lagrangian (without the dynamics) per stage.
+    gx: Vec<SVector<f64, NX>>,
+    gu: Vec<SVector<f64, NU>>,
+    /// Riccati factors per stage: Cholesky of R-hat and S-hat.
+    chol: Vec<SMatrix<f64, NU, NU>>,
+    shat: Vec<SMatrix<f64, NU, NX>>,
+    kff: Vec<SVector<f64, NU>>,
+    lx: Vec<SVector<f64, NX>>,
+    lu: Vec<SVector<f64, NU>>,
+    pub iterations: u32,
+    pub status: OcpStatus,
+}
+
+impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
+    /// Checks the problem's shape and sizes the workspace for it.
+    pub fn new(qp: &OcpQp<NX, NU>, settings: OcpSettings) -> Result<Self, OcpError> {
+        let n = qp.horizon();
+        let shape = |stage, what| Err(OcpError::Shape { stage, what });
+        if n == 0 {
+            return shape(0, "no stages");
+        }
+        if qp.rows.len() != n + 1
+            || qp.c.len() != n
+            || qp.q_diag.len() != n
+            || qp.q.len() != n
+            || qp.r_mat.len() != n
+            || qp.r.len() != n
+            || qp.s.len() != n
+        {
+            return shape(0, "data vectors do not match the horizon");
+        }
+        for (k, &m) in qp.model_of.iter().enumerate() {
+            if m >= qp.models.len() {
+                return shape(k, "model index out of range");
+            }
+        }
+        let mut row_start = Vec::with_capacity(n + 2);
+        let mut m = 0;
+        for (k, rows) in qp.rows.iter().enumerate() {
+            row_start.push(m);
+            for r in rows {
+                if r.len as usize > ROW_MAX {
+                    return shape(k, "row with too many entries");
+                }
+                for &j in &r.idx[..r.len as usize] {
+                    let j = j as usize;
+                    if j >= NX + NU || (k == n && j >= NX) {
+                        return shape(k, "row index out of range");
+                    }
+                    if k == 0 && j < NX {
+                        return shape(k, "row on the fixed initial state");
+                    }
+                }
+            }
+            m += rows.len();
+        }
+        row_start.push(m);
+        Ok(OcpSolver {
+            settings,
+            n,
+            row_start,
+            a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
+            b_pat: vec![Vec::with_capacity(NX * NU); qp.models.len()],
+            x: vec![SVector::zeros(); n + 1],
+            u: vec![SVector::zeros(); n],
+            v: RowVars::new(m),
+            soft: qp.rows.iter().flatten().map(|r| r.soft).collect(),
+            dx: vec![SVector::zeros(); n + 1],
+            du: vec![SVector::zeros(); n],
+            d: RowVars::new(m),
+            gz: vec![0.0; m],
+            rp: vec![0.0; m],
+            rs: vec![0.0; m],
+            w: vec![0.0; m],
+            rho: vec![0.0; m],
+            rt: vec![0.0; m],
+            rm: vec![0.0; m],
+            gx: vec![SVector::zeros(); n + 1],
+            gu: vec![SVector::zeros(); n],
+            chol: vec![SMatrix::zeros(); n],
+            shat: vec![SMatrix::zeros(); n],
+            kff: vec![SVector::zeros(); n],
+            lx: vec![SVector::zeros(); n + 1],
+            lu: vec![SVector::zeros(); n],
+            iterations: 0,
+            status: OcpStatus::MaxIterations,
+        })
+    }
+
+    /// Complementarity pairs: one per row, two per soft row.
+    fn pairs(&self) -> f64 {
+        (self.soft.len() + self.soft.iter().filter(|&&s| s).count()).max(1) as f64
+    }
+
+    fn rows_of(&self, k: usize) -> std::ops::Range<usize> {
+        self.row_start[k]..self.row_start[k + 1]
+    }
+
+    /// Solves `qp` (whose shape must be the one given to [`OcpSolver::new`]:
+    /// row counts are checked, and a mismatch is a `NumericalError`).
+    pub fn solve(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
+        self.iterations = 0;
+        self.status = self.run(qp);
+        self.status
+    }
+
+    fn run(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
+        if qp.horizon() != self.n
+            || qp.rows.iter().enumerate().any(|(k, r)| {
+                r.len() != self.rows_of(k).len()
+                    || r.iter().zip(&self.soft[self.rows_of(k)]).any(|(r, &s)| r.soft != s)
+            })
+        {
+            return OcpStatus::NumericalError;
+        }
+        if !data_finite(qp) {
+            return OcpStatus::NumericalError;
+        }
+        for (i, (a, b)) in qp.models.iter().enumerate() {
+            let (ap, bp) = (&mut self.a_pat[i], &mut self.b_pat[i]);
+            ap.clear();
+            bp.clear();
+            for c in 0..NX {
+                for r in 0..NX {
+                    if a[(r, c)] != 0.0 {
+                        ap.push((r, c, a[(r, c)]));
+                    }
+                }
+            }
+            for c in 0..NU {
+                for r in 0..NX {
+                    if b[(r, c)] != 0.0 {
+                        bp.push((r, c, b[(r, c)]));
+                    }
+                }
+            }
+        }
+        self.initialise(qp);
+        let tol = self.settings.tolerance;
+        let m = self.pairs();
+        for it in 0..self.settings.max_iterations {
+            self.iterations = it;
+            let (mu, res_p, res_d) = self.residuals(qp);
+            if !(mu.is_finite() && res_p.is_finite() && res_d.is_finite()) {
+                return OcpStatus::NumericalError;
+            }
+            if mu <= tol && res_p <= tol && res_d <= tol {
+                return OcpStatus::Solved;
+            }
+            if !self.factor(qp) {
+                return OcpStatus::NumericalError;
+            }
+            // Predictor: the affine-scaling direction.
+            for i in 0..self.v.t.len() {
+                self.rt[i] = self.v.t[i] * self.v.lam[i];
+                self.rm[i] = self.v.s[i] * self.v.mu[i];
+            }
+            self.direction(qp);
+            let a_aff = self.step_length(1.0);
+            let mut mu_aff = 0.0;
+            for i in 0..self.v.t.len() {
+                mu_aff += (self.v.t[i] + a_aff * self.d.t[i]) * (self.v.lam[i] + a_aff * self.d.lam[i]);
+                if self.soft[i] {
+                    mu_aff +=
+                        (self.v.s[i] + a_aff * self.d.s[i]) * (self.v.mu[i] + a_aff * self.d.mu[i]);
+                }
+            }
+            mu_aff /= m;
+            let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+            // Corrector: centring plus the second-order term.
+            for i in 0..self.v.t.len() {
+                self.rt[i] = self.v.t[i] * self.v.lam[i] + self.d.t[i] * self.d.lam[i] - sigma * mu;
+                if self.soft[i] {
+                    self.rm[i] = self.v.s[i] * self.v.mu[i] + self.d.s[i] * self.d.mu[i] - sigma * mu;
+                }
+            }
+            self.direction(qp);
+            let alpha = 0.99 * self.step_length(1.0 / 0.99);
+            let alpha = alpha.min(1.0);
+            self.take_step(alpha);
+        }
+        self.iterations = self.settings.max_iterations;
+        let (mu, res_p, res_d) = self.residuals(qp);
+        if mu <= tol && res_p <= tol && res_d <= tol {
+            OcpStatus::Solved
+        } else {
+            OcpStatus::MaxIterations
+        }
+    }
+
+    /// Inputs zero, states simulated; rows' slacks at least 1.
+    fn initialise(&mut self, qp: &OcpQp<NX, NU>) {
+        self.x[0] = qp.x0;
+        for k in 0..self.n {
+            self.u[k].fill(0.0);
+            let mi = qp.model_of[k];
+            let mut next = qp.c[k];
+            for &(r, c, a) in &self.a_pat[mi] {
+                next[r] += a * self.x[k][c];
+            }
+            self.x[k + 1] = next;
+        }
+        for k in 0..=self.n {
+            for (j, row) in qp.rows[k].iter().enumerate() {
+                let i = self.row_start[k] + j;
+                let gz = self.row_dot(row, k);
+                let room = row.h - gz;
+                self.v.t[i] = room.max(0.0) + 1.0;
+                self.v.lam[i] = 1.0;
+                if row.soft {
+                    self.v.s[i] = 1.0;
+                    self.v.mu[i] = 1.0;
+                } else {
+                    // Zero marks a hard row in the slack arrays.
+                    self.v.s[i] = 0.0;
+                    self.v.mu[i] = 0.0;
+                }
+            }
+        }
+    }
+
+    fn row_dot(&self, row: &Row, k: usize) -> f64 {
+        let mut acc = 0.0;
+        for e in 0..row.len as usize {
+            let j = row.idx[e] as usize;
+            let v = if j < NX {
+                self.x[k][j]
+            } else {
+                self.u[k][j - NX]
+            };
+            acc += row.coef[e] * v;
+        }
+        acc
+    }
+
+    fn row_dot_dir(&self, row: &Row, k: usize) -> f64 {
+        let mut acc = 0.0;
+        for e in 0..row.len as usize {
+            let j = row.idx[e] as usize;
+            let v = if j < NX {
+                self.dx[k][j]
+            } else {
+                self.du[k][j - NX]
+            };
+            acc += row.coef[e] * v;
+        }
+        acc
+    }
+
+    /// Row residuals and gradients at the iterate; returns (mean
+    /// complementarity, largest primal residual, largest dual residual).
+    fn residuals(&mut self, qp: &OcpQp<NX, NU>) -> (f64, f64, f64) {
+        let (l1, l2) = (self.settings.slack_l1, self.settings.slack_l2);
+        let n = self.n;
+        let mut comp = 0.0;
+        let mut res_p: f64 = 0.0;
+        let mut res_d: f64 = 0.0;
+        for k in 0..=n {
+            if k >= 1 {
+                let j = k - 1;
+                let mut g = qp.q_diag[j].component_mul(&self.x[k]) + qp.q[j];
+                if k < n {
+                    g += qp.s[k].tr_mul(&self.u[k]);
+                }
+                self.gx[k] = g;
+            } else {
+                self.gx[0].fill(0.0);
+            }
+            if k < n {
+                self.gu[k] = qp.r_mat[k] * self.u[k] + qp.r[k] + qp.s[k] * self.x[k];
+            }
+            for (j, row) in qp.rows[k].iter().enumerate() {
+                let i = self.row_start[k] + j;
+                let gz = self.row_dot(row, k);
+                self.gz[i] = gz;
+                let (t, lam) = (self.v.t[i], self.v.lam[i]);
+                comp += t * lam;
+                if row.soft {
+                    let (s, mu) = (self.v.s[i], self.v.mu[i]);
+                    comp += s * mu;
+                    self.rp[i] = gz + t - row.h - s;
+                    self.rs[i] = l2 * s + l1 - lam - mu;
+                    res_d = res_d.max(self.rs[i].abs());
+                } else {
+                    self.rp[i] = gz + t - row.h;
+                    self.rs[i] = 0.0;
+                }
+                res_p = res_p.max(self.rp[i].abs());
+                for e in 0..row.len as usize {
+                    let c = row.idx[e] as usize;
+                    if c < NX {
+                        self.gx[k][c] += row.coef[e] * lam;
+                    } else {
+                        self.gu[k][c - NX] += row.coef[e] * lam;
+                    }
+                }
+            }
+        }
+        // Costates that zero the state gradients; what is left is on the inputs.
+        let mut nu_next = -self.gx[n];
+        for k in (0..n).rev() {
+            let mi = qp.model_of[k];
+            let mut ru = self.gu[k];
+            for &(r, c, b) in &self.b_pat[mi] {
+                ru[c] -= b * nu_next[r];
+            }
+            res_d = res_d.max(ru.amax());
+            if k >= 1 {
+                let mut nu = -self.gx[k];
+                for &(r, c, a) in &self.a_pat[mi] {
+                    nu[c] += a * nu_next[r];
+                }
+                nu_next = nu;
+            }
+        }
+        (comp / self.pairs(), res_p, res_d)
+    }
+
+    /// Row weights and the Riccati factorisation of the Newton matrix.
+    fn factor(&mut self, qp: &OcpQp<NX, NU>) -> bool {
+        let l2 = self.settings.slack_l2;
+        let n = self.n;
+        for i in 0..self.v.t.len() {
+            let mut w = self.v.t[i] / self.v.lam[i];
+            if self.soft[i] {
+                w += 1.0 / (l2 + self.v.mu[i] / self.v.s[i]);
+            }
+            self.w[i] = w;
+        }
+        // P at stage N.
+        let mut p = SMatrix::<f64, NX, NX>::from_diagonal(&qp.q_diag[n - 1]);
+        self.add_rows_xx(qp, n, &mut p);
+        let mut m = SMatrix::<f64, NX, NX>::zeros();
+        let mut pb = SMatrix::<f64, NX, NU>::zeros();
+        for k in (0..n).rev() {
+            let mi = qp.model_of[k];
+            // M = P A, N = P B.
+            m.fill(0.0);
+            for &(r, c, a) in &self.a_pat[mi] {
+                for i in 0..NX {
+                    m[(i, c)] += a * p[(r, i)];
+                }
+            }
+            pb.fill(0.0);
+            for &(r, c, b) in &self.b_pat[mi] {
+                for i in 0..NX {
+                    pb[(i, c)] += b * p[(r, i)];
+                }
+            }
+            // R-hat = R + B'PB + rows; S-hat = S + B'PA + rows.
+            let mut rh = qp.r_mat[k];
+            let mut sh = qp.s[k];
+            for &(r, c, b) in &self.b_pat[mi] {
+                for j in 0..NU {
+                    rh[(c, j)] += b * pb[(r, j)];
+                }
+                for j in 0..NX {
+                    sh[(c, j)] += b * m[(r, j)];
+                }
+            }
+            let mut qh = SMatrix::<f64, NX, NX>::zeros();
+            if k >= 1 {
+                for i in 0..NX {
+                    qh[(i, i)] = qp.q_diag[k - 1][i];
+                }
+                for &(r, c, a) in &self.a_pat[mi] {
+                    for j in 0..NX {
+                        qh[(c, j)] += a * m[(r, j)];
+                    }
+                }
+                self.add_rows_xx(qp, k, &mut qh);
+            }
+            self.add_rows_u(qp, k, &mut rh, &mut sh);
+            let Some(l) = cholesky(&rh) else {
+                return false;
+            };
+            self.chol[k] = l;
+            self.shat[k] = sh;
+            if k >= 1 {
+                // P = Q-hat - S-hat' R-hat^-1 S-hat = Q-hat - Y'Y, Y = L^-1 S-hat.
+                let y = lower_solve(&l, &sh);
+                p = qh - y.tr_mul(&y);
+            }
+        }
+        true
+    }
+
+    /// Adds the rows' `g_x g_x' / w` of stage k to `h`.
+    fn add_rows_xx(&self, qp: &OcpQp<NX, NU>, k: usize, h: &mut SMatrix<f64, NX, NX>) {
+        for (j, row) in qp.rows[k].iter().enumerate() {
+            let wi = 1.0 / self.w[self.row_start[k] + j];
+            for a in 0..row.len as usize {
+                let ia = row.idx[a] as usize;
+                if ia >= NX {
+                    continue;
+                }
+                for b in 0..row.len as usize {
+                    let ib = row.idx[b] as usize;
+                    if ib < NX {
+                        h[(ia, ib)] += wi * row.coef[a] * row.coef[b];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Adds the rows' input and cross terms of stage k.
+    fn add_rows_u(
+        &self,
+        qp: &OcpQp<NX, NU>,
+        k: usize,
+        rh: &mut SMatrix<f64, NU, NU>,
+        sh: &mut SMatrix<f64, NU, NX>,
+    ) {
+        for (j, row) in qp.rows[k].iter().enumerate() {
+            let wi = 1.0 / self.w[self.row_start[k] + j];
+            for a in 0..row.len as usize {
+                let ia = row.idx[a] as usize;
+                if ia < NX {
+                    continue;
+                }
+                for b in 0..row.len as usize {
+                    let ib = row.idx[b] as usize;
+                    let v = wi * row.coef[a] * row.coef[b];
+                    if ib >= NX {
+                        rh[(ia - NX, ib - NX)] += v;
+                    } else {
+                        sh[(ia - NX, ib)] += v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The Newton direction for the current `rt`, `rm` (factor first).
+    fn direction(&mut self, qp: &OcpQp<NX, NU>) {
+        let l2 = self.settings.slack_l2;
+        let n = self.n;
+        // Row terms of the right-hand side.
+        for i in 0..self.v.t.len() {
+            let lam = self.v.lam[i];
+            let mut rho = self.rp[i] - self.rt[i] / lam;
+            if self.soft[i] {
+                let (s, mu) = (self.v.s[i], self.v.mu[i]);
+                rho += (self.rs[i] + self.rm[i] / s) / (l2 + mu / s);
+            }
+            self.rho[i] = rho;
+        }
+        for k in 0..=n {
+            self.lx[k] = self.gx[k];
+            if k < n {
+                self.lu[k] = self.gu[k];
+            }
+            for (j, row) in qp.rows[k].iter().enumerate() {
+                let i = self.row_start[k] + j;
+                let f = self.rho[i] / self.w[i];
+                for e in 0..row.len as usize {
+                    let c = row.idx[e] as usize;
+                    if c < NX {
+                        self.lx[k][c] += row.coef[e] * f;
+                    } else {
+                        self.lu[k][c - NX] += row.coef[e] * f;
+                    }
+                }
+            }
+        }
+        // Backward: p_k = q-hat + S-hat' k_ff, with q-hat = l_x + A' p_{k+1}.
+        let mut p = self.lx[n];
+        for k in (0..n).rev() {
+            let mi = qp.model_of[k];
+            let mut sh = self.lu[k];
+            for &(r, c, b) in &self.b_pat[mi] {
+                sh[c] += b * p[r];
+            }
+            let kff = -chol_solve(&self.chol[k], &sh);
+            self.kff[k] = kff;
+            if k >= 1 {
+                let mut next = self.lx[k] + self.shat[k].tr_mul(&kff);
+                for &(r, c, a) in &self.a_pat[mi] {
+                    next[c] += a * p[r];
+                }
+                p = next;
+            }
+        }
+        // Forward.
+        self.dx[0].fill(0.0);
+        for k in 0..n {
+            let mi = qp.model_of[k];
+            let du = self.kff[k] - chol_solve(&self.chol[k], &(self.shat[k] * self.dx[k]));
+            self.du[k] = du;
+            let mut next = SVector::<f64, NX>::zeros();
+            for &(r, c, a) in &self.a_pat[mi] {
+                next[r] += a * self.dx[k][c];
+            }
+            for &(r, c, b) in &self.b_pat[mi] {
+                next[r] += b * du[c];
+            }
+            self.dx[k + 1] = next;
+        }
+        // Rows' directions.
+        for k in 0..=n {
+            for (j, row) in qp.rows[k].iter().enumerate() {
+                let i = self.row_start[k] + j;
+                let dgz = self.row_dot_dir(row, k);
+                let (t, lam) = (self.v.t[i], self.v.lam[i]);
+                let dlam = (dgz + self.rho[i]) / self.w[i];
+                self.d.lam[i] = dlam;
+                self.d.t[i] = (-self.rt[i] - t * dlam) / lam;
+                if row.soft {
+                    let (s, mu) = (self.v.s[i], self.v.mu[i]);
+                    let ds = (dlam - self.rs[i] - self.rm[i] / s) / (l2 + mu / s);
+                    self.d.s[i] = ds;
+                    self.d.mu[i] = (-self.rm[i] - mu * ds) / s;
+                } else {
+                    self.d.s[i] = 0.0;
+                    self.d.mu[i] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// Largest step (at most `cap`) keeping the row variables positive.
+    fn step_length(&self, cap: f64) -> f64 {
+        let mut a = cap;
+        let mut limit = |v: f64, d: f64| {
+            if d < 0.0 {
+                a = a.min(-v / d);
+            }
+        };
+        for i in 0..self.v.t.len() {
+            limit(self.v.t[i], self.d.t[i]);
+            limit(self.v.lam[i], self.d.lam[i]);
+            if self.soft[i] {
+                limit(self.v.s[i], self.d.s[i]);
+                limit(self.v.mu[i], self.d.mu[i]);
+            }
+        }
+        a
+    }
+
+    fn take_step(&mut self, alpha: f64) {
+        for k in 0..=self.n {
+            self.x[k] += alpha * self.dx[k];
+        }
+        for k in 0..self.n {
+            self.u[k] += alpha * self.du[k];
+        }
+        for i in 0..self.v.t.len() {
+            self.v.t[i] += alpha * self.d.t[i];
+            self.v.lam[i] += alpha * self.d.lam[i];
+            if self.soft[i] {
+                self.v.s[i] += alpha * self.d.s[i];
+                self.v.mu[i] += alpha * self.d.mu[i];
+            }
+        }
+    }
+
+    /// The slack of row `i` of stage `k` (0 for hard rows).
+    pub fn row_slack(&self, k: usize, j: usize) -> f64 {
+        self.v.s.get(self.row_start[k] + j).copied().unwrap_or(0.0)
+    }
+    /// Largest soft-row slack.
+    pub fn max_slack(&self) -> f64 {
+        self.v.s.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
+    let fin = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    qp.models
+        .iter()
+        .all(|(a, b)| fin(a.as_slice()) && fin(b.as_slice()))
+        && fin(qp.x0.as_slice())
+        && qp.c.iter().all(|v| fin(v.as_slice()))
+        && qp.q_diag.iter().all(|v| fin(v.as_slice()))
+        && qp.q.iter().all(|v| fin(v.as_slice()))
+        && qp.r_mat.iter().all(|v| fin(v.as_slice()))
+        && qp.r.iter().all(|v| fin(v.as_slice()))
+        && qp.s.iter().all(|v| fin(v.as_slice()))
+        && qp
+            .rows
+            .iter()
+            .flatten()
+            .all(|r| r.h.is_finite() && fin(&r.coef))
+}
+
+/// Lower Cholesky factor, or `None` if `a` is not positive definite.
+fn cholesky<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
+    let mut l = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..N {
+            let mut v = a[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / d;
+        }
+    }
+    Some(l)
+}
+
+/// `L^-1 B` for lower-triangular `L`.
+fn lower_solve<const N: usize, const C: usize>(
+    l: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, C>,
+) -> SMatrix<f64, N, C> {
+    let mut y = *b;
+    for c in 0..C {
+        for i in 0..N {
+            let mut v = y[(i, c)];
+            for k in 0..i {
+                v -= l[(i, k)] * y[(k, c)];
+            }
+            y[(i, c)] = v / l[(i, i)];
+        }
+    }
+    y
+}
+
+/// `(L L')^-1 b`.
+fn chol_solve<const N: usize>(l: &SMatrix<f64, N, N>, b: &SVector<f64, N>) -> SVector<f64, N> {
+    let mut y = lower_solve(l, b);
+    for i in (0..N).rev() {
+        let mut v = y[i];
+        for k in i + 1..N {
+            v -= l[(k, i)] * y[k];
+        }
+        y[i] = v / l[(i, i)];
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> OcpSettings {
+        OcpSettings {
+            max_iterations: 50,
+            tolerance: 1e-9,
+            slack_l1: 100.0,
+            slack_l2: 1.0,
+        }
+    }
+
+    /// A double integrator driven to 1 m: unconstrained, the answer is the LQR's.
+    fn double_integrator(n: usize) -> OcpQp<2, 1> {
+        let mut qp = OcpQp::<2, 1>::zeros(n, 1);
+        let dt = 0.1;
+        qp.models[0] = (
+            SMatrix::<f64, 2, 2>::new(1.0, dt, 0.0, 1.0),
+            SMatrix::<f64, 2, 1>::new(0.5 * dt * dt, dt),
+        );
+        for k in 0..n {
+            qp.q_diag[k] = SVector::<f64, 2>::new(10.0, 1.0);
+            qp.q[k] = SVector::<f64, 2>::new(-10.0, 0.0);
+            qp.r_mat[k] = SMatrix::<f64, 1, 1>::new(0.1);
+        }
+        qp
+    }
+
+    #[test]
+    fn unconstrained_matches_the_normal_equations() {
+        let n = 15;
+        let qp = double_integrator(n);
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        // Condensed: x = G u + x0-terms; minimise over u by least squares.
+        let (a, b) = qp.models[0];
+        let mut g = nalgebra::DMatrix::<f64>::zeros(2 * n, n);
+        for k in 0..n {
+            let mut col = b;
+            for j in k..n {
+                g.view_mut((2 * j, k), (2, 1)).copy_from(&col);
+                col = a * col;
+            }
+        }
+        let qd = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_fn(2 * n, |i, _| {
+            if i % 2 == 0 {
+                10.0
+            } else {
+                1.0
+            }
+        }));
+        let lin = nalgebra::DVector::from_fn(2 * n, |i, _| if i % 2 == 0 { -10.0 } else { 0.0 });
+        let h = g.transpose() * &qd * &g + nalgebra::DMatrix::identity(n, n) * 0.1;
+        let f = g.transpose() * lin;
+        let u = h.lu().solve(&(-f)).unwrap();
+        for k in 0..n {
+            assert!((s.u[k][0] - u[k]).abs() < 1e-6, "{k}: {} vs {}", s.u[k][0], u[k]);
+        }
+    }
+
+    #[test]
+    fn input_bounds_hold_and_bind() {
+        let n = 15;
+        let mut qp = double_integrator(n);
+        for k in 0..n {
+            qp.rows[k] = vec![Row::new(&[(2, 1.0)], 0.5, false), Row::new(&[(2, -1.0)], 0.5, false)];
+        }
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        assert!(s.iterations < 30, "{}", s.iterations);
+        assert!((s.u[0][0] - 0.5).abs() < 1e-6, "{}", s.u[0][0]);
+        assert!(s.u.iter().all(|u| u[0].abs() <= 0.5 + 1e-7));
+    }
+
+    #[test]
+    fn a_soft_state_bound_is_violated_only_as_priced() {
+        let n = 15;
+        let mut qp = double_integrator(n);
+        // Velocity <= 0.2, softly, cheap: the pull to 1 m wins a little.
+        for k in 1..=n {
+            qp.rows[k] = vec![Row::new(&[(1, 1.0)], 0.2, true)];
+        }
+        let mut cheap = settings();
+        cheap.slack_l1 = 0.0;
+        let mut s = OcpSolver::new(&qp, cheap).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        let vmax = s.x.iter().map(|x| x[1]).fold(f64::MIN, f64::max);
+        assert!(vmax > 0.2 + 1e-3, "cheap slack unused: {vmax}");
+        // An exact penalty: with a high linear price, the bound holds.
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        let vmax = s.x.iter().map(|x| x[1]).fold(f64::MIN, f64::max);
+        assert!(vmax <= 0.2 + 1e-6, "{vmax}");
+        assert!(s.max_slack() < 1e-6);
+    }
+
+    #[test]
+    fn bad_shapes_are_errors() {
+        let mut qp = double_integrator(5);
+        qp.rows[0] = vec![Row::new(&[(0, 1.0)], 1.0, false)];
+        assert!(OcpSolver::new(&qp, settings()).is_err());
+        let mut qp = double_integrator(5);
+        qp.rows[5] = vec![Row::new(&[(2, 1.0)], 1.0, false)];
+        assert!(OcpSolver::new(&qp, settings()).is_err());
+        let mut qp = double_integrator(5);
+        qp.model_of[2] = 3;
+        assert!(OcpSolver::new(&qp, settings()).is_err());
+    }
+
+    #[test]
+    fn nan_data_is_a_status_not_a_panic() {
+        let mut qp = double_integrator(5);
+        qp.q[2][0] = f64::NAN;
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::NumericalError);
+    }
+}
