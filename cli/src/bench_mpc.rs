@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
-use config::Config;
+use config::{Config, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
@@ -87,6 +87,7 @@ fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<Refe
     uav.request_offboard()?;
     let mut mpc = TeamMpc::new(cfg, true)?;
     let dt = cfg.mpc.dt_s;
+
     let mut out = Vec::with_capacity(ticks);
     for k in 0..ticks {
         let t = k as f64 * dt;
@@ -144,6 +145,51 @@ struct Ours {
     iterations_max: u32,
     solver_only_median_us: f64,
     fallbacks: u64,
+    allocations_per_tick: f64,
+}
+
+/// One solver's replay of the recorded ticks: timing of the whole
+/// `TeamMpc::solve`, and each tick's first input (QP units).
+fn replay(
+    cfg: &Config,
+    recorded: &[(TeamState, Vec<ReferencePoint>)],
+    after_tick: &mut dyn FnMut(&TeamMpc) -> anyhow::Result<()>,
+) -> anyhow::Result<(Ours, Vec<Vec<f64>>)> {
+    let mut mpc = TeamMpc::new(cfg, true)?;
+    let mut wall = Vec::with_capacity(recorded.len());
+    let mut solver_only = Vec::with_capacity(recorded.len());
+    let mut iters = Vec::with_capacity(recorded.len());
+    let mut firsts = Vec::with_capacity(recorded.len());
+    let mut allocs = 0_u64;
+    for (state, reference) in recorded {
+        let before = allocations();
+        let t = Instant::now();
+        let out = mpc.solve(state, reference)?;
+        let dt_us = t.elapsed().as_secs_f64() * 1e6;
+        allocs += allocations() - before;
+        wall.push(dt_us);
+        solver_only.push(out.solve_time_us);
+        iters.push(out.iterations);
+        firsts.push(mpc_first_input(&mpc, 0, if mpc.with_uav() { 5 } else { 2 }));
+        after_tick(&mpc)?;
+    }
+    iters.sort_unstable();
+    let tw = timing(wall);
+    let ts = timing(solver_only);
+    let stats = mpc.stats();
+    Ok((
+        Ours {
+            median_us: tw.median_us,
+            p99_us: tw.p99_us,
+            max_us: tw.max_us,
+            iterations_median: iters.get(iters.len() / 2).copied().unwrap_or(0),
+            iterations_max: iters.last().copied().unwrap_or(0),
+            solver_only_median_us: ts.median_us,
+            fallbacks: stats.shifted_fallbacks + stats.safe_fallbacks,
+            allocations_per_tick: allocs as f64 / recorded.len().max(1) as f64,
+        },
+        firsts,
+    ))
 }
 
 #[derive(Debug, Serialize)]
@@ -152,9 +198,10 @@ struct Report {
     qps: usize,
     variables: serde_json::Value,
     constraints: serde_json::Value,
-    ours: Ours,
+    riccati: Ours,
+    clarabel: Ours,
+    clarabel_over_riccati_median: f64,
     osqp: Option<serde_json::Value>,
-    allocations_per_tick: f64,
     max_first_input_diff: serde_json::Value,
 }
 
@@ -186,30 +233,20 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let recorded = record(&cfg, a.ticks)?;
     std::fs::create_dir_all(&a.dir)?;
 
-    // Replay through our path: the same calls, in the same order, from a fresh MPC.
-    let mut mpc = TeamMpc::new(&cfg, true)?;
-    let mut wall = Vec::with_capacity(recorded.len());
-    let mut solver_only = Vec::with_capacity(recorded.len());
-    let mut iters = Vec::with_capacity(recorded.len());
-    let mut ours_first = Vec::with_capacity(recorded.len());
+    // Replay through both solvers: the same calls, in the same order, each
+    // from a fresh MPC, one after the other in this run.
+    let mut cfg_clarabel = cfg.clone();
+    cfg_clarabel.mpc.solver = QpSolver::Clarabel;
+    let mut cfg_riccati = cfg.clone();
+    cfg_riccati.mpc.solver = QpSolver::Riccati;
     let mut tight_first = Vec::with_capacity(recorded.len());
-    let mut allocs = 0_u64;
     let mut qp_file = std::io::BufWriter::new(std::fs::File::create(a.dir.join("qps.f64"))?);
     let mut header = None;
-    for (state, reference) in &recorded {
-        let before = allocations();
-        let t = Instant::now();
-        let out = mpc.solve(state, reference)?;
-        let dt_us = t.elapsed().as_secs_f64() * 1e6;
-        allocs += allocations() - before;
-        wall.push(dt_us);
-        solver_only.push(out.solve_time_us);
-        iters.push(out.iterations);
-        let snap = mpc.snapshot();
+    let mut export = |mpc: &TeamMpc| -> anyhow::Result<()> {
+        let snap = mpc.snapshot().context("the clarabel MPC gives its QP")?;
         let (off, len) = snap.first_input;
-        ours_first.push(mpc_first_input(&mpc, off, len));
         if a.no_tight {
-            tight_first.push(ours_first.last().cloned().unwrap_or_default());
+            tight_first.push(mpc_first_input(mpc, off, len));
         } else {
             tight_first.push(
                 tight_solve(&snap)?
@@ -230,53 +267,44 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         for v in snap.a.nzval.iter().chain(&snap.q).chain(&snap.b) {
             qp_file.write_all(&v.to_le_bytes())?;
         }
-    }
+        Ok(())
+    };
+    let (clarabel, clarabel_first) = replay(&cfg_clarabel, &recorded, &mut export)?;
     qp_file.flush()?;
+    let (riccati, riccati_first) = replay(&cfg_riccati, &recorded, &mut |_| Ok(()))?;
     let header = header.context("no QP recorded")?;
     let (n_vars, n_rows) = (header["n"].clone(), header["m"].clone());
     std::fs::write(a.dir.join("header.json"), serde_json::to_vec(&header)?)?;
 
-    let mut d_ours = (0.0_f64, 0.0_f64);
-    for (o, t) in ours_first.iter().zip(&tight_first) {
-        let d = first_input_diff(o, t);
-        d_ours = (d_ours.0.max(d.0), d_ours.1.max(d.1));
-    }
-    let mut osqp = None;
-    let mut d_osqp = None;
-    if !a.no_osqp {
-        let (report, firsts) = run_osqp(&a.dir, a.python.as_deref(), recorded.len())?;
+    let worst = |firsts: &[Vec<f64>]| {
         let mut d = (0.0_f64, 0.0_f64);
         for (o, t) in firsts.iter().zip(&tight_first) {
             let x = first_input_diff(o, t);
             d = (d.0.max(x.0), d.1.max(x.1));
         }
-        d_osqp = Some(d);
+        serde_json::json!({"thrust_n": d.0, "uav_acceleration_m_s2": d.1})
+    };
+    let mut osqp = None;
+    let mut d_osqp = None;
+    if !a.no_osqp {
+        let (report, firsts) = run_osqp(&a.dir, a.python.as_deref(), recorded.len())?;
+        d_osqp = Some(worst(&firsts));
         osqp = Some(report);
     }
-    iters.sort_unstable();
-    let tw = timing(wall);
-    let ts = timing(solver_only);
-    let stats = mpc.stats();
     let report = Report {
         horizon: a.horizon,
         qps: recorded.len(),
         variables: n_vars,
         constraints: n_rows,
-        ours: Ours {
-            median_us: tw.median_us,
-            p99_us: tw.p99_us,
-            max_us: tw.max_us,
-            iterations_median: iters[iters.len() / 2],
-            iterations_max: iters[iters.len() - 1],
-            solver_only_median_us: ts.median_us,
-            fallbacks: stats.shifted_fallbacks + stats.safe_fallbacks,
-        },
+        clarabel_over_riccati_median: clarabel.median_us / riccati.median_us,
+        riccati,
+        clarabel,
         osqp,
-        allocations_per_tick: allocs as f64 / recorded.len() as f64,
         max_first_input_diff: serde_json::json!({
             "against": "clarabel 1e-10 with iterative refinement, same QPs",
-            "ours": {"thrust_n": d_ours.0, "uav_acceleration_m_s2": d_ours.1},
-            "osqp": d_osqp.map(|d| serde_json::json!({"thrust_n": d.0, "uav_acceleration_m_s2": d.1})),
+            "riccati": worst(&riccati_first),
+            "clarabel": worst(&clarabel_first),
+            "osqp": d_osqp,
         }),
     };
     let _ = a.json;

@@ -12,6 +12,16 @@ pub enum PredictionModel {
     Paper,
 }
 
+/// Which QP solver the MPC uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// Riccati-based interior point on the problem's stage structure (ours).
+    Riccati,
+    /// clarabel on the sparse QP: the general solver, kept to compare against.
+    Clarabel,
+}
+
 /// Diagonal weights on the tracking error, per state group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -139,6 +149,9 @@ pub struct MpcConfig {
     /// within a few newtons of a 1e-10 solve (see `bench mpc`).
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
+    /// Chosen by measurement (`tether-team bench mpc`): the Riccati solver
+    /// is several times faster on the same QPs, to the same first input.
+    pub solver: QpSolver,
 }
 
 impl Default for MpcConfig {
@@ -177,6 +190,7 @@ impl Default for MpcConfig {
             slack_l2: 1.0,
             solver_tolerance: 1e-5,
             solver_max_iterations: 50,
+            solver: QpSolver::Riccati,
         }
     }
 }

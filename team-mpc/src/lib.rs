@@ -23,6 +23,7 @@
 mod model;
 mod mpc;
 pub mod ocp;
+mod riccati;
 mod sparse;
 
 pub use model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};

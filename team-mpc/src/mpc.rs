@@ -6,7 +6,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use config::Config;
+use config::{Config, QpSolver};
 use hal::frame::wrap_angle;
 use hal::{EnuPoint, EnuVector, ThrustCommand};
 use nalgebra::{DMatrix, SMatrix};
@@ -14,6 +14,8 @@ use nalgebra::{DMatrix, SMatrix};
 use crate::model::{
     continuous, discrete_fixed, discretise, ix, Dims, DiscreteModel, ModelParams, THRUST_UNIT_N,
 };
+use crate::ocp::{OcpSettings, OcpStatus};
+use crate::riccati::{RiccatiQp, Tick};
 use crate::sparse::Assembler;
 
 /// The USV as the MPC sees it.
@@ -241,6 +243,14 @@ pub struct TeamMpc {
     steps: Vec<f64>,
     times: Vec<f64>,
     solver: DefaultSolver<f64>,
+    /// The Riccati solver; `None` runs clarabel.
+    riccati: Option<RiccatiQp>,
+    /// The latest solution in clarabel's variable layout (either solver).
+    z: Vec<f64>,
+    r_diag: Vec<f64>,
+    stage_w: Vec<f64>,
+    model_of: Vec<usize>,
+    bounded: Vec<bool>,
     a_asm: Assembler,
     a_nz: Vec<f64>,
     q: Vec<f64>,
@@ -370,6 +380,7 @@ impl TeamMpc {
         };
 
         let (q_diag, r_diag, w_diag) = weights(cfg, dims);
+        let r_diag_keep = r_diag.clone();
         let p_csc = build_p(&lay, &q_diag, &r_diag, &w_diag, cfg, &steps);
 
         let alt_band = altitude_band(cfg);
@@ -397,6 +408,39 @@ impl TeamMpc {
             .map_err(|e| MpcError::Setup(e.to_string()))?;
         mpc_normals.clear();
         mpc_normals.resize(n, [-1.0, 0.0]);
+        let bounded: Vec<bool> = (0..n).map(|k| lay.bounded(k)).collect();
+        let riccati = match cfg.mpc.solver {
+            QpSolver::Clarabel => None,
+            QpSolver::Riccati => {
+                Some(
+                    RiccatiQp::new(
+                        dims,
+                        n,
+                        &bounded,
+                        (&a_pattern, &b_pattern),
+                        OcpSettings {
+                            max_iterations: if tight {
+                                200
+                            } else {
+                                cfg.mpc.solver_max_iterations
+                            },
+                            tolerance: if tight {
+                                1e-10
+                            } else {
+                                cfg.mpc.solver_tolerance
+                            },
+                            slack_l1: cfg.mpc.slack_l1,
+                            slack_l2: 2.0 * cfg.mpc.slack_l2,
+                        },
+                    )
+                    .map_err(MpcError::Setup)?,
+                )
+            }
+        };
+        let stage_w = (0..n).map(|k| stage_weight(cfg, &steps, k)).collect();
+        let model_of = (0..n)
+            .map(|k| usize::from(k >= cfg.mpc.fine_steps))
+            .collect();
         Ok(TeamMpc {
             cfg: cfg.clone(),
             dims,
@@ -406,6 +450,12 @@ impl TeamMpc {
             steps,
             times,
             solver,
+            riccati,
+            z: vec![0.0; lay.vars],
+            r_diag: r_diag_keep,
+            stage_w,
+            model_of,
+            bounded,
             a_asm,
             a_nz,
             q,
@@ -451,16 +501,21 @@ impl TeamMpc {
         self.alt_band
     }
 
-    /// The solver's variable vector of the latest solve (QP units).
+    /// The variable vector of the latest solve (QP units), in clarabel's
+    /// layout whichever solver ran.
     pub fn last_solution(&self) -> &[f64] {
-        &self.solver.solution.x
+        &self.z
     }
 
-    /// The QP of the latest tick, for export (allocates; not for the control path).
-    pub fn snapshot(&self) -> QpSnapshot {
+    /// The QP of the latest tick as clarabel saw it, for export (allocates;
+    /// not for the control path). `None` unless the MPC runs clarabel.
+    pub fn snapshot(&self) -> Option<QpSnapshot> {
+        if self.riccati.is_some() {
+            return None;
+        }
         let mut a = self.a_asm.clone().build();
         a.nzval.copy_from_slice(&self.a_nz);
-        QpSnapshot {
+        Some(QpSnapshot {
             n: self.lay.vars,
             m_eq: self.lay.eq_rows,
             p: self.p_csc.clone(),
@@ -468,7 +523,7 @@ impl TeamMpc {
             a,
             b: self.b.clone(),
             first_input: (self.lay.u(0), self.lay.nu),
-        }
+        })
     }
 
     /// Solves the tick. `reference` gives the object's reference at the
@@ -509,42 +564,20 @@ impl TeamMpc {
             coarse: discrete_fixed(&self.params, self.dims, nu, self.cfg.mpc.coarse_dt_s),
             fine_steps: self.cfg.mpc.fine_steps,
         };
-        self.a_asm.begin();
-        fill_a(
-            &mut self.a_asm,
-            &self.lay,
-            self.dims,
-            &models,
-            &self.a_pattern,
-            &self.b_pattern,
-            &self.normals,
-        );
-        if !self.a_asm.complete() {
-            tracing::error!("MPC: constraint pattern changed between ticks");
-            return Ok(self.fallback(state));
-        }
-        self.a_asm.scatter(&mut self.a_nz);
         self.fill_reference(state, reference, &frame);
-        self.fill_q();
         self.update_disturbance(state);
-        self.fill_b(&models, state, &frame);
-
         let started = Instant::now();
-        let updated = self
-            .solver
-            .update_A(&self.a_nz)
-            .and_then(|_| self.solver.update_q(&self.q))
-            .and_then(|_| self.solver.update_b(&self.b));
-        if let Err(e) = updated {
-            tracing::error!(error = %e, "MPC: solver refused the data update");
-            return Ok(self.fallback(state));
-        }
-        self.solver.solve();
+        let (status, iterations, usable) = if self.riccati.is_some() {
+            let (status, iterations) = self.solve_riccati(&models, state, &frame);
+            (status, iterations, status == SolverStatus::Solved)
+        } else {
+            match self.solve_clarabel(&models, state, &frame) {
+                Some(r) => r,
+                None => return Ok(self.fallback(state)),
+            }
+        };
         let solve_time_us = started.elapsed().as_secs_f64() * 1e6;
-        let status = self.solver.solution.status;
-        let iterations = self.solver.solution.iterations;
-        let usable = matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-            && self.solver.solution.x.iter().all(|v| v.is_finite());
+        let usable = usable && self.z.iter().all(|v| v.is_finite());
         if !usable {
             tracing::warn!(?status, iterations, "MPC: no usable solution, falling back");
             let out = self.fallback(state);
@@ -571,6 +604,110 @@ impl TeamMpc {
         }
         self.prev_age = 0;
         Ok(&self.out)
+    }
+
+    /// The Riccati path: the QP's data straight into the stage problems.
+    fn solve_riccati(
+        &mut self,
+        models: &Models,
+        st: &TeamState,
+        f: &Frame,
+    ) -> (SolverStatus, u32) {
+        let Some(ric) = self.riccati.as_mut() else {
+            return (SolverStatus::NumericalError, 0);
+        };
+        let m = &self.cfg.mpc;
+        let d_obj = f.vec_in(self.disturbance[0], self.disturbance[1]);
+        let tick = Tick {
+            models: [&models.fine, &models.coarse],
+            model_of: &self.model_of,
+            x0: &self.x0,
+            last_input: &self.last_input,
+            reference: &self.ref_buf,
+            stage_weight: &self.stage_w,
+            q_diag: &self.q_diag,
+            r_diag: &self.r_diag,
+            w_diag: &self.w_diag,
+            disturbance: [
+                d_obj[0],
+                d_obj[1],
+                self.disturbance[2],
+                self.disturbance[3],
+                self.disturbance[4],
+            ],
+            umin: &self.umin,
+            umax: &self.umax,
+            normals: &self.normals,
+            radii: &self.radii,
+            band_half_width: m.tether_band_m,
+            z_band: (
+                st.object_position.z + self.alt_band.0,
+                st.object_position.z + self.alt_band.1,
+            ),
+            uav_vmax: m.uav_max_speed_m_s / self.params.uav_a1,
+            surge: (m.usv_min_surge_m_s, m.usv_max_surge_m_s),
+            yaw_rate_max: m.usv_max_yaw_rate_rad_s,
+            bounded: &self.bounded,
+        };
+        let status = ric.solve(&tick);
+        let lay = self.lay;
+        let mut x = [0.0; crate::model::NX_MAX];
+        let mut u = [0.0; crate::model::NU_MAX];
+        for k in 0..lay.n {
+            let slack = ric.stage(k, &mut x, &mut u);
+            self.z[lay.x(k)..lay.x(k) + lay.nx].copy_from_slice(&x[..lay.nx]);
+            self.z[lay.u(k)..lay.u(k) + lay.nu].copy_from_slice(&u[..lay.nu]);
+            self.z[lay.s(k)..lay.s(k) + NS].copy_from_slice(&slack);
+        }
+        let status = match status {
+            OcpStatus::Solved => SolverStatus::Solved,
+            OcpStatus::MaxIterations => SolverStatus::MaxIterations,
+            OcpStatus::NumericalError => SolverStatus::NumericalError,
+        };
+        (status, ric.iterations)
+    }
+
+    /// The clarabel path: the sparse QP updated in place. `None`: no solve
+    /// was possible (logged); the caller falls back.
+    fn solve_clarabel(
+        &mut self,
+        models: &Models,
+        st: &TeamState,
+        f: &Frame,
+    ) -> Option<(SolverStatus, u32, bool)> {
+        self.a_asm.begin();
+        fill_a(
+            &mut self.a_asm,
+            &self.lay,
+            self.dims,
+            models,
+            &self.a_pattern,
+            &self.b_pattern,
+            &self.normals,
+        );
+        if !self.a_asm.complete() {
+            tracing::error!("MPC: constraint pattern changed between ticks");
+            return None;
+        }
+        self.a_asm.scatter(&mut self.a_nz);
+        self.fill_q();
+        self.fill_b(models, st, f);
+        let updated = self
+            .solver
+            .update_A(&self.a_nz)
+            .and_then(|_| self.solver.update_q(&self.q))
+            .and_then(|_| self.solver.update_b(&self.b));
+        if let Err(e) = updated {
+            tracing::error!(error = %e, "MPC: solver refused the data update");
+            return None;
+        }
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        let usable = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+        if usable && sol.x.len() == self.z.len() {
+            self.z.copy_from_slice(&sol.x);
+        }
+        Some((sol.status, sol.iterations, usable))
     }
 
     fn initial_state(&mut self, st: &TeamState, f: &Frame) {
@@ -887,7 +1024,7 @@ impl TeamMpc {
 
     fn extract(&mut self, f: &Frame, st: &TeamState) {
         let lay = self.lay;
-        let z = &self.solver.solution.x;
+        let z = &self.z;
         let a1 = self.params.uav_a1;
         let mut max_slack: f64 = 0.0;
         self.out.usv_trajectory.clear();

@@ -1,0 +1,542 @@
+//! The team QP as optimal-control problems for [`crate::ocp`].
+//!
+//! The model splits into parts nothing couples: the UAV's altitude (its own
+//! states, input and rows; the tether band's radius is fixed per tick), and
+//! the boat's sway (no input moves it: simulated, not optimised). What is
+//! left (object, boat surge and yaw, UAV in the plane) is one problem. Each
+//! part carries its previous inputs as states, so the rate penalty stays a
+//! stage cost. The optimum is the same as the whole QP's, with one slack per
+//! soft row instead of one per stage.
+
+use crate::model::{ix, Dims, DiscreteModel, ND, NU_MAX, NX_MAX};
+use crate::ocp::{OcpQp, OcpSettings, OcpSolver, OcpStatus, Row};
+
+/// What one tick's QP is made of, in the model's indices (QP units).
+pub(crate) struct Tick<'a> {
+    pub models: [&'a DiscreteModel; 2],
+    /// Per stage: 0 fine, 1 coarse.
+    pub model_of: &'a [usize],
+    pub x0: &'a [f64],
+    pub last_input: &'a [f64],
+    /// Reference of x_{k+1}, `nx` per stage.
+    pub reference: &'a [f64],
+    /// Per stage: the stage's weight factor (its length, the terminal factor).
+    pub stage_weight: &'a [f64],
+    pub q_diag: &'a [f64],
+    pub r_diag: &'a [f64],
+    pub w_diag: &'a [f64],
+    /// Disturbance accelerations in the tick's frame.
+    pub disturbance: [f64; ND],
+    pub umin: &'a [f64],
+    pub umax: &'a [f64],
+    /// Per stage: the band's normal (tick frame) and radius.
+    pub normals: &'a [[f64; 2]],
+    pub radii: &'a [f64],
+    pub band_half_width: f64,
+    /// Altitude band (absolute z), UAV speed bound (QP units).
+    pub z_band: (f64, f64),
+    pub uav_vmax: f64,
+    pub surge: (f64, f64),
+    pub yaw_rate_max: f64,
+    /// Per stage: whether x_{k+1} carries the velocity bounds.
+    pub bounded: &'a [bool],
+}
+
+/// One part of the problem: which model states and inputs it owns.
+#[derive(Debug, Clone)]
+struct Part<const NX: usize, const NU: usize> {
+    states: Vec<usize>,
+    inputs: Vec<usize>,
+    qp: OcpQp<NX, NU>,
+    solver: OcpSolver<NX, NU>,
+}
+
+impl<const NX: usize, const NU: usize> Part<NX, NU> {
+    fn new(
+        states: &[usize],
+        inputs: &[usize],
+        n: usize,
+        rows: impl Fn(usize) -> Vec<Row>,
+        settings: OcpSettings,
+    ) -> Result<Self, String> {
+        if states.len() + inputs.len() != NX || inputs.len() != NU {
+            return Err("part sizes do not match".into());
+        }
+        let mut qp = OcpQp::<NX, NU>::zeros(n, 2);
+        for k in 0..=n {
+            qp.rows[k] = rows(k);
+        }
+        let solver = OcpSolver::new(&qp, settings).map_err(|e| e.to_string())?;
+        Ok(Part {
+            states: states.to_vec(),
+            inputs: inputs.to_vec(),
+            qp,
+            solver,
+        })
+    }
+
+    /// OCP index of a model state.
+    fn pos(&self, model_state: usize) -> Option<usize> {
+        self.states.iter().position(|&s| s == model_state)
+    }
+
+    fn fill(&mut self, t: &Tick, free: &FreeStates) {
+        let ns = self.states.len();
+        let nx_model = t.x0.len();
+        for (m, model) in t.models.iter().enumerate() {
+            let (a, b) = &mut self.qp.models[m];
+            a.fill(0.0);
+            b.fill(0.0);
+            for (i, &si) in self.states.iter().enumerate() {
+                for (j, &sj) in self.states.iter().enumerate() {
+                    a[(i, j)] = model.a[(si, sj)];
+                }
+                for (j, &uj) in self.inputs.iter().enumerate() {
+                    b[(i, j)] = model.b[(si, uj)];
+                }
+            }
+            for j in 0..NU {
+                b[(ns + j, j)] = 1.0;
+            }
+        }
+        let n = t.model_of.len();
+        self.qp.model_of.copy_from_slice(t.model_of);
+        for (i, &si) in self.states.iter().enumerate() {
+            self.qp.x0[i] = t.x0[si];
+        }
+        for (j, &uj) in self.inputs.iter().enumerate() {
+            self.qp.x0[ns + j] = t.last_input[uj];
+        }
+        for k in 0..n {
+            let model = t.models[t.model_of[k]];
+            // Constant disturbance, and what the free states push in.
+            for (i, &si) in self.states.iter().enumerate() {
+                let mut c: f64 = (0..ND).map(|d| model.e[(si, d)] * t.disturbance[d]).sum();
+                for (f, &sf) in free.states.iter().enumerate() {
+                    c += model.a[(si, sf)] * free.x[k][f];
+                }
+                self.qp.c[k][i] = c;
+            }
+            for j in ns..NX {
+                self.qp.c[k][j] = 0.0;
+            }
+            let w = t.stage_weight[k];
+            let later = k + 1 < n;
+            for (i, &si) in self.states.iter().enumerate() {
+                let q = 2.0 * w * t.q_diag[si];
+                self.qp.q_diag[k][i] = q;
+                self.qp.q[k][i] = -q * t.reference[k * nx_model + si];
+            }
+            self.qp.r_mat[k].fill(0.0);
+            self.qp.s[k].fill(0.0);
+            for (j, &uj) in self.inputs.iter().enumerate() {
+                let (r, wr) = (t.r_diag[uj], t.w_diag[uj]);
+                // The rate term of x_{k+1}'s previous input (u_k) belongs
+                // to the next stage's (u_{k+1} - u_k)^2.
+                self.qp.q_diag[k][ns + j] = if later { 2.0 * wr } else { 0.0 };
+                self.qp.q[k][ns + j] = 0.0;
+                self.qp.r_mat[k][(j, j)] = 2.0 * (r + wr);
+                self.qp.r[k][j] = 0.0;
+                self.qp.s[k][(j, ns + j)] = -2.0 * wr;
+            }
+        }
+    }
+
+    fn solve(&mut self) -> OcpStatus {
+        self.solver.solve(&self.qp)
+    }
+}
+
+/// Model states no input reaches: simulated over the horizon.
+#[derive(Debug, Clone)]
+struct FreeStates {
+    states: Vec<usize>,
+    /// Value at the start of each stage (x_k), k = 0..=N.
+    x: Vec<[f64; 2]>,
+}
+
+impl FreeStates {
+    fn simulate(&mut self, t: &Tick) {
+        if self.states.is_empty() {
+            return;
+        }
+        let mut now = [0.0; 2];
+        for (f, &s) in self.states.iter().enumerate() {
+            now[f] = t.x0[s];
+        }
+        self.x[0] = now;
+        for k in 0..t.model_of.len() {
+            let m = t.models[t.model_of[k]];
+            let mut next = [0.0; 2];
+            for (f, &s) in self.states.iter().enumerate() {
+                let mut v: f64 = (0..ND).map(|d| m.e[(s, d)] * t.disturbance[d]).sum();
+                for (g, &sg) in self.states.iter().enumerate() {
+                    v += m.a[(s, sg)] * now[g];
+                }
+                next[f] = v;
+            }
+            self.x[k + 1] = next;
+            now = next;
+        }
+    }
+}
+
+/// Main team part: object, boat surge/yaw, UAV in the plane; 12 states + 4 previous inputs.
+type TeamPlane = Part<16, 4>;
+/// The UAV's altitude: z, w + previous a_z.
+type Altitude = Part<3, 1>;
+/// Usv-only: object and boat surge/yaw; 8 states + 2 previous inputs.
+type Towing = Part<10, 2>;
+
+const PLANE_STATES: [usize; 12] = [
+    ix::PO,
+    ix::PO + 1,
+    ix::VO,
+    ix::VO + 1,
+    ix::XB,
+    ix::PSI,
+    ix::UB,
+    ix::RB,
+    ix::XU,
+    ix::UU,
+    ix::YU,
+    ix::VU,
+];
+const PLANE_INPUTS: [usize; 4] = [ix::TP, ix::TS, ix::AX, ix::AY];
+const TOW_STATES: [usize; 8] = [
+    ix::PO,
+    ix::PO + 1,
+    ix::VO,
+    ix::VO + 1,
+    ix::XB,
+    ix::PSI,
+    ix::UB,
+    ix::RB,
+];
+const TOW_INPUTS: [usize; 2] = [ix::TP, ix::TS];
+const ALT_STATES: [usize; 2] = [ix::ZU, ix::WU];
+const ALT_INPUTS: [usize; 1] = [ix::AZ];
+const FREE: [usize; 2] = [ix::YB, ix::VB];
+
+#[derive(Debug, Clone)]
+enum Parts {
+    Team(Box<TeamPlane>, Box<Altitude>),
+    UsvOnly(Box<Towing>),
+}
+
+/// The team QP solved part by part with the Riccati interior point.
+#[derive(Debug, Clone)]
+pub(crate) struct RiccatiQp {
+    dims: Dims,
+    parts: Parts,
+    free: FreeStates,
+    pub iterations: u32,
+}
+
+/// Placeholder rows with the right shape: (entries, soft). Values come each tick.
+fn box_rows(nx: usize, nu: usize) -> Vec<Row> {
+    let mut v = Vec::new();
+    for j in 0..nu {
+        v.push(Row::new(&[(nx + j, 1.0)], 0.0, false));
+        v.push(Row::new(&[(nx + j, -1.0)], 0.0, false));
+    }
+    v
+}
+
+impl RiccatiQp {
+    /// `pattern`: the model's structural nonzeros (A, then B), to check the split.
+    pub fn new(
+        dims: Dims,
+        n: usize,
+        bounded: &[bool],
+        pattern: (&[(usize, usize)], &[(usize, usize)]),
+        settings: OcpSettings,
+    ) -> Result<Self, String> {
+        let (states, inputs): (&[usize], &[usize]) = if dims.with_uav {
+            (&PLANE_STATES, &PLANE_INPUTS)
+        } else {
+            (&TOW_STATES, &TOW_INPUTS)
+        };
+        let mut groups = vec![(states, inputs)];
+        if dims.with_uav {
+            groups.push((&ALT_STATES, &ALT_INPUTS));
+        }
+        check_split(&groups, &FREE, pattern)?;
+        let bounded_at = |k: usize| k >= 1 && bounded.get(k - 1).copied().unwrap_or(false);
+        let parts = if dims.with_uav {
+            let nx = 16;
+            let plane = TeamPlane::new(
+                states,
+                inputs,
+                n,
+                |k| {
+                    let mut v = if k < n { box_rows(nx, 4) } else { Vec::new() };
+                    if k >= 1 {
+                        // Band: two rows on normal . (p_u - p_o).
+                        for _ in 0..2 {
+                            v.push(Row::new(&[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0)], 0.0, true));
+                        }
+                    }
+                    if bounded_at(k) {
+                        for s in [9, 11, 6, 7] {
+                            v.push(Row::new(&[(s, 1.0)], 0.0, true));
+                            v.push(Row::new(&[(s, -1.0)], 0.0, true));
+                        }
+                    }
+                    v
+                },
+                settings,
+            )?;
+            let alt = Altitude::new(
+                &ALT_STATES,
+                &ALT_INPUTS,
+                n,
+                |k| {
+                    let mut v = if k < n { box_rows(3, 1) } else { Vec::new() };
+                    if k >= 1 {
+                        v.push(Row::new(&[(0, 1.0)], 0.0, true));
+                        v.push(Row::new(&[(0, -1.0)], 0.0, true));
+                    }
+                    if bounded_at(k) {
+                        v.push(Row::new(&[(1, 1.0)], 0.0, true));
+                        v.push(Row::new(&[(1, -1.0)], 0.0, true));
+                    }
+                    v
+                },
+                settings,
+            )?;
+            Parts::Team(Box::new(plane), Box::new(alt))
+        } else {
+            let tow = Towing::new(
+                states,
+                inputs,
+                n,
+                |k| {
+                    let mut v = if k < n { box_rows(10, 2) } else { Vec::new() };
+                    if bounded_at(k) {
+                        for s in [6, 7] {
+                            v.push(Row::new(&[(s, 1.0)], 0.0, true));
+                            v.push(Row::new(&[(s, -1.0)], 0.0, true));
+                        }
+                    }
+                    v
+                },
+                settings,
+            )?;
+            Parts::UsvOnly(Box::new(tow))
+        };
+        Ok(RiccatiQp {
+            dims,
+            parts,
+            free: FreeStates {
+                states: FREE.to_vec(),
+                x: vec![[0.0; 2]; n + 1],
+            },
+            iterations: 0,
+        })
+    }
+
+    /// Fills and solves; `Ok` with the worse part's status.
+    pub fn solve(&mut self, t: &Tick) -> OcpStatus {
+        self.free.simulate(t);
+        let worst = |a: OcpStatus, b: OcpStatus| match (a, b) {
+            (OcpStatus::NumericalError, _) | (_, OcpStatus::NumericalError) => {
+                OcpStatus::NumericalError
+            }
+            (OcpStatus::MaxIterations, _) | (_, OcpStatus::MaxIterations) => {
+                OcpStatus::MaxIterations
+            }
+            _ => OcpStatus::Solved,
+        };
+        match &mut self.parts {
+            Parts::Team(plane, alt) => {
+                plane.fill(t, &self.free);
+                fill_plane_rows(plane, t);
+                alt.fill(t, &self.free);
+                fill_alt_rows(alt, t);
+                let a = plane.solve();
+                let b = alt.solve();
+                self.iterations = plane.solver.iterations.max(alt.solver.iterations);
+                worst(a, b)
+            }
+            Parts::UsvOnly(tow) => {
+                tow.fill(t, &self.free);
+                fill_tow_rows(tow, t);
+                let s = tow.solve();
+                self.iterations = tow.solver.iterations;
+                s
+            }
+        }
+    }
+
+    /// Stage k's solution in the model's indices: x_{k+1}, u_k, and the
+    /// largest slack of the band rows and of the others.
+    pub fn stage(&self, k: usize, x: &mut [f64], u: &mut [f64]) -> [f64; 2] {
+        let nx = self.dims.nx;
+        for v in x.iter_mut().take(nx) {
+            *v = 0.0;
+        }
+        for (f, &s) in self.free.states.iter().enumerate() {
+            if s < nx {
+                x[s] = self.free.x[k + 1][f];
+            }
+        }
+        let mut slack = [0.0f64; 2];
+        let mut copy = |states: &[usize], inputs: &[usize], xs: &[f64], us: &[f64]| {
+            for (i, &s) in states.iter().enumerate() {
+                x[s] = xs[i];
+            }
+            for (j, &m) in inputs.iter().enumerate() {
+                u[m] = us[j];
+            }
+        };
+        match &self.parts {
+            Parts::Team(plane, alt) => {
+                let (p, a) = (&plane.solver, &alt.solver);
+                copy(
+                    &plane.states,
+                    &plane.inputs,
+                    p.x[k + 1].as_slice(),
+                    p.u[k].as_slice(),
+                );
+                copy(&alt.states, &alt.inputs, a.x[k + 1].as_slice(), a.u[k].as_slice());
+                // Plane rows at stage k+1: 8 box rows (if k+1 < N), 2 band, then bounds.
+                let boxes = if k + 1 < plane.qp.horizon() { 8 } else { 0 };
+                for j in 0..plane.qp.rows[k + 1].len() {
+                    let s = p.row_slack(k + 1, j);
+                    let band = j >= boxes && j < boxes + 2;
+                    slack[if band { 0 } else { 1 }] = slack[if band { 0 } else { 1 }].max(s);
+                }
+                for j in 0..alt.qp.rows[k + 1].len() {
+                    slack[1] = slack[1].max(a.row_slack(k + 1, j));
+                }
+            }
+            Parts::UsvOnly(tow) => {
+                let t = &tow.solver;
+                copy(&tow.states, &tow.inputs, t.x[k + 1].as_slice(), t.u[k].as_slice());
+                for j in 0..tow.qp.rows[k + 1].len() {
+                    slack[1] = slack[1].max(t.row_slack(k + 1, j));
+                }
+            }
+        }
+        slack
+    }
+}
+
+/// Every model state a kept state depends on is in its part or free, and
+/// free states depend only on free states; else the split is wrong.
+fn check_split(
+    groups: &[(&[usize], &[usize])],
+    free: &[usize],
+    (a, b): (&[(usize, usize)], &[(usize, usize)]),
+) -> Result<(), String> {
+    let group_of = |s: usize| groups.iter().position(|(st, _)| st.contains(&s));
+    for &(i, j) in a {
+        if free.contains(&i) {
+            if !free.contains(&j) {
+                return Err(format!("free state {i} depends on state {j}"));
+            }
+        } else if let Some(g) = group_of(i) {
+            if !(free.contains(&j) || groups[g].0.contains(&j)) {
+                return Err(format!("state {i} depends on state {j} of another part"));
+            }
+        }
+    }
+    for &(i, u) in b {
+        if free.contains(&i) {
+            return Err(format!("free state {i} is driven by input {u}"));
+        }
+        if let Some(g) = group_of(i) {
+            if !groups[g].1.contains(&u) {
+                return Err(format!("state {i} is driven by input {u} of another part"));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn fill_boxes<const NX: usize, const NU: usize>(part: &mut Part<NX, NU>, t: &Tick, k: usize) {
+    for (j, &m) in part.inputs.iter().enumerate() {
+        part.qp.rows[k][2 * j].h = t.umax[m];
+        part.qp.rows[k][2 * j + 1].h = -t.umin[m];
+    }
+}
+
+fn fill_plane_rows(p: &mut TeamPlane, t: &Tick) {
+    let n = p.qp.horizon();
+    for k in 0..=n {
+        let mut r = 0;
+        if k < n {
+            fill_boxes(p, t, k);
+            r = 8;
+        }
+        if k >= 1 {
+            let nrm = t.normals[k - 1];
+            let rad = t.radii[k - 1];
+            let e = t.band_half_width;
+            for (sign, h) in [(1.0, rad + e), (-1.0, -(rad - e).max(0.0))] {
+                let row = &mut p.qp.rows[k][r];
+                row.coef = [
+                    -sign * nrm[0],
+                    -sign * nrm[1],
+                    sign * nrm[0],
+                    sign * nrm[1],
+                ];
+                row.h = h;
+                r += 1;
+            }
+            if t.bounded[k - 1] {
+                for h in [t.uav_vmax, t.uav_vmax, t.uav_vmax, t.uav_vmax] {
+                    p.qp.rows[k][r].h = h;
+                    r += 1;
+                }
+                let rows = &mut p.qp.rows[k];
+                rows[r].h = t.surge.1;
+                rows[r + 1].h = -t.surge.0;
+                rows[r + 2].h = t.yaw_rate_max;
+                rows[r + 3].h = t.yaw_rate_max;
+            }
+        }
+    }
+    debug_assert_eq!(p.pos(ix::XU), Some(8));
+}
+
+fn fill_alt_rows(p: &mut Altitude, t: &Tick) {
+    let n = p.qp.horizon();
+    for k in 0..=n {
+        let mut r = 0;
+        if k < n {
+            fill_boxes(p, t, k);
+            r = 2;
+        }
+        if k >= 1 {
+            p.qp.rows[k][r].h = t.z_band.1;
+            p.qp.rows[k][r + 1].h = -t.z_band.0;
+            if t.bounded[k - 1] {
+                p.qp.rows[k][r + 2].h = t.uav_vmax;
+                p.qp.rows[k][r + 3].h = t.uav_vmax;
+            }
+        }
+    }
+}
+
+fn fill_tow_rows(p: &mut Towing, t: &Tick) {
+    let n = p.qp.horizon();
+    for k in 0..=n {
+        let mut r = 0;
+        if k < n {
+            fill_boxes(p, t, k);
+            r = 4;
+        }
+        if k >= 1 && t.bounded[k - 1] {
+            let rows = &mut p.qp.rows[k];
+            rows[r].h = t.surge.1;
+            rows[r + 1].h = -t.surge.0;
+            rows[r + 2].h = t.yaw_rate_max;
+            rows[r + 3].h = t.yaw_rate_max;
+        }
+    }
+}
+
+/// Sizes the model must fit (checked at compile time where they are used).
+const _: () = assert!(NX_MAX == 16 && NU_MAX == 5);
