@@ -13,6 +13,11 @@
 
 use nalgebra::{SMatrix, SVector};
 
+/// Extra room of every row at the start. Chosen by measurement on the
+/// closed-loop QPs (`tether-team bench mpc`): 10 gave 7 iterations (median)
+/// where 1 gave 9.
+const START_ROOM: f64 = 10.0;
+
 /// Largest number of entries in one inequality row.
 pub const ROW_MAX: usize = 4;
 
@@ -371,11 +376,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 let i = self.row_start[k] + j;
                 let gz = self.row_dot(row, k);
                 let room = row.h - gz;
-                self.v.t[i] = room.max(0.0) + 1.0;
+                self.v.t[i] = room.max(0.0) + START_ROOM;
                 self.v.lam[i] = 1.0;
                 if row.soft {
+                    // The slack's stationarity holds from the start.
                     self.v.s[i] = 1.0;
-                    self.v.mu[i] = 1.0;
+                    self.v.mu[i] = (self.settings.slack_l1 + self.settings.slack_l2 - 1.0).max(1.0);
                 } else {
                     // Zero marks a hard row in the slack arrays.
                     self.v.s[i] = 0.0;
@@ -498,40 +504,61 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         self.add_rows_xx(qp, n, &mut p);
         let mut m = SMatrix::<f64, NX, NX>::zeros();
         let mut pb = SMatrix::<f64, NX, NU>::zeros();
+        let mut qh = SMatrix::<f64, NX, NX>::zeros();
+        // Column-major slices: column c of an NX-row matrix is [c*NX, (c+1)*NX).
+        fn axpy(dst: &mut [f64], a: f64, src: &[f64]) {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += a * s;
+            }
+        }
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
-            // M = P A, N = P B.
+            // M = P A and N = P B, column by column (P is symmetric).
             m.fill(0.0);
-            for &(r, c, a) in &self.a_pat[mi] {
-                for i in 0..NX {
-                    m[(i, c)] += a * p[(r, i)];
-                }
-            }
             pb.fill(0.0);
-            for &(r, c, b) in &self.b_pat[mi] {
-                for i in 0..NX {
-                    pb[(i, c)] += b * p[(r, i)];
+            {
+                let ps = p.as_slice();
+                let ms = m.as_mut_slice();
+                for &(r, c, a) in &self.a_pat[mi] {
+                    axpy(&mut ms[c * NX..(c + 1) * NX], a, &ps[r * NX..(r + 1) * NX]);
+                }
+                let bs = pb.as_mut_slice();
+                for &(r, c, b) in &self.b_pat[mi] {
+                    axpy(&mut bs[c * NX..(c + 1) * NX], b, &ps[r * NX..(r + 1) * NX]);
                 }
             }
-            // R-hat = R + B'PB + rows; S-hat = S + B'PA + rows.
+            // R-hat = R + B'PB + rows; S-hat = S + B'PA + rows; Q-hat = Q + A'PA + rows,
+            // column by column (sparse transposes times dense columns).
             let mut rh = qp.r_mat[k];
             let mut sh = qp.s[k];
-            for &(r, c, b) in &self.b_pat[mi] {
-                for j in 0..NU {
-                    rh[(c, j)] += b * pb[(r, j)];
+            {
+                // S-hat = B'PA = N'A: the sparser product.
+                let ns = pb.as_slice();
+                let shs = sh.as_mut_slice();
+                for &(r, c, a) in &self.a_pat[mi] {
+                    for u in 0..NU {
+                        shs[c * NU + u] += a * ns[u * NX + r];
+                    }
                 }
-                for j in 0..NX {
-                    sh[(c, j)] += b * m[(r, j)];
+                let rhs = rh.as_mut_slice();
+                for &(r, c, b) in &self.b_pat[mi] {
+                    for j in 0..NU {
+                        rhs[j * NU + c] += b * ns[j * NX + r];
+                    }
                 }
             }
-            let mut qh = SMatrix::<f64, NX, NX>::zeros();
             if k >= 1 {
+                qh.fill(0.0);
                 for i in 0..NX {
                     qh[(i, i)] = qp.q_diag[k - 1][i];
                 }
-                for &(r, c, a) in &self.a_pat[mi] {
-                    for j in 0..NX {
-                        qh[(c, j)] += a * m[(r, j)];
+                let ms = m.as_slice();
+                let qs = qh.as_mut_slice();
+                for j in 0..NX {
+                    let mj = &ms[j * NX..(j + 1) * NX];
+                    let qj = &mut qs[j * NX..(j + 1) * NX];
+                    for &(r, c, a) in &self.a_pat[mi] {
+                        qj[c] += a * mj[r];
                     }
                 }
                 self.add_rows_xx(qp, k, &mut qh);
@@ -543,9 +570,20 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             self.chol[k] = l;
             self.shat[k] = sh;
             if k >= 1 {
-                // P = Q-hat - S-hat' R-hat^-1 S-hat = Q-hat - Y'Y, Y = L^-1 S-hat.
+                // P = Q-hat - S-hat' R-hat^-1 S-hat = Q-hat - Y'Y, Y = L^-1 S-hat:
+                // the lower triangle, mirrored.
                 let y = lower_solve(&l, &sh);
-                p = qh - y.tr_mul(&y);
+                let ys = y.as_slice();
+                for j in 0..NX {
+                    let yj = &ys[j * NU..(j + 1) * NU];
+                    for i in j..NX {
+                        let yi = &ys[i * NU..(i + 1) * NU];
+                        let dot: f64 = yi.iter().zip(yj).map(|(a, b)| a * b).sum();
+                        let v = qh[(i, j)] - dot;
+                        p[(i, j)] = v;
+                        p[(j, i)] = v;
+                    }
+                }
             }
         }
         true

@@ -309,8 +309,9 @@ fn nan_state_is_an_error_not_a_panic() {
 #[test]
 fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
     let mut cfg = paper_config();
-    // Too few iterations to ever converge: every tick after the first fails.
+    // Too few iterations to ever converge that far: every tick fails.
     cfg.mpc.solver_max_iterations = 5;
+    cfg.mpc.solver_tolerance = 1e-12;
     let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
     let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.0, 2.3]));
     let reference = fixed_reference(mpc.horizon());
