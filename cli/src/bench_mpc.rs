@@ -142,6 +142,7 @@ struct Ours {
     p99_us: f64,
     max_us: f64,
     iterations_median: u32,
+    iterations_mean: f64,
     iterations_max: u32,
     solver_only_median_us: f64,
     fallbacks: u64,
@@ -183,6 +184,8 @@ fn replay(
             p99_us: tw.p99_us,
             max_us: tw.max_us,
             iterations_median: iters.get(iters.len() / 2).copied().unwrap_or(0),
+            iterations_mean: iters.iter().map(|&i| f64::from(i)).sum::<f64>()
+                / iters.len().max(1) as f64,
             iterations_max: iters.last().copied().unwrap_or(0),
             solver_only_median_us: ts.median_us,
             fallbacks: stats.shifted_fallbacks + stats.safe_fallbacks,

@@ -196,7 +196,49 @@ pub fn discretise(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>,
 /// As [`continuous`] then [`discretise`], on the stack: no heap allocation,
 /// so the control tick allocates nothing for its model.
 pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> DiscreteModel {
-    const N: usize = NX_MAX + NU_MAX + ND;
+    split(&(generator(p, dims, nu) * dt).exp())
+}
+
+/// The models for two step lengths. When `long` is a whole multiple of
+/// `short` (up to 8), its model is a power of the short one: exact for a
+/// zero-order hold, and a few products instead of a second exponential.
+pub fn discrete_pair(
+    p: &ModelParams,
+    dims: Dims,
+    nu: [f64; 3],
+    short: f64,
+    long: f64,
+) -> (DiscreteModel, DiscreteModel) {
+    let g = generator(p, dims, nu);
+    let e = (g * short).exp();
+    let ratio = long / short;
+    let whole = ratio.round();
+    let long_e = if (ratio - whole).abs() < 1e-9 && (1.0..=8.0).contains(&whole) {
+        let mut acc = e;
+        for _ in 1..whole as usize {
+            acc *= e;
+        }
+        acc
+    } else {
+        (g * long).exp()
+    };
+    (split(&e), split(&long_e))
+}
+
+const NG: usize = NX_MAX + NU_MAX + ND;
+
+fn split(e: &SMatrix<f64, NG, NG>) -> DiscreteModel {
+    DiscreteModel {
+        a: e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
+        b: e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
+        e: e.fixed_view::<NX_MAX, ND>(0, NX_MAX + NU_MAX).into_owned(),
+    }
+}
+
+/// The continuous model with its inputs and disturbances as extra
+/// (constant) states: its exponential times dt is the zero-order hold.
+fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> {
+    const N: usize = NG;
     use ix::*;
     let mut m = SMatrix::<f64, N, N>::zeros();
     let d = [
@@ -241,12 +283,7 @@ pub fn discrete_fixed(p: &ModelParams, dims: Dims, nu: [f64; 3], dt: f64) -> Dis
     m[(UB, dcol(2))] = 1.0;
     m[(VB, dcol(3))] = 1.0;
     m[(RB, dcol(4))] = 1.0;
-    let e = (m * dt).exp();
-    DiscreteModel {
-        a: e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
-        b: e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
-        e: e.fixed_view::<NX_MAX, ND>(0, NX_MAX + NU_MAX).into_owned(),
-    }
+    m
 }
 
 #[cfg(test)]
@@ -318,6 +355,22 @@ mod tests {
                     assert!((bd[(i, j)] - bf[(i, j)]).abs() < 1e-12);
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_long_step_as_a_power_is_the_exponential() {
+        let p = params();
+        let dims = Dims::new(true);
+        let nu = [1.2, -0.3, 0.15];
+        for long in [0.2, 0.3, 0.25] {
+            let (short, coarse) = discrete_pair(&p, dims, nu, 0.1, long);
+            let s = discrete_fixed(&p, dims, nu, 0.1);
+            let l = discrete_fixed(&p, dims, nu, long);
+            assert!((short.a - s.a).amax() < 1e-12);
+            assert!((coarse.a - l.a).amax() < 1e-10, "{long}");
+            assert!((coarse.b - l.b).amax() < 1e-10, "{long}");
+            assert!((coarse.e - l.e).amax() < 1e-10, "{long}");
         }
     }
 

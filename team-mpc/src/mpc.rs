@@ -12,7 +12,8 @@ use hal::{EnuPoint, EnuVector, ThrustCommand};
 use nalgebra::{DMatrix, SMatrix};
 
 use crate::model::{
-    continuous, discrete_fixed, discretise, ix, Dims, DiscreteModel, ModelParams, THRUST_UNIT_N,
+    continuous, discrete_fixed, discrete_pair, discretise, ix, Dims, DiscreteModel, ModelParams,
+    THRUST_UNIT_N,
 };
 use crate::ocp::{OcpSettings, OcpStatus};
 use crate::riccati::{RiccatiQp, Tick};
@@ -411,31 +412,29 @@ impl TeamMpc {
         let bounded: Vec<bool> = (0..n).map(|k| lay.bounded(k)).collect();
         let riccati = match cfg.mpc.solver {
             QpSolver::Clarabel => None,
-            QpSolver::Riccati => {
-                Some(
-                    RiccatiQp::new(
-                        dims,
-                        n,
-                        &bounded,
-                        (&a_pattern, &b_pattern),
-                        OcpSettings {
-                            max_iterations: if tight {
-                                200
-                            } else {
-                                cfg.mpc.solver_max_iterations
-                            },
-                            tolerance: if tight {
-                                1e-10
-                            } else {
-                                cfg.mpc.solver_tolerance
-                            },
-                            slack_l1: cfg.mpc.slack_l1,
-                            slack_l2: 2.0 * cfg.mpc.slack_l2,
+            QpSolver::Riccati => Some(
+                RiccatiQp::new(
+                    dims,
+                    n,
+                    &bounded,
+                    (&a_pattern, &b_pattern),
+                    OcpSettings {
+                        max_iterations: if tight {
+                            200
+                        } else {
+                            cfg.mpc.solver_max_iterations
                         },
-                    )
-                    .map_err(MpcError::Setup)?,
+                        tolerance: if tight {
+                            1e-10
+                        } else {
+                            cfg.mpc.solver_tolerance
+                        },
+                        slack_l1: cfg.mpc.slack_l1,
+                        slack_l2: 2.0 * cfg.mpc.slack_l2,
+                    },
                 )
-            }
+                .map_err(MpcError::Setup)?,
+            ),
         };
         let stage_w = (0..n).map(|k| stage_weight(cfg, &steps, k)).collect();
         let model_of = (0..n)
@@ -559,9 +558,16 @@ impl TeamMpc {
             self.params.usv_coupling = self.usv_coupling(state);
             self.params.uav_coupling = self.uav_coupling(state);
         }
+        let (fine, coarse) = discrete_pair(
+            &self.params,
+            self.dims,
+            nu,
+            self.dt,
+            self.cfg.mpc.coarse_dt_s,
+        );
         let models = Models {
-            fine: discrete_fixed(&self.params, self.dims, nu, self.dt),
-            coarse: discrete_fixed(&self.params, self.dims, nu, self.cfg.mpc.coarse_dt_s),
+            fine,
+            coarse,
             fine_steps: self.cfg.mpc.fine_steps,
         };
         self.fill_reference(state, reference, &frame);
@@ -607,12 +613,7 @@ impl TeamMpc {
     }
 
     /// The Riccati path: the QP's data straight into the stage problems.
-    fn solve_riccati(
-        &mut self,
-        models: &Models,
-        st: &TeamState,
-        f: &Frame,
-    ) -> (SolverStatus, u32) {
+    fn solve_riccati(&mut self, models: &Models, st: &TeamState, f: &Frame) -> (SolverStatus, u32) {
         let Some(ric) = self.riccati.as_mut() else {
             return (SolverStatus::NumericalError, 0);
         };
@@ -703,7 +704,10 @@ impl TeamMpc {
         }
         self.solver.solve();
         let sol = &self.solver.solution;
-        let usable = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+        let usable = matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        );
         if usable && sol.x.len() == self.z.len() {
             self.z.copy_from_slice(&sol.x);
         }

@@ -18,6 +18,12 @@ use nalgebra::{SMatrix, SVector};
 /// where 1 gave 9.
 const START_ROOM: f64 = 10.0;
 
+/// Warm start: row variables start at least this far from zero. Chosen by
+/// measurement on the closed-loop QPs (`tether-team bench mpc`): 5
+/// iterations (median; 6 mean, 11 max) against 7 (8.5, 28) cold, the first
+/// thrust within 1.1 N of a 1e-10 solve (0.01: 25 iterations at worst).
+const WARM_FLOOR: f64 = 0.3;
+
 /// Largest number of entries in one inequality row.
 pub const ROW_MAX: usize = 4;
 
@@ -180,6 +186,9 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     lu: Vec<SVector<f64, NU>>,
     pub iterations: u32,
     pub status: OcpStatus,
+    /// Start from the previous solution (see [`OcpSolver::initialise`]).
+    pub warm: bool,
+    has_prev: bool,
 }
 
 impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
@@ -255,6 +264,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             lu: vec![SVector::zeros(); n],
             iterations: 0,
             status: OcpStatus::MaxIterations,
+            warm: true,
+            has_prev: false,
         })
     }
 
@@ -272,6 +283,14 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     pub fn solve(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
         self.iterations = 0;
         self.status = self.run(qp);
+        if self.status != OcpStatus::Solved && self.warm && self.has_prev {
+            // A warm start far from the new answer: once more from cold.
+            let used = self.iterations;
+            self.has_prev = false;
+            self.status = self.run(qp);
+            self.iterations += used;
+        }
+        self.has_prev = self.status == OcpStatus::Solved;
         self.status
     }
 
@@ -279,7 +298,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         if qp.horizon() != self.n
             || qp.rows.iter().enumerate().any(|(k, r)| {
                 r.len() != self.rows_of(k).len()
-                    || r.iter().zip(&self.soft[self.rows_of(k)]).any(|(r, &s)| r.soft != s)
+                    || r.iter()
+                        .zip(&self.soft[self.rows_of(k)])
+                        .any(|(r, &s)| r.soft != s)
             })
         {
             return OcpStatus::NumericalError;
@@ -330,7 +351,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let a_aff = self.step_length(1.0);
             let mut mu_aff = 0.0;
             for i in 0..self.v.t.len() {
-                mu_aff += (self.v.t[i] + a_aff * self.d.t[i]) * (self.v.lam[i] + a_aff * self.d.lam[i]);
+                mu_aff +=
+                    (self.v.t[i] + a_aff * self.d.t[i]) * (self.v.lam[i] + a_aff * self.d.lam[i]);
                 if self.soft[i] {
                     mu_aff +=
                         (self.v.s[i] + a_aff * self.d.s[i]) * (self.v.mu[i] + a_aff * self.d.mu[i]);
@@ -342,7 +364,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             for i in 0..self.v.t.len() {
                 self.rt[i] = self.v.t[i] * self.v.lam[i] + self.d.t[i] * self.d.lam[i] - sigma * mu;
                 if self.soft[i] {
-                    self.rm[i] = self.v.s[i] * self.v.mu[i] + self.d.s[i] * self.d.mu[i] - sigma * mu;
+                    self.rm[i] =
+                        self.v.s[i] * self.v.mu[i] + self.d.s[i] * self.d.mu[i] - sigma * mu;
                 }
             }
             self.direction(qp);
@@ -360,14 +383,26 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Inputs zero, states simulated; rows' slacks at least 1.
+    /// The start: cold (inputs zero, rows with room), or warm from the last
+    /// solution (its inputs one stage on, its row variables kept off the
+    /// boundary by [`WARM_FLOOR`]).
     fn initialise(&mut self, qp: &OcpQp<NX, NU>) {
+        let theta = WARM_FLOOR;
+        let warm = self.warm && self.has_prev;
         self.x[0] = qp.x0;
         for k in 0..self.n {
-            self.u[k].fill(0.0);
+            if warm {
+                self.u[k] = self.u[(k + 1).min(self.n - 1)];
+            } else {
+                self.u[k].fill(0.0);
+            }
             let mi = qp.model_of[k];
             let mut next = qp.c[k];
             for &(r, c, a) in &self.a_pat[mi] {
                 next[r] += a * self.x[k][c];
+            }
+            for &(r, c, b) in &self.b_pat[mi] {
+                next[r] += b * self.u[k][c];
             }
             self.x[k + 1] = next;
         }
@@ -376,6 +411,15 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 let i = self.row_start[k] + j;
                 let gz = self.row_dot(row, k);
                 let room = row.h - gz;
+                if warm {
+                    self.v.t[i] = room.max(theta);
+                    self.v.lam[i] = self.v.lam[i].max(theta);
+                    if row.soft {
+                        self.v.s[i] = self.v.s[i].max(theta);
+                        self.v.mu[i] = self.v.mu[i].max(theta);
+                    }
+                    continue;
+                }
                 self.v.t[i] = room.max(0.0) + START_ROOM;
                 self.v.lam[i] = 1.0;
                 if row.soft {
@@ -554,11 +598,14 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
                 let ms = m.as_slice();
                 let qs = qh.as_mut_slice();
+                // Only the lower triangle (c >= j) is read below.
                 for j in 0..NX {
                     let mj = &ms[j * NX..(j + 1) * NX];
                     let qj = &mut qs[j * NX..(j + 1) * NX];
                     for &(r, c, a) in &self.a_pat[mi] {
-                        qj[c] += a * mj[r];
+                        if c >= j {
+                            qj[c] += a * mj[r];
+                        }
                     }
                 }
                 self.add_rows_xx(qp, k, &mut qh);
@@ -900,7 +947,12 @@ mod tests {
         let f = g.transpose() * lin;
         let u = h.lu().solve(&(-f)).unwrap();
         for k in 0..n {
-            assert!((s.u[k][0] - u[k]).abs() < 1e-6, "{k}: {} vs {}", s.u[k][0], u[k]);
+            assert!(
+                (s.u[k][0] - u[k]).abs() < 1e-6,
+                "{k}: {} vs {}",
+                s.u[k][0],
+                u[k]
+            );
         }
     }
 
@@ -909,7 +961,10 @@ mod tests {
         let n = 15;
         let mut qp = double_integrator(n);
         for k in 0..n {
-            qp.rows[k] = vec![Row::new(&[(2, 1.0)], 0.5, false), Row::new(&[(2, -1.0)], 0.5, false)];
+            qp.rows[k] = vec![
+                Row::new(&[(2, 1.0)], 0.5, false),
+                Row::new(&[(2, -1.0)], 0.5, false),
+            ];
         }
         let mut s = OcpSolver::new(&qp, settings()).unwrap();
         assert_eq!(s.solve(&qp), OcpStatus::Solved);

@@ -274,7 +274,11 @@ impl RiccatiQp {
                     if k >= 1 {
                         // Band: two rows on normal . (p_u - p_o).
                         for _ in 0..2 {
-                            v.push(Row::new(&[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0)], 0.0, true));
+                            v.push(Row::new(
+                                &[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0)],
+                                0.0,
+                                true,
+                            ));
                         }
                     }
                     if bounded_at(k) {
@@ -399,7 +403,12 @@ impl RiccatiQp {
                     p.x[k + 1].as_slice(),
                     p.u[k].as_slice(),
                 );
-                copy(&alt.states, &alt.inputs, a.x[k + 1].as_slice(), a.u[k].as_slice());
+                copy(
+                    &alt.states,
+                    &alt.inputs,
+                    a.x[k + 1].as_slice(),
+                    a.u[k].as_slice(),
+                );
                 // Plane rows at stage k+1: 8 box rows (if k+1 < N), 2 band, then bounds.
                 let boxes = if k + 1 < plane.qp.horizon() { 8 } else { 0 };
                 for j in 0..plane.qp.rows[k + 1].len() {
@@ -413,7 +422,12 @@ impl RiccatiQp {
             }
             Parts::UsvOnly(tow) => {
                 let t = &tow.solver;
-                copy(&tow.states, &tow.inputs, t.x[k + 1].as_slice(), t.u[k].as_slice());
+                copy(
+                    &tow.states,
+                    &tow.inputs,
+                    t.x[k + 1].as_slice(),
+                    t.u[k].as_slice(),
+                );
                 for j in 0..tow.qp.rows[k + 1].len() {
                     slack[1] = slack[1].max(t.row_slack(k + 1, j));
                 }
@@ -476,12 +490,7 @@ fn fill_plane_rows(p: &mut TeamPlane, t: &Tick) {
             let e = t.band_half_width;
             for (sign, h) in [(1.0, rad + e), (-1.0, -(rad - e).max(0.0))] {
                 let row = &mut p.qp.rows[k][r];
-                row.coef = [
-                    -sign * nrm[0],
-                    -sign * nrm[1],
-                    sign * nrm[0],
-                    sign * nrm[1],
-                ];
+                row.coef = [-sign * nrm[0], -sign * nrm[1], sign * nrm[0], sign * nrm[1]];
                 row.h = h;
                 r += 1;
             }
