@@ -24,6 +24,9 @@ const START_ROOM: f64 = 10.0;
 /// thrust within 1.1 N of a 1e-10 solve (0.01: 25 iterations at worst).
 const WARM_FLOOR: f64 = 0.3;
 
+/// Column pointers are kept in a fixed array: at most this many states.
+const NX_PLUS_ONE_MAX: usize = 33;
+
 /// Largest number of entries in one inequality row.
 pub const ROW_MAX: usize = 4;
 
@@ -157,6 +160,8 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     row_start: Vec<usize>,
     a_pat: Vec<Pattern>,
     b_pat: Vec<Pattern>,
+    /// Where each column of A starts in `a_pat` (column-major order).
+    a_col: Vec<[usize; NX_PLUS_ONE_MAX]>,
     /// Iterate.
     pub x: Vec<SVector<f64, NX>>,
     pub u: Vec<SVector<f64, NU>>,
@@ -199,6 +204,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         if n == 0 {
             return shape(0, "no stages");
         }
+        if NX + 1 > NX_PLUS_ONE_MAX {
+            return shape(0, "more states than the solver takes");
+        }
         if qp.rows.len() != n + 1
             || qp.c.len() != n
             || qp.q_diag.len() != n
@@ -240,6 +248,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             n,
             row_start,
             a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
+            a_col: vec![[0; NX_PLUS_ONE_MAX]; qp.models.len()],
             b_pat: vec![Vec::with_capacity(NX * NU); qp.models.len()],
             x: vec![SVector::zeros(); n + 1],
             u: vec![SVector::zeros(); n],
@@ -312,13 +321,16 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let (ap, bp) = (&mut self.a_pat[i], &mut self.b_pat[i]);
             ap.clear();
             bp.clear();
+            let cols = &mut self.a_col[i];
             for c in 0..NX {
+                cols[c] = ap.len();
                 for r in 0..NX {
                     if a[(r, c)] != 0.0 {
                         ap.push((r, c, a[(r, c)]));
                     }
                 }
             }
+            cols[NX] = ap.len();
             for c in 0..NU {
                 for r in 0..NX {
                     if b[(r, c)] != 0.0 {
@@ -598,14 +610,15 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
                 let ms = m.as_slice();
                 let qs = qh.as_mut_slice();
-                // Only the lower triangle (c >= j) is read below.
+                // Only the lower triangle (c >= j) is read below: for column
+                // j, the entries of A's columns j.. against M's column j.
+                let cols = &self.a_col[mi];
+                let pat = &self.a_pat[mi];
                 for j in 0..NX {
                     let mj = &ms[j * NX..(j + 1) * NX];
                     let qj = &mut qs[j * NX..(j + 1) * NX];
-                    for &(r, c, a) in &self.a_pat[mi] {
-                        if c >= j {
-                            qj[c] += a * mj[r];
-                        }
+                    for &(r, c, a) in &pat[cols[j]..cols[NX]] {
+                        qj[c] += a * mj[r];
                     }
                 }
                 self.add_rows_xx(qp, k, &mut qh);
