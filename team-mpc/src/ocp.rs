@@ -406,7 +406,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             if warm {
                 self.u[k] = self.u[(k + 1).min(self.n - 1)];
             } else {
-                self.u[k].fill(0.0);
+                self.u[k].as_mut_slice().fill(0.0);
             }
             let mi = qp.model_of[k];
             let mut next = qp.c[k];
@@ -492,7 +492,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
                 self.gx[k] = g;
             } else {
-                self.gx[0].fill(0.0);
+                self.gx[0].as_mut_slice().fill(0.0);
             }
             if k < n {
                 self.gu[k] = qp.r_mat[k] * self.u[k] + qp.r[k] + qp.s[k] * self.x[k];
@@ -570,8 +570,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
             // M = P A and N = P B, column by column (P is symmetric).
-            m.fill(0.0);
-            pb.fill(0.0);
+            m.as_mut_slice().fill(0.0);
+            pb.as_mut_slice().fill(0.0);
             {
                 let ps = p.as_slice();
                 let ms = m.as_mut_slice();
@@ -604,7 +604,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
             }
             if k >= 1 {
-                qh.fill(0.0);
+                qh.as_mut_slice().fill(0.0);
                 for i in 0..NX {
                     qh[(i, i)] = qp.q_diag[k - 1][i];
                 }
@@ -747,7 +747,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             }
         }
         // Forward.
-        self.dx[0].fill(0.0);
+        self.dx[0].as_mut_slice().fill(0.0);
         for k in 0..n {
             let mi = qp.model_of[k];
             let du = self.kff[k] - chol_solve(&self.chol[k], &(self.shat[k] * self.dx[k]));

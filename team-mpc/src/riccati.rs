@@ -85,8 +85,8 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
         let nx_model = t.x0.len();
         for (m, model) in t.models.iter().enumerate() {
             let (a, b) = &mut self.qp.models[m];
-            a.fill(0.0);
-            b.fill(0.0);
+            a.as_mut_slice().fill(0.0);
+            b.as_mut_slice().fill(0.0);
             for (i, &si) in self.states.iter().enumerate() {
                 for (j, &sj) in self.states.iter().enumerate() {
                     a[(i, j)] = model.a[(si, sj)];
@@ -127,8 +127,8 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
                 self.qp.q_diag[k][i] = q;
                 self.qp.q[k][i] = -q * t.reference[k * nx_model + si];
             }
-            self.qp.r_mat[k].fill(0.0);
-            self.qp.s[k].fill(0.0);
+            self.qp.r_mat[k].as_mut_slice().fill(0.0);
+            self.qp.s[k].as_mut_slice().fill(0.0);
             for (j, &uj) in self.inputs.iter().enumerate() {
                 let (r, wr) = (t.r_diag[uj], t.w_diag[uj]);
                 // The rate term of x_{k+1}'s previous input (u_k) belongs
