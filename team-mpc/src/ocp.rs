@@ -739,7 +739,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let kff = -chol_solve(&self.chol[k], &sh);
             self.kff[k] = kff;
             if k >= 1 {
-                let mut next = self.lx[k] + self.shat[k].tr_mul(&kff);
+                let mut next = self.lx[k];
+                let shs = self.shat[k].as_slice();
+                for (c, v) in next.iter_mut().enumerate() {
+                    let col = &shs[c * NU..(c + 1) * NU];
+                    *v += col.iter().zip(kff.iter()).map(|(a, b)| a * b).sum::<f64>();
+                }
                 for &(r, c, a) in &self.a_pat[mi] {
                     next[c] += a * p[r];
                 }
@@ -750,7 +755,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         self.dx[0].as_mut_slice().fill(0.0);
         for k in 0..n {
             let mi = qp.model_of[k];
-            let du = self.kff[k] - chol_solve(&self.chol[k], &(self.shat[k] * self.dx[k]));
+            let sx = mat_vec(&self.shat[k], &self.dx[k]);
+            let du = self.kff[k] - chol_solve(&self.chol[k], &sx);
             self.du[k] = du;
             let mut next = SVector::<f64, NX>::zeros();
             for &(r, c, a) in &self.a_pat[mi] {
@@ -785,21 +791,16 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
 
     /// Largest step (at most `cap`) keeping the row variables positive.
     fn step_length(&self, cap: f64) -> f64 {
-        let mut a = cap;
-        let mut limit = |v: f64, d: f64| {
-            if d < 0.0 {
-                a = a.min(-v / d);
-            }
+        // A hard row's slack direction is zero: it never limits.
+        let limit = |a: f64, v: &[f64], d: &[f64]| {
+            v.iter()
+                .zip(d)
+                .fold(a, |a, (&v, &d)| if d < 0.0 { a.min(-v / d) } else { a })
         };
-        for i in 0..self.v.t.len() {
-            limit(self.v.t[i], self.d.t[i]);
-            limit(self.v.lam[i], self.d.lam[i]);
-            if self.soft[i] {
-                limit(self.v.s[i], self.d.s[i]);
-                limit(self.v.mu[i], self.d.mu[i]);
-            }
-        }
-        a
+        let a = limit(cap, &self.v.t, &self.d.t);
+        let a = limit(a, &self.v.lam, &self.d.lam);
+        let a = limit(a, &self.v.s, &self.d.s);
+        limit(a, &self.v.mu, &self.d.mu)
     }
 
     fn take_step(&mut self, alpha: f64) {
@@ -870,6 +871,23 @@ fn cholesky<const N: usize>(a: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>
         }
     }
     Some(l)
+}
+
+/// `m v`, column by column.
+fn mat_vec<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    v: &SVector<f64, C>,
+) -> SVector<f64, R> {
+    let mut out = [0.0; R];
+    let ms = m.as_slice();
+    for c in 0..C {
+        let col = &ms[c * R..(c + 1) * R];
+        let x = v[c];
+        for (o, a) in out.iter_mut().zip(col) {
+            *o += a * x;
+        }
+    }
+    SVector::from(out)
 }
 
 /// `L^-1 B` for lower-triangular `L`.
