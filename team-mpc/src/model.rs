@@ -212,10 +212,10 @@ pub fn discrete_pair(
     let g = generator(p, dims, nu);
     let e = (g * short).exp();
     let ratio = long / short;
-    let whole = ratio.round();
-    let long_e = if (ratio - whole).abs() < 1e-9 && (1.0..=8.0).contains(&whole) {
+    let whole = (1..=8_u32).find(|&w| (ratio - f64::from(w)).abs() < 1e-9);
+    let long_e = if let Some(w) = whole {
         let mut acc = e;
-        for _ in 1..whole as usize {
+        for _ in 1..w {
             acc *= e;
         }
         acc

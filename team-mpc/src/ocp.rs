@@ -49,16 +49,13 @@ impl Row {
         let mut r = Row {
             idx: [0; ROW_MAX],
             coef: [0.0; ROW_MAX],
-            len: entries.len().min(ROW_MAX) as u8,
+            len: u8::try_from(entries.len()).unwrap_or(u8::MAX),
             h,
             soft,
         };
         for (i, &(j, c)) in entries.iter().take(ROW_MAX).enumerate() {
-            r.idx[i] = j.min(255) as u8;
+            r.idx[i] = u8::try_from(j).unwrap_or(u8::MAX);
             r.coef[i] = c;
-        }
-        if entries.len() > ROW_MAX {
-            r.len = u8::MAX;
         }
         r
     }
@@ -158,6 +155,8 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     n: usize,
     /// First row of each stage in the flat row arrays; `row_start[N+1]` = rows.
     row_start: Vec<usize>,
+    /// Scratch for re-checking the shape every solve without allocating.
+    shape_buf: Vec<usize>,
     a_pat: Vec<Pattern>,
     b_pat: Vec<Pattern>,
     /// Where each column of A starts in `a_pat` (column-major order).
@@ -199,53 +198,14 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
 impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     /// Checks the problem's shape and sizes the workspace for it.
     pub fn new(qp: &OcpQp<NX, NU>, settings: OcpSettings) -> Result<Self, OcpError> {
+        let mut row_start = Vec::with_capacity(qp.rows.len() + 1);
+        check_shape(qp, &mut row_start)?;
         let n = qp.horizon();
-        let shape = |stage, what| Err(OcpError::Shape { stage, what });
-        if n == 0 {
-            return shape(0, "no stages");
-        }
-        if NX + 1 > NX_PLUS_ONE_MAX {
-            return shape(0, "more states than the solver takes");
-        }
-        if qp.rows.len() != n + 1
-            || qp.c.len() != n
-            || qp.q_diag.len() != n
-            || qp.q.len() != n
-            || qp.r_mat.len() != n
-            || qp.r.len() != n
-            || qp.s.len() != n
-        {
-            return shape(0, "data vectors do not match the horizon");
-        }
-        for (k, &m) in qp.model_of.iter().enumerate() {
-            if m >= qp.models.len() {
-                return shape(k, "model index out of range");
-            }
-        }
-        let mut row_start = Vec::with_capacity(n + 2);
-        let mut m = 0;
-        for (k, rows) in qp.rows.iter().enumerate() {
-            row_start.push(m);
-            for r in rows {
-                if r.len as usize > ROW_MAX {
-                    return shape(k, "row with too many entries");
-                }
-                for &j in &r.idx[..r.len as usize] {
-                    let j = j as usize;
-                    if j >= NX + NU || (k == n && j >= NX) {
-                        return shape(k, "row index out of range");
-                    }
-                    if k == 0 && j < NX {
-                        return shape(k, "row on the fixed initial state");
-                    }
-                }
-            }
-            m += rows.len();
-        }
-        row_start.push(m);
+        let m = row_start[n + 1];
         Ok(OcpSolver {
             settings,
             n,
+            shape_buf: Vec::with_capacity(row_start.len()),
             row_start,
             a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
             a_col: vec![[0; NX_PLUS_ONE_MAX]; qp.models.len()],
@@ -283,10 +243,6 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         (self.soft.len() + self.soft.iter().filter(|&&s| s).count()).max(1) as f64
     }
 
-    fn rows_of(&self, k: usize) -> std::ops::Range<usize> {
-        self.row_start[k]..self.row_start[k + 1]
-    }
-
     /// Solves `qp` (whose shape must be the one given to [`OcpSolver::new`]:
     /// row counts are checked, and a mismatch is a `NumericalError`).
     pub fn solve(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
@@ -304,14 +260,20 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     fn run(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
-        if qp.horizon() != self.n
-            || qp.rows.iter().enumerate().any(|(k, r)| {
-                r.len() != self.rows_of(k).len()
-                    || r.iter()
-                        .zip(&self.soft[self.rows_of(k)])
-                        .any(|(r, &s)| r.soft != s)
-            })
-        {
+        // The shape must be the one the workspace was sized for.
+        let mut shape = std::mem::take(&mut self.shape_buf);
+        let same = check_shape(qp, &mut shape).is_ok()
+            && shape == self.row_start
+            && qp.models.len() == self.a_pat.len()
+            && qp
+                .rows
+                .iter()
+                .flatten()
+                .map(|r| r.soft)
+                .eq(self.soft.iter().copied());
+        self.shape_buf = shape;
+        if !same {
+            tracing::error!("OCP solver: the problem's shape changed after set-up");
             return OcpStatus::NumericalError;
         }
         if !data_finite(qp) {
@@ -341,6 +303,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         }
         self.initialise(qp);
         let tol = self.settings.tolerance;
+        // Residuals are judged relative to the data's size: rounding keeps
+        // them above an absolute 1e-10 on large gradients.
+        let (tol_p, tol_d) = tolerances(qp, tol);
         let m = self.pairs();
         for it in 0..self.settings.max_iterations {
             self.iterations = it;
@@ -348,7 +313,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             if !(mu.is_finite() && res_p.is_finite() && res_d.is_finite()) {
                 return OcpStatus::NumericalError;
             }
-            if mu <= tol && res_p <= tol && res_d <= tol {
+            if mu <= tol && res_p <= tol_p && res_d <= tol_d {
                 return OcpStatus::Solved;
             }
             if !self.factor(qp) {
@@ -387,7 +352,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         }
         self.iterations = self.settings.max_iterations;
         let (mu, res_p, res_d) = self.residuals(qp);
-        if mu <= tol && res_p <= tol && res_d <= tol {
+        if mu <= tol && res_p <= tol_p && res_d <= tol_d {
             OcpStatus::Solved
         } else {
             OcpStatus::MaxIterations
@@ -830,6 +795,76 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 }
 
+/// Checks sizes and row indices; `row_start` gets where each stage's rows
+/// start (and the row count last).
+fn check_shape<const NX: usize, const NU: usize>(
+    qp: &OcpQp<NX, NU>,
+    row_start: &mut Vec<usize>,
+) -> Result<(), OcpError> {
+    let n = qp.horizon();
+    let shape = |stage, what| Err(OcpError::Shape { stage, what });
+    if n == 0 {
+        return shape(0, "no stages");
+    }
+    if NX + 1 > NX_PLUS_ONE_MAX || NX + NU > usize::from(u8::MAX) {
+        return shape(0, "more states than the solver takes");
+    }
+    if qp.rows.len() != n + 1
+        || qp.c.len() != n
+        || qp.q_diag.len() != n
+        || qp.q.len() != n
+        || qp.r_mat.len() != n
+        || qp.r.len() != n
+        || qp.s.len() != n
+    {
+        return shape(0, "data vectors do not match the horizon");
+    }
+    for (k, &m) in qp.model_of.iter().enumerate() {
+        if m >= qp.models.len() {
+            return shape(k, "model index out of range");
+        }
+    }
+    row_start.clear();
+    let mut m = 0;
+    for (k, rows) in qp.rows.iter().enumerate() {
+        row_start.push(m);
+        for r in rows {
+            if r.len as usize > ROW_MAX {
+                return shape(k, "row with too many entries");
+            }
+            for &j in &r.idx[..r.len as usize] {
+                let j = j as usize;
+                if j >= NX + NU || (k == n && j >= NX) {
+                    return shape(k, "row index out of range");
+                }
+                if k == 0 && j < NX {
+                    return shape(k, "row on the fixed initial state");
+                }
+            }
+        }
+        m += rows.len();
+    }
+    row_start.push(m);
+    Ok(())
+}
+
+/// (primal, dual) tolerances: `tol` times one plus the largest bound, and
+/// one plus the largest cost term.
+fn tolerances<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>, tol: f64) -> (f64, f64) {
+    let amax = |v: &[f64]| v.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+    let h = qp
+        .rows
+        .iter()
+        .flatten()
+        .fold(0.0_f64, |a, r| a.max(r.h.abs()));
+    let g =
+        qp.q.iter()
+            .map(|v| amax(v.as_slice()))
+            .chain(qp.r.iter().map(|v| amax(v.as_slice())))
+            .fold(0.0_f64, f64::max);
+    (tol * (1.0 + h), tol * (1.0 + g))
+}
+
 fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
     let fin = |v: &[f64]| v.iter().all(|x| x.is_finite());
     qp.models
@@ -1037,6 +1072,22 @@ mod tests {
         let mut qp = double_integrator(5);
         qp.model_of[2] = 3;
         assert!(OcpSolver::new(&qp, settings()).is_err());
+    }
+
+    #[test]
+    fn a_shape_changed_after_set_up_is_a_status_not_a_panic() {
+        let mut qp = double_integrator(5);
+        qp.rows[3] = vec![Row::new(&[(2, 1.0)], 1.0, false)];
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        qp.rows[3][0].idx[0] = 200;
+        assert_eq!(s.solve(&qp), OcpStatus::NumericalError);
+        qp.rows[3][0].idx[0] = 2;
+        qp.rows[2].push(Row::new(&[(2, 1.0)], 1.0, false));
+        assert_eq!(s.solve(&qp), OcpStatus::NumericalError);
+        qp.rows[2].clear();
+        qp.rows.pop();
+        assert_eq!(s.solve(&qp), OcpStatus::NumericalError);
     }
 
     #[test]

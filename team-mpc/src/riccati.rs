@@ -147,6 +147,9 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
     }
 }
 
+/// The model's structural nonzeros: (row, column) of A, then of B.
+pub(crate) type ModelPattern<'a> = (&'a [(usize, usize)], &'a [(usize, usize)]);
+
 /// Model states no input reaches: simulated over the horizon.
 #[derive(Debug, Clone)]
 struct FreeStates {
@@ -249,7 +252,7 @@ impl RiccatiQp {
         dims: Dims,
         n: usize,
         bounded: &[bool],
-        pattern: (&[(usize, usize)], &[(usize, usize)]),
+        pattern: ModelPattern,
         settings: OcpSettings,
     ) -> Result<Self, String> {
         let (states, inputs): (&[usize], &[usize]) = if dims.with_uav {
@@ -442,7 +445,7 @@ impl RiccatiQp {
 fn check_split(
     groups: &[(&[usize], &[usize])],
     free: &[usize],
-    (a, b): (&[(usize, usize)], &[(usize, usize)]),
+    (a, b): ModelPattern,
 ) -> Result<(), String> {
     let group_of = |s: usize| groups.iter().position(|(st, _)| st.contains(&s));
     for &(i, j) in a {

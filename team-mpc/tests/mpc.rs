@@ -327,3 +327,46 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
     );
     assert_eq!(mpc.stats().safe_fallbacks, 1);
 }
+
+/// The Riccati solver and clarabel solve the same QP (up to the soft rows'
+/// slacks, unused here): in closed loop on the linear plant, tick by tick,
+/// both solved tight, their first inputs agree.
+#[test]
+fn riccati_and_clarabel_agree_in_closed_loop() {
+    for with_uav in [true, false] {
+        let mut cfg = paper_config();
+        cfg.mpc.solver = config::QpSolver::Riccati;
+        let mut ric = TeamMpc::new_tight(&cfg, with_uav).expect("riccati");
+        cfg.mpc.solver = config::QpSolver::Clarabel;
+        let mut cla = TeamMpc::new_tight(&cfg, with_uav).expect("clarabel");
+        let uav = with_uav.then_some([-4.5, 0.5, 2.3]);
+        let mut plant = LinearPlant::new(&cfg, with_uav, [-1.0, 0.3], uav);
+        let reference = moving_reference(ric.stage_times());
+        let (mut worst_n, mut worst_acc) = (0.0_f64, 0.0_f64);
+        for _ in 0..150 {
+            let s = plant.state();
+            let a = ric.solve(&s, &reference).expect("riccati solve").clone();
+            let b = cla.solve(&s, &reference).expect("clarabel solve");
+            assert_eq!(a.status, MpcStatus::Solved, "{}", a.solver_status);
+            assert!(matches!(
+                b.status,
+                MpcStatus::Solved | MpcStatus::AlmostSolved
+            ));
+            worst_n = worst_n
+                .max((a.thrust.port_n - b.thrust.port_n).abs())
+                .max((a.thrust.starboard_n - b.thrust.starboard_n).abs());
+            worst_acc = worst_acc.max((a.uav_acceleration - b.uav_acceleration).norm());
+            plant.step([a.thrust.port_n, a.thrust.starboard_n], a.uav_acceleration);
+        }
+        assert!(
+            worst_n < 5.0,
+            "with_uav {with_uav}: thrust differs by {worst_n} N"
+        );
+        assert!(
+            worst_acc < 0.05,
+            "with_uav {with_uav}: UAV acceleration differs by {worst_acc}"
+        );
+        let p = plant.state().object_position;
+        assert!(p.x.is_finite() && p.y.is_finite());
+    }
+}
