@@ -42,7 +42,9 @@ pub struct StateWeights {
     pub uav_position: f64,
     /// UAV altitude (reference: the middle of its band).
     pub uav_altitude: f64,
-    /// UAV velocity.
+    /// UAV velocity. 10 chosen by measurement on estimated state (seeds 0-3):
+    /// against 5, circle 0.261-0.276 m for 0.268-0.275, line 0.096-0.119 m
+    /// for 0.105-0.133, random missions 0.219 m for 0.227.
     pub uav_velocity: f64,
 }
 
@@ -57,7 +59,7 @@ impl Default for StateWeights {
             usv_yaw_rate: 5.0,
             uav_position: 2.0,
             uav_altitude: 2.0,
-            uav_velocity: 5.0,
+            uav_velocity: 10.0,
         }
     }
 }
