@@ -43,6 +43,35 @@ pub struct Row {
 }
 
 impl Row {
+    /// `[x; u] += f g` (entries beyond `u` are dropped).
+    fn add_to(&self, x: &mut [f64], u: &mut [f64], f: f64) {
+        let nx = x.len();
+        for e in 0..usize::from(self.len).min(ROW_MAX) {
+            let j = usize::from(self.idx[e]);
+            if j < nx {
+                x[j] += self.coef[e] * f;
+            } else if let Some(v) = u.get_mut(j - nx) {
+                *v += self.coef[e] * f;
+            }
+        }
+    }
+
+    /// `g' [x; u]` (`x` has the states, `u` the inputs; a missing entry is 0).
+    fn dot(&self, x: &[f64], u: &[f64]) -> f64 {
+        let nx = x.len();
+        let mut acc = 0.0;
+        for e in 0..usize::from(self.len).min(ROW_MAX) {
+            let j = usize::from(self.idx[e]);
+            let v = if j < nx {
+                x[j]
+            } else {
+                u.get(j - nx).copied().unwrap_or(0.0)
+            };
+            acc += self.coef[e] * v;
+        }
+        acc
+    }
+
     /// A row with the given (index, coefficient) entries; more than
     /// [`ROW_MAX`] are an error at [`OcpSolver::new`], reported then.
     pub fn new(entries: &[(usize, f64)], h: f64, soft: bool) -> Row {
@@ -413,31 +442,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     fn row_dot(&self, row: &Row, k: usize) -> f64 {
-        let mut acc = 0.0;
-        for e in 0..row.len as usize {
-            let j = row.idx[e] as usize;
-            let v = if j < NX {
-                self.x[k][j]
-            } else {
-                self.u[k][j - NX]
-            };
-            acc += row.coef[e] * v;
-        }
-        acc
+        let u = self.u.get(k).map_or(&[][..], |u| u.as_slice());
+        row.dot(self.x[k].as_slice(), u)
     }
 
     fn row_dot_dir(&self, row: &Row, k: usize) -> f64 {
-        let mut acc = 0.0;
-        for e in 0..row.len as usize {
-            let j = row.idx[e] as usize;
-            let v = if j < NX {
-                self.dx[k][j]
-            } else {
-                self.du[k][j - NX]
-            };
-            acc += row.coef[e] * v;
-        }
-        acc
+        let u = self.du.get(k).map_or(&[][..], |u| u.as_slice());
+        row.dot(self.dx[k].as_slice(), u)
     }
 
     /// Row residuals and gradients at the iterate; returns (mean
@@ -479,14 +490,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                     self.rs[i] = 0.0;
                 }
                 res_p = res_p.max(self.rp[i].abs());
-                for e in 0..row.len as usize {
-                    let c = row.idx[e] as usize;
-                    if c < NX {
-                        self.gx[k][c] += row.coef[e] * lam;
-                    } else {
-                        self.gu[k][c - NX] += row.coef[e] * lam;
-                    }
-                }
+                let gu = self.gu.get_mut(k).map_or(&mut [][..], |g| g.as_mut_slice());
+                row.add_to(self.gx[k].as_mut_slice(), gu, lam);
             }
         }
         // Costates that zero the state gradients; what is left is on the inputs.
@@ -683,14 +688,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             for (j, row) in qp.rows[k].iter().enumerate() {
                 let i = self.row_start[k] + j;
                 let f = self.rho[i] / self.w[i];
-                for e in 0..row.len as usize {
-                    let c = row.idx[e] as usize;
-                    if c < NX {
-                        self.lx[k][c] += row.coef[e] * f;
-                    } else {
-                        self.lu[k][c - NX] += row.coef[e] * f;
-                    }
-                }
+                let lu = self.lu.get_mut(k).map_or(&mut [][..], |g| g.as_mut_slice());
+                row.add_to(self.lx[k].as_mut_slice(), lu, f);
             }
         }
         // Backward: p_k = q-hat + S-hat' k_ff, with q-hat = l_x + A' p_{k+1}.

@@ -191,21 +191,6 @@ type Altitude = Part<3, 1>;
 /// Usv-only: object and boat surge/yaw; 8 states + 2 previous inputs.
 type Towing = Part<10, 2>;
 
-const PLANE_STATES: [usize; 12] = [
-    ix::PO,
-    ix::PO + 1,
-    ix::VO,
-    ix::VO + 1,
-    ix::XB,
-    ix::PSI,
-    ix::UB,
-    ix::RB,
-    ix::XU,
-    ix::UU,
-    ix::YU,
-    ix::VU,
-];
-const PLANE_INPUTS: [usize; 4] = [ix::TP, ix::TS, ix::AX, ix::AY];
 const TOW_STATES: [usize; 8] = [
     ix::PO,
     ix::PO + 1,
@@ -216,6 +201,26 @@ const TOW_STATES: [usize; 8] = [
     ix::UB,
     ix::RB,
 ];
+const PLANE_STATES: [usize; 12] = join(TOW_STATES, [ix::XU, ix::UU, ix::YU, ix::VU]);
+const PLANE_INPUTS: [usize; 4] = [ix::TP, ix::TS, ix::AX, ix::AY];
+
+/// `a` then `b` (C = A + B, checked when the constant is evaluated).
+const fn join<const A: usize, const B: usize, const C: usize>(
+    a: [usize; A],
+    b: [usize; B],
+) -> [usize; C] {
+    let mut out = [0; C];
+    let mut i = 0;
+    while i < A {
+        out[i] = a[i];
+        i += 1;
+    }
+    while i < C {
+        out[i] = b[i - A];
+        i += 1;
+    }
+    out
+}
 const TOW_INPUTS: [usize; 2] = [ix::TP, ix::TS];
 const ALT_STATES: [usize; 2] = [ix::ZU, ix::WU];
 const ALT_INPUTS: [usize; 1] = [ix::AZ];
@@ -472,82 +477,95 @@ fn check_split(
     Ok(())
 }
 
-fn fill_boxes<const NX: usize, const NU: usize>(part: &mut Part<NX, NU>, t: &Tick, k: usize) {
-    for (j, &m) in part.inputs.iter().enumerate() {
-        part.qp.rows[k][2 * j].h = t.umax[m];
-        part.qp.rows[k][2 * j + 1].h = -t.umin[m];
+/// Writes every stage's rows: the input boxes (stages before the last),
+/// then `rest(rows after the boxes, stage)`.
+fn fill_rows<const NX: usize, const NU: usize>(
+    part: &mut Part<NX, NU>,
+    t: &Tick,
+    mut rest: impl FnMut(&mut [Row], usize),
+) {
+    let n = part.qp.horizon();
+    for k in 0..=n {
+        // Rows are indexed as `RiccatiQp::new` made them; `get` keeps a
+        // mismatch from panicking (the solver then refuses the shape).
+        let Some(rows) = part.qp.rows.get_mut(k) else {
+            return;
+        };
+        let boxes = if k < n { 2 * part.inputs.len() } else { 0 };
+        if k < n {
+            let bounds = part.inputs.iter().flat_map(|&m| [t.umax[m], -t.umin[m]]);
+            for (row, h) in rows.iter_mut().zip(bounds) {
+                row.h = h;
+            }
+        }
+        if let Some(rest_rows) = rows.get_mut(boxes..) {
+            rest(rest_rows, k);
+        }
+    }
+}
+
+/// The boat's surge and yaw-rate bounds, in the order the rows were made.
+fn usv_bounds(rows: &mut [Row], t: &Tick) {
+    set_bounds(
+        rows,
+        [t.surge.1, -t.surge.0, t.yaw_rate_max, t.yaw_rate_max],
+    );
+}
+
+fn set_bounds<const K: usize>(rows: &mut [Row], h: [f64; K]) {
+    for (row, h) in rows.iter_mut().zip(h) {
+        row.h = h;
     }
 }
 
 fn fill_plane_rows(p: &mut TeamPlane, t: &Tick) {
-    let n = p.qp.horizon();
-    for k in 0..=n {
-        let mut r = 0;
-        if k < n {
-            fill_boxes(p, t, k);
-            r = 8;
-        }
-        if k >= 1 {
-            let nrm = t.normals[k - 1];
-            let rad = t.radii[k - 1];
-            let e = t.band_half_width;
-            for (sign, h) in [(1.0, rad + e), (-1.0, -(rad - e).max(0.0))] {
-                let row = &mut p.qp.rows[k][r];
-                row.coef = [-sign * nrm[0], -sign * nrm[1], sign * nrm[0], sign * nrm[1]];
-                row.h = h;
-                r += 1;
-            }
-            if t.bounded[k - 1] {
-                for h in [t.uav_vmax, t.uav_vmax, t.uav_vmax, t.uav_vmax] {
-                    p.qp.rows[k][r].h = h;
-                    r += 1;
-                }
-                let rows = &mut p.qp.rows[k];
-                rows[r].h = t.surge.1;
-                rows[r + 1].h = -t.surge.0;
-                rows[r + 2].h = t.yaw_rate_max;
-                rows[r + 3].h = t.yaw_rate_max;
-            }
-        }
-    }
     debug_assert_eq!(p.pos(ix::XU), Some(8));
+    fill_rows(p, t, |rows, k| {
+        if k == 0 {
+            return;
+        }
+        let nrm = t.normals[k - 1];
+        let rad = t.radii[k - 1];
+        let e = t.band_half_width;
+        for (row, (sign, h)) in rows
+            .iter_mut()
+            .zip([(1.0, rad + e), (-1.0, -(rad - e).max(0.0))])
+        {
+            row.coef = [-sign * nrm[0], -sign * nrm[1], sign * nrm[0], sign * nrm[1]];
+            row.h = h;
+        }
+        if t.bounded[k - 1] {
+            let v = t.uav_vmax;
+            if let Some(r) = rows.get_mut(2..) {
+                set_bounds(r, [v; 4]);
+            }
+            if let Some(r) = rows.get_mut(6..) {
+                usv_bounds(r, t);
+            }
+        }
+    });
 }
 
 fn fill_alt_rows(p: &mut Altitude, t: &Tick) {
-    let n = p.qp.horizon();
-    for k in 0..=n {
-        let mut r = 0;
-        if k < n {
-            fill_boxes(p, t, k);
-            r = 2;
+    fill_rows(p, t, |rows, k| {
+        if k == 0 {
+            return;
         }
-        if k >= 1 {
-            p.qp.rows[k][r].h = t.z_band.1;
-            p.qp.rows[k][r + 1].h = -t.z_band.0;
-            if t.bounded[k - 1] {
-                p.qp.rows[k][r + 2].h = t.uav_vmax;
-                p.qp.rows[k][r + 3].h = t.uav_vmax;
-            }
+        let v = t.uav_vmax;
+        if t.bounded[k - 1] {
+            set_bounds(rows, [t.z_band.1, -t.z_band.0, v, v]);
+        } else {
+            set_bounds(rows, [t.z_band.1, -t.z_band.0]);
         }
-    }
+    });
 }
 
 fn fill_tow_rows(p: &mut Towing, t: &Tick) {
-    let n = p.qp.horizon();
-    for k in 0..=n {
-        let mut r = 0;
-        if k < n {
-            fill_boxes(p, t, k);
-            r = 4;
-        }
+    fill_rows(p, t, |rows, k| {
         if k >= 1 && t.bounded[k - 1] {
-            let rows = &mut p.qp.rows[k];
-            rows[r].h = t.surge.1;
-            rows[r + 1].h = -t.surge.0;
-            rows[r + 2].h = t.yaw_rate_max;
-            rows[r + 3].h = t.yaw_rate_max;
+            usv_bounds(rows, t);
         }
-    }
+    });
 }
 
 /// Sizes the model must fit (checked at compile time where they are used).
