@@ -370,3 +370,26 @@ fn riccati_and_clarabel_agree_in_closed_loop() {
         assert!(p.x.is_finite() && p.y.is_finite());
     }
 }
+
+/// The Riccati solver starts each tick from the last solution; a state that
+/// jumps far from it (a relocalisation, a hit) still gets a solved plan.
+#[test]
+fn a_jump_in_the_state_is_still_solved() {
+    let cfg = paper_config();
+    let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+    let mut plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some([-4.5, 0.5, 2.3]));
+    let reference = moving_reference(mpc.stage_times());
+    for _ in 0..30 {
+        let out = mpc.solve(&plant.state(), &reference).expect("solve");
+        let (t, a) = (out.thrust, out.uav_acceleration);
+        plant.step([t.port_n, t.starboard_n], a);
+    }
+    // The object 6 m off and moving fast the wrong way.
+    let mut s = plant.state();
+    s.object_position.y -= 6.0;
+    s.object_velocity = EnuVector::new(-1.5, -1.0, 0.0);
+    let out = mpc.solve(&s, &reference).expect("solve");
+    assert_eq!(out.status, MpcStatus::Solved, "{}", out.solver_status);
+    assert!(out.thrust.port_n.is_finite() && out.thrust.starboard_n.is_finite());
+    assert_eq!(mpc.stats().shifted_fallbacks + mpc.stats().safe_fallbacks, 0);
+}
