@@ -1,5 +1,5 @@
 //! The run's MCAP log: ROS 1 messages where a standard one fits (poses,
-//! distance), JSON with a JSON schema for the rest. Opens in Foxglove and
+//! distance, the boat's plan as a path), JSON with a JSON schema for the rest. Opens in Foxglove and
 //! the mcap CLI.
 
 use std::collections::BTreeMap;
@@ -81,6 +81,7 @@ impl Topic {
                 ros1::pose_stamped_schema(),
                 "ros1",
             ),
+            Topic::UsvPlan => ("nav_msgs/Path", "ros1msg", ros1::path_schema(), "ros1"),
             Topic::Distance => (
                 "std_msgs/Float64",
                 "ros1msg",
@@ -171,6 +172,17 @@ impl RunLog {
     ) -> Result<(), LogError> {
         let seq = self.seq;
         let b = ros1::pose_stamped(seq, t_ns, "map", p, yaw_rad);
+        self.write(topic, t_ns, &b)
+    }
+
+    /// A nav_msgs/Path of (time, position, heading) waypoints.
+    pub fn path(
+        &mut self,
+        topic: Topic,
+        t_ns: u64,
+        poses: impl ExactSizeIterator<Item = (u64, [f64; 3], f64)>,
+    ) -> Result<(), LogError> {
+        let b = ros1::path(self.seq, t_ns, "map", poses);
         self.write(topic, t_ns, &b)
     }
 

@@ -564,12 +564,12 @@ fn run_loop<U: Uav>(
                             "solve_time_us": status.solve_time_us, "max_slack": status.max_slack,
                         }),
                     )?;
-                    let plan: Vec<_> = status
-                        .usv_trajectory
-                        .iter()
-                        .map(|w| json!({"t_s": w.t_s, "x": w.position.x, "y": w.position.y, "yaw": w.yaw_rad}))
-                        .collect();
-                    l.json(Topic::UsvPlan, t_ns, &plan)?;
+                    let plan = status.usv_trajectory.iter().map(|w| {
+                        // Waypoint times are seconds after the tick.
+                        let at = t_ns.saturating_add(Timestamp::from_secs_f64(w.t_s).as_nanos());
+                        (at, [w.position.x, w.position.y, w.position.z], w.yaw_rad)
+                    });
+                    l.path(Topic::UsvPlan, t_ns, plan)?;
                 }
             }
             samples.push(sample);

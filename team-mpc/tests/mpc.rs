@@ -391,5 +391,8 @@ fn a_jump_in_the_state_is_still_solved() {
     let out = mpc.solve(&s, &reference).expect("solve");
     assert_eq!(out.status, MpcStatus::Solved, "{}", out.solver_status);
     assert!(out.thrust.port_n.is_finite() && out.thrust.starboard_n.is_finite());
-    assert_eq!(mpc.stats().shifted_fallbacks + mpc.stats().safe_fallbacks, 0);
+    assert_eq!(
+        mpc.stats().shifted_fallbacks + mpc.stats().safe_fallbacks,
+        0
+    );
 }

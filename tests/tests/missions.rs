@@ -113,6 +113,16 @@ fn mcap_log_reopens_and_holds_every_channel() {
             assert_eq!(msg.channel.message_encoding, "ros1");
             assert_eq!(msg.data.len(), 8);
         }
+        if msg.channel.topic == Topic::UsvPlan.name() {
+            // nav_msgs/Path in "map": a 19-byte header, the pose count, then
+            // one 75-byte PoseStamped per stage of the horizon.
+            assert_eq!(msg.channel.message_encoding, "ros1");
+            let schema = msg.channel.schema.as_ref().expect("schema");
+            assert_eq!(schema.name, "nav_msgs/Path");
+            let n = u32::from_le_bytes(msg.data[19..23].try_into().expect("4 bytes"));
+            assert_eq!(n as usize, Config::default().mpc.horizon);
+            assert_eq!(msg.data.len(), 23 + n as usize * 75);
+        }
     }
     for t in Topic::ALL {
         // Events only appear when something happens; the run has OffboardRequested at least.
