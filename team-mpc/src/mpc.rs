@@ -381,7 +381,6 @@ impl TeamMpc {
         };
 
         let (q_diag, r_diag, w_diag) = weights(cfg, dims);
-        let r_diag_keep = r_diag.clone();
         let p_csc = build_p(&lay, &q_diag, &r_diag, &w_diag, cfg, &steps);
 
         let alt_band = altitude_band(cfg);
@@ -451,7 +450,7 @@ impl TeamMpc {
             solver,
             riccati,
             z: vec![0.0; lay.vars],
-            r_diag: r_diag_keep,
+            r_diag,
             stage_w,
             model_of,
             bounded,
@@ -614,11 +613,13 @@ impl TeamMpc {
 
     /// The Riccati path: the QP's data straight into the stage problems.
     fn solve_riccati(&mut self, models: &Models, st: &TeamState, f: &Frame) -> (SolverStatus, u32) {
+        let disturbance = self.disturbance_in(f);
+        let z_band = self.z_band(st);
+        let uav_vmax = self.uav_vmax();
         let Some(ric) = self.riccati.as_mut() else {
             return (SolverStatus::NumericalError, 0);
         };
         let m = &self.cfg.mpc;
-        let d_obj = f.vec_in(self.disturbance[0], self.disturbance[1]);
         let tick = Tick {
             models: [&models.fine, &models.coarse],
             model_of: &self.model_of,
@@ -629,23 +630,14 @@ impl TeamMpc {
             q_diag: &self.q_diag,
             r_diag: &self.r_diag,
             w_diag: &self.w_diag,
-            disturbance: [
-                d_obj[0],
-                d_obj[1],
-                self.disturbance[2],
-                self.disturbance[3],
-                self.disturbance[4],
-            ],
+            disturbance,
             umin: &self.umin,
             umax: &self.umax,
             normals: &self.normals,
             radii: &self.radii,
             band_half_width: m.tether_band_m,
-            z_band: (
-                st.object_position.z + self.alt_band.0,
-                st.object_position.z + self.alt_band.1,
-            ),
-            uav_vmax: m.uav_max_speed_m_s / self.params.uav_a1,
+            z_band,
+            uav_vmax,
             surge: (m.usv_min_surge_m_s, m.usv_max_surge_m_s),
             yaw_rate_max: m.usv_max_yaw_rate_rad_s,
             bounded: &self.bounded,
@@ -957,6 +949,25 @@ impl TeamMpc {
         }
     }
 
+    /// The disturbance accelerations in the tick's frame (the object's are
+    /// kept in world axes, the boat's in its body frame).
+    fn disturbance_in(&self, f: &Frame) -> [f64; crate::model::ND] {
+        let d = self.disturbance;
+        let o = f.vec_in(d[0], d[1]);
+        [o[0], o[1], d[2], d[3], d[4]]
+    }
+
+    /// The UAV's altitude band, absolute z, m.
+    fn z_band(&self, st: &TeamState) -> (f64, f64) {
+        let z = st.object_position.z;
+        (z + self.alt_band.0, z + self.alt_band.1)
+    }
+
+    /// The UAV's speed bound in the model's velocity units.
+    fn uav_vmax(&self) -> f64 {
+        self.cfg.mpc.uav_max_speed_m_s / self.params.uav_a1
+    }
+
     /// The disturbance accelerations the MPC currently assumes.
     pub fn disturbance(&self) -> [f64; 5] {
         self.disturbance
@@ -973,14 +984,7 @@ impl TeamMpc {
             self.b[i] = (0..lay.nx).map(|j| ad[(i, j)] * self.x0[j]).sum();
         }
         // The estimated disturbance, constant over the horizon, in the tick's frame.
-        let d_obj = f.vec_in(self.disturbance[0], self.disturbance[1]);
-        let d = [
-            d_obj[0],
-            d_obj[1],
-            self.disturbance[2],
-            self.disturbance[3],
-            self.disturbance[4],
-        ];
+        let d = self.disturbance_in(f);
         for k in 0..lay.n {
             let e = &models.model(k).e;
             for i in 0..lay.nx {
@@ -989,9 +993,8 @@ impl TeamMpc {
             }
         }
         let (umin, umax) = (&self.umin, &self.umax);
-        let z_lo = st.object_position.z + self.alt_band.0;
-        let z_hi = st.object_position.z + self.alt_band.1;
-        let vmax = m.uav_max_speed_m_s / self.params.uav_a1;
+        let (z_lo, z_hi) = self.z_band(st);
+        let vmax = self.uav_vmax();
         let mut row = lay.eq_rows;
         for k in 0..lay.n {
             for j in 0..lay.nu {
