@@ -10,6 +10,10 @@ use crate::check::Checker;
 pub enum PredictionModel {
     /// The paper's: the object's acceleration is the robots' accelerations.
     Paper,
+    /// Each taut tether's force, linearised at the tick's geometry, moves
+    /// the object and pulls back on its robot (the boat feels its tow, the
+    /// UAV its line); the object's own water drag is in the model.
+    TautTether,
 }
 
 /// Which QP solver the MPC uses.
@@ -121,6 +125,16 @@ pub struct MpcConfig {
     pub disturbance_gain: f64,
     pub disturbance_max_object_m_s2: f64,
     pub disturbance_max_usv_m_s2: f64,
+    /// The taut-tether model (`model = "taut-tether"`): the tethers' axial
+    /// stiffness and damping as the MPC sees them, N/m and N/(m/s). Far
+    /// softer than the lines (a stiff line makes the prediction hinge on
+    /// centimetres of stretch no sensor resolves): *assumed*, near critical
+    /// damping on the object's inertia with a 0.1 s time constant.
+    pub tether_axial_stiffness_n_m: f64,
+    pub tether_axial_damping_n_s_m: f64,
+    /// The pull the UAV's line is assumed to carry when its share of the
+    /// tow cannot be told apart from the boat's, N. *Assumed*.
+    pub tether_uav_nominal_tension_n: f64,
     /// Half-width of the UAV's tether band, m (the paper's epsilon).
     pub tether_band_m: f64,
     /// Largest UAV acceleration command per axis, m/s^2.
@@ -179,6 +193,9 @@ impl Default for MpcConfig {
             disturbance_gain: 0.0,
             disturbance_max_object_m_s2: 2.0,
             disturbance_max_usv_m_s2: 0.5,
+            tether_axial_stiffness_n_m: 750.0,
+            tether_axial_damping_n_s_m: 150.0,
+            tether_uav_nominal_tension_n: 5.0,
             tether_band_m: 0.3,
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
@@ -263,6 +280,24 @@ impl MpcConfig {
             self.disturbance_max_usv_m_s2,
             0.0,
             5.0,
+        );
+        c.between(
+            "tether_axial_stiffness_n_m",
+            self.tether_axial_stiffness_n_m,
+            1.0,
+            1e6,
+        );
+        c.between(
+            "tether_axial_damping_n_s_m",
+            self.tether_axial_damping_n_s_m,
+            0.0,
+            1e5,
+        );
+        c.between(
+            "tether_uav_nominal_tension_n",
+            self.tether_uav_nominal_tension_n,
+            0.0,
+            1000.0,
         );
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);

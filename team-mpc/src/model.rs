@@ -9,7 +9,7 @@
 //! acceleration `[a_x, a_y, a_z]` in m/s^2.
 
 use config::Config;
-use nalgebra::{DMatrix, SMatrix};
+use nalgebra::{DMatrix, SMatrix, SVector};
 
 /// Largest state and input counts (the team); usv-only uses the leading blocks.
 pub const NX_MAX: usize = 16;
@@ -26,6 +26,9 @@ pub struct DiscreteModel {
     pub b: SMatrix<f64, NX_MAX, NU_MAX>,
     /// Effect of a constant disturbance acceleration over the step.
     pub e: SMatrix<f64, NX_MAX, ND>,
+    /// Affine term over the step (the taut-tether model's forces at the
+    /// linearisation point; zero in the paper's model).
+    pub c: SVector<f64, NX_MAX>,
 }
 
 /// Thrust is scaled to this unit inside the QP.
@@ -97,6 +100,84 @@ pub struct ModelParams {
     /// line carries nothing). Set every tick from the geometry.
     pub usv_coupling: f64,
     pub uav_coupling: f64,
+    /// The taut-tether model's forces, linearised every tick; `None` is the
+    /// paper's model (the robots' accelerations carry the object).
+    pub tether: Option<TetherTerms>,
+}
+
+/// One tether linearised at the tick's geometry, in the tick frame: the
+/// horizontal force on the object is `f0 + k (d - d0) + c d'`, where `d` is
+/// the tether's far end (the boat's stern, the UAV) relative to the object.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TetherLink {
+    pub f0_n: [f64; 2],
+    pub d0_m: [f64; 2],
+    pub k_n_m: [[f64; 2]; 2],
+    pub c_n_s_m: [[f64; 2]; 2],
+}
+
+impl TetherLink {
+    /// A taut tether pulling with `tension_n` (its horizontal part) towards
+    /// `d0_m`: stiff along the tether (`axial_n_m`, `axial_n_s_m`, already
+    /// projected on the plane), `tension / distance` across it (a pendulum's
+    /// restoring force). `taut` (0..1) scales it all: a slack line carries nothing.
+    pub fn taut(
+        d0_m: [f64; 2],
+        tension_n: f64,
+        axial_n_m: f64,
+        axial_n_s_m: f64,
+        taut: f64,
+    ) -> Self {
+        let rho = d0_m[0].hypot(d0_m[1]);
+        // NaN fails both comparisons: no force.
+        let usable = rho > 1e-3 && taut > 0.0 && tension_n.is_finite();
+        if !usable {
+            return TetherLink {
+                d0_m,
+                ..TetherLink::default()
+            };
+        }
+        let n = [d0_m[0] / rho, d0_m[1] / rho];
+        let across = tension_n.max(0.0) / rho;
+        let mut k = [[0.0; 2]; 2];
+        let mut c = [[0.0; 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                let nn = n[i] * n[j];
+                let eye = if i == j { 1.0 } else { 0.0 };
+                k[i][j] = taut * (axial_n_m * nn + across * (eye - nn));
+                c[i][j] = taut * axial_n_s_m * nn;
+            }
+        }
+        TetherLink {
+            f0_n: [taut * tension_n * n[0], taut * tension_n * n[1]],
+            d0_m,
+            k_n_m: k,
+            c_n_s_m: c,
+        }
+    }
+}
+
+/// What the taut-tether model adds to the team's model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TetherTerms {
+    pub usv: TetherLink,
+    pub uav: TetherLink,
+    /// Where the boat's tether is made fast, along its hull, m (negative: astern).
+    pub attach_x_m: f64,
+    pub uav_mass_kg: f64,
+}
+
+impl TetherTerms {
+    /// A linearisation with every coupling present (for structural patterns).
+    pub fn generic(attach_x_m: f64, uav_mass_kg: f64) -> Self {
+        TetherTerms {
+            usv: TetherLink::taut([3.0, 1.0], 10.0, 500.0, 100.0, 1.0),
+            uav: TetherLink::taut([-3.0, 2.0], 5.0, 300.0, 60.0, 1.0),
+            attach_x_m,
+            uav_mass_kg,
+        }
+    }
 }
 
 impl ModelParams {
@@ -126,6 +207,12 @@ impl ModelParams {
             uav_b1: cfg.mpc.uav_b1,
             usv_coupling: 1.0,
             uav_coupling: 1.0,
+            tether: match cfg.mpc.model {
+                config::PredictionModel::Paper => None,
+                config::PredictionModel::TautTether => {
+                    Some(TetherTerms::generic(u.tether_attach_x_m, cfg.uav.mass_kg))
+                }
+            },
         }
     }
 }
@@ -133,50 +220,9 @@ impl ModelParams {
 /// Continuous-time matrices (A, B) with the USV's damping linearised as the
 /// secant at its current body velocity `nu` (exact at that velocity).
 pub fn continuous(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> (DMatrix<f64>, DMatrix<f64>) {
-    use ix::*;
-    let mut a = DMatrix::zeros(dims.nx, dims.nx);
-    let mut b = DMatrix::zeros(dims.nx, dims.nu);
-    let d = [
-        p.usv_damping_linear[0] + p.usv_damping_quadratic[0] * nu[0].abs(),
-        p.usv_damping_linear[1] + p.usv_damping_quadratic[1] * nu[1].abs(),
-        p.usv_damping_linear[2] + p.usv_damping_quadratic[2] * nu[2].abs(),
-    ];
-    let m = p.usv_inertia;
-    let half = 0.5 * p.thruster_separation_m * THRUST_UNIT_N;
-    // USV: eta' = nu; nu' = M^-1 (B_b u - D nu). FLU: starboard thrust turns left.
-    a[(XB, UB)] = 1.0;
-    a[(YB, VB)] = 1.0;
-    a[(PSI, RB)] = 1.0;
-    a[(UB, UB)] = -d[0] / m[0];
-    a[(VB, VB)] = -d[1] / m[1];
-    a[(RB, RB)] = -d[2] / m[2];
-    b[(UB, TP)] = THRUST_UNIT_N / m[0];
-    b[(UB, TS)] = THRUST_UNIT_N / m[0];
-    b[(RB, TP)] = -half / m[2];
-    b[(RB, TS)] = half / m[2];
-    // Object: p' = v; v' = -D_o/M_o v + (USV planar acceleration) + (UAV acceleration).
-    let kd = p.object_damping_n_s_m / p.object_inertia_kg;
-    for i in 0..2 {
-        a[(PO + i, VO + i)] = 1.0;
-        a[(VO + i, VO + i)] = -kd;
-    }
-    // USV planar acceleration is the rows UB, VB of (A x + B u).
-    for j in 0..dims.nx {
-        a[(VO, j)] += p.usv_coupling * a[(UB, j)];
-        a[(VO + 1, j)] += p.usv_coupling * a[(VB, j)];
-    }
-    for j in 0..2 {
-        b[(VO, j)] += p.usv_coupling * b[(UB, j)];
-        b[(VO + 1, j)] += p.usv_coupling * b[(VB, j)];
-    }
-    if dims.with_uav {
-        for (pos, vel, inp) in [(XU, UU, AX), (YU, VU, AY), (ZU, WU, AZ)] {
-            a[(pos, vel)] = p.uav_a1;
-            b[(vel, inp)] = p.uav_b1;
-        }
-        b[(VO, AX)] += p.uav_coupling * p.uav_b1;
-        b[(VO + 1, AY)] += p.uav_coupling * p.uav_b1;
-    }
+    let g = generator(p, dims, nu);
+    let a = DMatrix::from_fn(dims.nx, dims.nx, |i, j| g[(i, j)]);
+    let b = DMatrix::from_fn(dims.nx, dims.nu, |i, j| g[(i, NX_MAX + j)]);
     (a, b)
 }
 
@@ -225,13 +271,16 @@ pub fn discrete_pair(
     (split(&e), split(&long_e))
 }
 
-const NG: usize = NX_MAX + NU_MAX + ND;
+/// The generator's columns: states, inputs, disturbances, the constant 1.
+const NG: usize = NX_MAX + NU_MAX + ND + 1;
+const AFFINE: usize = NG - 1;
 
 fn split(e: &SMatrix<f64, NG, NG>) -> DiscreteModel {
     DiscreteModel {
         a: e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
         b: e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
         e: e.fixed_view::<NX_MAX, ND>(0, NX_MAX + NU_MAX).into_owned(),
+        c: e.fixed_view::<NX_MAX, 1>(0, AFFINE).into_owned(),
     }
 }
 
@@ -249,7 +298,6 @@ fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> 
     let inertia = p.usv_inertia;
     let half = 0.5 * p.thruster_separation_m * THRUST_UNIT_N;
     let bcol = |j: usize| NX_MAX + j;
-    // Same entries as `continuous` (kept side by side; a test checks they agree).
     m[(XB, UB)] = 1.0;
     m[(YB, VB)] = 1.0;
     m[(PSI, RB)] = 1.0;
@@ -265,17 +313,15 @@ fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> 
         m[(PO + i, VO + i)] = 1.0;
         m[(VO + i, VO + i)] = -kd;
     }
-    for j in 0..N {
-        m[(VO, j)] += p.usv_coupling * m[(UB, j)];
-        m[(VO + 1, j)] += p.usv_coupling * m[(VB, j)];
-    }
     if dims.with_uav {
         for (pos, vel, inp) in [(XU, UU, AX), (YU, VU, AY), (ZU, WU, AZ)] {
             m[(pos, vel)] = p.uav_a1;
             m[(vel, bcol(inp))] = p.uav_b1;
         }
-        m[(VO, bcol(AX))] += p.uav_coupling * p.uav_b1;
-        m[(VO + 1, bcol(AY))] += p.uav_coupling * p.uav_b1;
+    }
+    match &p.tether {
+        None => paper_coupling(&mut m, p, dims),
+        Some(t) => tether_forces(&mut m, p, dims, nu, t),
     }
     let dcol = |j: usize| NX_MAX + NU_MAX + j;
     m[(VO, dcol(0))] = 1.0;
@@ -284,6 +330,106 @@ fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> 
     m[(VB, dcol(3))] = 1.0;
     m[(RB, dcol(4))] = 1.0;
     m
+}
+
+/// The paper's coupling: the object's acceleration is the boat's planar
+/// acceleration plus the UAV's (each scaled by how taut its tether is).
+fn paper_coupling(m: &mut SMatrix<f64, NG, NG>, p: &ModelParams, dims: Dims) {
+    use ix::*;
+    // The boat's planar acceleration is the rows UB, VB of the generator.
+    for j in 0..NG {
+        m[(VO, j)] += p.usv_coupling * m[(UB, j)];
+        m[(VO + 1, j)] += p.usv_coupling * m[(VB, j)];
+    }
+    if dims.with_uav {
+        m[(VO, NX_MAX + AX)] += p.uav_coupling * p.uav_b1;
+        m[(VO + 1, NX_MAX + AY)] += p.uav_coupling * p.uav_b1;
+    }
+}
+
+/// The taut-tether model: each tether's force, linear in the far end's
+/// offset from the object and its rate, pulls the object and (reversed) the
+/// robot. The boat's stern at small yaw: `(x_b + a, y_b + a psi)`.
+fn tether_forces(
+    m: &mut SMatrix<f64, NG, NG>,
+    p: &ModelParams,
+    dims: Dims,
+    nu: [f64; 3],
+    t: &TetherTerms,
+) {
+    use ix::*;
+    // Heading steers the boat's track (first order in psi about the tick's
+    // surge and sway): without it, turning is free in the model and swinging
+    // the stern sideways looks like a way to pull the object.
+    m[(XB, PSI)] -= nu[1];
+    m[(YB, PSI)] += nu[0];
+    // The tow's axial pull on a stern swung sideways by psi: a restoring moment.
+    m[(RB, PSI)] += t.attach_x_m * t.usv.f0_n[0] / p.usv_inertia[2];
+    // Offset d = D x + d_const and its rate d' = V x, as rows over the generator's columns.
+    type Rows = [[f64; NG]; 2];
+    let force = |m: &mut SMatrix<f64, NG, NG>,
+                 link: &TetherLink,
+                 dpos: &Rows,
+                 dvel: &Rows,
+                 dconst: [f64; 2],
+                 on: &[(usize, [f64; 2])]| {
+        let (k, c) = (link.k_n_m, link.c_n_s_m);
+        for i in 0..2 {
+            let mut row = [0.0; NG];
+            for (j, r) in row.iter_mut().enumerate() {
+                *r = k[i][0] * dpos[0][j]
+                    + k[i][1] * dpos[1][j]
+                    + c[i][0] * dvel[0][j]
+                    + c[i][1] * dvel[1][j];
+            }
+            row[AFFINE] += link.f0_n[i]
+                + k[i][0] * (dconst[0] - link.d0_m[0])
+                + k[i][1] * (dconst[1] - link.d0_m[1]);
+            // `on`: (state, gain per newton of the x and y force).
+            for &(s, g) in on {
+                for (j, r) in row.iter().enumerate() {
+                    m[(s, j)] += g[i] * r;
+                }
+            }
+        }
+    };
+    let mo = p.object_inertia_kg;
+    let object = [(VO, [1.0 / mo, 0.0]), (VO + 1, [0.0, 1.0 / mo])];
+    let a = t.attach_x_m;
+    let mut dpos = [[0.0; NG]; 2];
+    let mut dvel = [[0.0; NG]; 2];
+    dpos[0][XB] = 1.0;
+    dpos[0][PO] = -1.0;
+    dpos[1][YB] = 1.0;
+    dpos[1][PSI] = a;
+    dpos[1][PO + 1] = -1.0;
+    dvel[0][UB] = 1.0;
+    dvel[0][VO] = -1.0;
+    dvel[1][VB] = 1.0;
+    dvel[1][RB] = a;
+    dvel[1][VO + 1] = -1.0;
+    let inertia = p.usv_inertia;
+    let boat = [
+        (UB, [-1.0 / inertia[0], 0.0]),
+        (VB, [0.0, -1.0 / inertia[1]]),
+        (RB, [0.0, -a / inertia[2]]),
+    ];
+    let on = [object[0], object[1], boat[0], boat[1], boat[2]];
+    force(m, &t.usv, &dpos, &dvel, [a, 0.0], &on);
+    if dims.with_uav {
+        let mut dpos = [[0.0; NG]; 2];
+        let mut dvel = [[0.0; NG]; 2];
+        for (i, (pos, vel)) in [(XU, UU), (YU, VU)].into_iter().enumerate() {
+            dpos[i][pos] = 1.0;
+            dpos[i][PO + i] = -1.0;
+            dvel[i][vel] = p.uav_a1;
+            dvel[i][VO + i] = -1.0;
+        }
+        let g = -1.0 / (t.uav_mass_kg * p.uav_a1);
+        let uav = [(UU, [g, 0.0]), (VU, [0.0, g])];
+        let on = [object[0], object[1], uav[0], uav[1]];
+        force(m, &t.uav, &dpos, &dvel, [0.0, 0.0], &on);
+    }
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, SMatrix};
 
 use crate::model::{
     continuous, discrete_fixed, discrete_pair, discretise, ix, Dims, DiscreteModel, ModelParams,
-    THRUST_UNIT_N,
+    TetherLink, THRUST_UNIT_N,
 };
 use crate::ocp::{OcpSettings, OcpStatus};
 use crate::riccati::{RiccatiQp, Tick};
@@ -279,6 +279,8 @@ pub struct TeamMpc {
     umax: Vec<f64>,
     /// Altitude band of the UAV above the object's centre, m.
     alt_band: (f64, f64),
+    /// The object's drag secant: N/(m/s), plus N/(m/s) per m/s of speed.
+    object_drag: (f64, f64),
 }
 
 impl std::fmt::Debug for TeamMpc {
@@ -477,6 +479,7 @@ impl TeamMpc {
             umin: input_bounds(cfg, dims).0,
             umax: input_bounds(cfg, dims).1,
             alt_band,
+            object_drag: object_drag(cfg),
         })
     }
 
@@ -556,6 +559,9 @@ impl TeamMpc {
         if self.cfg.mpc.slack_aware_coupling {
             self.params.usv_coupling = self.usv_coupling(state);
             self.params.uav_coupling = self.uav_coupling(state);
+        }
+        if self.params.tether.is_some() {
+            self.linearise_tethers(state, &frame);
         }
         let (fine, coarse) = discrete_pair(
             &self.params,
@@ -915,6 +921,61 @@ impl TeamMpc {
         })
     }
 
+    /// The taut-tether model at this tick's geometry. The tensions are not
+    /// measured: they are the pair that balances the object's drag at its
+    /// current velocity (least squares, leaning on a nominal split where
+    /// the lines are nearly in line and any pair would do).
+    fn linearise_tethers(&mut self, st: &TeamState, f: &Frame) {
+        let m = &self.cfg.mpc;
+        let speed = st.object_velocity.horizontal_norm();
+        let drag = self.object_drag.0 + self.object_drag.1 * speed;
+        self.params.object_damping_n_s_m = drag;
+        let vo = f.vec_in(st.object_velocity.x, st.object_velocity.y);
+        let need = [drag * vo[0], drag * vo[1]];
+        let (s, c) = st.usv.yaw_rad.sin_cos();
+        let ax = self.cfg.usv.tether_attach_x_m;
+        let d_b = f.vec_in(
+            st.usv.position.x + c * ax - st.object_position.x,
+            st.usv.position.y + s * ax - st.object_position.y,
+        );
+        let taut_b = self.usv_coupling(st);
+        let (d_u, taut_u, hfrac) = match st.uav {
+            Some(u) => {
+                let d = f.vec_in(
+                    u.position.x - st.object_position.x,
+                    u.position.y - st.object_position.y,
+                );
+                let len = u.position.distance(st.object_position);
+                let h = if len > 1e-3 {
+                    d[0].hypot(d[1]) / len
+                } else {
+                    0.0
+                };
+                (d, self.uav_coupling(st), h)
+            }
+            None => ([0.0, 0.0], 0.0, 0.0),
+        };
+        let (n_b, n_u) = (unit(d_b), unit(d_u));
+        let e_b = [taut_b * n_b[0], taut_b * n_b[1]];
+        let e_u = [taut_u * n_u[0], taut_u * n_u[1]];
+        let nominal = [
+            (need[0] * n_b[0] + need[1] * n_b[1]).max(0.0),
+            m.tether_uav_nominal_tension_n * hfrac,
+        ];
+        let tension = balance(e_b, e_u, need, nominal);
+        let (k, cd) = (m.tether_axial_stiffness_n_m, m.tether_axial_damping_n_s_m);
+        if let Some(t) = self.params.tether.as_mut() {
+            t.usv = TetherLink::taut(d_b, tension[0], k, cd, taut_b);
+            t.uav = TetherLink::taut(
+                d_u,
+                tension[1],
+                k * hfrac * hfrac,
+                cd * hfrac * hfrac,
+                taut_u,
+            );
+        }
+    }
+
     /// Offset-free correction: what the last plan predicted for now against
     /// what is measured, integrated into constant disturbance accelerations.
     fn update_disturbance(&mut self, st: &TeamState) {
@@ -986,10 +1047,10 @@ impl TeamMpc {
         // The estimated disturbance, constant over the horizon, in the tick's frame.
         let d = self.disturbance_in(f);
         for k in 0..lay.n {
-            let e = &models.model(k).e;
+            let (e, c) = (&models.model(k).e, &models.model(k).c);
             for i in 0..lay.nx {
                 self.b[k * lay.nx + i] +=
-                    (0..crate::model::ND).map(|j| e[(i, j)] * d[j]).sum::<f64>();
+                    c[i] + (0..crate::model::ND).map(|j| e[(i, j)] * d[j]).sum::<f64>();
             }
         }
         let (umin, umax) = (&self.umin, &self.umax);
@@ -1143,6 +1204,64 @@ impl TeamMpc {
         }
         &mut self.out
     }
+}
+
+/// `d` over its length (zero for a point).
+fn unit(d: [f64; 2]) -> [f64; 2] {
+    let r = d[0].hypot(d[1]);
+    if r > 1e-3 {
+        [d[0] / r, d[1] / r]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
+/// Tensions `t >= 0` with `t0 e_b + t1 e_u` closest to `need`, regularised
+/// towards `nominal` (weight 0.05) so that lines in line still get a split.
+fn balance(e_b: [f64; 2], e_u: [f64; 2], need: [f64; 2], nominal: [f64; 2]) -> [f64; 2] {
+    const W: f64 = 0.05;
+    let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+    let (a, b, d) = (dot(e_b, e_b) + W, dot(e_b, e_u), dot(e_u, e_u) + W);
+    let (r0, r1) = (
+        dot(e_b, need) + W * nominal[0],
+        dot(e_u, need) + W * nominal[1],
+    );
+    let det = a * d - b * b;
+    let t = if det > 1e-12 {
+        [(d * r0 - b * r1) / det, (a * r1 - b * r0) / det]
+    } else {
+        nominal
+    };
+    [t[0].max(0.0), t[1].max(0.0)]
+}
+
+/// Secant of the object's water drag, N/(m/s): `(linear, per m/s)`, from its
+/// draft at rest (the simulator's model: linear drag times the submerged
+/// fraction, quadratic drag on the submerged frontal area).
+fn object_drag(cfg: &Config) -> (f64, f64) {
+    let o = &cfg.object;
+    let rho = cfg.physics.water_density_kg_m3;
+    let r = o.radius_m;
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let sub = (o.mass_kg / rho).min(volume);
+    // Draft h with cap volume pi h^2 (3r - h) / 3 = sub (bisection: monotone).
+    let (mut lo, mut hi) = (0.0, 2.0 * r);
+    for _ in 0..60 {
+        let h = 0.5 * (lo + hi);
+        if std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0 < sub {
+            lo = h;
+        } else {
+            hi = h;
+        }
+    }
+    let h = 0.5 * (lo + hi);
+    // Frontal area below the waterline: a circular segment of depth h.
+    let area = r * r * ((r - h) / r).clamp(-1.0, 1.0).acos()
+        - (r - h) * (2.0 * r * h - h * h).max(0.0).sqrt();
+    (
+        o.linear_drag_n_s_m * sub / volume,
+        0.5 * rho * o.drag_coefficient * area,
+    )
 }
 
 /// 1 at or beyond taut, 0 at 0.5 m slack, linear between.

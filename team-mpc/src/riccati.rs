@@ -111,7 +111,10 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
             let model = t.models[t.model_of[k]];
             // Constant disturbance, and what the free states push in.
             for (i, &si) in self.states.iter().enumerate() {
-                let mut c: f64 = (0..ND).map(|d| model.e[(si, d)] * t.disturbance[d]).sum();
+                let mut c: f64 = model.c[si]
+                    + (0..ND)
+                        .map(|d| model.e[(si, d)] * t.disturbance[d])
+                        .sum::<f64>();
                 for (f, &sf) in free.states.iter().enumerate() {
                     c += model.a[(si, sf)] * free.x[k][f];
                 }
@@ -172,7 +175,8 @@ impl FreeStates {
             let m = t.models[t.model_of[k]];
             let mut next = [0.0; 2];
             for (f, &s) in self.states.iter().enumerate() {
-                let mut v: f64 = (0..ND).map(|d| m.e[(s, d)] * t.disturbance[d]).sum();
+                let mut v: f64 =
+                    m.c[s] + (0..ND).map(|d| m.e[(s, d)] * t.disturbance[d]).sum::<f64>();
                 for (g, &sg) in self.states.iter().enumerate() {
                     v += m.a[(s, sg)] * now[g];
                 }
@@ -184,12 +188,14 @@ impl FreeStates {
     }
 }
 
-/// Main team part: object, boat surge/yaw, UAV in the plane; 12 states + 4 previous inputs.
-type TeamPlane = Part<16, 4>;
+/// Main team part: object, boat surge/yaw, UAV in the plane; 12 states + 4
+/// previous inputs (with the boat's sway where the model couples it: 14 + 4).
+type TeamPlane<const NX: usize> = Part<NX, 4>;
 /// The UAV's altitude: z, w + previous a_z.
 type Altitude = Part<3, 1>;
-/// Usv-only: object and boat surge/yaw; 8 states + 2 previous inputs.
-type Towing = Part<10, 2>;
+/// Usv-only: object and boat surge/yaw; 8 states + 2 previous inputs (10 + 2
+/// with the sway).
+type Towing<const NX: usize> = Part<NX, 2>;
 
 const TOW_STATES: [usize; 8] = [
     ix::PO,
@@ -202,6 +208,9 @@ const TOW_STATES: [usize; 8] = [
     ix::RB,
 ];
 const PLANE_STATES: [usize; 12] = join(TOW_STATES, [ix::XU, ix::UU, ix::YU, ix::VU]);
+/// With the sway kept (appended: the other states keep their places).
+const TOW_STATES_SWAY: [usize; 10] = join(TOW_STATES, FREE);
+const PLANE_STATES_SWAY: [usize; 14] = join(PLANE_STATES, FREE);
 const PLANE_INPUTS: [usize; 4] = [ix::TP, ix::TS, ix::AX, ix::AY];
 
 /// `a` then `b` (C = A + B, checked when the constant is evaluated).
@@ -228,8 +237,11 @@ const FREE: [usize; 2] = [ix::YB, ix::VB];
 
 #[derive(Debug, Clone)]
 enum Parts {
-    Team(Box<TeamPlane>, Box<Altitude>),
-    UsvOnly(Box<Towing>),
+    Team(Box<TeamPlane<16>>, Box<Altitude>),
+    /// The boat's sway coupled (the taut-tether model pulls it sideways).
+    TeamSway(Box<TeamPlane<18>>, Box<Altitude>),
+    UsvOnly(Box<Towing<10>>),
+    UsvOnlySway(Box<Towing<12>>),
 }
 
 /// The team QP solved part by part with the Riccati interior point.
@@ -265,83 +277,50 @@ impl RiccatiQp {
         } else {
             (&TOW_STATES, &TOW_INPUTS)
         };
-        let mut groups = vec![(states, inputs)];
-        if dims.with_uav {
-            groups.push((&ALT_STATES, &ALT_INPUTS));
+        let alt: (&[usize], &[usize]) = (&ALT_STATES, &ALT_INPUTS);
+        let groups = |main: (&'static [usize], &'static [usize])| {
+            let mut g = vec![main];
+            if dims.with_uav {
+                g.push(alt);
+            }
+            g
+        };
+        // The sway is simulated apart where nothing drives it; else it joins the main part.
+        let sway_free = check_split(&groups((states, inputs)), &FREE, pattern).is_ok();
+        let free: &[usize] = if sway_free { &FREE } else { &[] };
+        if !sway_free {
+            let with_sway: &'static [usize] = if dims.with_uav {
+                &PLANE_STATES_SWAY
+            } else {
+                &TOW_STATES_SWAY
+            };
+            check_split(&groups((with_sway, inputs)), &[], pattern)?;
         }
-        check_split(&groups, &FREE, pattern)?;
         let bounded_at = |k: usize| k >= 1 && bounded.get(k - 1).copied().unwrap_or(false);
-        let parts = if dims.with_uav {
-            let nx = 16;
-            let plane = TeamPlane::new(
-                states,
-                inputs,
+        let parts = match (dims.with_uav, sway_free) {
+            (true, true) => Parts::Team(
+                Box::new(plane_part(&PLANE_STATES, n, &bounded_at, settings)?),
+                Box::new(alt_part(n, &bounded_at, settings)?),
+            ),
+            (true, false) => Parts::TeamSway(
+                Box::new(plane_part(&PLANE_STATES_SWAY, n, &bounded_at, settings)?),
+                Box::new(alt_part(n, &bounded_at, settings)?),
+            ),
+            (false, true) => {
+                Parts::UsvOnly(Box::new(tow_part(&TOW_STATES, n, &bounded_at, settings)?))
+            }
+            (false, false) => Parts::UsvOnlySway(Box::new(tow_part(
+                &TOW_STATES_SWAY,
                 n,
-                |k| {
-                    let mut v = if k < n { box_rows(nx, 4) } else { Vec::new() };
-                    if k >= 1 {
-                        // Band: two rows on normal . (p_u - p_o).
-                        for _ in 0..2 {
-                            v.push(Row::new(
-                                &[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0)],
-                                0.0,
-                                true,
-                            ));
-                        }
-                    }
-                    if bounded_at(k) {
-                        for s in [9, 11, 6, 7] {
-                            v.push(Row::new(&[(s, 1.0)], 0.0, true));
-                            v.push(Row::new(&[(s, -1.0)], 0.0, true));
-                        }
-                    }
-                    v
-                },
+                &bounded_at,
                 settings,
-            )?;
-            let alt = Altitude::new(
-                &ALT_STATES,
-                &ALT_INPUTS,
-                n,
-                |k| {
-                    let mut v = if k < n { box_rows(3, 1) } else { Vec::new() };
-                    if k >= 1 {
-                        v.push(Row::new(&[(0, 1.0)], 0.0, true));
-                        v.push(Row::new(&[(0, -1.0)], 0.0, true));
-                    }
-                    if bounded_at(k) {
-                        v.push(Row::new(&[(1, 1.0)], 0.0, true));
-                        v.push(Row::new(&[(1, -1.0)], 0.0, true));
-                    }
-                    v
-                },
-                settings,
-            )?;
-            Parts::Team(Box::new(plane), Box::new(alt))
-        } else {
-            let tow = Towing::new(
-                states,
-                inputs,
-                n,
-                |k| {
-                    let mut v = if k < n { box_rows(10, 2) } else { Vec::new() };
-                    if bounded_at(k) {
-                        for s in [6, 7] {
-                            v.push(Row::new(&[(s, 1.0)], 0.0, true));
-                            v.push(Row::new(&[(s, -1.0)], 0.0, true));
-                        }
-                    }
-                    v
-                },
-                settings,
-            )?;
-            Parts::UsvOnly(Box::new(tow))
+            )?)),
         };
         Ok(RiccatiQp {
             dims,
             parts,
             free: FreeStates {
-                states: FREE.to_vec(),
+                states: free.to_vec(),
                 x: vec![[0.0; 2]; n + 1],
             },
             iterations: 0,
@@ -351,27 +330,25 @@ impl RiccatiQp {
     /// Fills and solves; `Ok` with the worse part's status.
     pub fn solve(&mut self, t: &Tick) -> OcpStatus {
         self.free.simulate(t);
-        let worst = |a: OcpStatus, b: OcpStatus| match (a, b) {
-            (OcpStatus::NumericalError, _) | (_, OcpStatus::NumericalError) => {
-                OcpStatus::NumericalError
-            }
-            (OcpStatus::MaxIterations, _) | (_, OcpStatus::MaxIterations) => {
-                OcpStatus::MaxIterations
-            }
-            _ => OcpStatus::Solved,
-        };
         match &mut self.parts {
             Parts::Team(plane, alt) => {
-                plane.fill(t, &self.free);
-                fill_plane_rows(plane, t);
-                alt.fill(t, &self.free);
-                fill_alt_rows(alt, t);
-                let a = plane.solve();
-                let b = alt.solve();
+                let s = solve_team(plane, alt, t, &self.free);
                 self.iterations = plane.solver.iterations.max(alt.solver.iterations);
-                worst(a, b)
+                s
+            }
+            Parts::TeamSway(plane, alt) => {
+                let s = solve_team(plane, alt, t, &self.free);
+                self.iterations = plane.solver.iterations.max(alt.solver.iterations);
+                s
             }
             Parts::UsvOnly(tow) => {
+                tow.fill(t, &self.free);
+                fill_tow_rows(tow, t);
+                let s = tow.solve();
+                self.iterations = tow.solver.iterations;
+                s
+            }
+            Parts::UsvOnlySway(tow) => {
                 tow.fill(t, &self.free);
                 fill_tow_rows(tow, t);
                 let s = tow.solve();
@@ -403,46 +380,170 @@ impl RiccatiQp {
             }
         };
         match &self.parts {
-            Parts::Team(plane, alt) => {
-                let (p, a) = (&plane.solver, &alt.solver);
-                copy(
-                    &plane.states,
-                    &plane.inputs,
-                    p.x[k + 1].as_slice(),
-                    p.u[k].as_slice(),
-                );
-                copy(
-                    &alt.states,
-                    &alt.inputs,
-                    a.x[k + 1].as_slice(),
-                    a.u[k].as_slice(),
-                );
-                // Plane rows at stage k+1: 8 box rows (if k+1 < N), 2 band, then bounds.
-                let boxes = if k + 1 < plane.qp.horizon() { 8 } else { 0 };
-                for j in 0..plane.qp.rows[k + 1].len() {
-                    let s = p.row_slack(k + 1, j);
-                    let band = j >= boxes && j < boxes + 2;
-                    slack[if band { 0 } else { 1 }] = slack[if band { 0 } else { 1 }].max(s);
-                }
-                for j in 0..alt.qp.rows[k + 1].len() {
-                    slack[1] = slack[1].max(a.row_slack(k + 1, j));
-                }
-            }
-            Parts::UsvOnly(tow) => {
-                let t = &tow.solver;
-                copy(
-                    &tow.states,
-                    &tow.inputs,
-                    t.x[k + 1].as_slice(),
-                    t.u[k].as_slice(),
-                );
-                for j in 0..tow.qp.rows[k + 1].len() {
-                    slack[1] = slack[1].max(t.row_slack(k + 1, j));
-                }
-            }
+            Parts::Team(plane, alt) => team_stage(plane, alt, k, &mut copy, &mut slack),
+            Parts::TeamSway(plane, alt) => team_stage(plane, alt, k, &mut copy, &mut slack),
+            Parts::UsvOnly(tow) => tow_stage(tow, k, &mut copy, &mut slack),
+            Parts::UsvOnlySway(tow) => tow_stage(tow, k, &mut copy, &mut slack),
         }
         slack
     }
+}
+
+/// The worse of two parts' statuses.
+fn worst(a: OcpStatus, b: OcpStatus) -> OcpStatus {
+    match (a, b) {
+        (OcpStatus::NumericalError, _) | (_, OcpStatus::NumericalError) => {
+            OcpStatus::NumericalError
+        }
+        (OcpStatus::MaxIterations, _) | (_, OcpStatus::MaxIterations) => OcpStatus::MaxIterations,
+        _ => OcpStatus::Solved,
+    }
+}
+
+fn solve_team<const NX: usize>(
+    plane: &mut TeamPlane<NX>,
+    alt: &mut Altitude,
+    t: &Tick,
+    free: &FreeStates,
+) -> OcpStatus {
+    plane.fill(t, free);
+    fill_plane_rows(plane, t);
+    alt.fill(t, free);
+    fill_alt_rows(alt, t);
+    let a = plane.solve();
+    let b = alt.solve();
+    worst(a, b)
+}
+
+type Copy<'a> = dyn FnMut(&[usize], &[usize], &[f64], &[f64]) + 'a;
+
+fn team_stage<const NX: usize>(
+    plane: &TeamPlane<NX>,
+    alt: &Altitude,
+    k: usize,
+    copy: &mut Copy,
+    slack: &mut [f64; 2],
+) {
+    let (p, a) = (&plane.solver, &alt.solver);
+    copy(
+        &plane.states,
+        &plane.inputs,
+        p.x[k + 1].as_slice(),
+        p.u[k].as_slice(),
+    );
+    copy(
+        &alt.states,
+        &alt.inputs,
+        a.x[k + 1].as_slice(),
+        a.u[k].as_slice(),
+    );
+    // Plane rows at stage k+1: 8 box rows (if k+1 < N), 2 band, then bounds.
+    let boxes = if k + 1 < plane.qp.horizon() { 8 } else { 0 };
+    for j in 0..plane.qp.rows[k + 1].len() {
+        let s = p.row_slack(k + 1, j);
+        let band = j >= boxes && j < boxes + 2;
+        let i = usize::from(!band);
+        slack[i] = slack[i].max(s);
+    }
+    for j in 0..alt.qp.rows[k + 1].len() {
+        slack[1] = slack[1].max(a.row_slack(k + 1, j));
+    }
+}
+
+fn tow_stage<const NX: usize>(tow: &Towing<NX>, k: usize, copy: &mut Copy, slack: &mut [f64; 2]) {
+    let t = &tow.solver;
+    copy(
+        &tow.states,
+        &tow.inputs,
+        t.x[k + 1].as_slice(),
+        t.u[k].as_slice(),
+    );
+    for j in 0..tow.qp.rows[k + 1].len() {
+        slack[1] = slack[1].max(t.row_slack(k + 1, j));
+    }
+}
+
+fn plane_part<const NX: usize>(
+    states: &[usize],
+    n: usize,
+    bounded_at: &dyn Fn(usize) -> bool,
+    settings: OcpSettings,
+) -> Result<TeamPlane<NX>, String> {
+    TeamPlane::<NX>::new(
+        states,
+        &PLANE_INPUTS,
+        n,
+        |k| {
+            let mut v = if k < n { box_rows(NX, 4) } else { Vec::new() };
+            if k >= 1 {
+                // Band: two rows on normal . (p_u - p_o).
+                for _ in 0..2 {
+                    v.push(Row::new(
+                        &[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0)],
+                        0.0,
+                        true,
+                    ));
+                }
+            }
+            if bounded_at(k) {
+                for s in [9, 11, 6, 7] {
+                    v.push(Row::new(&[(s, 1.0)], 0.0, true));
+                    v.push(Row::new(&[(s, -1.0)], 0.0, true));
+                }
+            }
+            v
+        },
+        settings,
+    )
+}
+
+fn alt_part(
+    n: usize,
+    bounded_at: &dyn Fn(usize) -> bool,
+    settings: OcpSettings,
+) -> Result<Altitude, String> {
+    Altitude::new(
+        &ALT_STATES,
+        &ALT_INPUTS,
+        n,
+        |k| {
+            let mut v = if k < n { box_rows(3, 1) } else { Vec::new() };
+            if k >= 1 {
+                v.push(Row::new(&[(0, 1.0)], 0.0, true));
+                v.push(Row::new(&[(0, -1.0)], 0.0, true));
+            }
+            if bounded_at(k) {
+                v.push(Row::new(&[(1, 1.0)], 0.0, true));
+                v.push(Row::new(&[(1, -1.0)], 0.0, true));
+            }
+            v
+        },
+        settings,
+    )
+}
+
+fn tow_part<const NX: usize>(
+    states: &[usize],
+    n: usize,
+    bounded_at: &dyn Fn(usize) -> bool,
+    settings: OcpSettings,
+) -> Result<Towing<NX>, String> {
+    Towing::<NX>::new(
+        states,
+        &TOW_INPUTS,
+        n,
+        |k| {
+            let mut v = if k < n { box_rows(NX, 2) } else { Vec::new() };
+            if bounded_at(k) {
+                for s in [6, 7] {
+                    v.push(Row::new(&[(s, 1.0)], 0.0, true));
+                    v.push(Row::new(&[(s, -1.0)], 0.0, true));
+                }
+            }
+            v
+        },
+        settings,
+    )
 }
 
 /// Every model state a kept state depends on is in its part or free, and
@@ -518,7 +619,7 @@ fn set_bounds<const K: usize>(rows: &mut [Row], h: [f64; K]) {
     }
 }
 
-fn fill_plane_rows(p: &mut TeamPlane, t: &Tick) {
+fn fill_plane_rows<const NX: usize>(p: &mut TeamPlane<NX>, t: &Tick) {
     debug_assert_eq!(p.pos(ix::XU), Some(8));
     fill_rows(p, t, |rows, k| {
         if k == 0 {
@@ -560,7 +661,7 @@ fn fill_alt_rows(p: &mut Altitude, t: &Tick) {
     });
 }
 
-fn fill_tow_rows(p: &mut Towing, t: &Tick) {
+fn fill_tow_rows<const NX: usize>(p: &mut Towing<NX>, t: &Tick) {
     fill_rows(p, t, |rows, k| {
         if k >= 1 && t.bounded[k - 1] {
             usv_bounds(rows, t);
