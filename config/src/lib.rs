@@ -171,4 +171,16 @@ mod tests {
         assert!(fields.contains(&"object.radius_m"), "{fields:?}");
         assert!(fields.contains(&"sim.physics_step_s"), "{fields:?}");
     }
+
+    #[test]
+    fn the_taut_tether_model_with_clarabel_is_refused() {
+        let text = "[mpc]\nmodel = \"taut-tether\"\nsolver = \"clarabel\"\n";
+        let msg = Config::from_toml_str(text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("mpc.model"), "{msg}");
+        assert!(msg.contains("riccati"), "{msg}");
+        let ok = "[mpc]\nmodel = \"taut-tether\"\n";
+        assert!(Config::from_toml_str(ok, "x.toml").is_ok());
+    }
 }

@@ -135,6 +135,9 @@ pub struct MpcConfig {
     /// The pull the UAV's line is assumed to carry when its share of the
     /// tow cannot be told apart from the boat's, N. *Assumed*.
     pub tether_uav_nominal_tension_n: f64,
+    /// The taut-tether model plans each line to keep at least this tension
+    /// (a soft row per stage: a slack line steers nothing), N.
+    pub tether_min_tension_n: f64,
     /// Half-width of the UAV's tether band, m (the paper's epsilon).
     pub tether_band_m: f64,
     /// Largest UAV acceleration command per axis, m/s^2.
@@ -196,6 +199,7 @@ impl Default for MpcConfig {
             tether_axial_stiffness_n_m: 750.0,
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
+            tether_min_tension_n: 1.0,
             tether_band_m: 0.3,
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
@@ -298,6 +302,18 @@ impl MpcConfig {
             self.tether_uav_nominal_tension_n,
             0.0,
             1000.0,
+        );
+        c.between(
+            "tether_min_tension_n",
+            self.tether_min_tension_n,
+            0.0,
+            1000.0,
+        );
+        c.require(
+            !(self.model == PredictionModel::TautTether && self.solver == QpSolver::Clarabel),
+            "model",
+            0.0,
+            "\"paper\" with solver = \"clarabel\" (the taut-tether model's tension rows are built for the riccati solver)",
         );
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);

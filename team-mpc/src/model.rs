@@ -158,6 +158,30 @@ impl TetherLink {
     }
 }
 
+impl TetherLink {
+    /// The row that keeps the line from being planned slack: the far end's
+    /// offset along the line, `n' d`, stays at least `floor`, where the
+    /// model's tension falls to `min_tension_n`. `None` for a slack line.
+    pub fn stretch_floor(&self, min_tension_n: f64) -> Option<([f64; 2], f64)> {
+        let n = {
+            let r = self.d0_m[0].hypot(self.d0_m[1]);
+            if r.is_nan() || r <= 1e-3 {
+                return None;
+            }
+            [self.d0_m[0] / r, self.d0_m[1] / r]
+        };
+        let k = &self.k_n_m;
+        let along =
+            n[0] * (k[0][0] * n[0] + k[0][1] * n[1]) + n[1] * (k[1][0] * n[0] + k[1][1] * n[1]);
+        if along.is_nan() || along <= 1e-9 {
+            return None;
+        }
+        let tension = n[0] * self.f0_n[0] + n[1] * self.f0_n[1];
+        let floor = n[0] * self.d0_m[0] + n[1] * self.d0_m[1] + (min_tension_n - tension) / along;
+        floor.is_finite().then_some((n, floor))
+    }
+}
+
 /// What the taut-tether model adds to the team's model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TetherTerms {
@@ -534,5 +558,51 @@ mod tests {
             x = &x + (&a * &x + &b * &u) * h;
         }
         assert!((exact - x).amax() < 1e-4);
+    }
+
+    #[test]
+    fn a_taut_tether_pulls_the_object_and_holds_back_its_robot() {
+        use config::PredictionModel;
+        let mut cfg = Config::default();
+        cfg.mpc.model = PredictionModel::TautTether;
+        let mut p = ModelParams::from_config(&cfg);
+        p.object_damping_n_s_m = 0.0;
+        let (t_b, t_u, k) = (20.0, 8.0, 500.0);
+        let mut terms = p.tether.expect("taut-tether terms");
+        // Boat's stern 4 m ahead (+x), UAV 4 m astern (-x).
+        terms.usv = TetherLink::taut([4.0, 0.0], t_b, k, 0.0, 1.0);
+        terms.uav = TetherLink::taut([-4.0, 0.0], t_u, k, 0.0, 1.0);
+        p.tether = Some(terms);
+        let g = generator(&p, Dims::new(true), [0.0; 3]);
+        let mo = p.object_inertia_kg;
+        // At the linearisation point (stern 4 m ahead, UAV 4 m astern, at
+        // rest): the net pull, and each robot held back by its line.
+        let mut z = nalgebra::SVector::<f64, NG>::zeros();
+        z[ix::XB] = 4.0 - terms.attach_x_m;
+        z[ix::XU] = -4.0;
+        z[AFFINE] = 1.0;
+        let xdot = g * z;
+        assert!((xdot[ix::VO] - (t_b - t_u) / mo).abs() < 1e-12);
+        assert!(xdot[ix::VO + 1].abs() < 1e-12);
+        assert!((xdot[ix::UB] + t_b / p.usv_inertia[0]).abs() < 1e-12);
+        assert!((xdot[ix::UU] - t_u / cfg.uav.mass_kg).abs() < 1e-12);
+        // Along the line: stiff; across: the pendulum's tension / length.
+        assert!((g[(ix::VO, ix::XB)] - k / mo).abs() < 1e-12);
+        assert!((g[(ix::VO + 1, ix::YB)] - t_b / 4.0 / mo).abs() < 1e-12);
+        assert!((g[(ix::VO + 1, ix::YU)] - t_u / 4.0 / mo).abs() < 1e-12);
+        // The paper's coupling is gone: thrust reaches the object only through the line.
+        assert_eq!(g[(ix::VO, NX_MAX + ix::TP)], 0.0);
+        assert_eq!(g[(ix::VO, NX_MAX + ix::AX)], 0.0);
+        // Heading steers the boat's track; a slack line carries nothing.
+        let g2 = generator(&p, Dims::new(true), [1.5, 0.0, 0.0]);
+        assert!((g2[(ix::YB, ix::PSI)] - 1.5).abs() < 1e-12);
+        let slack = TetherLink::taut([3.0, 0.0], 20.0, k, 10.0, 0.0);
+        assert_eq!(slack.k_n_m, [[0.0; 2]; 2]);
+        assert_eq!(slack.f0_n, [0.0; 2]);
+        assert!(slack.stretch_floor(1.0).is_none());
+        // The floor sits where the model's tension falls to the minimum.
+        let (n, floor) = terms.usv.stretch_floor(2.0).expect("taut");
+        assert_eq!(n, [1.0, 0.0]);
+        assert!((floor - (4.0 - 18.0 / k)).abs() < 1e-12);
     }
 }

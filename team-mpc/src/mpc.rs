@@ -419,6 +419,7 @@ impl TeamMpc {
                     n,
                     &bounded,
                     (&a_pattern, &b_pattern),
+                    params.tether.is_some(),
                     OcpSettings {
                         max_iterations: if tight {
                             200
@@ -647,6 +648,13 @@ impl TeamMpc {
             surge: (m.usv_min_surge_m_s, m.usv_max_surge_m_s),
             yaw_rate_max: m.usv_max_yaw_rate_rad_s,
             bounded: &self.bounded,
+            tension: self.params.tether.map_or([None, None], |t| {
+                [
+                    t.usv.stretch_floor(m.tether_min_tension_n),
+                    t.uav.stretch_floor(m.tether_min_tension_n),
+                ]
+            }),
+            attach_x_m: self.cfg.usv.tether_attach_x_m,
         };
         let status = ric.solve(&tick);
         let lay = self.lay;

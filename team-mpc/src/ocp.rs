@@ -28,7 +28,7 @@ const WARM_FLOOR: f64 = 0.3;
 const NX_PLUS_ONE_MAX: usize = 33;
 
 /// Largest number of entries in one inequality row.
-pub const ROW_MAX: usize = 4;
+pub const ROW_MAX: usize = 5;
 
 /// One inequality `g' [x_k; u_k] <= h`. Indices below `NX` are states, the
 /// rest inputs (`NX + j` is input `j`). At the last stage only states.

@@ -40,6 +40,43 @@ pub(crate) struct Tick<'a> {
     pub yaw_rate_max: f64,
     /// Per stage: whether x_{k+1} carries the velocity bounds.
     pub bounded: &'a [bool],
+    /// The taut-tether model's rows (boat, UAV): unit vector along the line
+    /// and the least offset along it (`TetherLink::stretch_floor`); `None`
+    /// leaves the row slack. The stern sits `attach_x_m` along the hull.
+    pub tension: [Option<([f64; 2], f64)>; 2],
+    pub attach_x_m: f64,
+}
+
+/// An inactive row: `0 <= OPEN`.
+const OPEN: f64 = 1e3;
+
+/// The boat's tension row on (p_o, x_b, y_b, psi): `n' (stern - p_o) >= floor`.
+fn usv_tension_row(row: &mut Row, t: &Tick) {
+    let a = t.attach_x_m;
+    match t.tension[0] {
+        Some((n, floor)) => {
+            row.coef = [n[0], n[1], -n[0], -n[1], -n[1] * a];
+            row.h = n[0] * a - floor;
+        }
+        None => {
+            row.coef = [0.0; 5];
+            row.h = OPEN;
+        }
+    }
+}
+
+/// The UAV's on (p_o, x_u, y_u): `n' (p_u - p_o) >= floor`.
+fn uav_tension_row(row: &mut Row, t: &Tick) {
+    match t.tension[1] {
+        Some((n, floor)) => {
+            row.coef = [n[0], n[1], -n[0], -n[1], 0.0];
+            row.h = -floor;
+        }
+        None => {
+            row.coef = [0.0; 5];
+            row.h = OPEN;
+        }
+    }
 }
 
 /// One part of the problem: which model states and inputs it owns.
@@ -270,6 +307,7 @@ impl RiccatiQp {
         n: usize,
         bounded: &[bool],
         pattern: ModelPattern,
+        tension_rows: bool,
         settings: OcpSettings,
     ) -> Result<Self, String> {
         let (states, inputs): (&[usize], &[usize]) = if dims.with_uav {
@@ -296,23 +334,38 @@ impl RiccatiQp {
             };
             check_split(&groups((with_sway, inputs)), &[], pattern)?;
         }
+        if tension_rows && sway_free {
+            return Err("tension rows need the sway in the problem".into());
+        }
         let bounded_at = |k: usize| k >= 1 && bounded.get(k - 1).copied().unwrap_or(false);
+        let extra = |k: usize| if tension_rows && k >= 1 { 1 } else { 0 };
         let parts = match (dims.with_uav, sway_free) {
             (true, true) => Parts::Team(
-                Box::new(plane_part(&PLANE_STATES, n, &bounded_at, settings)?),
+                Box::new(plane_part(&PLANE_STATES, n, &bounded_at, &|_| 0, settings)?),
                 Box::new(alt_part(n, &bounded_at, settings)?),
             ),
             (true, false) => Parts::TeamSway(
-                Box::new(plane_part(&PLANE_STATES_SWAY, n, &bounded_at, settings)?),
+                Box::new(plane_part(
+                    &PLANE_STATES_SWAY,
+                    n,
+                    &bounded_at,
+                    &extra,
+                    settings,
+                )?),
                 Box::new(alt_part(n, &bounded_at, settings)?),
             ),
-            (false, true) => {
-                Parts::UsvOnly(Box::new(tow_part(&TOW_STATES, n, &bounded_at, settings)?))
-            }
+            (false, true) => Parts::UsvOnly(Box::new(tow_part(
+                &TOW_STATES,
+                n,
+                &bounded_at,
+                &|_| 0,
+                settings,
+            )?)),
             (false, false) => Parts::UsvOnlySway(Box::new(tow_part(
                 &TOW_STATES_SWAY,
                 n,
                 &bounded_at,
+                &extra,
                 settings,
             )?)),
         };
@@ -463,10 +516,12 @@ fn tow_stage<const NX: usize>(tow: &Towing<NX>, k: usize, copy: &mut Copy, slack
     }
 }
 
+/// `tension(k)`: 1 when stage k carries the taut-tether rows (after the bounds).
 fn plane_part<const NX: usize>(
     states: &[usize],
     n: usize,
     bounded_at: &dyn Fn(usize) -> bool,
+    tension: &dyn Fn(usize) -> usize,
     settings: OcpSettings,
 ) -> Result<TeamPlane<NX>, String> {
     TeamPlane::<NX>::new(
@@ -490,6 +545,19 @@ fn plane_part<const NX: usize>(
                     v.push(Row::new(&[(s, 1.0)], 0.0, true));
                     v.push(Row::new(&[(s, -1.0)], 0.0, true));
                 }
+            }
+            for _ in 0..tension(k) {
+                // Boat (p_o, x_b, y_b, psi), then UAV (p_o, x_u, y_u).
+                v.push(Row::new(
+                    &[(0, 0.0), (1, 0.0), (4, 0.0), (12, 0.0), (5, 0.0)],
+                    OPEN,
+                    true,
+                ));
+                v.push(Row::new(
+                    &[(0, 0.0), (1, 0.0), (8, 0.0), (10, 0.0), (8, 0.0)],
+                    OPEN,
+                    true,
+                ));
             }
             v
         },
@@ -526,6 +594,7 @@ fn tow_part<const NX: usize>(
     states: &[usize],
     n: usize,
     bounded_at: &dyn Fn(usize) -> bool,
+    tension: &dyn Fn(usize) -> usize,
     settings: OcpSettings,
 ) -> Result<Towing<NX>, String> {
     Towing::<NX>::new(
@@ -539,6 +608,13 @@ fn tow_part<const NX: usize>(
                     v.push(Row::new(&[(s, 1.0)], 0.0, true));
                     v.push(Row::new(&[(s, -1.0)], 0.0, true));
                 }
+            }
+            for _ in 0..tension(k) {
+                v.push(Row::new(
+                    &[(0, 0.0), (1, 0.0), (4, 0.0), (8, 0.0), (5, 0.0)],
+                    OPEN,
+                    true,
+                ));
             }
             v
         },
@@ -632,9 +708,16 @@ fn fill_plane_rows<const NX: usize>(p: &mut TeamPlane<NX>, t: &Tick) {
             .iter_mut()
             .zip([(1.0, rad + e), (-1.0, -(rad - e).max(0.0))])
         {
-            row.coef = [-sign * nrm[0], -sign * nrm[1], sign * nrm[0], sign * nrm[1]];
+            row.coef = [
+                -sign * nrm[0],
+                -sign * nrm[1],
+                sign * nrm[0],
+                sign * nrm[1],
+                0.0,
+            ];
             row.h = h;
         }
+        let mut after = 2;
         if t.bounded[k - 1] {
             let v = t.uav_vmax;
             if let Some(r) = rows.get_mut(2..) {
@@ -643,6 +726,11 @@ fn fill_plane_rows<const NX: usize>(p: &mut TeamPlane<NX>, t: &Tick) {
             if let Some(r) = rows.get_mut(6..) {
                 usv_bounds(r, t);
             }
+            after += 8;
+        }
+        if let Some([boat, uav]) = rows.get_mut(after..after + 2) {
+            usv_tension_row(boat, t);
+            uav_tension_row(uav, t);
         }
     });
 }
@@ -663,8 +751,16 @@ fn fill_alt_rows(p: &mut Altitude, t: &Tick) {
 
 fn fill_tow_rows<const NX: usize>(p: &mut Towing<NX>, t: &Tick) {
     fill_rows(p, t, |rows, k| {
-        if k >= 1 && t.bounded[k - 1] {
+        if k == 0 {
+            return;
+        }
+        let mut after = 0;
+        if t.bounded[k - 1] {
             usv_bounds(rows, t);
+            after = 4;
+        }
+        if let Some(boat) = rows.get_mut(after) {
+            usv_tension_row(boat, t);
         }
     });
 }

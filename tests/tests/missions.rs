@@ -134,3 +134,39 @@ fn mcap_log_reopens_and_holds_every_channel() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The second prediction model (team-mpc's taut-tether, with the weights in
+/// configs/taut-tether.toml) brings the team back after the 1 kN hit, where
+/// the paper's model leaves the object metres off for over a minute
+/// (measured, seed 0: 18.5 s against 81.8 s, estimated state).
+#[test]
+fn the_taut_tether_model_recovers_the_team_from_the_hit() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/taut-tether.toml"
+    ))
+    .expect("configs/taut-tether.toml");
+    let cfg = Config::from_toml_str(&text, "taut-tether.toml").expect("valid");
+    let hit = Mission::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../missions/circle-hit.toml"
+    )))
+    .expect("circle-hit.toml");
+    let o = RunOptions::new(Mode::Team, 0);
+    let tether = run_mission(&cfg, &hit, &o).expect("run").summary;
+    let paper = run_mission(&Config::default(), &hit, &o)
+        .expect("run")
+        .summary;
+    let t = tether
+        .recovery_time_s
+        .expect("the taut-tether team recovers");
+    assert!(t < 30.0, "recovery {t} s");
+    assert!(
+        paper.recovery_time_s.is_none_or(|p| t < p),
+        "taut-tether {t} s vs paper {:?} s",
+        paper.recovery_time_s
+    );
+    assert!(tether.mean_distance_m < paper.mean_distance_m);
+    assert_eq!(tether.fallbacks, 0);
+    assert!(!tether.nan_detected);
+}
