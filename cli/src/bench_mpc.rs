@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
-use config::{Config, QpSolver};
+use config::{Config, PredictionModel, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
@@ -201,9 +201,14 @@ struct Report {
     qps: usize,
     variables: serde_json::Value,
     constraints: serde_json::Value,
+    /// The solvers compared on the paper's model (clarabel has no
+    /// taut-tether rows)...
     riccati: Ours,
     clarabel: Ours,
     clarabel_over_riccati_median: f64,
+    /// ...and ours on the default taut-tether model, its own closed loop.
+    riccati_taut_tether: Ours,
+    taut_tether_over_paper_median: f64,
     osqp: Option<serde_json::Value>,
     max_first_input_diff: serde_json::Value,
 }
@@ -233,6 +238,18 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
                 .join("; ")
         )
     })?;
+    // The taut-tether model (the default) on its own closed loop, ours only.
+    let mut cfg_tether = cfg.clone();
+    cfg_tether.mpc.model = PredictionModel::TautTether;
+    cfg_tether.mpc.solver = QpSolver::Riccati;
+    let tether_recorded = record(&cfg_tether, a.ticks)?;
+    let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
+    // The solver comparison: the paper's model, which both solvers take.
+    let mut cfg = cfg;
+    cfg.mpc.model = PredictionModel::Paper;
+    cfg.mpc.weights = config::StateWeights::paper();
+    cfg.mpc.los_lookahead_m = 8.0;
+    cfg.mpc.tether_band_m = 0.3;
     let recorded = record(&cfg, a.ticks)?;
     std::fs::create_dir_all(&a.dir)?;
 
@@ -300,6 +317,8 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         variables: n_vars,
         constraints: n_rows,
         clarabel_over_riccati_median: clarabel.median_us / riccati.median_us,
+        taut_tether_over_paper_median: riccati_taut_tether.median_us / riccati.median_us,
+        riccati_taut_tether,
         riccati,
         clarabel,
         osqp,

@@ -17,7 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
-pub use mpc::{MpcConfig, PredictionModel, QpSolver, StateWeights};
+pub use mpc::{MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig};
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
     ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig, UsvConfig,

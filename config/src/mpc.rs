@@ -53,7 +53,40 @@ pub struct StateWeights {
 }
 
 impl Default for StateWeights {
+    /// Tuned for the taut-tether model on estimated state (seed 0, line,
+    /// circle, the hit; see README): the object's weight well above the
+    /// rest, a firm heading.
     fn default() -> Self {
+        StateWeights {
+            object_position: 400.0,
+            usv_position: 0.1,
+            usv_heading: 40.0,
+            ..StateWeights::paper()
+        }
+    }
+}
+
+impl StateWeights {
+    fn check(&self, c: &mut Checker) {
+        let w = self;
+        for (name, v) in [
+            ("object_position", w.object_position),
+            ("object_velocity", w.object_velocity),
+            ("usv_position", w.usv_position),
+            ("usv_heading", w.usv_heading),
+            ("usv_velocity", w.usv_velocity),
+            ("usv_yaw_rate", w.usv_yaw_rate),
+            ("uav_position", w.uav_position),
+            ("uav_altitude", w.uav_altitude),
+            ("uav_velocity", w.uav_velocity),
+        ] {
+            c.non_negative(name, v);
+        }
+    }
+
+    /// The weights tuned for the paper's model (the boat towing alone uses
+    /// them by default; they were the team's before the taut-tether model).
+    pub fn paper() -> Self {
         StateWeights {
             object_position: 40.0,
             object_velocity: 10.0,
@@ -64,6 +97,31 @@ impl Default for StateWeights {
             uav_position: 2.0,
             uav_altitude: 2.0,
             uav_velocity: 10.0,
+        }
+    }
+}
+
+/// The boat towing alone (the paper's single-robot baseline): the same MPC
+/// without the UAV, with its own model and tuning, as the baseline deserves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UsvOnlyConfig {
+    /// The paper's: measured, the taut-tether model made the boat alone
+    /// unstable on the hit (the object 20 m off) and on some lines.
+    pub model: PredictionModel,
+    /// Measured on the circle with the paper's model: 3 m gave 0.89 m mean
+    /// distance against 1.80 m at 8 m (2 m: 0.82 m with 6 % slack; 1.5 m
+    /// went unstable).
+    pub los_lookahead_m: f64,
+    pub weights: StateWeights,
+}
+
+impl Default for UsvOnlyConfig {
+    fn default() -> Self {
+        UsvOnlyConfig {
+            model: PredictionModel::Paper,
+            los_lookahead_m: 3.0,
+            weights: StateWeights::paper(),
         }
     }
 }
@@ -103,13 +161,11 @@ pub struct MpcConfig {
     /// Terminal weight as a multiple of the stage weight.
     pub terminal_factor: f64,
     /// Line-of-sight look-ahead for the robots' reference heading, m (0: the
-    /// path's tangent, as the paper). *Assumed*, tuned on the circle.
+    /// path's tangent, as the paper). *Assumed*, tuned with the weights.
     pub los_lookahead_m: f64,
-    /// The same for the USV towing alone (the MPC built without the UAV).
-    /// Tuned separately, as the baseline deserves: measured on the circle,
-    /// 3 m gave 0.89 m mean distance against 1.80 m at 8 m (2 m: 0.82 m
-    /// with 6 % slack; 1.5 m went unstable).
-    pub los_lookahead_usv_only_m: f64,
+    /// What the boat towing alone uses instead of `model`, `weights` and
+    /// `los_lookahead_m` (the MPC built without the UAV).
+    pub usv_only: UsvOnlyConfig,
     /// Couple a robot's acceleration to the object only while its tether is
     /// taut (ramping to nothing at 0.5 m slack); false is the paper's model,
     /// always coupled. Measured on the circle with the 1 kN hit: the team's
@@ -138,6 +194,11 @@ pub struct MpcConfig {
     /// The taut-tether model plans each line to keep at least this tension
     /// (a soft row per stage: a slack line steers nothing), N.
     pub tether_min_tension_n: f64,
+    /// ...and bounds the boat's heading change within the horizon, rad (a
+    /// soft row per stage): the model is linear in it, and beyond ~0.6 rad
+    /// it takes a turn for a sideways swing of the stern that the boat
+    /// never makes. *Assumed* (sin 0.6 = 0.94 x 0.6).
+    pub tether_max_turn_rad: f64,
     /// Half-width of the UAV's tether band, m (the paper's epsilon).
     pub tether_band_m: f64,
     /// Largest UAV acceleration command per axis, m/s^2.
@@ -161,7 +222,10 @@ pub struct MpcConfig {
     pub usv_max_yaw_rate_rad_s: f64,
     /// Exact-penalty weights of the slack on soft state constraints. Chosen
     /// by measurement: a large quadratic weight (100) doubled the solver's
-    /// iterations; the linear weight keeps the penalty exact.
+    /// iterations; the linear weight keeps the penalty exact. 1000 (was
+    /// 300): with the taut-tether model the team came back from a 10 s UAV
+    /// link loss (1.0 m 20 s after, against 8.5 m: the turn rows held);
+    /// the boat alone unchanged.
     pub slack_l1: f64,
     pub slack_l2: f64,
     /// Solver tolerance (gap and feasibility). 1e-5 keeps the first thrust
@@ -176,7 +240,7 @@ pub struct MpcConfig {
 impl Default for MpcConfig {
     fn default() -> Self {
         MpcConfig {
-            model: PredictionModel::Paper,
+            model: PredictionModel::TautTether,
             horizon: 25,
             dt_s: 0.1,
             fine_steps: 10,
@@ -190,8 +254,8 @@ impl Default for MpcConfig {
             weight_thrust_rate: 0.5,
             weight_uav_jerk: 20.0,
             terminal_factor: 10.0,
-            los_lookahead_m: 8.0,
-            los_lookahead_usv_only_m: 3.0,
+            los_lookahead_m: 3.0,
+            usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
             disturbance_gain: 0.0,
             disturbance_max_object_m_s2: 2.0,
@@ -200,7 +264,8 @@ impl Default for MpcConfig {
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
             tether_min_tension_n: 1.0,
-            tether_band_m: 0.3,
+            tether_max_turn_rad: 0.6,
+            tether_band_m: 0.1,
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
             uav_min_altitude_m: 1.5,
@@ -209,7 +274,7 @@ impl Default for MpcConfig {
             usv_min_surge_m_s: -0.5,
             usv_max_surge_m_s: 2.2,
             usv_max_yaw_rate_rad_s: 0.6,
-            slack_l1: 300.0,
+            slack_l1: 1000.0,
             slack_l2: 1.0,
             solver_tolerance: 1e-5,
             solver_max_iterations: 50,
@@ -219,6 +284,15 @@ impl Default for MpcConfig {
 }
 
 impl MpcConfig {
+    /// These settings as the boat towing alone uses them (`usv_only` applied).
+    pub fn for_usv_only(&self) -> MpcConfig {
+        let mut m = self.clone();
+        m.model = self.usv_only.model;
+        m.los_lookahead_m = self.usv_only.los_lookahead_m;
+        m.weights = self.usv_only.weights.clone();
+        m
+    }
+
     pub(crate) fn check(&self, c: &mut Checker) {
         c.require(
             (2..=400).contains(&self.horizon),
@@ -244,34 +318,24 @@ impl MpcConfig {
         c.positive("uav_a1", self.uav_a1);
         c.positive("uav_b1", self.uav_b1);
         c.non_negative("object_damping_n_s_m", self.object_damping_n_s_m);
-        c.section("weights", |c| {
-            let w = &self.weights;
-            for (name, v) in [
-                ("object_position", w.object_position),
-                ("object_velocity", w.object_velocity),
-                ("usv_position", w.usv_position),
-                ("usv_heading", w.usv_heading),
-                ("usv_velocity", w.usv_velocity),
-                ("usv_yaw_rate", w.usv_yaw_rate),
-                ("uav_position", w.uav_position),
-                ("uav_altitude", w.uav_altitude),
-                ("uav_velocity", w.uav_velocity),
-            ] {
-                c.non_negative(name, v);
-            }
-        });
+        c.section("weights", |c| self.weights.check(c));
         c.positive("weight_thrust", self.weight_thrust);
         c.positive("weight_uav_acceleration", self.weight_uav_acceleration);
         c.non_negative("weight_thrust_rate", self.weight_thrust_rate);
         c.non_negative("weight_uav_jerk", self.weight_uav_jerk);
         c.non_negative("terminal_factor", self.terminal_factor);
         c.between("los_lookahead_m", self.los_lookahead_m, 0.0, 100.0);
-        c.between(
-            "los_lookahead_usv_only_m",
-            self.los_lookahead_usv_only_m,
-            0.0,
-            100.0,
-        );
+        c.section("usv_only", |c| {
+            let u = &self.usv_only;
+            c.between("los_lookahead_m", u.los_lookahead_m, 0.0, 100.0);
+            c.require(
+                !(u.model == PredictionModel::TautTether && self.solver == QpSolver::Clarabel),
+                "model",
+                0.0,
+                "\"paper\" with solver = \"clarabel\"",
+            );
+            c.section("weights", |c| u.weights.check(c));
+        });
         c.between("disturbance_gain", self.disturbance_gain, 0.0, 1.0);
         c.between(
             "disturbance_max_object_m_s2",

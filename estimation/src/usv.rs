@@ -54,12 +54,13 @@ impl Default for UsvEstimatorConfig {
             imu_timeout_s: 0.2,
             course_min_speed_m_s: 0.3,
             imu_frozen_after: 20,
-            // Off by default. Measured on the paper's circle (sim IMU 15 Hz,
-            // 0.02 m/s^2, 0.01 rad), 0 against 0.003: the USV's RMS error
-            // 0.17 -> 0.11 m, but the team's mean distance over seeds 0-3
-            // 0.273 -> 0.278 m, and seed 1's slack 2 % -> 12 %: the loop is
-            // that close to its edge (see issue 4's notes).
-            imu_accel_noise_m2_s3: 0.0,
+            // On: the taut-tether MPC needs the boat's speed without the
+            // constant-velocity filter's lag (measured, line, team, seed 0:
+            // lines slack 75 % of the time without, 1.5 % with; a snatch
+            // cycle the lag sustains). With the paper's model it changed
+            // little (boat alone: line 0.063 -> 0.056 m, circle 0.86 ->
+            // 0.89 m, hit recovery 43 -> 37 s).
+            imu_accel_noise_m2_s3: 0.003,
         }
     }
 }

@@ -460,8 +460,11 @@ fn tether_forces(
 mod tests {
     use super::*;
 
+    /// The paper's model (the hand-derived cases are its).
     fn params() -> ModelParams {
-        ModelParams::from_config(&Config::default())
+        let mut cfg = Config::default();
+        cfg.mpc.model = config::PredictionModel::Paper;
+        ModelParams::from_config(&cfg)
     }
 
     #[test]

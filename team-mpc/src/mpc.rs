@@ -350,6 +350,17 @@ impl TeamMpc {
                     .join("; "),
             )
         })?;
+        // The boat alone runs on its own model and tuning.
+        let own;
+        let cfg = if with_uav {
+            cfg
+        } else {
+            own = Config {
+                mpc: cfg.mpc.for_usv_only(),
+                ..cfg.clone()
+            };
+            &own
+        };
         let dims = Dims::new(with_uav);
         let params = ModelParams::from_config(cfg);
         let n = cfg.mpc.horizon;
@@ -655,6 +666,7 @@ impl TeamMpc {
                 ]
             }),
             attach_x_m: self.cfg.usv.tether_attach_x_m,
+            max_turn_rad: m.tether_max_turn_rad,
         };
         let status = ric.solve(&tick);
         let lay = self.lay;
@@ -805,11 +817,7 @@ impl TeamMpc {
         // turns with the object's own offset. In the paper's model the boat
         // cannot pull sideways within a horizon, so without this a lateral
         // error never closes.
-        let la = if self.dims.with_uav {
-            self.cfg.mpc.los_lookahead_m
-        } else {
-            self.cfg.mpc.los_lookahead_usv_only_m
-        };
+        let la = self.cfg.mpc.los_lookahead_m;
         let los = |target: EnuPoint, v: EnuVector, from: EnuPoint| {
             let speed = v.horizontal_norm();
             if speed > 1e-3 && la > 0.0 {

@@ -45,6 +45,9 @@ pub(crate) struct Tick<'a> {
     /// leaves the row slack. The stern sits `attach_x_m` along the hull.
     pub tension: [Option<([f64; 2], f64)>; 2],
     pub attach_x_m: f64,
+    /// With those rows: the boat's heading change within the horizon, rad,
+    /// either way (the model is linear in it).
+    pub max_turn_rad: f64,
 }
 
 /// An inactive row: `0 <= OPEN`.
@@ -516,7 +519,8 @@ fn tow_stage<const NX: usize>(tow: &Towing<NX>, k: usize, copy: &mut Copy, slack
     }
 }
 
-/// `tension(k)`: 1 when stage k carries the taut-tether rows (after the bounds).
+/// `tension(k)`: 1 when stage k carries the taut-tether rows (after the
+/// bounds): the lines' tensions, then the turn's two sides.
 fn plane_part<const NX: usize>(
     states: &[usize],
     n: usize,
@@ -558,6 +562,9 @@ fn plane_part<const NX: usize>(
                     OPEN,
                     true,
                 ));
+                // The turn within the horizon, both ways (psi: index 5).
+                v.push(Row::new(&[(5, 1.0)], OPEN, true));
+                v.push(Row::new(&[(5, -1.0)], OPEN, true));
             }
             v
         },
@@ -615,6 +622,8 @@ fn tow_part<const NX: usize>(
                     OPEN,
                     true,
                 ));
+                v.push(Row::new(&[(5, 1.0)], OPEN, true));
+                v.push(Row::new(&[(5, -1.0)], OPEN, true));
             }
             v
         },
@@ -728,9 +737,11 @@ fn fill_plane_rows<const NX: usize>(p: &mut TeamPlane<NX>, t: &Tick) {
             }
             after += 8;
         }
-        if let Some([boat, uav]) = rows.get_mut(after..after + 2) {
+        if let Some([boat, uav, left, right]) = rows.get_mut(after..after + 4) {
             usv_tension_row(boat, t);
             uav_tension_row(uav, t);
+            left.h = t.max_turn_rad;
+            right.h = t.max_turn_rad;
         }
     });
 }
@@ -759,8 +770,10 @@ fn fill_tow_rows<const NX: usize>(p: &mut Towing<NX>, t: &Tick) {
             usv_bounds(rows, t);
             after = 4;
         }
-        if let Some(boat) = rows.get_mut(after) {
+        if let Some([boat, left, right]) = rows.get_mut(after..after + 3) {
             usv_tension_row(boat, t);
+            left.h = t.max_turn_rad;
+            right.h = t.max_turn_rad;
         }
     });
 }

@@ -105,6 +105,12 @@ impl LinearPlant {
 fn paper_config() -> Config {
     let mut cfg = Config::default();
     cfg.mpc.slack_aware_coupling = false;
+    // The plant is the paper's model; so is the MPC (with the weights and
+    // tether band tuned for it).
+    cfg.mpc.model = config::PredictionModel::Paper;
+    cfg.mpc.weights = config::StateWeights::paper();
+    cfg.mpc.los_lookahead_m = 8.0;
+    cfg.mpc.tether_band_m = 0.3;
     cfg
 }
 

@@ -135,38 +135,65 @@ fn mcap_log_reopens_and_holds_every_channel() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The second prediction model (team-mpc's taut-tether, with the weights in
-/// configs/taut-tether.toml) brings the team back after the 1 kN hit, where
-/// the paper's model leaves the object metres off for over a minute
-/// (measured, seed 0: 18.5 s against 81.8 s, estimated state).
-#[test]
-fn the_taut_tether_model_recovers_the_team_from_the_hit() {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../configs/taut-tether.toml"
-    ))
-    .expect("configs/taut-tether.toml");
-    let cfg = Config::from_toml_str(&text, "taut-tether.toml").expect("valid");
-    let hit = Mission::load(std::path::Path::new(concat!(
+fn load_config(name: &str) -> Config {
+    let path = format!("{}/../configs/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("config file");
+    Config::from_toml_str(&text, &path).expect("valid")
+}
+
+fn circle_hit() -> Mission {
+    Mission::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../missions/circle-hit.toml"
     )))
-    .expect("circle-hit.toml");
+    .expect("circle-hit.toml")
+}
+
+/// The paper's 1 kN hit: the team (taut-tether model) is back on its
+/// undisturbed mean faster than the boat alone (measured, seed 0,
+/// estimated state: 14.2 s against 37.1 s).
+#[test]
+fn team_recovers_faster_than_usv_only_after_the_hit() {
+    let hit = circle_hit();
+    let cfg = Config::default();
+    let team = run_mission(&cfg, &hit, &RunOptions::new(Mode::Team, 0))
+        .expect("run")
+        .summary;
+    let alone = run_mission(&cfg, &hit, &RunOptions::new(Mode::UsvOnly, 0))
+        .expect("run")
+        .summary;
+    let t = team.recovery_time_s.expect("the team recovers");
+    assert!(
+        alone.recovery_time_s.is_none_or(|a| t < a),
+        "team {t} s vs USV-only {:?} s",
+        alone.recovery_time_s
+    );
+    assert!(t < 30.0, "team recovery {t} s");
+    assert!(team.mean_distance_m < alone.mean_distance_m);
+    assert_eq!(team.fallbacks, 0);
+    assert!(!team.nan_detected);
+}
+
+/// The second prediction model earns its place: on the hit, the paper's
+/// model (configs/paper.toml) leaves the object metres off for over a
+/// minute (measured, seed 0: 81.8 s against 14.2 s).
+#[test]
+fn the_taut_tether_model_recovers_where_the_papers_does_not() {
+    let hit = circle_hit();
     let o = RunOptions::new(Mode::Team, 0);
-    let tether = run_mission(&cfg, &hit, &o).expect("run").summary;
-    let paper = run_mission(&Config::default(), &hit, &o)
+    let tether = run_mission(&Config::default(), &hit, &o)
+        .expect("run")
+        .summary;
+    let paper = run_mission(&load_config("paper.toml"), &hit, &o)
         .expect("run")
         .summary;
     let t = tether
         .recovery_time_s
         .expect("the taut-tether team recovers");
-    assert!(t < 30.0, "recovery {t} s");
     assert!(
         paper.recovery_time_s.is_none_or(|p| t < p),
         "taut-tether {t} s vs paper {:?} s",
         paper.recovery_time_s
     );
     assert!(tether.mean_distance_m < paper.mean_distance_m);
-    assert_eq!(tether.fallbacks, 0);
-    assert!(!tether.nan_detected);
 }

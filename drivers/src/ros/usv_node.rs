@@ -73,7 +73,12 @@ fn run() -> Result<(), NodeError> {
     let est_cfg = UsvEstimatorConfig {
         gnss_timeout_s: node::param_f64("~gnss_timeout", 1.0, 0.1, 10.0)?,
         dead_reckoning_s: node::param_f64("~dead_reckoning", 10.0, 0.0, 60.0)?,
-        imu_accel_noise_m2_s3: node::param_f64("~imu_accel_noise", 0.0, 0.0, 10.0)?,
+        imu_accel_noise_m2_s3: node::param_f64(
+            "~imu_accel_noise",
+            UsvEstimatorConfig::default().imu_accel_noise_m2_s3,
+            0.0,
+            10.0,
+        )?,
         // Bounded to [0, 10000] and rounded: the conversion is exact.
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         imu_frozen_after: node::param_f64("~imu_frozen_after", 20.0, 0.0, 10_000.0)?.round() as u32,
