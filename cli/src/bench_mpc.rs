@@ -245,7 +245,6 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let tether_recorded = record(&cfg_tether, a.ticks)?;
     let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
     // The solver comparison: the paper's model, which both solvers take.
-    let mut cfg = cfg;
     cfg.mpc.model = PredictionModel::Paper;
     cfg.mpc.weights = config::StateWeights::paper();
     cfg.mpc.los_lookahead_m = 8.0;
