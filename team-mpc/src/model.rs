@@ -156,9 +156,7 @@ impl TetherLink {
             c_n_s_m: c,
         }
     }
-}
 
-impl TetherLink {
     /// The row that keeps the line from being planned slack: the far end's
     /// offset along the line, `n' d`, stays at least `floor`, where the
     /// model's tension falls to `min_tension_n`. `None` for a slack line.

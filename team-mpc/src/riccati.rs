@@ -341,10 +341,9 @@ impl RiccatiQp {
             return Err("tension rows need the sway in the problem".into());
         }
         let bounded_at = |k: usize| k >= 1 && bounded.get(k - 1).copied().unwrap_or(false);
-        let extra = |k: usize| if tension_rows && k >= 1 { 1 } else { 0 };
         let parts = match (dims.with_uav, sway_free) {
             (true, true) => Parts::Team(
-                Box::new(plane_part(&PLANE_STATES, n, &bounded_at, &|_| 0, settings)?),
+                Box::new(plane_part(&PLANE_STATES, n, &bounded_at, false, settings)?),
                 Box::new(alt_part(n, &bounded_at, settings)?),
             ),
             (true, false) => Parts::TeamSway(
@@ -352,7 +351,7 @@ impl RiccatiQp {
                     &PLANE_STATES_SWAY,
                     n,
                     &bounded_at,
-                    &extra,
+                    tension_rows,
                     settings,
                 )?),
                 Box::new(alt_part(n, &bounded_at, settings)?),
@@ -361,14 +360,14 @@ impl RiccatiQp {
                 &TOW_STATES,
                 n,
                 &bounded_at,
-                &|_| 0,
+                false,
                 settings,
             )?)),
             (false, false) => Parts::UsvOnlySway(Box::new(tow_part(
                 &TOW_STATES_SWAY,
                 n,
                 &bounded_at,
-                &extra,
+                tension_rows,
                 settings,
             )?)),
         };
@@ -398,16 +397,12 @@ impl RiccatiQp {
                 s
             }
             Parts::UsvOnly(tow) => {
-                tow.fill(t, &self.free);
-                fill_tow_rows(tow, t);
-                let s = tow.solve();
+                let s = solve_tow(tow, t, &self.free);
                 self.iterations = tow.solver.iterations;
                 s
             }
             Parts::UsvOnlySway(tow) => {
-                tow.fill(t, &self.free);
-                fill_tow_rows(tow, t);
-                let s = tow.solve();
+                let s = solve_tow(tow, t, &self.free);
                 self.iterations = tow.solver.iterations;
                 s
             }
@@ -471,6 +466,12 @@ fn solve_team<const NX: usize>(
     worst(a, b)
 }
 
+fn solve_tow<const NX: usize>(tow: &mut Towing<NX>, t: &Tick, free: &FreeStates) -> OcpStatus {
+    tow.fill(t, free);
+    fill_tow_rows(tow, t);
+    tow.solve()
+}
+
 type Copy<'a> = dyn FnMut(&[usize], &[usize], &[f64], &[f64]) + 'a;
 
 fn team_stage<const NX: usize>(
@@ -519,13 +520,13 @@ fn tow_stage<const NX: usize>(tow: &Towing<NX>, k: usize, copy: &mut Copy, slack
     }
 }
 
-/// `tension(k)`: 1 when stage k carries the taut-tether rows (after the
-/// bounds): the lines' tensions, then the turn's two sides.
+/// `tether_rows`: every stage after the first carries the taut-tether rows
+/// (after the bounds): the lines' tensions, then the turn's two sides.
 fn plane_part<const NX: usize>(
     states: &[usize],
     n: usize,
     bounded_at: &dyn Fn(usize) -> bool,
-    tension: &dyn Fn(usize) -> usize,
+    tether_rows: bool,
     settings: OcpSettings,
 ) -> Result<TeamPlane<NX>, String> {
     TeamPlane::<NX>::new(
@@ -550,7 +551,7 @@ fn plane_part<const NX: usize>(
                     v.push(Row::new(&[(s, -1.0)], 0.0, true));
                 }
             }
-            for _ in 0..tension(k) {
+            if tether_rows && k >= 1 {
                 // Boat (p_o, x_b, y_b, psi), then UAV (p_o, x_u, y_u).
                 v.push(Row::new(
                     &[(0, 0.0), (1, 0.0), (4, 0.0), (12, 0.0), (5, 0.0)],
@@ -601,7 +602,7 @@ fn tow_part<const NX: usize>(
     states: &[usize],
     n: usize,
     bounded_at: &dyn Fn(usize) -> bool,
-    tension: &dyn Fn(usize) -> usize,
+    tether_rows: bool,
     settings: OcpSettings,
 ) -> Result<Towing<NX>, String> {
     Towing::<NX>::new(
@@ -616,7 +617,7 @@ fn tow_part<const NX: usize>(
                     v.push(Row::new(&[(s, -1.0)], 0.0, true));
                 }
             }
-            for _ in 0..tension(k) {
+            if tether_rows && k >= 1 {
                 v.push(Row::new(
                     &[(0, 0.0), (1, 0.0), (4, 0.0), (8, 0.0), (5, 0.0)],
                     OPEN,
