@@ -24,9 +24,6 @@ const START_ROOM: f64 = 10.0;
 /// thrust within 1.1 N of a 1e-10 solve (0.01: 25 iterations at worst).
 const WARM_FLOOR: f64 = 0.3;
 
-/// Column pointers are kept in a fixed array: at most this many states.
-const NX_PLUS_ONE_MAX: usize = 33;
-
 /// Largest number of entries in one inequality row.
 pub const ROW_MAX: usize = 5;
 
@@ -188,8 +185,11 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     shape_buf: Vec<usize>,
     a_pat: Vec<Pattern>,
     b_pat: Vec<Pattern>,
-    /// Where each column of A starts in `a_pat` (column-major order).
-    a_col: Vec<[usize; NX_PLUS_ONE_MAX]>,
+    /// A transposed (column r is row r of A) and A's non-zero rows: the
+    /// products with A' become contiguous axpys, with no chain through
+    /// one memory cell.
+    a_t: Vec<SMatrix<f64, NX, NX>>,
+    a_rows: Vec<Vec<usize>>,
     /// Iterate.
     pub x: Vec<SVector<f64, NX>>,
     pub u: Vec<SVector<f64, NU>>,
@@ -237,7 +237,8 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             shape_buf: Vec::with_capacity(row_start.len()),
             row_start,
             a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
-            a_col: vec![[0; NX_PLUS_ONE_MAX]; qp.models.len()],
+            a_t: vec![SMatrix::zeros(); qp.models.len()],
+            a_rows: vec![Vec::with_capacity(NX); qp.models.len()],
             b_pat: vec![Vec::with_capacity(NX * NU); qp.models.len()],
             x: vec![SVector::zeros(); n + 1],
             u: vec![SVector::zeros(); n],
@@ -312,16 +313,17 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let (ap, bp) = (&mut self.a_pat[i], &mut self.b_pat[i]);
             ap.clear();
             bp.clear();
-            let cols = &mut self.a_col[i];
             for c in 0..NX {
-                cols[c] = ap.len();
                 for r in 0..NX {
                     if a[(r, c)] != 0.0 {
                         ap.push((r, c, a[(r, c)]));
                     }
                 }
             }
-            cols[NX] = ap.len();
+            self.a_t[i] = a.transpose();
+            let rows = &mut self.a_rows[i];
+            rows.clear();
+            rows.extend((0..NX).filter(|&r| (0..NX).any(|c| a[(r, c)] != 0.0)));
             for c in 0..NU {
                 for r in 0..NX {
                     if b[(r, c)] != 0.0 {
@@ -505,9 +507,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             res_d = res_d.max(ru.amax());
             if k >= 1 {
                 let mut nu = -self.gx[k];
-                for &(r, c, a) in &self.a_pat[mi] {
-                    nu[c] += a * nu_next[r];
-                }
+                at_axpy(
+                    nu.as_mut_slice(),
+                    self.a_t[mi].as_slice(),
+                    &self.a_rows[mi],
+                    nu_next.as_slice(),
+                    0,
+                );
                 nu_next = nu;
             }
         }
@@ -557,13 +563,16 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             // column by column (sparse transposes times dense columns).
             let mut rh = qp.r_mat[k];
             let mut sh = qp.s[k];
+            let (at, a_rows) = (self.a_t[mi].as_slice(), &self.a_rows[mi]);
             {
-                // S-hat = B'PA = N'A: the sparser product.
+                // S-hat' = A'N, column by column.
                 let ns = pb.as_slice();
                 let shs = sh.as_mut_slice();
-                for &(r, c, a) in &self.a_pat[mi] {
-                    for u in 0..NU {
-                        shs[c * NU + u] += a * ns[u * NX + r];
+                for u in 0..NU {
+                    let mut col = [0.0; NX];
+                    at_axpy(&mut col, at, a_rows, &ns[u * NX..(u + 1) * NX], 0);
+                    for (c, v) in col.iter().enumerate() {
+                        shs[c * NU + u] += v;
                     }
                 }
                 let rhs = rh.as_mut_slice();
@@ -580,16 +589,10 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
                 let ms = m.as_slice();
                 let qs = qh.as_mut_slice();
-                // Only the lower triangle (c >= j) is read below: for column
-                // j, the entries of A's columns j.. against M's column j.
-                let cols = &self.a_col[mi];
-                let pat = &self.a_pat[mi];
+                // Only the lower triangle (rows j.. of column j) is read below.
                 for j in 0..NX {
                     let mj = &ms[j * NX..(j + 1) * NX];
-                    let qj = &mut qs[j * NX..(j + 1) * NX];
-                    for &(r, c, a) in &pat[cols[j]..cols[NX]] {
-                        qj[c] += a * mj[r];
-                    }
+                    at_axpy(&mut qs[j * NX..(j + 1) * NX], at, a_rows, mj, j);
                 }
                 self.add_rows_xx(qp, k, &mut qh);
             }
@@ -709,9 +712,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                     let col = &shs[c * NU..(c + 1) * NU];
                     *v += col.iter().zip(kff.iter()).map(|(a, b)| a * b).sum::<f64>();
                 }
-                for &(r, c, a) in &self.a_pat[mi] {
-                    next[c] += a * p[r];
-                }
+                at_axpy(
+                    next.as_mut_slice(),
+                    self.a_t[mi].as_slice(),
+                    &self.a_rows[mi],
+                    p.as_slice(),
+                    0,
+                );
                 p = next;
             }
         }
@@ -805,7 +812,7 @@ fn check_shape<const NX: usize, const NU: usize>(
     if n == 0 {
         return shape(0, "no stages");
     }
-    if NX + 1 > NX_PLUS_ONE_MAX || NX + NU > usize::from(u8::MAX) {
+    if NX + NU > usize::from(u8::MAX) {
         return shape(0, "more states than the solver takes");
     }
     if qp.rows.len() != n + 1
@@ -881,6 +888,19 @@ fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
             .iter()
             .flatten()
             .all(|r| r.h.is_finite() && fin(&r.coef))
+}
+
+/// `out[from..] += (A' v)[from..]`, with `at` = A' column-major (NX square)
+/// and `rows` A's non-zero rows.
+fn at_axpy(out: &mut [f64], at: &[f64], rows: &[usize], v: &[f64], from: usize) {
+    let nx = out.len();
+    for &r in rows {
+        let x = v[r];
+        let col = &at[r * nx + from..(r + 1) * nx];
+        for (o, a) in out[from..].iter_mut().zip(col) {
+            *o += a * x;
+        }
+    }
 }
 
 /// Lower Cholesky factor, or `None` if `a` is not positive definite.
