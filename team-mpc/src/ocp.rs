@@ -190,6 +190,12 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     /// one memory cell.
     a_t: Vec<SMatrix<f64, NX, NX>>,
     a_rows: Vec<Vec<usize>>,
+    /// The same for B.
+    b_t: Vec<SMatrix<f64, NU, NX>>,
+    b_rows: Vec<Vec<usize>>,
+    /// A's and B's non-zero columns (for A x + B u).
+    a_cols: Vec<Vec<usize>>,
+    b_cols: Vec<Vec<usize>>,
     /// Iterate.
     pub x: Vec<SVector<f64, NX>>,
     pub u: Vec<SVector<f64, NU>>,
@@ -239,6 +245,10 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
             a_t: vec![SMatrix::zeros(); qp.models.len()],
             a_rows: vec![Vec::with_capacity(NX); qp.models.len()],
+            b_t: vec![SMatrix::zeros(); qp.models.len()],
+            b_rows: vec![Vec::with_capacity(NX); qp.models.len()],
+            a_cols: vec![Vec::with_capacity(NX); qp.models.len()],
+            b_cols: vec![Vec::with_capacity(NU); qp.models.len()],
             b_pat: vec![Vec::with_capacity(NX * NU); qp.models.len()],
             x: vec![SVector::zeros(); n + 1],
             u: vec![SVector::zeros(); n],
@@ -324,6 +334,16 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let rows = &mut self.a_rows[i];
             rows.clear();
             rows.extend((0..NX).filter(|&r| (0..NX).any(|c| a[(r, c)] != 0.0)));
+            self.b_t[i] = b.transpose();
+            let rows = &mut self.b_rows[i];
+            rows.clear();
+            rows.extend((0..NX).filter(|&r| (0..NU).any(|c| b[(r, c)] != 0.0)));
+            let cols = &mut self.a_cols[i];
+            cols.clear();
+            cols.extend((0..NX).filter(|&c| (0..NX).any(|r| a[(r, c)] != 0.0)));
+            let cols = &mut self.b_cols[i];
+            cols.clear();
+            cols.extend((0..NU).filter(|&c| (0..NX).any(|r| b[(r, c)] != 0.0)));
             for c in 0..NU {
                 for r in 0..NX {
                     if b[(r, c)] != 0.0 {
@@ -406,12 +426,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             }
             let mi = qp.model_of[k];
             let mut next = qp.c[k];
-            for &(r, c, a) in &self.a_pat[mi] {
-                next[r] += a * self.x[k][c];
-            }
-            for &(r, c, b) in &self.b_pat[mi] {
-                next[r] += b * self.u[k][c];
-            }
+            self.step(qp, mi, &mut next, &self.x[k], &self.u[k]);
             self.x[k + 1] = next;
         }
         for k in 0..=self.n {
@@ -441,6 +456,21 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
             }
         }
+    }
+
+    /// `next += A x + B u` with model `mi`.
+    fn step(
+        &self,
+        qp: &OcpQp<NX, NU>,
+        mi: usize,
+        next: &mut SVector<f64, NX>,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) {
+        let (a, b) = &qp.models[mi];
+        let out = next.as_mut_slice();
+        cols_axpy(out, a.as_slice(), &self.a_cols[mi], x.as_slice(), 0);
+        cols_axpy(out, b.as_slice(), &self.b_cols[mi], u.as_slice(), 0);
     }
 
     fn row_dot(&self, row: &Row, k: usize) -> f64 {
@@ -501,13 +531,21 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
             let mut ru = self.gu[k];
-            for &(r, c, b) in &self.b_pat[mi] {
-                ru[c] -= b * nu_next[r];
+            let mut bn = [0.0; NU];
+            cols_axpy(
+                &mut bn,
+                self.b_t[mi].as_slice(),
+                &self.b_rows[mi],
+                nu_next.as_slice(),
+                0,
+            );
+            for (r, v) in ru.iter_mut().zip(bn) {
+                *r -= v;
             }
             res_d = res_d.max(ru.amax());
             if k >= 1 {
                 let mut nu = -self.gx[k];
-                at_axpy(
+                cols_axpy(
                     nu.as_mut_slice(),
                     self.a_t[mi].as_slice(),
                     &self.a_rows[mi],
@@ -570,16 +608,16 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 let shs = sh.as_mut_slice();
                 for u in 0..NU {
                     let mut col = [0.0; NX];
-                    at_axpy(&mut col, at, a_rows, &ns[u * NX..(u + 1) * NX], 0);
+                    cols_axpy(&mut col, at, a_rows, &ns[u * NX..(u + 1) * NX], 0);
                     for (c, v) in col.iter().enumerate() {
                         shs[c * NU + u] += v;
                     }
                 }
                 let rhs = rh.as_mut_slice();
-                for &(r, c, b) in &self.b_pat[mi] {
-                    for j in 0..NU {
-                        rhs[j * NU + c] += b * ns[j * NX + r];
-                    }
+                let (bt, b_rows) = (self.b_t[mi].as_slice(), &self.b_rows[mi]);
+                for j in 0..NU {
+                    let nj = &ns[j * NX..(j + 1) * NX];
+                    cols_axpy(&mut rhs[j * NU..(j + 1) * NU], bt, b_rows, nj, 0);
                 }
             }
             if k >= 1 {
@@ -592,7 +630,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 // Only the lower triangle (rows j.. of column j) is read below.
                 for j in 0..NX {
                     let mj = &ms[j * NX..(j + 1) * NX];
-                    at_axpy(&mut qs[j * NX..(j + 1) * NX], at, a_rows, mj, j);
+                    cols_axpy(&mut qs[j * NX..(j + 1) * NX], at, a_rows, mj, j);
                 }
                 self.add_rows_xx(qp, k, &mut qh);
             }
@@ -700,9 +738,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
             let mut sh = self.lu[k];
-            for &(r, c, b) in &self.b_pat[mi] {
-                sh[c] += b * p[r];
-            }
+            cols_axpy(
+                sh.as_mut_slice(),
+                self.b_t[mi].as_slice(),
+                &self.b_rows[mi],
+                p.as_slice(),
+                0,
+            );
             let kff = -chol_solve(&self.chol[k], &sh);
             self.kff[k] = kff;
             if k >= 1 {
@@ -712,7 +754,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                     let col = &shs[c * NU..(c + 1) * NU];
                     *v += col.iter().zip(kff.iter()).map(|(a, b)| a * b).sum::<f64>();
                 }
-                at_axpy(
+                cols_axpy(
                     next.as_mut_slice(),
                     self.a_t[mi].as_slice(),
                     &self.a_rows[mi],
@@ -730,12 +772,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             let du = self.kff[k] - chol_solve(&self.chol[k], &sx);
             self.du[k] = du;
             let mut next = SVector::<f64, NX>::zeros();
-            for &(r, c, a) in &self.a_pat[mi] {
-                next[r] += a * self.dx[k][c];
-            }
-            for &(r, c, b) in &self.b_pat[mi] {
-                next[r] += b * du[c];
-            }
+            self.step(qp, mi, &mut next, &self.dx[k], &du);
             self.dx[k + 1] = next;
         }
         // Rows' directions.
@@ -890,13 +927,14 @@ fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
             .all(|r| r.h.is_finite() && fin(&r.coef))
 }
 
-/// `out[from..] += (A' v)[from..]`, with `at` = A' column-major (NX square)
-/// and `rows` A's non-zero rows.
-fn at_axpy(out: &mut [f64], at: &[f64], rows: &[usize], v: &[f64], from: usize) {
+/// `out[from..] += (M v)[from..]` over M's columns `cols` (the others
+/// zero), M column-major with as many rows as `out`. With M = A' (`a_t`)
+/// it is A'v, the columns being A's non-zero rows.
+fn cols_axpy(out: &mut [f64], m: &[f64], cols: &[usize], v: &[f64], from: usize) {
     let nx = out.len();
-    for &r in rows {
+    for &r in cols {
         let x = v[r];
-        let col = &at[r * nx + from..(r + 1) * nx];
+        let col = &m[r * nx + from..(r + 1) * nx];
         for (o, a) in out[from..].iter_mut().zip(col) {
             *o += a * x;
         }
