@@ -156,7 +156,21 @@ fn replay(
     recorded: &[(TeamState, Vec<ReferencePoint>)],
     after_tick: &mut dyn FnMut(&TeamMpc) -> anyhow::Result<()>,
 ) -> anyhow::Result<(Ours, Vec<Vec<f64>>)> {
+    replay_with(cfg, recorded, false, after_tick)
+}
+
+/// [`replay`], optionally with each QP solved again to 1e-10 (its timing
+/// then includes that second solve).
+fn replay_with(
+    cfg: &Config,
+    recorded: &[(TeamState, Vec<ReferencePoint>)],
+    reference_solves: bool,
+    after_tick: &mut dyn FnMut(&TeamMpc) -> anyhow::Result<()>,
+) -> anyhow::Result<(Ours, Vec<Vec<f64>>)> {
     let mut mpc = TeamMpc::new(cfg, true)?;
+    if reference_solves {
+        mpc.enable_reference_solves();
+    }
     let mut wall = Vec::with_capacity(recorded.len());
     let mut solver_only = Vec::with_capacity(recorded.len());
     let mut iters = Vec::with_capacity(recorded.len());
@@ -209,6 +223,7 @@ struct Report {
     /// ...and ours on the default taut-tether model, its own closed loop.
     riccati_taut_tether: Ours,
     taut_tether_over_paper_median: f64,
+    taut_tether_max_first_input_diff: serde_json::Value,
     osqp: Option<serde_json::Value>,
     max_first_input_diff: serde_json::Value,
 }
@@ -244,6 +259,19 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     cfg_tether.mpc.solver = QpSolver::Riccati;
     let tether_recorded = record(&cfg_tether, a.ticks)?;
     let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
+    // Its accuracy: each tick's QP solved again to 1e-10 (a separate replay:
+    // the second solve is not timed above).
+    let mut worst = (0.0_f64, 0.0_f64);
+    let mut check = |mpc: &TeamMpc| -> anyhow::Result<()> {
+        let x = first_input_diff(&mpc_first_input(mpc, 0, 5), mpc.reference_first_input());
+        worst = (worst.0.max(x.0), worst.1.max(x.1));
+        Ok(())
+    };
+    replay_with(&cfg_tether, &tether_recorded, true, &mut check)?;
+    let tether_diff = serde_json::json!({
+        "against": "ours at 1e-10, each tick's same QP",
+        "thrust_n": worst.0, "uav_acceleration_m_s2": worst.1,
+    });
     // The solver comparison: the paper's model, which both solvers take.
     cfg.mpc.model = PredictionModel::Paper;
     cfg.mpc.weights = config::StateWeights::paper();
@@ -318,6 +346,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         clarabel_over_riccati_median: clarabel.median_us / riccati.median_us,
         taut_tether_over_paper_median: riccati_taut_tether.median_us / riccati.median_us,
         riccati_taut_tether,
+        taut_tether_max_first_input_diff: tether_diff,
         riccati,
         clarabel,
         osqp,

@@ -246,6 +246,10 @@ pub struct TeamMpc {
     solver: DefaultSolver<f64>,
     /// The Riccati solver; `None` runs clarabel.
     riccati: Option<RiccatiQp>,
+    /// A copy solving each tick's QP again to 1e-10 (benchmarks only), and
+    /// its first input (QP units).
+    reference: Option<Box<RiccatiQp>>,
+    reference_first: Vec<f64>,
     /// The latest solution in clarabel's variable layout (either solver).
     z: Vec<f64>,
     r_diag: Vec<f64>,
@@ -463,6 +467,8 @@ impl TeamMpc {
             times,
             solver,
             riccati,
+            reference: None,
+            reference_first: Vec::new(),
             z: vec![0.0; lay.vars],
             r_diag,
             stage_w,
@@ -518,6 +524,24 @@ impl TeamMpc {
     /// layout whichever solver ran.
     pub fn last_solution(&self) -> &[f64] {
         &self.z
+    }
+
+    /// Benchmarks: from now on each tick's QP is solved a second time, to
+    /// 1e-10, after the real solve (whose answer is the one used); the
+    /// second answer's first input is [`TeamMpc::reference_first_input`].
+    /// Riccati path only; a no-op on clarabel's.
+    pub fn enable_reference_solves(&mut self) {
+        if let Some(r) = &self.riccati {
+            let mut copy = Box::new(r.clone());
+            copy.set_limits(1e-10, 200);
+            self.reference = Some(copy);
+        }
+    }
+
+    /// The tight solve's first input of the latest tick, QP units (empty
+    /// unless enabled).
+    pub fn reference_first_input(&self) -> &[f64] {
+        &self.reference_first
     }
 
     /// The QP of the latest tick as clarabel saw it, for export (allocates;
@@ -669,6 +693,14 @@ impl TeamMpc {
             max_turn_rad: m.tether_max_turn_rad,
         };
         let status = ric.solve(&tick);
+        if let Some(r) = self.reference.as_mut() {
+            r.solve(&tick);
+            let mut x = [0.0; crate::model::NX_MAX];
+            let mut u = [0.0; crate::model::NU_MAX];
+            r.stage(0, &mut x, &mut u);
+            self.reference_first.clear();
+            self.reference_first.extend_from_slice(&u[..self.lay.nu]);
+        }
         let lay = self.lay;
         let mut x = [0.0; crate::model::NX_MAX];
         let mut u = [0.0; crate::model::NU_MAX];

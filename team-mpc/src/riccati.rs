@@ -382,6 +382,26 @@ impl RiccatiQp {
         })
     }
 
+    /// Every part's stopping rule.
+    pub fn set_limits(&mut self, tolerance: f64, max_iterations: u32) {
+        let set = |s: &mut OcpSettings| {
+            s.tolerance = tolerance;
+            s.max_iterations = max_iterations;
+        };
+        match &mut self.parts {
+            Parts::Team(p, a) => {
+                set(&mut p.solver.settings);
+                set(&mut a.solver.settings);
+            }
+            Parts::TeamSway(p, a) => {
+                set(&mut p.solver.settings);
+                set(&mut a.solver.settings);
+            }
+            Parts::UsvOnly(t) => set(&mut t.solver.settings),
+            Parts::UsvOnlySway(t) => set(&mut t.solver.settings),
+        }
+    }
+
     /// Fills and solves; `Ok` with the worse part's status.
     pub fn solve(&mut self, t: &Tick) -> OcpStatus {
         self.free.simulate(t);
