@@ -209,9 +209,9 @@ struct Row {
     ratio: Option<f64>,
     team_sd: Option<f64>,
     usv_only_sd: Option<f64>,
-    paper_team: f64,
-    paper_usv_only: f64,
-    paper_ratio: f64,
+    paper_team: Option<f64>,
+    paper_usv_only: Option<f64>,
+    paper_ratio: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -282,10 +282,19 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
             .collect()
     };
+    let by_all = |mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
+        results
+            .iter()
+            .filter(|(i, _)| jobs[*i].2 == mode)
+            .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
+            .collect()
+    };
+    let slack = |s: &Summary| Some(s.slack_fraction);
+    let astern = |s: &Summary| Some(s.usv_astern_fraction);
     let mean = |s: &Summary| Some(s.mean_distance_m);
     let approach = |s: &Summary| s.approach_time_s;
     let recovery = |s: &Summary| s.recovery_time_s;
-    let row = |experiment, metric, t: Vec<f64>, u: Vec<f64>, pt: f64, pu: f64| {
+    let ours = |experiment, metric, t: Vec<f64>, u: Vec<f64>| {
         let (tm, tsd) = mean_sd(&t);
         let (um, usd) = mean_sd(&u);
         Row {
@@ -296,10 +305,17 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             ratio: tm.zip(um).map(|(t, u)| u / t),
             team_sd: if t.len() > 1 { tsd } else { None },
             usv_only_sd: if u.len() > 1 { usd } else { None },
-            paper_team: pt,
-            paper_usv_only: pu,
-            paper_ratio: pu / pt,
+            paper_team: None,
+            paper_usv_only: None,
+            paper_ratio: None,
         }
+    };
+    let row = |experiment, metric, t: Vec<f64>, u: Vec<f64>, pt: f64, pu: f64| {
+        let mut r = ours(experiment, metric, t, u);
+        r.paper_team = Some(pt);
+        r.paper_usv_only = Some(pu);
+        r.paper_ratio = Some(pu / pt);
+        r
     };
     let rows = vec![
         row(
@@ -342,6 +358,19 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             0.51,
             0.83,
         ),
+        // The other goals, over every run of the mode (no paper figure).
+        ours(
+            "all runs",
+            "tether slack (fraction)",
+            by_all(Mode::Team, slack),
+            by_all(Mode::UsvOnly, slack),
+        ),
+        ours(
+            "all runs",
+            "boat astern (fraction)",
+            by_all(Mode::Team, astern),
+            by_all(Mode::UsvOnly, astern),
+        ),
     ];
     for (i, r) in &results {
         match r {
@@ -379,15 +408,15 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             _ => f(m),
         };
         println!(
-            "{:<12} {:<24} {:>8} {:>9} {:>6} | {:>10.2} {:>10.2} {:>6.2}",
+            "{:<12} {:<24} {:>8} {:>9} {:>6} | {:>10} {:>10} {:>6}",
             r.experiment,
             r.metric,
             sd(r.team, r.team_sd),
             sd(r.usv_only, r.usv_only_sd),
             f(r.ratio),
-            r.paper_team,
-            r.paper_usv_only,
-            r.paper_ratio
+            f(r.paper_team),
+            f(r.paper_usv_only),
+            f(r.paper_ratio)
         );
     }
     println!("{} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.random_runs, failed, report.wall_s);

@@ -144,6 +144,10 @@ fn print_summary(r: &RunResult, out: &Path) {
         100.0 * s.slack_fraction
     );
     println!(
+        "  boat astern             {:.1} % of ticks",
+        100.0 * s.usv_astern_fraction
+    );
+    println!(
         "  UAV lowest              {}",
         opt(s.uav_min_altitude_m, "m")
     );
@@ -183,11 +187,11 @@ fn print_summary(r: &RunResult, out: &Path) {
 
 /// The 10 Hz samples, for spreadsheets and scripts.
 fn write_csv(path: &Path, r: &RunResult) -> anyhow::Result<()> {
-    let mut t = String::from("t_s,distance_m,ref_x,ref_y,object_x,object_y,usv_x,usv_y,usv_yaw,uav_x,uav_y,uav_z,usv_tension_n,uav_tension_n,mpc_solve_us\n");
+    let mut t = String::from("t_s,distance_m,ref_x,ref_y,object_x,object_y,usv_x,usv_y,usv_yaw,uav_x,uav_y,uav_z,usv_tension_n,uav_tension_n,mpc_solve_us,usv_surge_m_s\n");
     for s in &r.samples {
         let u = s.uav.unwrap_or([f64::NAN; 3]);
         t.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             s.t_s,
             s.distance_m,
             s.reference[0],
@@ -202,7 +206,8 @@ fn write_csv(path: &Path, r: &RunResult) -> anyhow::Result<()> {
             u[2],
             s.usv_tension_n,
             s.uav_tension_n,
-            s.mpc_solve_us
+            s.mpc_solve_us,
+            s.usv_surge_m_s
         ));
     }
     std::fs::write(path, t).with_context(|| format!("writing {}", path.display()))

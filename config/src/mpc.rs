@@ -55,12 +55,14 @@ pub struct StateWeights {
 impl Default for StateWeights {
     /// Tuned for the taut-tether model on estimated state (seed 0, line,
     /// circle, the hit; see README): the object's weight well above the
-    /// rest, a firm heading.
+    /// rest, a firm heading. Heading 100, not 40: at 40 the boat settled
+    /// into towing stern-first after a gust (seed-3 circle, 5 of 63 runs
+    /// of `experiment paper`); 70 and 150 still did on the seed-3 circle.
     fn default() -> Self {
         StateWeights {
             object_position: 400.0,
             usv_position: 0.1,
-            usv_heading: 40.0,
+            usv_heading: 100.0,
             ..StateWeights::paper()
         }
     }

@@ -19,6 +19,8 @@ pub struct Sample {
     pub uav: Option<[f64; 3]>,
     pub object_speed_m_s: f64,
     pub usv_speed_m_s: f64,
+    /// The boat's velocity along its hull, m/s (negative: going astern).
+    pub usv_surge_m_s: f64,
     pub uav_speed_m_s: Option<f64>,
     pub usv_tension_n: f64,
     pub uav_tension_n: f64,
@@ -40,6 +42,10 @@ pub struct Summary {
     pub recovery_time_s: Option<f64>,
     /// Fraction of ticks with a tether in use carrying no tension.
     pub slack_fraction: f64,
+    /// Fraction of ticks with the boat going astern faster than
+    /// [`ASTERN_M_S`]: towing stern-first, a posture the tracking figures
+    /// alone do not show.
+    pub usv_astern_fraction: f64,
     pub uav_min_altitude_m: Option<f64>,
     pub mpc_median_us: f64,
     pub mpc_p99_us: f64,
@@ -56,6 +62,18 @@ pub struct Summary {
     pub usv_estimate_rms_m: Option<f64>,
     pub nan_detected: bool,
     pub real_time_factor: f64,
+}
+
+/// Going astern faster than this counts in `usv_astern_fraction`, m/s.
+pub const ASTERN_M_S: f64 = 0.3;
+
+/// Fraction of samples with the boat going astern.
+pub fn astern_fraction(samples: &[Sample]) -> f64 {
+    let astern = samples
+        .iter()
+        .filter(|s| s.usv_surge_m_s < -ASTERN_M_S)
+        .count();
+    astern as f64 / samples.len().max(1) as f64
 }
 
 /// Until the distance first stays under 0.5 m for 5 s.
@@ -105,6 +123,7 @@ mod tests {
             uav: None,
             object_speed_m_s: 0.0,
             usv_speed_m_s: 0.0,
+            usv_surge_m_s: 0.0,
             uav_speed_m_s: None,
             usv_tension_n: 0.0,
             uav_tension_n: 0.0,

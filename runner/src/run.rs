@@ -16,7 +16,9 @@ use team_mpc::{MpcStatus, TeamState, UsvState};
 
 use crate::faults::Injector;
 use crate::log::{RunLog, Topic};
-use crate::metrics::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
+use crate::metrics::{
+    approach_time_s, astern_fraction, percentile, recovery_time_s, Sample, Summary,
+};
 
 /// Called with the fraction of the mission done, about once a simulated second.
 pub type Progress = std::sync::Arc<dyn Fn(f64) + Send + Sync>;
@@ -500,6 +502,7 @@ fn run_loop<U: Uav>(
                 uav: uav_p,
                 object_speed_m_s: w.object_velocity().horizontal_norm(),
                 usv_speed_m_s: w.usv_velocity().horizontal_norm(),
+                usv_surge_m_s: p.u_m_s,
                 uav_speed_m_s: uav_speed,
                 usv_tension_n: ten.usv.tension_n,
                 uav_tension_n: ten.uav.tension_n,
@@ -624,6 +627,7 @@ fn run_loop<U: Uav>(
         approach_time_s: approach_time_s(&samples),
         recovery_time_s: None,
         slack_fraction: slack,
+        usv_astern_fraction: astern_fraction(&samples),
         uav_min_altitude_m: uav_min,
         mpc_median_us: percentile(&mut solve, 500),
         mpc_p99_us: percentile(&mut solve, 990),

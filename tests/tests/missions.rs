@@ -197,3 +197,37 @@ fn the_taut_tether_model_recovers_where_the_papers_does_not() {
     );
     assert!(tether.mean_distance_m < paper.mean_distance_m);
 }
+
+/// The boat tows bow-first: after the gust at ~8 s of the seed-3 circle, the
+/// team with a heading weight of 40 settled into backing along the path with
+/// the UAV doing the towing (84 % of the lap astern) while the tracking
+/// figure stayed good (0.21 m). The default weights must not.
+#[test]
+fn the_boat_does_not_tow_stern_first() {
+    let mut o = RunOptions::new(Mode::Team, 3);
+    o.recovery = false;
+    let r = run_mission(&Config::default(), &Mission::paper_circle(), &o)
+        .expect("run")
+        .summary;
+    assert!(
+        r.usv_astern_fraction < 0.05,
+        "astern {:.1} % of the lap",
+        100.0 * r.usv_astern_fraction
+    );
+    assert!(
+        r.mean_distance_m < 0.2,
+        "mean distance {} m",
+        r.mean_distance_m
+    );
+    // And the measure itself sees it: the old heading weight.
+    let mut cfg = Config::default();
+    cfg.mpc.weights.usv_heading = 40.0;
+    let old = run_mission(&cfg, &Mission::paper_circle(), &o)
+        .expect("run")
+        .summary;
+    assert!(
+        old.usv_astern_fraction > 0.5,
+        "astern {:.1} % with heading 40",
+        100.0 * old.usv_astern_fraction
+    );
+}
