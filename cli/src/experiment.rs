@@ -290,6 +290,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             .collect()
     };
     let slack = |s: &Summary| Some(s.slack_fraction);
+    let slack_after = |s: &Summary| s.slack_fraction_after_approach;
     let astern = |s: &Summary| Some(s.usv_astern_fraction);
     let mean = |s: &Summary| Some(s.mean_distance_m);
     let approach = |s: &Summary| s.approach_time_s;
@@ -364,6 +365,12 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             "tether slack (fraction)",
             by_all(Mode::Team, slack),
             by_all(Mode::UsvOnly, slack),
+        ),
+        ours(
+            "all runs",
+            "slack after approach",
+            by_all(Mode::Team, slack_after),
+            by_all(Mode::UsvOnly, slack_after),
         ),
         ours(
             "all runs",

@@ -33,6 +33,11 @@ impl From<ModeArg> for Mode {
 pub struct SimArgs {
     /// Mission file (TOML); the paper's circle when absent.
     pub mission: Option<PathBuf>,
+    /// Instead of a file: `experiment paper`'s random mission of this seed
+    /// (its runs are `random-<seed>` in runs.jsonl, seeds from 1000; pass the
+    /// same `--seed` to repeat the run exactly).
+    #[arg(long, conflicts_with = "mission")]
+    pub random_mission: Option<u64>,
     #[arg(long, value_enum, default_value_t = ModeArg::Team)]
     pub mode: ModeArg,
     #[arg(long, default_value_t = 0)]
@@ -63,9 +68,10 @@ pub struct SimArgs {
 }
 
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
-    let mission = match &a.mission {
-        Some(p) => Mission::load(p)?,
-        None => Mission::paper_circle(),
+    let mission = match (&a.mission, a.random_mission) {
+        (Some(p), _) => Mission::load(p)?,
+        (None, Some(seed)) => crate::experiment::random_mission(seed),
+        (None, None) => Mission::paper_circle(),
     };
     let out = if a.out.as_os_str().is_empty() {
         PathBuf::from("out/sim")
@@ -140,8 +146,10 @@ fn print_summary(r: &RunResult, out: &Path) {
     println!("  approach time           {}", opt(s.approach_time_s, "s"));
     println!("  recovery time           {}", opt(s.recovery_time_s, "s"));
     println!(
-        "  tethers slack           {:.1} % of ticks",
-        100.0 * s.slack_fraction
+        "  tethers slack           {:.1} % of ticks ({} after the approach)",
+        100.0 * s.slack_fraction,
+        s.slack_fraction_after_approach
+            .map_or_else(|| "-".into(), |f| format!("{:.1} %", 100.0 * f))
     );
     println!(
         "  boat astern             {:.1} % of ticks",

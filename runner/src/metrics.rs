@@ -42,6 +42,9 @@ pub struct Summary {
     pub recovery_time_s: Option<f64>,
     /// Fraction of ticks with a tether in use carrying no tension.
     pub slack_fraction: f64,
+    /// The same from the approach time on (`None` without an approach):
+    /// the start from rest, lines 5 cm slack, is most of the rest.
+    pub slack_fraction_after_approach: Option<f64>,
     /// Fraction of ticks with the boat going astern faster than
     /// [`ASTERN_M_S`]: towing stern-first, a posture the tracking figures
     /// alone do not show.
@@ -66,6 +69,16 @@ pub struct Summary {
 
 /// Going astern faster than this counts in `usv_astern_fraction`, m/s.
 pub const ASTERN_M_S: f64 = 0.3;
+
+/// Fraction of samples from `from_s` on with a tether in use carrying nothing.
+pub fn slack_fraction(samples: &[Sample], from_s: f64) -> f64 {
+    let from: Vec<&Sample> = samples.iter().filter(|s| s.t_s >= from_s).collect();
+    let slack = from
+        .iter()
+        .filter(|s| s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0))
+        .count();
+    slack as f64 / from.len().max(1) as f64
+}
 
 /// Fraction of samples with the boat going astern.
 pub fn astern_fraction(samples: &[Sample]) -> f64 {
@@ -142,6 +155,23 @@ mod tests {
         v[90].distance_m = 0.6;
         let t = approach_time_s(&v).expect("settles");
         assert!((t - 9.1).abs() < 1e-9, "{t}");
+    }
+
+    #[test]
+    fn slack_counts_either_line_in_use_and_can_start_late() {
+        let mut v: Vec<Sample> = (0..10).map(|k| s(k as f64, 0.1)).collect();
+        for x in &mut v {
+            x.usv_tension_n = 10.0;
+            x.uav_tension_n = 0.0; // no UAV in use: not slack
+        }
+        v[1].usv_tension_n = 0.0;
+        v[6].uav = Some([0.0; 3]); // in use and carrying nothing
+        assert!((slack_fraction(&v, f64::NEG_INFINITY) - 0.2).abs() < 1e-12);
+        assert!((slack_fraction(&v, 5.0) - 0.2).abs() < 1e-12);
+        assert!(slack_fraction(&v, 7.0).abs() < 1e-12);
+        v[8].usv_surge_m_s = -0.5;
+        v[9].usv_surge_m_s = -0.2;
+        assert!((astern_fraction(&v) - 0.1).abs() < 1e-12);
     }
 
     #[test]

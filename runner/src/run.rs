@@ -17,7 +17,7 @@ use team_mpc::{MpcStatus, TeamState, UsvState};
 use crate::faults::Injector;
 use crate::log::{RunLog, Topic};
 use crate::metrics::{
-    approach_time_s, astern_fraction, percentile, recovery_time_s, Sample, Summary,
+    approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample, Summary,
 };
 
 /// Called with the fraction of the mission done, about once a simulated second.
@@ -602,11 +602,8 @@ fn run_loop<U: Uav>(
     let n = samples.len().max(1) as f64;
     let mean = samples.iter().map(|s| s.distance_m).sum::<f64>() / n;
     let max = samples.iter().map(|s| s.distance_m).fold(0.0, f64::max);
-    let slack = samples
-        .iter()
-        .filter(|s| s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0))
-        .count() as f64
-        / n;
+    let slack = slack_fraction(&samples, f64::NEG_INFINITY);
+    let approach = approach_time_s(&samples);
     let uav_min = samples
         .iter()
         .filter_map(|s| s.uav.map(|u| u[2]))
@@ -624,9 +621,10 @@ fn run_loop<U: Uav>(
         duration_s,
         mean_distance_m: mean,
         max_distance_m: max,
-        approach_time_s: approach_time_s(&samples),
+        approach_time_s: approach,
         recovery_time_s: None,
         slack_fraction: slack,
+        slack_fraction_after_approach: approach.map(|t| slack_fraction(&samples, t)),
         usv_astern_fraction: astern_fraction(&samples),
         uav_min_altitude_m: uav_min,
         mpc_median_us: percentile(&mut solve, 500),
