@@ -275,20 +275,16 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut lines = String::new();
     let mut failed = 0;
-    let by = |exp: &str, mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
+    // One experiment's runs of a mode, or (`None`) all of them.
+    let runs = |exp: Option<&str>, mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
         results
             .iter()
-            .filter(|(i, _)| jobs[*i].0 == exp && jobs[*i].2 == mode)
+            .filter(|(i, _)| exp.is_none_or(|e| jobs[*i].0 == e) && jobs[*i].2 == mode)
             .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
             .collect()
     };
-    let by_all = |mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
-        results
-            .iter()
-            .filter(|(i, _)| jobs[*i].2 == mode)
-            .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
-            .collect()
-    };
+    let by = |exp: &str, mode, f| runs(Some(exp), mode, f);
+    let by_all = |mode, f| runs(None, mode, f);
     let slack = |s: &Summary| Some(s.slack_fraction);
     let slack_after = |s: &Summary| s.slack_fraction_after_approach;
     let astern = |s: &Summary| Some(s.usv_astern_fraction);

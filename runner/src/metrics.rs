@@ -72,12 +72,12 @@ pub const ASTERN_M_S: f64 = 0.3;
 
 /// Fraction of samples from `from_s` on with a tether in use carrying nothing.
 pub fn slack_fraction(samples: &[Sample], from_s: f64) -> f64 {
-    let from: Vec<&Sample> = samples.iter().filter(|s| s.t_s >= from_s).collect();
-    let slack = from
-        .iter()
-        .filter(|s| s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0))
-        .count();
-    slack as f64 / from.len().max(1) as f64
+    let (mut n, mut slack) = (0_usize, 0_usize);
+    for s in samples.iter().filter(|s| s.t_s >= from_s) {
+        n += 1;
+        slack += usize::from(s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0));
+    }
+    slack as f64 / n.max(1) as f64
 }
 
 /// Fraction of samples with the boat going astern.

@@ -331,19 +331,11 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
             }
             self.a_t[i] = a.transpose();
-            let rows = &mut self.a_rows[i];
-            rows.clear();
-            rows.extend((0..NX).filter(|&r| (0..NX).any(|c| a[(r, c)] != 0.0)));
             self.b_t[i] = b.transpose();
-            let rows = &mut self.b_rows[i];
-            rows.clear();
-            rows.extend((0..NX).filter(|&r| (0..NU).any(|c| b[(r, c)] != 0.0)));
-            let cols = &mut self.a_cols[i];
-            cols.clear();
-            cols.extend((0..NX).filter(|&c| (0..NX).any(|r| a[(r, c)] != 0.0)));
-            let cols = &mut self.b_cols[i];
-            cols.clear();
-            cols.extend((0..NU).filter(|&c| (0..NX).any(|r| b[(r, c)] != 0.0)));
+            nonzero(&mut self.a_rows[i], NX, NX, |r, c| a[(r, c)]);
+            nonzero(&mut self.b_rows[i], NX, NU, |r, c| b[(r, c)]);
+            nonzero(&mut self.a_cols[i], NX, NX, |c, r| a[(r, c)]);
+            nonzero(&mut self.b_cols[i], NU, NX, |c, r| b[(r, c)]);
             for c in 0..NU {
                 for r in 0..NX {
                     if b[(r, c)] != 0.0 {
@@ -925,6 +917,12 @@ fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
             .iter()
             .flatten()
             .all(|r| r.h.is_finite() && fin(&r.coef))
+}
+
+/// The `i < n` for which some `j < m` has `at(i, j) != 0`, into `dst`.
+fn nonzero(dst: &mut Vec<usize>, n: usize, m: usize, at: impl Fn(usize, usize) -> f64) {
+    dst.clear();
+    dst.extend((0..n).filter(|&i| (0..m).any(|j| at(i, j) != 0.0)));
 }
 
 /// `out[from..] += (M v)[from..]` over M's columns `cols` (the others
