@@ -277,6 +277,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     cfg.mpc.weights = config::StateWeights::paper();
     cfg.mpc.los_lookahead_m = 8.0;
     cfg.mpc.tether_band_m = 0.3;
+    cfg.mpc.solver_warm_floor = 0.3;
     let recorded = record(&cfg, a.ticks)?;
     std::fs::create_dir_all(&a.dir)?;
 

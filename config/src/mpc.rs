@@ -234,6 +234,12 @@ pub struct MpcConfig {
     /// within a few newtons of a 1e-10 solve (see `bench mpc`).
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
+    /// Warm start: how far from zero the previous solution's row variables
+    /// start the next solve. Chosen by measurement in the mission loop (the
+    /// main job): 0.03 takes 6.75 iterations a tick on the taut-tether model
+    /// (mean; 18 at most) where 0.3 takes 8.0 (16) and 0.01 6.7 (21); the
+    /// paper's model does better with 0.3 (`bench mpc`: 4.9 against 6.3).
+    pub solver_warm_floor: f64,
     /// Chosen by measurement (`tether-team bench mpc`): the Riccati solver
     /// is several times faster on the same QPs, to the same first input.
     pub solver: QpSolver,
@@ -280,6 +286,7 @@ impl Default for MpcConfig {
             slack_l2: 1.0,
             solver_tolerance: 1e-5,
             solver_max_iterations: 50,
+            solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,
         }
     }
@@ -404,6 +411,7 @@ impl MpcConfig {
         c.positive("slack_l1", self.slack_l1);
         c.non_negative("slack_l2", self.slack_l2);
         c.between("solver_tolerance", self.solver_tolerance, 1e-12, 1e-2);
+        c.between("solver_warm_floor", self.solver_warm_floor, 1e-4, 10.0);
         c.require(
             (5..=1000).contains(&self.solver_max_iterations),
             "solver_max_iterations",

@@ -448,7 +448,9 @@ impl TeamMpc {
                         },
                         slack_l1: cfg.mpc.slack_l1,
                         slack_l2: 2.0 * cfg.mpc.slack_l2,
+                        warm_floor: cfg.mpc.solver_warm_floor,
                     },
+                    &warm_sources(&steps, dt),
                 )
                 .map_err(MpcError::Setup)?,
             ),
@@ -1310,6 +1312,29 @@ fn object_drag(cfg: &Config) -> (f64, f64) {
         o.linear_drag_n_s_m * sub / volume,
         0.5 * rho * o.drag_coefficient * area,
     )
+}
+
+/// For each stage, the previous tick's stage that covers its start one
+/// tick later (ticks are `dt` apart): the warm start's source.
+fn warm_sources(steps: &[f64], dt: f64) -> Vec<usize> {
+    let starts: Vec<f64> = steps
+        .iter()
+        .scan(0.0, |t, h| {
+            let s = *t;
+            *t += h;
+            Some(s)
+        })
+        .collect();
+    let last = steps.len().saturating_sub(1);
+    starts
+        .iter()
+        .map(|&s| {
+            starts
+                .iter()
+                .rposition(|&j| j <= s + dt + 1e-9)
+                .unwrap_or(last)
+        })
+        .collect()
 }
 
 /// 1 at or beyond taut, 0 at 0.5 m slack, linear between.

@@ -18,12 +18,6 @@ use nalgebra::{SMatrix, SVector};
 /// where 1 gave 9.
 const START_ROOM: f64 = 10.0;
 
-/// Warm start: row variables start at least this far from zero. Chosen by
-/// measurement on the closed-loop QPs (`tether-team bench mpc`): 5
-/// iterations (median; 6 mean, 11 max) against 7 (8.5, 28) cold, the first
-/// thrust within 1.1 N of a 1e-10 solve (0.01: 25 iterations at worst).
-const WARM_FLOOR: f64 = 0.3;
-
 /// Largest number of entries in one inequality row.
 pub const ROW_MAX: usize = 5;
 
@@ -95,6 +89,8 @@ pub struct OcpSettings {
     /// Price of a soft row's slack: linear and quadratic.
     pub slack_l1: f64,
     pub slack_l2: f64,
+    /// Warm start: row variables start at least this far from zero.
+    pub warm_floor: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -152,9 +148,6 @@ impl<const NX: usize, const NU: usize> OcpQp<NX, NU> {
     }
 }
 
-/// Nonzeros of a matrix, as (row, column, value).
-type Pattern = Vec<(usize, usize, f64)>;
-
 /// Per-row interior-point variables, in stage order.
 #[derive(Debug, Clone, Default)]
 struct RowVars {
@@ -183,8 +176,6 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     row_start: Vec<usize>,
     /// Scratch for re-checking the shape every solve without allocating.
     shape_buf: Vec<usize>,
-    a_pat: Vec<Pattern>,
-    b_pat: Vec<Pattern>,
     /// A transposed (column r is row r of A) and A's non-zero rows: the
     /// products with A' become contiguous axpys, with no chain through
     /// one memory cell.
@@ -228,6 +219,10 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     /// Start from the previous solution (see [`OcpSolver::initialise`]).
     pub warm: bool,
     has_prev: bool,
+    /// Warm start: where stage k's inputs and each row's variables come from
+    /// in the previous solution (see [`OcpSolver::set_warm_source`]).
+    warm_stage: Vec<usize>,
+    warm_row: Vec<usize>,
 }
 
 impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
@@ -242,14 +237,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             n,
             shape_buf: Vec::with_capacity(row_start.len()),
             row_start,
-            a_pat: vec![Vec::with_capacity(NX * NX); qp.models.len()],
             a_t: vec![SMatrix::zeros(); qp.models.len()],
             a_rows: vec![Vec::with_capacity(NX); qp.models.len()],
             b_t: vec![SMatrix::zeros(); qp.models.len()],
             b_rows: vec![Vec::with_capacity(NX); qp.models.len()],
             a_cols: vec![Vec::with_capacity(NX); qp.models.len()],
             b_cols: vec![Vec::with_capacity(NU); qp.models.len()],
-            b_pat: vec![Vec::with_capacity(NX * NU); qp.models.len()],
             x: vec![SVector::zeros(); n + 1],
             u: vec![SVector::zeros(); n],
             v: RowVars::new(m),
@@ -275,7 +268,72 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             status: OcpStatus::MaxIterations,
             warm: true,
             has_prev: false,
+            warm_stage: (0..n).map(|k| (k + 1).min(n.saturating_sub(1))).collect(),
+            warm_row: Vec::new(),
         })
+        .map(|mut s| {
+            s.match_rows(qp);
+            s
+        })
+    }
+
+    /// Which stage of the previous solution starts each stage of the next
+    /// (`source[k]`, k < N): one stage on for a uniform horizon (the
+    /// default), the same stage where a longer stage still covers the new
+    /// start. Rows follow their stage, matched by their entries.
+    pub fn set_warm_source(
+        &mut self,
+        qp: &OcpQp<NX, NU>,
+        source: &[usize],
+    ) -> Result<(), OcpError> {
+        if source.len() != self.n {
+            return Err(OcpError::Shape {
+                stage: source.len(),
+                what: "warm-start sources: one per stage",
+            });
+        }
+        if let Some(k) = source.iter().position(|&s| s >= self.n) {
+            return Err(OcpError::Shape {
+                stage: k,
+                what: "warm-start source beyond the horizon",
+            });
+        }
+        self.warm_stage.copy_from_slice(source);
+        self.match_rows(qp);
+        Ok(())
+    }
+
+    /// Each row's source: the first unused row of the source stage with the
+    /// same entries and softness; itself if none.
+    fn match_rows(&mut self, qp: &OcpQp<NX, NU>) {
+        let same = |a: &Row, b: &Row| {
+            a.soft == b.soft
+                && a.len == b.len
+                && a.idx[..usize::from(a.len)] == b.idx[..usize::from(b.len)]
+        };
+        self.warm_row.clear();
+        for k in 0..=self.n {
+            let src = if k < self.n {
+                self.warm_stage[k]
+            } else {
+                self.n
+            };
+            let mut used = vec![false; qp.rows[src].len()];
+            for (j, row) in qp.rows[k].iter().enumerate() {
+                let found = qp.rows[src]
+                    .iter()
+                    .enumerate()
+                    .position(|(i, r)| !used[i] && same(row, r));
+                let i = match found {
+                    Some(i) => {
+                        used[i] = true;
+                        self.row_start[src] + i
+                    }
+                    None => self.row_start[k] + j,
+                };
+                self.warm_row.push(i);
+            }
+        }
     }
 
     /// Complementarity pairs: one per row, two per soft row.
@@ -304,7 +362,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         let mut shape = std::mem::take(&mut self.shape_buf);
         let same = check_shape(qp, &mut shape).is_ok()
             && shape == self.row_start
-            && qp.models.len() == self.a_pat.len()
+            && qp.models.len() == self.a_t.len()
             && qp
                 .rows
                 .iter()
@@ -320,29 +378,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             return OcpStatus::NumericalError;
         }
         for (i, (a, b)) in qp.models.iter().enumerate() {
-            let (ap, bp) = (&mut self.a_pat[i], &mut self.b_pat[i]);
-            ap.clear();
-            bp.clear();
-            for c in 0..NX {
-                for r in 0..NX {
-                    if a[(r, c)] != 0.0 {
-                        ap.push((r, c, a[(r, c)]));
-                    }
-                }
-            }
             self.a_t[i] = a.transpose();
             self.b_t[i] = b.transpose();
             nonzero(&mut self.a_rows[i], NX, NX, |r, c| a[(r, c)]);
             nonzero(&mut self.b_rows[i], NX, NU, |r, c| b[(r, c)]);
             nonzero(&mut self.a_cols[i], NX, NX, |c, r| a[(r, c)]);
             nonzero(&mut self.b_cols[i], NU, NX, |c, r| b[(r, c)]);
-            for c in 0..NU {
-                for r in 0..NX {
-                    if b[(r, c)] != 0.0 {
-                        bp.push((r, c, b[(r, c)]));
-                    }
-                }
-            }
         }
         self.initialise(qp);
         let tol = self.settings.tolerance;
@@ -402,17 +443,24 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         }
     }
 
-    /// Inputs zero, states simulated; rows' slacks at least 1.
     /// The start: cold (inputs zero, rows with room), or warm from the last
     /// solution (its inputs one stage on, its row variables kept off the
-    /// boundary by [`WARM_FLOOR`]).
+    /// boundary by the settings' `warm_floor`).
     fn initialise(&mut self, qp: &OcpQp<NX, NU>) {
-        let theta = WARM_FLOOR;
+        let theta = self.settings.warm_floor;
         let warm = self.warm && self.has_prev;
+        if warm {
+            // The direction's buffers hold the previous solution meanwhile.
+            self.du.copy_from_slice(&self.u);
+            self.d.t.copy_from_slice(&self.v.t);
+            self.d.lam.copy_from_slice(&self.v.lam);
+            self.d.s.copy_from_slice(&self.v.s);
+            self.d.mu.copy_from_slice(&self.v.mu);
+        }
         self.x[0] = qp.x0;
         for k in 0..self.n {
             if warm {
-                self.u[k] = self.u[(k + 1).min(self.n - 1)];
+                self.u[k] = self.du[self.warm_stage[k]];
             } else {
                 self.u[k].as_mut_slice().fill(0.0);
             }
@@ -427,11 +475,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 let gz = self.row_dot(row, k);
                 let room = row.h - gz;
                 if warm {
+                    let from = self.warm_row[i];
                     self.v.t[i] = room.max(theta);
-                    self.v.lam[i] = self.v.lam[i].max(theta);
+                    self.v.lam[i] = self.d.lam[from].max(theta);
                     if row.soft {
-                        self.v.s[i] = self.v.s[i].max(theta);
-                        self.v.mu[i] = self.v.mu[i].max(theta);
+                        self.v.s[i] = self.d.s[from].max(theta);
+                        self.v.mu[i] = self.d.mu[from].max(theta);
                     }
                     continue;
                 }
@@ -461,8 +510,14 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     ) {
         let (a, b) = &qp.models[mi];
         let out = next.as_mut_slice();
-        cols_axpy(out, a.as_slice(), &self.a_cols[mi], x.as_slice(), 0);
-        cols_axpy(out, b.as_slice(), &self.b_cols[mi], u.as_slice(), 0);
+        add_to(
+            out,
+            &combine::<NX>(a.as_slice(), &self.a_cols[mi], x.as_slice()),
+        );
+        add_to(
+            out,
+            &combine::<NX>(b.as_slice(), &self.b_cols[mi], u.as_slice()),
+        );
     }
 
     fn row_dot(&self, row: &Row, k: usize) -> f64 {
@@ -523,13 +578,10 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
             let mut ru = self.gu[k];
-            let mut bn = [0.0; NU];
-            cols_axpy(
-                &mut bn,
+            let bn = combine::<NU>(
                 self.b_t[mi].as_slice(),
                 &self.b_rows[mi],
                 nu_next.as_slice(),
-                0,
             );
             for (r, v) in ru.iter_mut().zip(bn) {
                 *r -= v;
@@ -537,12 +589,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             res_d = res_d.max(ru.amax());
             if k >= 1 {
                 let mut nu = -self.gx[k];
-                cols_axpy(
+                add_to(
                     nu.as_mut_slice(),
-                    self.a_t[mi].as_slice(),
-                    &self.a_rows[mi],
-                    nu_next.as_slice(),
-                    0,
+                    &combine::<NX>(
+                        self.a_t[mi].as_slice(),
+                        &self.a_rows[mi],
+                        nu_next.as_slice(),
+                    ),
                 );
                 nu_next = nu;
             }
@@ -567,49 +620,45 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         let mut m = SMatrix::<f64, NX, NX>::zeros();
         let mut pb = SMatrix::<f64, NX, NU>::zeros();
         let mut qh = SMatrix::<f64, NX, NX>::zeros();
-        // Column-major slices: column c of an NX-row matrix is [c*NX, (c+1)*NX).
-        fn axpy(dst: &mut [f64], a: f64, src: &[f64]) {
-            for (d, s) in dst.iter_mut().zip(src) {
-                *d += a * s;
-            }
-        }
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
-            // M = P A and N = P B, column by column (P is symmetric).
+            let (a, b) = &qp.models[mi];
+            let (at, a_rows, a_cols) =
+                (self.a_t[mi].as_slice(), &self.a_rows[mi], &self.a_cols[mi]);
+            let (bt, b_rows) = (self.b_t[mi].as_slice(), &self.b_rows[mi]);
+            // Column-major slices: column c of an NX-row matrix is [c*NX, (c+1)*NX).
+            // M = P A and N = P B over their non-zero columns (the others stay 0).
             m.as_mut_slice().fill(0.0);
             pb.as_mut_slice().fill(0.0);
             {
-                let ps = p.as_slice();
-                let ms = m.as_mut_slice();
-                for &(r, c, a) in &self.a_pat[mi] {
-                    axpy(&mut ms[c * NX..(c + 1) * NX], a, &ps[r * NX..(r + 1) * NX]);
+                let (ps, ms, ns) = (p.as_slice(), m.as_mut_slice(), pb.as_mut_slice());
+                for &c in a_cols {
+                    let col = combine::<NX>(ps, a_rows, &a.as_slice()[c * NX..(c + 1) * NX]);
+                    ms[c * NX..(c + 1) * NX].copy_from_slice(&col);
                 }
-                let bs = pb.as_mut_slice();
-                for &(r, c, b) in &self.b_pat[mi] {
-                    axpy(&mut bs[c * NX..(c + 1) * NX], b, &ps[r * NX..(r + 1) * NX]);
+                for &c in &self.b_cols[mi] {
+                    let col = combine::<NX>(ps, b_rows, &b.as_slice()[c * NX..(c + 1) * NX]);
+                    ns[c * NX..(c + 1) * NX].copy_from_slice(&col);
                 }
             }
-            // R-hat = R + B'PB + rows; S-hat = S + B'PA + rows; Q-hat = Q + A'PA + rows,
-            // column by column (sparse transposes times dense columns).
+            // R-hat = R + B'PB + rows; S-hat = S + B'PA + rows; Q-hat = Q + A'PA + rows.
             let mut rh = qp.r_mat[k];
             let mut sh = qp.s[k];
-            let (at, a_rows) = (self.a_t[mi].as_slice(), &self.a_rows[mi]);
             {
-                // S-hat' = A'N, column by column.
                 let ns = pb.as_slice();
                 let shs = sh.as_mut_slice();
+                let rhs = rh.as_mut_slice();
                 for u in 0..NU {
-                    let mut col = [0.0; NX];
-                    cols_axpy(&mut col, at, a_rows, &ns[u * NX..(u + 1) * NX], 0);
+                    let nu_col = &ns[u * NX..(u + 1) * NX];
+                    // S-hat' = A'N, column by column.
+                    let col = combine::<NX>(at, a_rows, nu_col);
                     for (c, v) in col.iter().enumerate() {
                         shs[c * NU + u] += v;
                     }
-                }
-                let rhs = rh.as_mut_slice();
-                let (bt, b_rows) = (self.b_t[mi].as_slice(), &self.b_rows[mi]);
-                for j in 0..NU {
-                    let nj = &ns[j * NX..(j + 1) * NX];
-                    cols_axpy(&mut rhs[j * NU..(j + 1) * NU], bt, b_rows, nj, 0);
+                    add_to(
+                        &mut rhs[u * NU..(u + 1) * NU],
+                        &combine::<NU>(bt, b_rows, nu_col),
+                    );
                 }
             }
             if k >= 1 {
@@ -619,10 +668,10 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 }
                 let ms = m.as_slice();
                 let qs = qh.as_mut_slice();
-                // Only the lower triangle (rows j.. of column j) is read below.
-                for j in 0..NX {
-                    let mj = &ms[j * NX..(j + 1) * NX];
-                    cols_axpy(&mut qs[j * NX..(j + 1) * NX], at, a_rows, mj, j);
+                // M's zero columns add nothing.
+                for &j in a_cols {
+                    let col = combine::<NX>(at, a_rows, &ms[j * NX..(j + 1) * NX]);
+                    add_to(&mut qs[j * NX..(j + 1) * NX], &col);
                 }
                 self.add_rows_xx(qp, k, &mut qh);
             }
@@ -633,18 +682,22 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             self.chol[k] = l;
             self.shat[k] = sh;
             if k >= 1 {
-                // P = Q-hat - S-hat' R-hat^-1 S-hat = Q-hat - Y'Y, Y = L^-1 S-hat:
-                // the lower triangle, mirrored.
+                // P = Q-hat - S-hat' R-hat^-1 S-hat = Q-hat - Y'Y, Y = L^-1 S-hat,
+                // column by column over Y' (NX x NU), then made exactly symmetric.
                 let y = lower_solve(&l, &sh);
-                let ys = y.as_slice();
+                let yt = y.transpose();
+                let (ys, yts, qs) = (y.as_slice(), yt.as_slice(), qh.as_slice());
+                let all: [usize; NU] = std::array::from_fn(|u| u);
+                let ps = p.as_mut_slice();
                 for j in 0..NX {
-                    let yj = &ys[j * NU..(j + 1) * NU];
+                    let yy = combine::<NX>(yts, &all, &ys[j * NU..(j + 1) * NU]);
                     for i in j..NX {
-                        let yi = &ys[i * NU..(i + 1) * NU];
-                        let dot: f64 = yi.iter().zip(yj).map(|(a, b)| a * b).sum();
-                        let v = qh[(i, j)] - dot;
-                        p[(i, j)] = v;
-                        p[(j, i)] = v;
+                        ps[j * NX + i] = qs[j * NX + i] - yy[i];
+                    }
+                }
+                for j in 0..NX {
+                    for i in j + 1..NX {
+                        ps[i * NX + j] = ps[j * NX + i];
                     }
                 }
             }
@@ -730,12 +783,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in (0..n).rev() {
             let mi = qp.model_of[k];
             let mut sh = self.lu[k];
-            cols_axpy(
+            add_to(
                 sh.as_mut_slice(),
-                self.b_t[mi].as_slice(),
-                &self.b_rows[mi],
-                p.as_slice(),
-                0,
+                &combine::<NU>(self.b_t[mi].as_slice(), &self.b_rows[mi], p.as_slice()),
             );
             let kff = -chol_solve(&self.chol[k], &sh);
             self.kff[k] = kff;
@@ -746,12 +796,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                     let col = &shs[c * NU..(c + 1) * NU];
                     *v += col.iter().zip(kff.iter()).map(|(a, b)| a * b).sum::<f64>();
                 }
-                cols_axpy(
+                add_to(
                     next.as_mut_slice(),
-                    self.a_t[mi].as_slice(),
-                    &self.a_rows[mi],
-                    p.as_slice(),
-                    0,
+                    &combine::<NX>(self.a_t[mi].as_slice(), &self.a_rows[mi], p.as_slice()),
                 );
                 p = next;
             }
@@ -925,17 +972,30 @@ fn nonzero(dst: &mut Vec<usize>, n: usize, m: usize, at: impl Fn(usize, usize) -
     dst.extend((0..n).filter(|&i| (0..m).any(|j| at(i, j) != 0.0)));
 }
 
-/// `out[from..] += (M v)[from..]` over M's columns `cols` (the others
-/// zero), M column-major with as many rows as `out`. With M = A' (`a_t`)
-/// it is A'v, the columns being A's non-zero rows.
-fn cols_axpy(out: &mut [f64], m: &[f64], cols: &[usize], v: &[f64], from: usize) {
-    let nx = out.len();
-    for &r in cols {
-        let x = v[r];
-        let col = &m[r * nx + from..(r + 1) * nx];
-        for (o, a) in out[from..].iter_mut().zip(col) {
+/// `sum over c in cols of v[c] M[:, c]`, M column-major with `N`-long
+/// columns (the other columns zero). With M = A' (`a_t`) it is A'v, the
+/// columns being A's non-zero rows. The sum stays in registers: one store
+/// per column, not one per term.
+fn combine<const N: usize>(m: &[f64], cols: &[usize], v: &[f64]) -> [f64; N] {
+    let mut acc = [0.0; N];
+    for &c in cols {
+        let (Some(col), Some(&x)) = (m.get(c * N..(c + 1) * N), v.get(c)) else {
+            continue;
+        };
+        let Ok(col) = <&[f64; N]>::try_from(col) else {
+            continue;
+        };
+        for (o, a) in acc.iter_mut().zip(col) {
             *o += a * x;
         }
+    }
+    acc
+}
+
+/// `out += v`.
+fn add_to(out: &mut [f64], v: &[f64]) {
+    for (o, x) in out.iter_mut().zip(v) {
+        *o += x;
     }
 }
 
@@ -1021,6 +1081,7 @@ mod tests {
             tolerance: 1e-9,
             slack_l1: 100.0,
             slack_l2: 1.0,
+            warm_floor: 0.3,
         }
     }
 

@@ -312,6 +312,7 @@ impl RiccatiQp {
         pattern: ModelPattern,
         tension_rows: bool,
         settings: OcpSettings,
+        warm_source: &[usize],
     ) -> Result<Self, String> {
         let (states, inputs): (&[usize], &[usize]) = if dims.with_uav {
             (&PLANE_STATES, &PLANE_INPUTS)
@@ -371,6 +372,20 @@ impl RiccatiQp {
                 settings,
             )?)),
         };
+        let mut parts = parts;
+        let err = |e: crate::ocp::OcpError| e.to_string();
+        match &mut parts {
+            Parts::Team(p, a) => {
+                p.solver.set_warm_source(&p.qp, warm_source).map_err(err)?;
+                a.solver.set_warm_source(&a.qp, warm_source).map_err(err)?;
+            }
+            Parts::TeamSway(p, a) => {
+                p.solver.set_warm_source(&p.qp, warm_source).map_err(err)?;
+                a.solver.set_warm_source(&a.qp, warm_source).map_err(err)?;
+            }
+            Parts::UsvOnly(t) => t.solver.set_warm_source(&t.qp, warm_source).map_err(err)?,
+            Parts::UsvOnlySway(t) => t.solver.set_warm_source(&t.qp, warm_source).map_err(err)?,
+        }
         Ok(RiccatiQp {
             dims,
             parts,
