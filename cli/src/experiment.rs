@@ -243,7 +243,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     for mode in [Mode::Team, Mode::UsvOnly] {
         // The same seed for both modes of a mission: the same gusts and noise.
         jobs.push(("line", Mission::paper_line(), mode, 0));
-        jobs.push(("circle", Mission::paper_circle(), mode, 0));
+        // Its undisturbed twin is the circle (same mission, mode and seed).
         jobs.push(("disturbance", circle_hit(), mode, 0));
         for k in 0..a.runs {
             let seed = 1000 + k as u64;
@@ -251,27 +251,37 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
         }
     }
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, anyhow::Result<Summary>)>> = Mutex::new(Vec::new());
+    // (job, experiment, summary): the circle comes from the hit's job.
+    type Done = (usize, &'static str, anyhow::Result<Summary>);
+    let results: Mutex<Vec<Done>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..a.jobs.max(1) {
             s.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some((_, m, mode, seed)) = jobs.get(i) else {
+                let Some((exp, m, mode, seed)) = jobs.get(i) else {
                     break;
                 };
                 let mut o = RunOptions::new(*mode, *seed);
                 o.ideal_state = a.ideal_state;
-                let r = run_mission(cfg, m, &o)
-                    .map(|r| r.summary)
-                    .map_err(anyhow::Error::new);
+                let mut done: Vec<Done> = Vec::new();
+                match run_mission(cfg, m, &o) {
+                    Ok(r) => {
+                        if let Some(mut twin) = r.undisturbed {
+                            twin.mission = Mission::paper_circle().name;
+                            done.push((i, "circle", Ok(*twin)));
+                        }
+                        done.push((i, exp, Ok(r.summary)));
+                    }
+                    Err(e) => done.push((i, exp, Err(anyhow::Error::new(e)))),
+                }
                 if let Ok(mut g) = results.lock() {
-                    g.push((i, r));
+                    g.extend(done);
                 }
             });
         }
     });
     let mut results = results.into_inner().unwrap_or_default();
-    results.sort_by_key(|(i, _)| *i);
+    results.sort_by_key(|(i, _, _)| *i);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut lines = String::new();
     let mut failed = 0;
@@ -279,8 +289,8 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     let runs = |exp: Option<&str>, mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
         results
             .iter()
-            .filter(|(i, _)| exp.is_none_or(|e| jobs[*i].0 == e) && jobs[*i].2 == mode)
-            .filter_map(|(_, r)| r.as_ref().ok().and_then(f))
+            .filter(|(i, e, _)| exp.is_none_or(|x| *e == x) && jobs[*i].2 == mode)
+            .filter_map(|(_, _, r)| r.as_ref().ok().and_then(f))
             .collect()
     };
     let by = |exp: &str, mode, f| runs(Some(exp), mode, f);
@@ -375,11 +385,11 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             by_all(Mode::UsvOnly, astern),
         ),
     ];
-    for (i, r) in &results {
+    for (i, e, r) in &results {
         match r {
             Ok(s) => {
                 lines.push_str(&serde_json::to_string(
-                    &serde_json::json!({"experiment": jobs[*i].0, "summary": s}),
+                    &serde_json::json!({"experiment": e, "summary": s}),
                 )?);
                 lines.push('\n');
             }

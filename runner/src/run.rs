@@ -73,6 +73,8 @@ pub struct RunResult {
     pub summary: Summary,
     pub samples: Vec<Sample>,
     pub events: Vec<(f64, String)>,
+    /// The undisturbed twin's summary, when one was run for the recovery.
+    pub undisturbed: Option<Box<Summary>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -140,6 +142,7 @@ pub fn run_mission(
             let twin = run_once(cfg, mission, &twin_opts)?;
             result.summary.recovery_time_s =
                 recovery_time_s(&result.samples, first.at_s, twin.summary.mean_distance_m);
+            result.undisturbed = Some(Box::new(twin.summary));
         }
     }
     Ok(result)
@@ -651,5 +654,6 @@ fn run_loop<U: Uav>(
         summary,
         samples,
         events,
+        undisturbed: None,
     })
 }
