@@ -230,8 +230,12 @@ pub struct MpcConfig {
     /// the boat alone unchanged.
     pub slack_l1: f64,
     pub slack_l2: f64,
-    /// Solver tolerance (gap and feasibility). 1e-5 keeps the first thrust
-    /// within a few newtons of a 1e-10 solve (see `bench mpc`).
+    /// Solver tolerance (gap and feasibility). Chosen by measurement (`bench
+    /// mpc`, the taut-tether model): at 1e-4 the first thrust stays within
+    /// 0.83 N of a 1e-10 solve (0.40 N at 1e-5) and the UAV's acceleration
+    /// within 0.0024 m/s^2, for 10 % less time in the mission loop; the
+    /// circle with the hit, seeds 0-3, recovered in 16.1 s (mean) against
+    /// 17.1 s at 1e-5.
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
     /// Warm start: how far from zero the previous solution's row variables
@@ -284,7 +288,7 @@ impl Default for MpcConfig {
             usv_max_yaw_rate_rad_s: 0.6,
             slack_l1: 1000.0,
             slack_l2: 1.0,
-            solver_tolerance: 1e-5,
+            solver_tolerance: 1e-4,
             solver_max_iterations: 50,
             solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,

@@ -1040,11 +1040,13 @@ fn mat_vec<const R: usize, const C: usize>(
     SVector::from(out)
 }
 
-/// `L^-1 B` for lower-triangular `L`.
+/// `L^-1 B` for lower-triangular `L` (one division per row of `L`, not
+/// per entry: divisions are slow and serial).
 fn lower_solve<const N: usize, const C: usize>(
     l: &SMatrix<f64, N, N>,
     b: &SMatrix<f64, N, C>,
 ) -> SMatrix<f64, N, C> {
+    let inv: [f64; N] = std::array::from_fn(|i| 1.0 / l[(i, i)]);
     let mut y = *b;
     for c in 0..C {
         for i in 0..N {
@@ -1052,7 +1054,7 @@ fn lower_solve<const N: usize, const C: usize>(
             for k in 0..i {
                 v -= l[(i, k)] * y[(k, c)];
             }
-            y[(i, c)] = v / l[(i, i)];
+            y[(i, c)] = v * inv[i];
         }
     }
     y
@@ -1060,13 +1062,21 @@ fn lower_solve<const N: usize, const C: usize>(
 
 /// `(L L')^-1 b`.
 fn chol_solve<const N: usize>(l: &SMatrix<f64, N, N>, b: &SVector<f64, N>) -> SVector<f64, N> {
-    let mut y = lower_solve(l, b);
+    let inv: [f64; N] = std::array::from_fn(|i| 1.0 / l[(i, i)]);
+    let mut y = *b;
+    for i in 0..N {
+        let mut v = y[i];
+        for k in 0..i {
+            v -= l[(i, k)] * y[k];
+        }
+        y[i] = v * inv[i];
+    }
     for i in (0..N).rev() {
         let mut v = y[i];
         for k in i + 1..N {
             v -= l[(k, i)] * y[k];
         }
-        y[i] = v / l[(i, i)];
+        y[i] = v * inv[i];
     }
     y
 }
