@@ -1621,3 +1621,20 @@ fn fill_a(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::warm_sources;
+
+    /// 10 x 0.1 s then 0.2 s stages, ticks 0.1 s apart: a fine stage starts
+    /// from the next one, a coarse stage from itself (half of it is left).
+    #[test]
+    fn warm_sources_follow_the_stage_lengths() {
+        let steps: Vec<f64> = (0..14).map(|k| if k < 10 { 0.1 } else { 0.2 }).collect();
+        let want: Vec<usize> = (0..14).map(|k| if k < 10 { k + 1 } else { k }).collect();
+        assert_eq!(warm_sources(&steps, 0.1), want);
+        // Uniform: one on, the last repeated.
+        let src = warm_sources(&[0.1; 5], 0.1);
+        assert_eq!(src, vec![1, 2, 3, 4, 4]);
+    }
+}

@@ -1216,6 +1216,53 @@ mod tests {
         assert_eq!(s.solve(&qp), OcpStatus::NumericalError);
     }
 
+    /// Warm starts change where the iteration starts, never the answer:
+    /// after a tick's shift, from either source map, the solution is the
+    /// cold one's. Rows of another stage shape still find their match.
+    #[test]
+    fn a_warm_start_from_any_source_reaches_the_cold_answer() {
+        let n = 12;
+        let mut qp = double_integrator(n);
+        for k in 0..n {
+            qp.rows[k] = vec![
+                Row::new(&[(2, 1.0)], 0.5, false),
+                Row::new(&[(2, -1.0)], 0.5, false),
+            ];
+            if k % 3 == 2 {
+                qp.rows[k].push(Row::new(&[(1, 1.0)], 0.3, true));
+            }
+        }
+        let cold = |qp: &OcpQp<2, 1>| {
+            let mut s = OcpSolver::new(qp, settings()).unwrap();
+            s.warm = false;
+            assert_eq!(s.solve(qp), OcpStatus::Solved);
+            s.u.clone()
+        };
+        // Stages 0..6 one tick long, the rest two: those map to themselves.
+        let shifted: Vec<usize> = (0..n).map(|k| if k < 6 { k + 1 } else { k }).collect();
+        for source in [None, Some(shifted)] {
+            let mut s = OcpSolver::new(&qp, settings()).unwrap();
+            if let Some(src) = &source {
+                s.set_warm_source(&qp, src).unwrap();
+            }
+            assert_eq!(s.solve(&qp), OcpStatus::Solved);
+            // The next tick: moved on and with a new goal.
+            let mut next = qp.clone();
+            next.x0 = SVector::<f64, 2>::new(0.3, 0.4);
+            for k in 0..n {
+                next.q[k] = SVector::<f64, 2>::new(-10.0 * 1.5, 0.0);
+            }
+            assert_eq!(s.solve(&next), OcpStatus::Solved);
+            let want = cold(&next);
+            for k in 0..n {
+                assert!((s.u[k][0] - want[k][0]).abs() < 1e-6, "{source:?} {k}");
+            }
+        }
+        let mut s = OcpSolver::new(&qp, settings()).unwrap();
+        assert!(s.set_warm_source(&qp, &[1; 5]).is_err());
+        assert!(s.set_warm_source(&qp, &vec![n; n]).is_err());
+    }
+
     #[test]
     fn nan_data_is_a_status_not_a_panic() {
         let mut qp = double_integrator(5);
