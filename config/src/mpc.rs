@@ -194,8 +194,14 @@ pub struct MpcConfig {
     /// tow cannot be told apart from the boat's, N. *Assumed*.
     pub tether_uav_nominal_tension_n: f64,
     /// The taut-tether model plans each line to keep at least this tension
-    /// (a soft row per stage: a slack line steers nothing), N.
+    /// (a soft row per stage: a slack line steers nothing), N: the boat's,
+    /// then the UAV's. Chosen by measurement (`experiment paper`, 60 random
+    /// runs): the UAV's at 3 N (was 1) cut the slack after the approach from
+    /// 5.4 % to 3.8 % of the time (random mean 0.101 -> 0.106 m, sd 0.118 ->
+    /// 0.098); 5 N, no better, drifted the seed-3 circle to 0.114 m. The
+    /// boat's at 3 N put that circle into towing stern-first.
     pub tether_min_tension_n: f64,
+    pub tether_uav_min_tension_n: f64,
     /// ...and bounds the boat's heading change within the horizon, rad (a
     /// soft row per stage): the model is linear in it, and beyond ~0.6 rad
     /// it takes a turn for a sideways swing of the stern that the boat
@@ -276,6 +282,7 @@ impl Default for MpcConfig {
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
             tether_min_tension_n: 1.0,
+            tether_uav_min_tension_n: 3.0,
             tether_max_turn_rad: 0.6,
             tether_band_m: 0.1,
             uav_max_acceleration_m_s2: 4.0,
@@ -383,6 +390,12 @@ impl MpcConfig {
         c.between(
             "tether_min_tension_n",
             self.tether_min_tension_n,
+            0.0,
+            1000.0,
+        );
+        c.between(
+            "tether_uav_min_tension_n",
+            self.tether_uav_min_tension_n,
             0.0,
             1000.0,
         );

@@ -688,7 +688,7 @@ impl TeamMpc {
             tension: self.params.tether.map_or([None, None], |t| {
                 [
                     t.usv.stretch_floor(m.tether_min_tension_n),
-                    t.uav.stretch_floor(m.tether_min_tension_n),
+                    t.uav.stretch_floor(m.tether_uav_min_tension_n),
                 ]
             }),
             attach_x_m: self.cfg.usv.tether_attach_x_m,
