@@ -278,6 +278,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     cfg.mpc.los_lookahead_m = 8.0;
     cfg.mpc.tether_band_m = 0.3;
     cfg.mpc.solver_warm_floor = 0.3;
+    cfg.mpc.solver_tolerance = 1e-5;
     let recorded = record(&cfg, a.ticks)?;
     std::fs::create_dir_all(&a.dir)?;
 

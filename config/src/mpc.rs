@@ -238,10 +238,10 @@ pub struct MpcConfig {
     pub slack_l2: f64,
     /// Solver tolerance (gap and feasibility). Chosen by measurement (`bench
     /// mpc`, the taut-tether model): at 1e-4 the first thrust stays within
-    /// 0.83 N of a 1e-10 solve (0.40 N at 1e-5) and the UAV's acceleration
-    /// within 0.0024 m/s^2, for 10 % less time in the mission loop; the
-    /// circle with the hit, seeds 0-3, recovered in 16.1 s (mean) against
-    /// 17.1 s at 1e-5.
+    /// 2.4 N of a 1e-10 solve and the UAV's acceleration within 0.004
+    /// m/s^2, for 10 % less time in the mission loop; the circle with the
+    /// hit, seeds 0-3, recovered in 16.1 s (mean) against 17.1 s at 1e-5.
+    /// The paper's model needs 1e-5 (at 1e-4: 18 N off; `configs/paper.toml`).
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
     /// Warm start: how far from zero the previous solution's row variables
