@@ -1148,9 +1148,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn input_bounds_hold_and_bind() {
-        let n = 15;
+    /// The double integrator with its input within +-0.5.
+    fn bounded_input(n: usize) -> OcpQp<2, 1> {
         let mut qp = double_integrator(n);
         for k in 0..n {
             qp.rows[k] = vec![
@@ -1158,6 +1157,13 @@ mod tests {
                 Row::new(&[(2, -1.0)], 0.5, false),
             ];
         }
+        qp
+    }
+
+    #[test]
+    fn input_bounds_hold_and_bind() {
+        let n = 15;
+        let qp = bounded_input(n);
         let mut s = OcpSolver::new(&qp, settings()).unwrap();
         assert_eq!(s.solve(&qp), OcpStatus::Solved);
         assert!(s.iterations < 30, "{}", s.iterations);
@@ -1222,15 +1228,9 @@ mod tests {
     #[test]
     fn a_warm_start_from_any_source_reaches_the_cold_answer() {
         let n = 12;
-        let mut qp = double_integrator(n);
-        for k in 0..n {
-            qp.rows[k] = vec![
-                Row::new(&[(2, 1.0)], 0.5, false),
-                Row::new(&[(2, -1.0)], 0.5, false),
-            ];
-            if k % 3 == 2 {
-                qp.rows[k].push(Row::new(&[(1, 1.0)], 0.3, true));
-            }
+        let mut qp = bounded_input(n);
+        for k in (2..n).step_by(3) {
+            qp.rows[k].push(Row::new(&[(1, 1.0)], 0.3, true));
         }
         let cold = |qp: &OcpQp<2, 1>| {
             let mut s = OcpSolver::new(qp, settings()).unwrap();
