@@ -160,8 +160,8 @@ fn print_summary(r: &RunResult, out: &Path) {
         opt(s.uav_min_altitude_m, "m")
     );
     println!(
-        "  MPC solve               median {:.0} us, p99 {:.0} us, {} fallback ticks",
-        s.mpc_median_us, s.mpc_p99_us, s.fallbacks
+        "  MPC solve               median {:.0} us, p99 {:.0} us, {:.1} iterations, {} fallback ticks",
+        s.mpc_median_us, s.mpc_p99_us, s.mpc_iterations_mean, s.fallbacks
     );
     match (s.object_estimate_rms_m, s.usv_estimate_rms_m) {
         (Some(o), Some(u)) => println!(

@@ -25,6 +25,8 @@ pub struct Sample {
     pub usv_tension_n: f64,
     pub uav_tension_n: f64,
     pub mpc_solve_us: f64,
+    /// The solver's iterations this tick (0 without a solve).
+    pub mpc_iterations: u32,
     pub fallback: bool,
     pub max_slack: f64,
 }
@@ -52,6 +54,8 @@ pub struct Summary {
     pub uav_min_altitude_m: Option<f64>,
     pub mpc_median_us: f64,
     pub mpc_p99_us: f64,
+    /// The solver's iterations per solve, mean (the work behind the times).
+    pub mpc_iterations_mean: f64,
     pub fallbacks: u64,
     pub degraded_to_usv_only: bool,
     /// Times the loop stopped the boat for want of a state.
@@ -141,6 +145,7 @@ mod tests {
             usv_tension_n: 0.0,
             uav_tension_n: 0.0,
             mpc_solve_us: 0.0,
+            mpc_iterations: 0,
             fallback: false,
             max_slack: 0.0,
         }

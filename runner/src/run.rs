@@ -477,13 +477,15 @@ fn run_loop<U: Uav>(
             let r = report.reference.position;
             let p = w.usv_pose();
             let ten = w.tensions();
-            let (solve_us, fallback, slack) = plan.map_or((f64::NAN, false, 0.0), |plan| {
-                (
-                    plan.solve_time_us,
-                    matches!(plan.status, MpcStatus::Fallback(_)),
-                    plan.max_slack,
-                )
-            });
+            let (solve_us, iterations, fallback, slack) =
+                plan.map_or((f64::NAN, 0, false, 0.0), |plan| {
+                    (
+                        plan.solve_time_us,
+                        plan.iterations,
+                        matches!(plan.status, MpcStatus::Fallback(_)),
+                        plan.max_slack,
+                    )
+                });
             let uav_p = if external_uav {
                 ext_uav
                     .map(|(p, _)| p.to_array())
@@ -510,6 +512,7 @@ fn run_loop<U: Uav>(
                 usv_tension_n: ten.usv.tension_n,
                 uav_tension_n: ten.uav.tension_n,
                 mpc_solve_us: solve_us,
+                mpc_iterations: iterations,
                 fallback,
                 max_slack: slack,
             };
@@ -616,6 +619,12 @@ fn run_loop<U: Uav>(
         .map(|s| s.mpc_solve_us)
         .filter(|v| v.is_finite())
         .collect();
+    let solves = samples.iter().filter(|s| s.mpc_solve_us.is_finite());
+    let iterations_mean = solves
+        .clone()
+        .map(|s| f64::from(s.mpc_iterations))
+        .sum::<f64>()
+        / solves.count().max(1) as f64;
     let rms = |sum: f64| (est_err.2 > 0).then(|| (sum / est_err.2 as f64).sqrt());
     let summary = Summary {
         mission: mission.name.clone(),
@@ -632,6 +641,7 @@ fn run_loop<U: Uav>(
         uav_min_altitude_m: uav_min,
         mpc_median_us: percentile(&mut solve, 500),
         mpc_p99_us: percentile(&mut solve, 990),
+        mpc_iterations_mean: iterations_mean,
         fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
         degraded_to_usv_only: degraded,
         stops,
