@@ -177,8 +177,7 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     /// Scratch for re-checking the shape every solve without allocating.
     shape_buf: Vec<usize>,
     /// A transposed (column r is row r of A) and A's non-zero rows: the
-    /// products with A' become contiguous axpys, with no chain through
-    /// one memory cell.
+    /// products with A' become sums of contiguous columns.
     a_t: Vec<SMatrix<f64, NX, NX>>,
     a_rows: Vec<Vec<usize>>,
     /// The same for B.
@@ -232,7 +231,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         check_shape(qp, &mut row_start)?;
         let n = qp.horizon();
         let m = row_start[n + 1];
-        Ok(OcpSolver {
+        let mut solver = OcpSolver {
             settings,
             n,
             shape_buf: Vec::with_capacity(row_start.len()),
@@ -270,11 +269,9 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             has_prev: false,
             warm_stage: (0..n).map(|k| (k + 1).min(n.saturating_sub(1))).collect(),
             warm_row: Vec::new(),
-        })
-        .map(|mut s| {
-            s.match_rows(qp);
-            s
-        })
+        };
+        solver.match_rows(qp);
+        Ok(solver)
     }
 
     /// Which stage of the previous solution starts each stage of the next
@@ -296,6 +293,14 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             return Err(OcpError::Shape {
                 stage: k,
                 what: "warm-start source beyond the horizon",
+            });
+        }
+        let mut shape = Vec::with_capacity(self.row_start.len());
+        check_shape(qp, &mut shape)?;
+        if shape != self.row_start {
+            return Err(OcpError::Shape {
+                stage: 0,
+                what: "not the problem the solver was set up for",
             });
         }
         self.warm_stage.copy_from_slice(source);
@@ -1261,6 +1266,8 @@ mod tests {
         let mut s = OcpSolver::new(&qp, settings()).unwrap();
         assert!(s.set_warm_source(&qp, &[1; 5]).is_err());
         assert!(s.set_warm_source(&qp, &vec![n; n]).is_err());
+        let other = bounded_input(n);
+        assert!(s.set_warm_source(&other, &vec![1; n]).is_err());
     }
 
     #[test]
