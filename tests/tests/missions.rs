@@ -174,6 +174,23 @@ fn team_recovers_faster_than_usv_only_after_the_hit() {
     assert!(!team.nan_detected);
 }
 
+/// `experiment paper` takes its circle from the hit's undisturbed twin:
+/// that twin must be exactly the run of the mission without its hit.
+#[test]
+fn the_hits_undisturbed_twin_is_the_run_without_the_hit() {
+    let hit = circle_hit();
+    let cfg = Config::default();
+    let o = RunOptions::new(Mode::Team, 2);
+    let r = run_mission(&cfg, &hit, &o).expect("run");
+    let twin = r.undisturbed.expect("a twin for the recovery time");
+    let mut calm = hit.clone();
+    calm.disturbances.clear();
+    let c = run_mission(&cfg, &calm, &o).expect("run").summary;
+    assert_eq!(twin.mean_distance_m, c.mean_distance_m);
+    assert_eq!(twin.slack_fraction, c.slack_fraction);
+    assert!(r.summary.mean_distance_m > c.mean_distance_m);
+}
+
 /// The second prediction model earns its place: on the hit, the paper's
 /// model (configs/paper.toml) leaves the object metres off for over a
 /// minute (measured, seed 0: 81.8 s against 14.2 s).
