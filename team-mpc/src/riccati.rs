@@ -115,6 +115,13 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
         })
     }
 
+    /// Where each stage's warm start comes from (see `OcpSolver::set_warm_source`).
+    fn warm_from(&mut self, source: &[usize]) -> Result<(), String> {
+        self.solver
+            .set_warm_source(&self.qp, source)
+            .map_err(|e| e.to_string())
+    }
+
     /// OCP index of a model state.
     fn pos(&self, model_state: usize) -> Option<usize> {
         self.states.iter().position(|&s| s == model_state)
@@ -342,7 +349,7 @@ impl RiccatiQp {
             return Err("tension rows need the sway in the problem".into());
         }
         let bounded_at = |k: usize| k >= 1 && bounded.get(k - 1).copied().unwrap_or(false);
-        let parts = match (dims.with_uav, sway_free) {
+        let mut parts = match (dims.with_uav, sway_free) {
             (true, true) => Parts::Team(
                 Box::new(plane_part(&PLANE_STATES, n, &bounded_at, false, settings)?),
                 Box::new(alt_part(n, &bounded_at, settings)?),
@@ -372,19 +379,17 @@ impl RiccatiQp {
                 settings,
             )?)),
         };
-        let mut parts = parts;
-        let err = |e: crate::ocp::OcpError| e.to_string();
         match &mut parts {
             Parts::Team(p, a) => {
-                p.solver.set_warm_source(&p.qp, warm_source).map_err(err)?;
-                a.solver.set_warm_source(&a.qp, warm_source).map_err(err)?;
+                p.warm_from(warm_source)?;
+                a.warm_from(warm_source)?;
             }
             Parts::TeamSway(p, a) => {
-                p.solver.set_warm_source(&p.qp, warm_source).map_err(err)?;
-                a.solver.set_warm_source(&a.qp, warm_source).map_err(err)?;
+                p.warm_from(warm_source)?;
+                a.warm_from(warm_source)?;
             }
-            Parts::UsvOnly(t) => t.solver.set_warm_source(&t.qp, warm_source).map_err(err)?,
-            Parts::UsvOnlySway(t) => t.solver.set_warm_source(&t.qp, warm_source).map_err(err)?,
+            Parts::UsvOnly(t) => t.warm_from(warm_source)?,
+            Parts::UsvOnlySway(t) => t.warm_from(warm_source)?,
         }
         Ok(RiccatiQp {
             dims,
