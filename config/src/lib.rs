@@ -7,6 +7,7 @@
 //! what is allowed.
 
 mod check;
+mod link;
 mod mpc;
 mod thrust_curve;
 mod vehicles;
@@ -17,6 +18,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
+pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig};
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
@@ -24,7 +26,7 @@ pub use vehicles::{
 };
 pub use world::{
     DatumConfig, EnvironmentConfig, GnssConfig, ImuConfig, PhysicsConfig, SensorsConfig, SimConfig,
-    TrackerConfig,
+    TrackerConfig, UavEstimateConfig,
 };
 
 /// The whole configuration. Every section and field may be left out.
@@ -40,6 +42,7 @@ pub struct Config {
     pub sensors: SensorsConfig,
     pub sim: SimConfig,
     pub mpc: MpcConfig,
+    pub uav_link: UavLinkConfig,
 }
 
 /// Why a configuration was refused.
@@ -114,6 +117,7 @@ impl Config {
         c.section("sensors", |c| self.sensors.check(c));
         c.section("sim", |c| self.sim.check(c));
         c.section("mpc", |c| self.mpc.check(c));
+        c.section("uav_link", |c| self.uav_link.check(c));
         if c.problems.is_empty() {
             Ok(())
         } else {
@@ -170,6 +174,25 @@ mod tests {
         let fields: Vec<_> = problems.iter().map(|p| p.field.as_str()).collect();
         assert!(fields.contains(&"object.radius_m"), "{fields:?}");
         assert!(fields.contains(&"sim.physics_step_s"), "{fields:?}");
+    }
+
+    #[test]
+    fn the_uav_link_is_checked_and_a_bad_url_is_named() {
+        let e = Config::from_toml_str("[uav_link]\nurl = \"udp:nowhere\"\n", "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("uav_link") || e.contains("url"), "{e}");
+        assert!(e.contains("expected udpout:HOST:PORT"), "{e}");
+        let text = "[uav_link]\nheartbeat_timeout_s = 0.0\norigin = [1.0]\non_release = \"land\"\n";
+        let Err(ConfigError::Invalid { problems, .. }) = Config::from_toml_str(text, "x.toml")
+        else {
+            panic!("expected invalid");
+        };
+        let fields: Vec<_> = problems.iter().map(|p| p.field.as_str()).collect();
+        assert_eq!(fields, ["uav_link.heartbeat_timeout_s", "uav_link.origin"]);
+        let ok = "[uav_link]\nurl = \"serial:/dev/ttyUSB0:57600\"\non_release = \"return-to-launch\"\n";
+        let c = Config::from_toml_str(ok, "x.toml").unwrap();
+        assert_eq!(c.uav_link.on_release, ReleaseAction::ReturnToLaunch);
     }
 
     #[test]

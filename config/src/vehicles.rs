@@ -262,6 +262,16 @@ pub struct UavConfig {
     pub drag_linear_n_s_m: f64,
     /// Quadratic air drag, N/(m/s)^2: 0.5 rho C_d A with A ~ 0.3 m^2. *Assumed*.
     pub drag_quadratic_n_s2_m2: f64,
+    /// Electrical power in hover, W. *Derived*: momentum theory for four
+    /// 0.19 m rotors lifting 3.5 kg gives 190 W ideal; with a figure of
+    /// merit of 0.6 and motors and ESCs at 80 %, about 400 W. Power grows
+    /// with thrust^1.5.
+    pub hover_power_w: f64,
+    /// Battery energy, Wh. *Assumed*: a 4S 10 Ah LiPo (148 Wh), about 22
+    /// minutes of hover.
+    pub battery_capacity_wh: f64,
+    /// Battery charge at the start of a run, 0..1.
+    pub battery_start_fraction: f64,
     pub controller: UavControllerConfig,
 }
 
@@ -273,6 +283,9 @@ impl Default for UavConfig {
             thrust_time_constant_s: 0.05,
             drag_linear_n_s_m: 0.3,
             drag_quadratic_n_s2_m2: 0.18,
+            hover_power_w: 400.0,
+            battery_capacity_wh: 148.0,
+            battery_start_fraction: 0.95,
             controller: UavControllerConfig::default(),
         }
     }
@@ -296,6 +309,9 @@ impl UavConfig {
         );
         c.non_negative("drag_linear_n_s_m", self.drag_linear_n_s_m);
         c.non_negative("drag_quadratic_n_s2_m2", self.drag_quadratic_n_s2_m2);
+        c.between("hover_power_w", self.hover_power_w, 1.0, 1e5);
+        c.between("battery_capacity_wh", self.battery_capacity_wh, 1.0, 1e5);
+        c.between("battery_start_fraction", self.battery_start_fraction, 0.0, 1.0);
         c.section("controller", |c| {
             let k = &self.controller;
             c.between("rate_hz", k.rate_hz, 1.0, 1000.0);

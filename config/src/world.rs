@@ -178,12 +178,96 @@ impl Default for TrackerConfig {
     }
 }
 
+/// The UAV's own state estimate as its autopilot reports it (PX4's EKF2
+/// output in LOCAL_POSITION_NED): the truth some time ago, plus a slowly
+/// wandering bias (first-order Gauss-Markov) and white noise. The simulated
+/// UAV, in process or behind MAVLink, reports this one estimate.
+///
+/// Two presets: [`UavEstimateConfig::rtk`] (the default: centimetres, an RTK
+/// receiver such as u-blox ZED-F9P, 0.01 m + 1 ppm CEP) and
+/// [`UavEstimateConfig::gnss`] (decimetres of wander: a standalone receiver
+/// such as u-blox M9N, ~1.5 m CEP absolute, whose EKF output drifts slowly
+/// rather than jumps). The figures are *assumed* from those datasheets and
+/// PX4's EKF2 tuning guide (EKF2_GPS_P_NOISE 0.5 m, output predictor
+/// latency of tens of milliseconds); [`UavEstimateConfig::exact`] is the
+/// truth itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UavEstimateConfig {
+    /// Rate of the estimate, Hz (PX4 streams LOCAL_POSITION_NED at 30 Hz on
+    /// an onboard link by default and up to 50 Hz and more when asked).
+    pub rate_hz: f64,
+    /// Age of the truth the estimate reports, s.
+    pub delay_s: f64,
+    /// White noise per horizontal axis, m, and vertical, m.
+    pub position_noise_std_m: [f64; 2],
+    /// Steady-state spread of the slow bias, horizontal and vertical, m.
+    pub position_bias_std_m: [f64; 2],
+    /// Correlation time of the bias, s.
+    pub bias_time_constant_s: f64,
+    /// White noise per axis of the velocity, m/s.
+    pub velocity_noise_std_m_s: f64,
+}
+
+impl UavEstimateConfig {
+    /// RTK: centimetres.
+    pub fn rtk() -> Self {
+        UavEstimateConfig {
+            rate_hz: 50.0,
+            delay_s: 0.03,
+            position_noise_std_m: [0.005, 0.01],
+            position_bias_std_m: [0.015, 0.03],
+            bias_time_constant_s: 120.0,
+            velocity_noise_std_m_s: 0.02,
+        }
+    }
+
+    /// A standalone GNSS receiver: decimetres of slow wander.
+    pub fn gnss() -> Self {
+        UavEstimateConfig {
+            rate_hz: 50.0,
+            delay_s: 0.05,
+            position_noise_std_m: [0.03, 0.05],
+            position_bias_std_m: [0.3, 0.4],
+            bias_time_constant_s: 60.0,
+            velocity_noise_std_m_s: 0.05,
+        }
+    }
+
+    /// The truth, now (controls on ground truth).
+    pub fn exact() -> Self {
+        UavEstimateConfig {
+            rate_hz: 50.0,
+            delay_s: 0.0,
+            position_noise_std_m: [0.0; 2],
+            position_bias_std_m: [0.0; 2],
+            bias_time_constant_s: 60.0,
+            velocity_noise_std_m_s: 0.0,
+        }
+    }
+
+    /// No error and no delay: the estimate is the truth at every read.
+    pub fn is_exact(&self) -> bool {
+        self.delay_s == 0.0
+            && self.position_noise_std_m == [0.0; 2]
+            && self.position_bias_std_m == [0.0; 2]
+            && self.velocity_noise_std_m_s == 0.0
+    }
+}
+
+impl Default for UavEstimateConfig {
+    fn default() -> Self {
+        UavEstimateConfig::rtk()
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsConfig {
     pub gnss: GnssConfig,
     pub imu: ImuConfig,
     pub tracker: TrackerConfig,
+    pub uav_estimate: UavEstimateConfig,
 }
 
 impl SensorsConfig {
@@ -214,6 +298,19 @@ impl SensorsConfig {
             c.non_negative("position_std_m", t.position_std_m);
             c.non_negative("velocity_std_m_s", t.velocity_std_m_s);
             c.between("dropout_probability", t.dropout_probability, 0.0, 1.0);
+        });
+        c.section("uav_estimate", |c| {
+            let u = &self.uav_estimate;
+            c.between("rate_hz", u.rate_hz, 1.0, 1000.0);
+            c.between("delay_s", u.delay_s, 0.0, 1.0);
+            for v in u.position_noise_std_m {
+                c.between("position_noise_std_m", v, 0.0, 10.0);
+            }
+            for v in u.position_bias_std_m {
+                c.between("position_bias_std_m", v, 0.0, 10.0);
+            }
+            c.between("bias_time_constant_s", u.bias_time_constant_s, 0.1, 1e5);
+            c.between("velocity_noise_std_m_s", u.velocity_noise_std_m_s, 0.0, 10.0);
         });
     }
 }

@@ -12,6 +12,6 @@ pub mod usv;
 
 pub use cv::{CvFilter, Update};
 pub use geodesy::LocalDatum;
-pub use object::ObjectEstimator;
+pub use object::{ObjectEstimator, ObjectEstimatorConfig};
 pub use team::{Health, TeamEstimator, TeamEstimatorConfig, TeamNotReady};
 pub use usv::{NotReady, UsvEstimator, UsvEstimatorConfig, UsvSource};

@@ -4,6 +4,31 @@ use hal::{EnuPoint, EnuVector, ObjectFix, Timestamp};
 
 use crate::cv::{CvFilter, Update};
 
+/// How the object's filter weighs its fixes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectEstimatorConfig {
+    /// Acceleration noise with position-only fixes, m^2/s^3: low, the
+    /// object is heavy and towed smoothly (measured through ROS, usv-only,
+    /// line: 0.01 -> 0.008 m mean distance, 0.05 -> 0.22 m).
+    pub accel_noise_position_only_m2_s3: f64,
+    /// With a measured velocity: higher, so that the gate passes the
+    /// object's real jerks (in-process, team, circle: 0.01 -> 0.56 m,
+    /// 0.1-1.0 -> 0.28 m).
+    pub accel_noise_with_velocity_m2_s3: f64,
+    /// The fix std when a fix carries no covariance, m.
+    pub default_std_m: f64,
+}
+
+impl Default for ObjectEstimatorConfig {
+    fn default() -> Self {
+        ObjectEstimatorConfig {
+            accel_noise_position_only_m2_s3: 0.01,
+            accel_noise_with_velocity_m2_s3: 0.3,
+            default_std_m: 0.05,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct ObjectEstimator {
     filter: CvFilter,
@@ -16,6 +41,11 @@ pub struct ObjectEstimator {
 }
 
 impl ObjectEstimator {
+    pub fn from_config(c: &ObjectEstimatorConfig) -> Self {
+        ObjectEstimator::new(c.accel_noise_position_only_m2_s3, c.default_std_m)
+            .with_velocity_accel_noise(c.accel_noise_with_velocity_m2_s3)
+    }
+
     /// `default_std_m`: the fix std when a fix carries no covariance.
     pub fn new(accel_noise_m2_s3: f64, default_std_m: f64) -> Self {
         ObjectEstimator {

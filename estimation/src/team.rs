@@ -10,17 +10,14 @@
 use hal::{GnssFix, ImuSample, ObjectFix, Timestamp};
 use team_mpc::TeamState;
 
-use crate::object::ObjectEstimator;
+use crate::object::{ObjectEstimator, ObjectEstimatorConfig};
 use crate::usv::{NotReady, UsvEstimator, UsvEstimatorConfig, UsvSource};
 use crate::LocalDatum;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TeamEstimatorConfig {
     pub usv: UsvEstimatorConfig,
-    /// The object's acceleration noise, m^2/s^3.
-    pub object_accel_noise_m2_s3: f64,
-    /// Tracker std when a fix has no covariance, m.
-    pub object_default_std_m: f64,
+    pub object: ObjectEstimatorConfig,
     /// Past this age of the last tracker fix the object is unknown, s.
     pub object_timeout_s: f64,
     /// USV tether length, m, and where it is made fast on the boat (body x, m).
@@ -36,11 +33,10 @@ impl TeamEstimatorConfig {
                 default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m.max(0.01),
                 ..UsvEstimatorConfig::default()
             },
-            // Measured on the paper's circle with Doppler velocity from the
-            // tracker: 0.01 -> 0.56 m mean distance (the gate refuses the
-            // object's real jerks), 0.1-1.0 -> 0.276-0.278 m.
-            object_accel_noise_m2_s3: 0.3,
-            object_default_std_m: cfg.sensors.tracker.position_std_m.max(0.01),
+            object: ObjectEstimatorConfig {
+                default_std_m: cfg.sensors.tracker.position_std_m.max(0.01),
+                ..ObjectEstimatorConfig::default()
+            },
             object_timeout_s: 20.0,
             tether_length_m: cfg.tethers.usv.length_m,
             tether_attach_x_m: cfg.usv.tether_attach_x_m,
@@ -80,7 +76,7 @@ impl TeamEstimator {
     pub fn new(cfg: TeamEstimatorConfig, datum: Option<LocalDatum>) -> Self {
         TeamEstimator {
             usv: UsvEstimator::new(cfg.usv, datum),
-            object: ObjectEstimator::new(cfg.object_accel_noise_m2_s3, cfg.object_default_std_m),
+            object: ObjectEstimator::from_config(&cfg.object),
             cfg,
         }
     }

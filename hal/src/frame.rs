@@ -203,6 +203,12 @@ impl NedVector {
     }
 }
 
+/// NED components that may each be absent (MAVLink's type mask ignores
+/// fields axis by axis) as ENU components, by the same swap as `to_enu`.
+pub fn ned_axes_to_enu(ned: [Option<f64>; 3]) -> [Option<f64>; 3] {
+    [ned[1], ned[0], ned[2].map(|z| -z)]
+}
+
 /// ENU yaw (from east, counter-clockwise) to NED yaw (from north, clockwise),
 /// wrapped to (-pi, pi].
 pub fn yaw_enu_to_ned(yaw_enu_rad: f64) -> f64 {
@@ -212,6 +218,14 @@ pub fn yaw_enu_to_ned(yaw_enu_rad: f64) -> f64 {
 /// NED yaw to ENU yaw; the map is its own inverse.
 pub fn yaw_ned_to_enu(yaw_ned_rad: f64) -> f64 {
     wrap_angle(core::f64::consts::FRAC_PI_2 - yaw_ned_rad)
+}
+
+/// A body attitude in FLU about ENU (roll, pitch, yaw: yaw from east,
+/// counter-clockwise) as PX4's FRD about NED. Roll keeps its sign (both
+/// lower the right side), pitch flips (FLU's positive pitch lowers the
+/// nose), yaw as [`yaw_enu_to_ned`].
+pub fn attitude_flu_to_frd(roll_rad: f64, pitch_rad: f64, yaw_enu_rad: f64) -> (f64, f64, f64) {
+    (roll_rad, -pitch_rad, yaw_enu_to_ned(yaw_enu_rad))
 }
 
 /// Wraps an angle to (-pi, pi].
@@ -240,6 +254,20 @@ mod tests {
     }
 
     #[test]
+    fn masked_axes_swap_as_the_vectors_do() {
+        let v = NedVector::new(5.0, -4.0, 6.0).to_enu();
+        assert_eq!(
+            ned_axes_to_enu([Some(5.0), Some(-4.0), Some(6.0)]),
+            [Some(v.x), Some(v.y), Some(v.z)]
+        );
+        // North ignored: ENU y is absent; down ignored: up is absent.
+        assert_eq!(
+            ned_axes_to_enu([None, Some(2.0), None]),
+            [Some(2.0), None, None]
+        );
+    }
+
+    #[test]
     fn yaw_conventions() {
         // Facing east in ENU (0) is facing east in NED (pi/2).
         assert!((yaw_enu_to_ned(0.0) - FRAC_PI_2).abs() < 1e-12);
@@ -250,6 +278,14 @@ mod tests {
         for a in [-3.0, -1.0, 0.3, 2.9] {
             assert!((yaw_ned_to_enu(yaw_enu_to_ned(a)) - a).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn attitude_in_frd() {
+        // Nose down in FLU (positive pitch) is a negative pitch in FRD.
+        let (r, p, y) = attitude_flu_to_frd(0.1, 0.2, 0.0);
+        assert_eq!((r, p), (0.1, -0.2));
+        assert!((y - FRAC_PI_2).abs() < 1e-12);
     }
 
     #[test]

@@ -10,7 +10,7 @@ use config::Config;
 use mission::{Fault, FaultKind, Mission, Mode};
 use serde::Serialize;
 
-use crate::metrics::recovery_time_s;
+use record::recovery_time_s;
 use crate::run::{run_mission, RunError, RunOptions, RunResult};
 use crate::Sample;
 

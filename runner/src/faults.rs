@@ -7,7 +7,7 @@ use mission::{Fault, FaultKind, ImuFailure, Side, TeamLoop};
 use sim_backend::{ImuFault, SensorId, Thruster, World};
 
 #[derive(Debug)]
-pub(crate) struct Injector {
+pub struct FaultInjector {
     faults: Vec<(Fault, bool)>,
     /// The world has no UAV of ours (a real one in the loop): UAV faults skipped.
     external_uav: bool,
@@ -15,21 +15,23 @@ pub(crate) struct Injector {
 
 /// A fault that began or ended.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Change {
+pub struct FaultChange {
     pub name: &'static str,
     pub started: bool,
 }
 
-impl Injector {
+impl FaultInjector {
     pub fn new(faults: &[Fault], external_uav: bool) -> Self {
-        Injector {
+        FaultInjector {
             faults: faults.iter().map(|f| (*f, false)).collect(),
             external_uav,
         }
     }
 
-    /// Applies what is due at sim time `t_s`.
-    pub fn apply(&mut self, t_s: f64, w: &mut World, team: &mut TeamLoop) -> Vec<Change> {
+    /// Applies what is due at sim time `t_s`. `team`: the in-process loop,
+    /// whose plan link a `link_delay` slows (over ROS the link is real and
+    /// that fault is skipped).
+    pub fn apply(&mut self, t_s: f64, w: &mut World, mut team: Option<&mut TeamLoop>) -> Vec<FaultChange> {
         let mut out = Vec::new();
         for (f, on) in &mut self.faults {
             let now = f.active(t_s);
@@ -50,7 +52,7 @@ impl Injector {
                 continue;
             }
             *on = now;
-            out.push(Change {
+            out.push(FaultChange {
                 name: f.kind.name(),
                 started: now,
             });
@@ -69,11 +71,14 @@ impl Injector {
                     },
                     now,
                 ),
-                FaultKind::LinkDelay { delay_s } => team.set_plan_delay(if now {
-                    core::time::Duration::from_secs_f64(delay_s)
-                } else {
-                    core::time::Duration::ZERO
-                }),
+                FaultKind::LinkDelay { delay_s } => match team.as_deref_mut() {
+                    Some(team) => team.set_plan_delay(if now {
+                        core::time::Duration::from_secs_f64(delay_s)
+                    } else {
+                        core::time::Duration::ZERO
+                    }),
+                    None => tracing::warn!("link_delay needs the in-process plan link: skipped"),
+                },
                 FaultKind::TetherSlack { force_n } => w.set_uav_push(if now {
                     push_towards_object(w, force_n)
                 } else {

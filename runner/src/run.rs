@@ -14,11 +14,8 @@ use serde_json::json;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::{MpcStatus, TeamState, UsvState};
 
-use crate::faults::Injector;
-use crate::log::{RunLog, Topic};
-use crate::metrics::{
-    approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample, Summary,
-};
+use crate::faults::FaultInjector;
+use record::{recovery_time_s, RunLog, Sample, Summary, SummaryInfo, Topic};
 
 /// Called with the fraction of the mission done, about once a simulated second.
 pub type Progress = std::sync::Arc<dyn Fn(f64) + Send + Sync>;
@@ -84,7 +81,7 @@ pub enum RunError {
     #[error("team loop: {0}")]
     Loop(#[from] mission::LoopError),
     #[error("log: {0}")]
-    Log(#[from] crate::log::LogError),
+    Log(#[from] record::LogError),
     #[error("UAV: {0}")]
     Uav(String),
     #[error("no state from the estimators in {START_TIMEOUT_S} s: {0}")]
@@ -187,21 +184,55 @@ pub fn build_sim(
     };
     let sim = Sim::new(World::new(&cfg, presence, &init)?);
     if disturbances {
-        for d in &mission.disturbances {
-            let h = reference.at(d.at_s).heading_rad;
-            let dir = match d.direction {
-                Direction::Left => h + std::f64::consts::FRAC_PI_2,
-                Direction::Right => h - std::f64::consts::FRAC_PI_2,
-                Direction::Enu(a) => a,
-            };
-            sim.world().add_object_force_pulse(ForcePulse {
-                start: Timestamp::from_secs_f64(d.at_s),
-                end: Timestamp::from_secs_f64(d.at_s + d.duration_s),
-                force_n: EnuVector::new(d.force_n * dir.cos(), d.force_n * dir.sin(), 0.0),
-            });
-        }
+        schedule_disturbances(&mut sim.world(), mission, &reference, 0.0);
     }
     Ok((cfg, reference, sim))
+}
+
+/// A sample of the world's truth against the reference point `r` (the
+/// solver's figures left for the caller: NaN, 0).
+pub fn truth_sample(w: &World, t_s: f64, r: EnuPoint) -> Sample {
+    let o = w.object_position();
+    let p = w.usv_pose();
+    let ten = w.tensions();
+    let uav = w.presence().uav;
+    Sample {
+        t_s,
+        distance_m: o.horizontal_distance(r),
+        reference: [r.x, r.y],
+        object: o.to_array(),
+        usv: [p.x_m, p.y_m, p.yaw_rad],
+        uav: uav.then(|| w.uav_position().to_array()),
+        object_speed_m_s: w.object_velocity().horizontal_norm(),
+        usv_speed_m_s: w.usv_velocity().horizontal_norm(),
+        usv_surge_m_s: p.u_m_s,
+        uav_speed_m_s: uav.then(|| w.uav_velocity().norm()),
+        usv_tension_n: ten.usv.tension_n,
+        uav_tension_n: ten.uav.tension_n,
+        mpc_solve_us: f64::NAN,
+        mpc_iterations: 0,
+        fallback: false,
+        max_slack: 0.0,
+    }
+}
+
+/// The mission's pushes on the object, at their mission times after
+/// `offset_s` of world time (where the mission's clock started).
+pub fn schedule_disturbances(w: &mut World, mission: &Mission, reference: &Reference, offset_s: f64) {
+    for d in &mission.disturbances {
+        let h = reference.at(d.at_s).heading_rad;
+        let dir = match d.direction {
+            Direction::Left => h + std::f64::consts::FRAC_PI_2,
+            Direction::Right => h - std::f64::consts::FRAC_PI_2,
+            Direction::Enu(a) => a,
+        };
+        let at = offset_s + d.at_s;
+        w.add_object_force_pulse(ForcePulse {
+            start: Timestamp::from_secs_f64(at),
+            end: Timestamp::from_secs_f64(at + d.duration_s),
+            force_n: EnuVector::new(d.force_n * dir.cos(), d.force_n * dir.sin(), 0.0),
+        });
+    }
 }
 
 fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunResult, RunError> {
@@ -302,7 +333,7 @@ fn run_loop<U: Uav>(
     };
     let mut estimator = (!opts.ideal_state)
         .then(|| TeamEstimator::new(TeamEstimatorConfig::from_config(&cfg), Some(datum)));
-    let mut injector = Injector::new(
+    let mut injector = FaultInjector::new(
         if opts.disturbances {
             &mission.faults
         } else {
@@ -324,7 +355,7 @@ fn run_loop<U: Uav>(
         let now = clock.now();
         let t_ns = now.as_nanos();
         let mut tick_events: Vec<String> = Vec::new();
-        for c in injector.apply(now.as_secs_f64(), &mut sim.world(), &mut team) {
+        for c in injector.apply(now.as_secs_f64(), &mut sim.world(), Some(&mut team)) {
             let verb = if c.started { "started" } else { "ended" };
             tracing::warn!(fault = c.name, t = now.as_secs_f64(), "fault {verb}");
             tick_events.push(format!(
@@ -473,49 +504,19 @@ fn run_loop<U: Uav>(
         if sample_tick {
             let plan = team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p);
             let w = sim.world();
-            let o = w.object_position();
-            let r = report.reference.position;
-            let p = w.usv_pose();
-            let ten = w.tensions();
-            let (solve_us, iterations, fallback, slack) =
-                plan.map_or((f64::NAN, 0, false, 0.0), |plan| {
-                    (
-                        plan.solve_time_us,
-                        plan.iterations,
-                        matches!(plan.status, MpcStatus::Fallback(_)),
-                        plan.max_slack,
-                    )
-                });
-            let uav_p = if external_uav {
-                ext_uav
-                    .map(|(p, _)| p.to_array())
-                    .filter(|_| team.mode() == Mode::Team)
-            } else {
-                w.presence().uav.then(|| w.uav_position().to_array())
-            };
-            let uav_speed = if external_uav {
-                ext_uav.map(|(_, v)| v.norm())
-            } else {
-                uav_p.map(|_| w.uav_velocity().norm())
-            };
-            let sample = Sample {
-                t_s: report.mission_time_s,
-                distance_m: o.horizontal_distance(r),
-                reference: [r.x, r.y],
-                object: o.to_array(),
-                usv: [p.x_m, p.y_m, p.yaw_rad],
-                uav: uav_p,
-                object_speed_m_s: w.object_velocity().horizontal_norm(),
-                usv_speed_m_s: w.usv_velocity().horizontal_norm(),
-                usv_surge_m_s: p.u_m_s,
-                uav_speed_m_s: uav_speed,
-                usv_tension_n: ten.usv.tension_n,
-                uav_tension_n: ten.uav.tension_n,
-                mpc_solve_us: solve_us,
-                mpc_iterations: iterations,
-                fallback,
-                max_slack: slack,
-            };
+            let mut sample = truth_sample(&w, report.mission_time_s, report.reference.position);
+            if let Some(plan) = plan {
+                sample.mpc_solve_us = plan.solve_time_us;
+                sample.mpc_iterations = plan.iterations;
+                sample.fallback = matches!(plan.status, MpcStatus::Fallback(_));
+                sample.max_slack = plan.max_slack;
+            }
+            if external_uav {
+                let team_mode = team.mode() == Mode::Team;
+                sample.uav = ext_uav.filter(|_| team_mode).map(|(p, _)| p.to_array());
+                sample.uav_speed_m_s = ext_uav.map(|(_, v)| v.norm());
+            }
+            let (o, p, ten) = (w.object_position(), w.usv_pose(), w.tensions());
             if let (Some(_), Ok((est, h))) = (estimator.as_ref(), &estimate) {
                 let eo = est.object_position.horizontal_distance(o);
                 let eu = est
@@ -547,11 +548,11 @@ fn run_loop<U: Uav>(
                 l.pose(
                     Topic::ObjectReference,
                     t_ns,
-                    r.to_array(),
+                    report.reference.position.to_array(),
                     report.reference.heading_rad,
                 )?;
                 l.pose(Topic::UsvPose, t_ns, [p.x_m, p.y_m, 0.0], p.yaw_rad)?;
-                if let Some(u) = uav_p {
+                if let Some(u) = sample.uav {
                     l.pose(Topic::UavPose, t_ns, u, 0.0)?;
                 }
                 l.float(Topic::Distance, t_ns, sample.distance_m)?;
@@ -603,63 +604,30 @@ fn run_loop<U: Uav>(
     if let Some(l) = log {
         l.finish()?;
     }
-    let wall_s = wall.elapsed().as_secs_f64();
-    let duration_s = samples.last().map_or(0.0, |s| s.t_s);
-    let n = samples.len().max(1) as f64;
-    let mean = samples.iter().map(|s| s.distance_m).sum::<f64>() / n;
-    let max = samples.iter().map(|s| s.distance_m).fold(0.0, f64::max);
-    let slack = slack_fraction(&samples, f64::NEG_INFINITY);
-    let approach = approach_time_s(&samples);
-    let uav_min = samples
-        .iter()
-        .filter_map(|s| s.uav.map(|u| u[2]))
-        .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |m| m.min(z))));
-    let mut solve: Vec<f64> = samples
-        .iter()
-        .map(|s| s.mpc_solve_us)
-        .filter(|v| v.is_finite())
-        .collect();
-    let solves = samples.iter().filter(|s| s.mpc_solve_us.is_finite());
-    let iterations_mean = solves
-        .clone()
-        .map(|s| f64::from(s.mpc_iterations))
-        .sum::<f64>()
-        / solves.count().max(1) as f64;
     let rms = |sum: f64| (est_err.2 > 0).then(|| (sum / est_err.2 as f64).sqrt());
-    let summary = Summary {
+    let info = SummaryInfo {
         mission: mission.name.clone(),
         mode: opts.mode.name().into(),
         seed: opts.seed,
-        duration_s,
-        mean_distance_m: mean,
-        max_distance_m: max,
-        approach_time_s: approach,
-        recovery_time_s: None,
-        slack_fraction: slack,
-        slack_fraction_after_approach: approach.map(|t| slack_fraction(&samples, t)),
-        usv_astern_fraction: astern_fraction(&samples),
-        uav_min_altitude_m: uav_min,
-        mpc_median_us: percentile(&mut solve, 500),
-        mpc_p99_us: percentile(&mut solve, 990),
-        mpc_iterations_mean: iterations_mean,
-        fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
-        degraded_to_usv_only: degraded,
-        stops,
-        faults_injected: events
-            .iter()
-            .filter(|(_, e)| e.starts_with("FaultStarted"))
-            .count() as u64,
         state: if opts.ideal_state {
             "ideal"
         } else {
             "estimated"
         }
         .into(),
+        degraded_to_usv_only: degraded,
+        stops,
+        faults_injected: events
+            .iter()
+            .filter(|(_, e)| e.starts_with("FaultStarted"))
+            .count() as u64,
         object_estimate_rms_m: rms(est_err.0),
         usv_estimate_rms_m: rms(est_err.1),
         nan_detected: nan,
-        real_time_factor: duration_s / wall_s.max(1e-9),
+        wall_s: wall.elapsed().as_secs_f64(),
+        uav_link: None,
     };
+    let summary = Summary::from_samples(&samples, info);
     Ok(RunResult {
         summary,
         samples,

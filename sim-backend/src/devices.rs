@@ -183,24 +183,24 @@ impl Uav for SimUav {
     fn state(&mut self) -> Result<UavState, SimError> {
         self.up()?;
         with(&self.world, |w| {
-            let p = w.uav_position();
+            let e = w.uav_estimate();
             UavState {
-                stamp: w.time(),
-                position: p,
-                velocity: w.uav_velocity(),
-                yaw_rad: 0.0,
+                stamp: e.stamp,
+                position: e.position,
+                velocity: e.velocity,
+                yaw_rad: w.uav_attitude_rad().2,
                 armed: w.uav_armed(),
                 mode: w.uav_mode(),
                 link: UavLink::Up,
-                landed: false,
-                battery_fraction: None,
+                landed: w.uav_landed(),
+                battery_fraction: Some(w.uav_battery_fraction()),
             }
         })
     }
 
     fn arm(&mut self) -> Result<(), SimError> {
         self.up()?;
-        with(&self.world, |w| w.uav_arm())
+        with(&self.world, |w| w.uav_arm())?
     }
 
     fn request_offboard(&mut self) -> Result<(), SimError> {

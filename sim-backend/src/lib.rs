@@ -14,6 +14,7 @@ mod object;
 mod sensors;
 mod tether;
 mod uav;
+mod uav_estimate;
 mod usv;
 mod world;
 
@@ -21,8 +22,10 @@ pub use devices::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker, SimU
 pub use object::{cap_volume, ObjectModel};
 pub use sensors::{ImuFault, SensorId};
 pub use tether::{tether_force, TetherForce};
+pub use uav::Target;
+pub use uav_estimate::UavEstimate;
 pub use usv::{UsvLoads, UsvModel, UsvPose};
-pub use world::{ForcePulse, InitialState, Presence, Tensions, Thruster, World};
+pub use world::{ForcePulse, InitialState, Presence, Tensions, Thruster, World, UAV_BATTERY_LOW};
 
 use hal::ErrorKind;
 

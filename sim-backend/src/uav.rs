@@ -5,20 +5,26 @@
 use config::UavConfig;
 use hal::{EnuPoint, EnuVector, UavMode, UavSetpoint};
 
-/// What the cascade is asked to track.
+/// What the cascade is asked to track, axis by axis (world ENU). An axis
+/// without a position is flown on its velocity, one without either on its
+/// acceleration alone, as PX4 does with SET_POSITION_TARGET_LOCAL_NED's
+/// type mask.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Target {
-    pub position: [f64; 3],
-    pub velocity: [f64; 3],
-    pub acceleration: [f64; 3],
+    pub position: [Option<f64>; 3],
+    pub velocity: [Option<f64>; 3],
+    pub acceleration: [Option<f64>; 3],
+    /// Heading to turn to, rad ENU; `None` keeps the current one.
+    pub yaw_rad: Option<f64>,
 }
 
 impl Target {
     pub fn hold_at(p: [f64; 3]) -> Self {
         Target {
-            position: p,
-            velocity: [0.0; 3],
-            acceleration: [0.0; 3],
+            position: p.map(Some),
+            velocity: [Some(0.0); 3],
+            acceleration: [Some(0.0); 3],
+            yaw_rad: None,
         }
     }
 
@@ -26,14 +32,30 @@ impl Target {
         let v = sp.velocity.unwrap_or_else(EnuVector::zero);
         let a = sp.acceleration.unwrap_or_else(EnuVector::zero);
         Target {
-            position: sp.position.to_array(),
-            velocity: v.to_array(),
-            acceleration: a.to_array(),
+            position: sp.position.to_array().map(Some),
+            velocity: v.to_array().map(Some),
+            acceleration: a.to_array().map(Some),
+            yaw_rad: sp.yaw_rad,
         }
     }
 
-    pub fn position(&self) -> EnuPoint {
-        EnuPoint::from_array(self.position)
+    /// Every given value finite (a non-finite one is refused, as PX4 does).
+    pub fn is_finite(&self) -> bool {
+        let ok = |a: &[Option<f64>; 3]| a.iter().flatten().all(|v| v.is_finite());
+        ok(&self.position)
+            && ok(&self.velocity)
+            && ok(&self.acceleration)
+            && self.yaw_rad.is_none_or(f64::is_finite)
+    }
+
+    /// The position target, with `fallback` on the axes that have none.
+    pub fn position_or(&self, fallback: [f64; 3]) -> EnuPoint {
+        let p = &self.position;
+        EnuPoint::new(
+            p[0].unwrap_or(fallback[0]),
+            p[1].unwrap_or(fallback[1]),
+            p[2].unwrap_or(fallback[2]),
+        )
     }
 }
 
@@ -46,6 +68,8 @@ pub struct Px4Like {
     integral: [f64; 3],
     /// Thrust demand, N, world ENU, held between controller updates.
     pub demand_n: [f64; 3],
+    /// Heading, rad ENU (turned at once: the team does not model yaw).
+    pub yaw_rad: f64,
 }
 
 impl Px4Like {
@@ -56,6 +80,7 @@ impl Px4Like {
             target: Target::hold_at(hold_at),
             integral: [0.0; 3],
             demand_n: [0.0, 0.0, hover_n],
+            yaw_rad: 0.0,
         }
     }
 
@@ -67,12 +92,22 @@ impl Px4Like {
         }
         let k = &cfg.controller;
         let t = self.target;
-        // Position loop -> velocity demand, limited as PX4 does.
-        let mut vs = [
-            t.velocity[0] + k.position_gain_xy * (t.position[0] - p[0]),
-            t.velocity[1] + k.position_gain_xy * (t.position[1] - p[1]),
-            t.velocity[2] + k.position_gain_z * (t.position[2] - p[2]),
-        ];
+        if let Some(y) = t.yaw_rad {
+            self.yaw_rad = y;
+        }
+        // Position loop -> velocity demand, limited as PX4 does. An axis
+        // with neither position nor velocity keeps its own velocity (no
+        // velocity feedback: acceleration control).
+        let kp = [k.position_gain_xy, k.position_gain_xy, k.position_gain_z];
+        let mut vs = [0.0; 3];
+        for i in 0..3 {
+            let vff = t.velocity[i].unwrap_or(0.0);
+            vs[i] = match (t.position[i], t.velocity[i]) {
+                (Some(ps), _) => vff + kp[i] * (ps - p[i]),
+                (None, Some(vv)) => vv,
+                (None, None) => v[i],
+            };
+        }
         let vh = vs[0].hypot(vs[1]);
         if vh > k.max_speed_xy_m_s {
             let s = k.max_speed_xy_m_s / vh;
@@ -91,7 +126,7 @@ impl Px4Like {
         let m = cfg.mass_kg;
         let mut f = [0.0; 3];
         for i in 0..3 {
-            let a = t.acceleration[i] + gains[i] * err[i] + self.integral[i];
+            let a = t.acceleration[i].unwrap_or(0.0) + gains[i] * err[i] + self.integral[i];
             f[i] = m * a;
         }
         f[2] += m * g;

@@ -10,6 +10,7 @@ use crate::object::ObjectModel;
 use crate::sensors::{Sensors, Truth};
 use crate::tether::{tether_energy_j, tether_force, TetherForce};
 use crate::uav::{uav_acceleration, Px4Like, Target};
+use crate::uav_estimate::{UavEstimate, UavEstimator};
 use crate::usv::{UsvLoads, UsvModel, UsvPose};
 use crate::SimError;
 
@@ -159,6 +160,9 @@ pub struct World {
     tensions: Tensions,
     pub(crate) sensors: Sensors,
     faults: Faults,
+    uav_estimator: UavEstimator,
+    /// Energy drawn from the UAV's battery so far, J.
+    uav_energy_j: f64,
 }
 
 /// Which of the boat's two thrusters.
@@ -179,6 +183,14 @@ struct Faults {
     /// Extra wind on top of the environment's, m/s ENU.
     gust_m_s: [f64; 2],
 }
+
+/// PX4 counts the offboard signal alive while setpoints arrive at more
+/// than 2 Hz.
+const OFFBOARD_PROOF_OF_LIFE_NS: u64 = 500_000_000;
+/// PX4's COM_OF_LOSS_T default: setpoints silent this long, the vehicle holds.
+const OFFBOARD_LOSS_NS: u64 = 1_000_000_000;
+/// PX4's BAT_LOW_THR default: no arming under it.
+pub const UAV_BATTERY_LOW: f64 = 0.15;
 
 /// RNG stream numbers: one per random process, so adding one leaves the others unchanged.
 pub(crate) fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -234,6 +246,13 @@ impl World {
             tensions: Tensions::default(),
             sensors: Sensors::new(cfg),
             faults: Faults::default(),
+            uav_estimator: UavEstimator::new(
+                &cfg.sensors.uav_estimate,
+                rng_for(cfg.sim.seed, 5),
+                up,
+                [0.0; 3],
+            ),
+            uav_energy_j: 0.0,
         };
         world.tensions = world.tether_forces(&world.x);
         Ok(world)
@@ -290,6 +309,50 @@ impl World {
     pub fn uav_thrust_n(&self) -> EnuVector {
         EnuVector::from_array(v3(&self.x, UAV_F))
     }
+    /// What the UAV's autopilot says of its position and velocity (see
+    /// `config::UavEstimateConfig`): the one estimate every simulated
+    /// interface to the UAV reports.
+    pub fn uav_estimate(&self) -> UavEstimate {
+        if self.uav_estimator.exact() {
+            return UavEstimate {
+                stamp: self.time(),
+                position: self.uav_position(),
+                velocity: self.uav_velocity(),
+            };
+        }
+        self.uav_estimator.latest()
+    }
+
+    /// Estimates made so far; a new one each `1 / rate_hz`.
+    pub fn uav_estimates_made(&self) -> u64 {
+        self.uav_estimator.count
+    }
+
+    /// The UAV's battery charge, 0..1: hover power scaled by
+    /// (thrust / weight)^1.5 (momentum theory), drawn since the start.
+    pub fn uav_battery_fraction(&self) -> f64 {
+        let u = &self.cfg.uav;
+        let used = self.uav_energy_j / (u.battery_capacity_wh * 3600.0);
+        (u.battery_start_fraction - used).max(0.0)
+    }
+
+    /// Roll, pitch (about the heading-aligned forward and left axes, FLU)
+    /// and yaw of the UAV, rad, from its thrust vector and heading.
+    pub fn uav_attitude_rad(&self) -> (f64, f64, f64) {
+        let f = v3(&self.x, UAV_F);
+        let yaw = self.fc.yaw_rad;
+        let (s, c) = yaw.sin_cos();
+        let forward = c * f[0] + s * f[1];
+        let left = -s * f[0] + c * f[1];
+        let up = f[2].max(1e-6);
+        // Tilting forward (nose down) is a positive pitch about FLU's left axis.
+        (
+            (-left).atan2(forward.hypot(up)),
+            forward.atan2(up),
+            yaw,
+        )
+    }
+
     pub fn tensions(&self) -> Tensions {
         self.tensions
     }
@@ -406,27 +469,43 @@ impl World {
 
     /// A setpoint for the UAV's flight controller (used in OFFBOARD only, as PX4).
     pub fn uav_setpoint(&mut self, sp: &UavSetpoint) {
+        self.uav_target(Target::from_setpoint(sp));
+    }
+
+    /// A setpoint axis by axis (MAVLink's type mask); it also keeps the
+    /// offboard stream alive. A non-finite one is ignored by the caller.
+    pub fn uav_target(&mut self, target: Target) {
         let now = self.t_ns;
         let fresh = self
             .last_setpoint_ns
-            .is_some_and(|t| now.saturating_sub(t) < 500_000_000);
+            .is_some_and(|t| now.saturating_sub(t) < OFFBOARD_PROOF_OF_LIFE_NS);
         if !fresh {
             self.setpoint_stream_since_ns = Some(now);
         }
         self.last_setpoint_ns = Some(now);
-        self.last_target = Some(Target::from_setpoint(sp));
+        self.last_target = Some(target);
         if self.fc.mode == UavMode::Offboard {
-            self.fc.target = Target::from_setpoint(sp);
+            self.fc.target = target;
         }
     }
 
+    /// How long setpoints have streamed without a gap of 0.5 s, s.
+    pub fn uav_setpoint_stream_s(&self) -> Option<f64> {
+        let now = self.t_ns;
+        let fresh = self
+            .last_setpoint_ns
+            .is_some_and(|t| now.saturating_sub(t) < OFFBOARD_PROOF_OF_LIFE_NS);
+        let since = self.setpoint_stream_since_ns.filter(|_| fresh)?;
+        Some(now.saturating_sub(since) as f64 * 1e-9)
+    }
+
     /// Asks for OFFBOARD. Like PX4, refused unless setpoints have streamed
-    /// for more than 1 s and are still arriving.
+    /// at more than 2 Hz for more than 1 s and are still arriving.
     pub fn uav_request_offboard(&mut self) -> Result<(), SimError> {
         let now = self.t_ns;
         let streaming = self
             .last_setpoint_ns
-            .is_some_and(|t| now.saturating_sub(t) < 500_000_000)
+            .is_some_and(|t| now.saturating_sub(t) < OFFBOARD_PROOF_OF_LIFE_NS)
             && self
                 .setpoint_stream_since_ns
                 .is_some_and(|t| now.saturating_sub(t) > 1_000_000_000);
@@ -440,27 +519,63 @@ impl World {
                 Ok(())
             }
             _ => Err(SimError::Rejected(
-                "offboard needs a setpoint stream for more than 1 s",
+                "offboard needs a setpoint stream at more than 2 Hz for more than 1 s",
             )),
         }
     }
 
     /// Holds the current position.
     pub fn uav_hold(&mut self) {
-        self.fc.mode = UavMode::Hold;
+        self.uav_hold_as(UavMode::Hold);
+    }
+
+    /// A mode the team did not ask for (a pilot's position mode, return
+    /// to launch): the simulated vehicle holds where it is.
+    pub fn uav_hold_as(&mut self, mode: UavMode) {
+        self.fc.mode = mode;
         self.fc.target = Target::hold_at(v3(&self.x, UAV_P));
     }
 
     /// Descends to just above the water and stays there (it lands on the
     /// boat or in a net in reality; the sim has neither).
     pub fn uav_land(&mut self) {
-        self.fc.mode = UavMode::Landing;
-        let p = v3(&self.x, UAV_P);
-        self.fc.target = Target::hold_at([p[0], p[1], p[2]]);
+        self.uav_hold_as(UavMode::Landing);
     }
 
-    pub fn uav_arm(&mut self) {
+    /// Why the UAV may not arm now, if it may not (PX4's pre-arm checks
+    /// that the simulator has: a position estimate and a battery above
+    /// its low threshold).
+    pub fn uav_arming_refusal(&self) -> Option<&'static str> {
+        if !self.presence.uav {
+            return Some("no UAV");
+        }
+        if self.uav_battery_fraction() < UAV_BATTERY_LOW {
+            return Some("battery low");
+        }
+        None
+    }
+
+    pub fn uav_arm(&mut self) -> Result<(), SimError> {
+        if let Some(why) = self.uav_arming_refusal() {
+            return Err(SimError::Rejected(why));
+        }
         self.fc.armed = true;
+        Ok(())
+    }
+
+    /// Disarms; refused in the air unless `force` (the motors stop).
+    pub fn uav_disarm(&mut self, force: bool) -> Result<(), SimError> {
+        if !force && !self.uav_landed() {
+            return Err(SimError::Rejected("disarming refused in the air"));
+        }
+        self.fc.armed = false;
+        Ok(())
+    }
+
+    /// On the water or ground: within 0.3 m of the surface and not climbing.
+    pub fn uav_landed(&self) -> bool {
+        let p = self.uav_position();
+        p.z < 0.3 && self.uav_velocity().z <= 0.05
     }
 
     pub fn uav_mode(&self) -> UavMode {
@@ -469,9 +584,10 @@ impl World {
     pub fn uav_armed(&self) -> bool {
         self.fc.armed
     }
-    /// The flight controller's current position target.
-    pub fn uav_target(&self) -> EnuPoint {
-        self.fc.target.position()
+    /// The flight controller's current position target (its own
+    /// position on the axes it flies by velocity).
+    pub fn uav_position_target(&self) -> EnuPoint {
+        self.fc.target.position_or(v3(&self.x, UAV_P))
     }
 
     // --- Stepping ---
@@ -512,7 +628,23 @@ impl World {
         }
         self.t_ns += self.step_ns;
         self.tensions = self.tether_forces(&self.x);
+        if self.presence.uav {
+            self.uav_bookkeeping(h);
+        }
         self.sample_sensors();
+    }
+
+    /// The UAV's estimate and battery after a step of `h` s.
+    fn uav_bookkeeping(&mut self, h: f64) {
+        let (p, v) = (v3(&self.x, UAV_P), v3(&self.x, UAV_V));
+        self.uav_estimator.step(self.t_ns, p, v);
+        let f = v3(&self.x, UAV_F);
+        let u = &self.cfg.uav;
+        let weight = u.mass_kg * self.cfg.physics.gravity_m_s2;
+        let thrust = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        if self.fc.armed {
+            self.uav_energy_j += u.hover_power_w * (thrust / weight).powf(1.5) * h;
+        }
     }
 
     /// Steps until the clock is at the step nearest to `t`. Time moves in
@@ -561,7 +693,7 @@ impl World {
             if self.fc.mode == UavMode::Offboard
                 && self
                     .last_setpoint_ns
-                    .is_none_or(|t| self.t_ns.saturating_sub(t) > 1_000_000_000)
+                    .is_none_or(|t| self.t_ns.saturating_sub(t) > OFFBOARD_LOSS_NS)
             {
                 tracing::warn!(
                     t = self.time().as_secs_f64(),
@@ -572,8 +704,8 @@ impl World {
             let dt = self.fc_period_ns as f64 * 1e-9;
             if self.fc.mode == UavMode::Landing {
                 let k = &self.cfg.uav.controller;
-                let z = &mut self.fc.target.position[2];
-                *z = (*z - 0.5 * k.max_descent_m_s * dt).max(0.5);
+                let z = self.fc.target.position[2].unwrap_or(self.x[UAV_P + 2]);
+                self.fc.target.position[2] = Some((z - 0.5 * k.max_descent_m_s * dt).max(0.5));
             }
             let p = v3(&self.x, UAV_P);
             let v = v3(&self.x, UAV_V);

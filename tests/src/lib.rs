@@ -2,6 +2,8 @@
 // Test support: failing loudly is the point.
 #![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
 
+pub mod ros;
+
 use config::Config;
 use hal::EnuPoint;
 use sim_backend::{InitialState, Presence, UsvPose, World};

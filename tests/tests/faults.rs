@@ -4,7 +4,8 @@
 
 use config::Config;
 use mission::{Fault, FaultKind, Mission, Mode};
-use runner::{fault_suite, run_fault, run_mission, RunOptions, Topic};
+use record::Topic;
+use runner::{fault_suite, run_fault, run_mission, RunOptions};
 
 fn circle(ideal: bool) -> runner::RunResult {
     let mut o = RunOptions::new(Mode::Team, 0);

@@ -4,7 +4,8 @@
 
 use config::Config;
 use mission::{Mission, Mode};
-use runner::{run_mission, RunOptions, Topic};
+use record::Topic;
+use runner::{run_mission, RunOptions};
 
 fn run(mission: &Mission, mode: Mode) -> runner::RunResult {
     let mut o = RunOptions::new(mode, 1);

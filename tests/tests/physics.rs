@@ -254,7 +254,7 @@ fn default_step_converges_through_a_1kn_hit() {
         let mut peak_tension: f64 = 0.0;
         let mut track = Vec::new();
         for k in 0..300 {
-            let hold = sim.world().uav_target();
+            let hold = sim.world().uav_position_target();
             uav.send_setpoint(&UavSetpoint::hold_at(hold))
                 .expect("setpoint");
             if k == 30 {

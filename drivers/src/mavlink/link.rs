@@ -10,56 +10,20 @@ use std::net::SocketAddr;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum LinkUrl {
-    UdpOut(String),
-    UdpIn(String),
-    TcpOut(String),
-    Serial { path: String, baud: u32 },
-}
+pub use config::LinkUrl;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
-    #[error("link URL '{0}': expected udpout:HOST:PORT, udpin:HOST:PORT, tcpout:HOST:PORT or serial:PATH:BAUD")]
-    BadUrl(String),
+    #[error("{0}")]
+    BadUrl(#[from] config::BadLinkUrl),
+    #[error("'{0}': no such host")]
+    NoHost(String),
     #[error("link I/O: {0}")]
     Io(#[from] std::io::Error),
     #[error("serial: {0}")]
     Serial(#[from] tokio_serial::Error),
     #[error("no peer yet (udpin waits for the flight controller's first heartbeat)")]
     NoPeer,
-}
-
-impl std::str::FromStr for LinkUrl {
-    type Err = LinkError;
-    fn from_str(s: &str) -> Result<Self, LinkError> {
-        let bad = || LinkError::BadUrl(s.to_owned());
-        let (scheme, rest) = s.split_once(':').ok_or_else(bad)?;
-        let host_port = |r: &str| -> Result<String, LinkError> {
-            let (h, p) = r.rsplit_once(':').ok_or_else(bad)?;
-            if h.is_empty() || p.parse::<u16>().is_err() {
-                return Err(bad());
-            }
-            Ok(r.to_owned())
-        };
-        match scheme {
-            "udpout" | "udp" => Ok(LinkUrl::UdpOut(host_port(rest)?)),
-            "udpin" => Ok(LinkUrl::UdpIn(host_port(rest)?)),
-            "tcpout" | "tcp" => Ok(LinkUrl::TcpOut(host_port(rest)?)),
-            "serial" => {
-                let (path, baud) = rest.rsplit_once(':').ok_or_else(bad)?;
-                let baud = baud.parse::<u32>().map_err(|_| bad())?;
-                if path.is_empty() || baud == 0 {
-                    return Err(bad());
-                }
-                Ok(LinkUrl::Serial {
-                    path: path.to_owned(),
-                    baud,
-                })
-            }
-            _ => Err(bad()),
-        }
-    }
 }
 
 /// An open transport. Datagram transports report the sender of each read.
@@ -77,19 +41,29 @@ pub enum Transport {
 
 impl Transport {
     pub async fn open(url: &LinkUrl) -> Result<Transport, LinkError> {
+        Transport::open_from(url, None).await
+    }
+
+    /// As [`Transport::open`], with `udpout` sending from the local address
+    /// `bind` (PX4 SITL's vehicle sends from 14580 to 14540).
+    pub async fn open_from(url: &LinkUrl, bind: Option<&str>) -> Result<Transport, LinkError> {
         Ok(match url {
             LinkUrl::UdpOut(addr) => {
                 let peer = tokio::net::lookup_host(addr)
                     .await?
                     .next()
-                    .ok_or_else(|| LinkError::BadUrl(addr.clone()))?;
-                let local: SocketAddr = if peer.is_ipv4() {
+                    .ok_or_else(|| LinkError::NoHost(addr.clone()))?;
+                let any: SocketAddr = if peer.is_ipv4() {
                     ([0, 0, 0, 0], 0).into()
                 } else {
                     (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
                 };
+                let socket = match bind {
+                    Some(b) => tokio::net::UdpSocket::bind(b).await?,
+                    None => tokio::net::UdpSocket::bind(any).await?,
+                };
                 Transport::Udp {
-                    socket: tokio::net::UdpSocket::bind(local).await?,
+                    socket,
                     peer: Some(peer),
                     lockable: false,
                 }
@@ -151,40 +125,5 @@ impl Transport {
             Transport::Serial(s) => s.write_all(bytes).await?,
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn urls_parse_or_say_what_is_allowed() {
-        assert_eq!(
-            "udpout:127.0.0.1:14540".parse::<LinkUrl>().unwrap(),
-            LinkUrl::UdpOut("127.0.0.1:14540".into())
-        );
-        assert_eq!(
-            "udpin:0.0.0.0:14540".parse::<LinkUrl>().unwrap(),
-            LinkUrl::UdpIn("0.0.0.0:14540".into())
-        );
-        assert_eq!(
-            "serial:/dev/ttyUSB0:57600".parse::<LinkUrl>().unwrap(),
-            LinkUrl::Serial {
-                path: "/dev/ttyUSB0".into(),
-                baud: 57600
-            }
-        );
-        for bad in [
-            "",
-            "udpout:",
-            "udpout:host",
-            "udpout:host:99999",
-            "serial:/dev/x",
-            "ftp:a:1",
-        ] {
-            let e = bad.parse::<LinkUrl>().unwrap_err().to_string();
-            assert!(e.contains("expected udpout:HOST:PORT"), "{bad}: {e}");
-        }
     }
 }

@@ -6,4 +6,6 @@ pub mod vehicle;
 pub mod wire;
 
 pub use link::LinkUrl;
-pub use vehicle::{load_key, LinkStats, MavlinkConfig, MavlinkError, MavlinkUav, ReleaseAction};
+pub use vehicle::{
+    load_key, LinkStats, MavlinkConfig, MavlinkError, MavlinkUav, ReleaseAction, VehicleOrigin,
+};

@@ -21,15 +21,11 @@ use super::framing::{encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
 use super::wire::{self, px4, LocalOrigin};
 
-/// What to do when the vehicle is released (battery low, link back after a loss).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ReleaseAction {
-    /// Stop commanding; PX4's own failsafe takes over.
-    Nothing,
-    Hold,
-    Land,
-    ReturnToLaunch,
-}
+/// MAVLink message ids asked for with MAV_CMD_REQUEST_MESSAGE.
+const MSG_GPS_GLOBAL_ORIGIN: f32 = 49.0;
+const MSG_HOME_POSITION: f32 = 242.0;
+
+pub use config::ReleaseAction;
 
 #[derive(Debug, Clone)]
 pub struct MavlinkConfig {
@@ -54,22 +50,39 @@ pub struct MavlinkConfig {
 }
 
 impl MavlinkConfig {
+    /// The defaults of `[uav_link]` with another URL.
     pub fn new(url: LinkUrl) -> Self {
+        let mut c = Self::from_settings(&config::UavLinkConfig::default());
+        c.url = url;
+        c
+    }
+
+    /// From the `[uav_link]` section (the key file is read by
+    /// [`load_key`]; the origin is set once known).
+    pub fn from_settings(s: &config::UavLinkConfig) -> Self {
         MavlinkConfig {
-            url,
-            system_id: 1,
-            component_id: 191, // MAV_COMP_ID_ONBOARD_COMPUTER
-            require_px4: true,
-            heartbeat_timeout_s: 1.0,
-            arm: false,
-            battery_min_fraction: 0.2,
-            on_release: ReleaseAction::Nothing,
+            url: s.url.clone(),
+            system_id: s.system_id,
+            component_id: s.component_id,
+            require_px4: s.require_px4,
+            heartbeat_timeout_s: s.heartbeat_timeout_s,
+            arm: s.arm,
+            battery_min_fraction: s.battery_min_fraction,
+            on_release: s.on_release,
             origin: LocalOrigin::default(),
             signing: None,
-            command_timeout_s: 0.5,
-            command_retries: 3,
+            command_timeout_s: s.command_timeout_s,
+            command_retries: s.command_retries,
         }
     }
+}
+
+/// Where the vehicle said its local origin is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleOrigin {
+    /// "GPS_GLOBAL_ORIGIN" or "HOME_POSITION".
+    pub source: &'static str,
+    pub position: hal::GeodeticPosition,
 }
 
 /// Reads a 32-byte signing key from a file (raw 32 bytes or 64 hex digits).
@@ -102,6 +115,8 @@ pub enum MavlinkError {
     NotReady,
     #[error("flight controller silent for {0:.2} s")]
     LinkLost(f64),
+    #[error("no LOCAL_POSITION_NED for {0:.2} s")]
+    PositionLost(f64),
     #[error("vehicle released: {0}")]
     Released(String),
     #[error("setpoint not finite")]
@@ -118,7 +133,10 @@ impl hal::Error for MavlinkError {
     fn kind(&self) -> hal::ErrorKind {
         match self {
             MavlinkError::NotReady => hal::ErrorKind::NotReady,
-            MavlinkError::LinkLost(_) | MavlinkError::Closed | MavlinkError::Link(_) => {
+            MavlinkError::LinkLost(_)
+            | MavlinkError::PositionLost(_)
+            | MavlinkError::Closed
+            | MavlinkError::Link(_) => {
                 hal::ErrorKind::LinkLost
             }
             MavlinkError::Released(_) => hal::ErrorKind::Released,
@@ -145,17 +163,33 @@ struct Vehicle {
     left_offboard_on_request: bool,
     released: Option<String>,
     last_ack: Option<(MavCmd, MavResult)>,
+    /// When the latest LOCAL_POSITION_NED came.
+    position_at: Option<Instant>,
+    /// The EKF origin, from GPS_GLOBAL_ORIGIN (else HOME_POSITION).
+    origin: Option<VehicleOrigin>,
+    /// Since when the vehicle has reported OFFBOARD, and the time in
+    /// OFFBOARD before that, s.
+    offboard_since: Option<Instant>,
+    offboard_s: f64,
 }
 
 /// Counters, for logs and tests.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LinkStats {
     pub rx: RxCounts,
     /// Datagrams from a sender that is not our flight controller.
     pub stray_datagrams: u64,
     pub setpoints_sent: u64,
     pub send_errors: u64,
+    /// Commands with no COMMAND_ACK after every retry.
     pub commands_failed: u64,
+    pub commands_acknowledged: u64,
+    pub commands_refused: u64,
+    pub heartbeats: u64,
+    /// Messages from another system than our flight controller's.
+    pub foreign_messages: u64,
+    /// Time the vehicle reported OFFBOARD, s (up to its latest heartbeat).
+    pub offboard_s: f64,
 }
 
 #[derive(Debug, Default)]
@@ -163,6 +197,8 @@ struct Shared {
     vehicle: Vehicle,
     stats: LinkStats,
     link_error: Option<String>,
+    /// Where the vehicle's local NED origin sits in our ENU world.
+    origin: LocalOrigin,
 }
 
 enum Out {
@@ -203,7 +239,10 @@ impl MavlinkUav {
         let transport = rt
             .block_on(Transport::open(&cfg.url))
             .map_err(|e| MavlinkError::Link(e.to_string()))?;
-        let shared = Arc::new(Mutex::new(Shared::default()));
+        let shared = Arc::new(Mutex::new(Shared {
+            origin: cfg.origin,
+            ..Shared::default()
+        }));
         let (tx, rx) = mpsc::unbounded_channel();
         let io = Io {
             cfg: cfg.clone(),
@@ -247,6 +286,39 @@ impl MavlinkUav {
         lock(&self.shared).vehicle.last_ack
     }
 
+    /// The URL the link was opened on.
+    pub fn url(&self) -> &LinkUrl {
+        &self.cfg.url
+    }
+
+    /// Whether a flight controller's heartbeat has been heard.
+    pub fn heard(&self) -> bool {
+        lock(&self.shared).vehicle.last_heartbeat.is_some()
+    }
+
+    /// The origin the vehicle reported, if it has.
+    pub fn vehicle_origin(&self) -> Option<VehicleOrigin> {
+        lock(&self.shared).vehicle.origin
+    }
+
+    /// Asks the vehicle for GPS_GLOBAL_ORIGIN and HOME_POSITION.
+    pub fn request_origin(&self) -> Result<(), MavlinkError> {
+        for id in [MSG_GPS_GLOBAL_ORIGIN, MSG_HOME_POSITION] {
+            self.queue(Out::Command(
+                MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ))?;
+        }
+        Ok(())
+    }
+
+    /// Where the vehicle's local NED origin is in our ENU world, from now on.
+    pub fn set_origin(&self, origin: LocalOrigin) {
+        let mut g = lock(&self.shared);
+        g.origin = origin;
+        g.vehicle.position = None;
+    }
+
     fn check(&self) -> Result<Vehicle, MavlinkError> {
         let g = lock(&self.shared);
         if let Some(e) = &g.link_error {
@@ -262,6 +334,12 @@ impl MavlinkUav {
         let age = hb.elapsed().as_secs_f64();
         if age > self.cfg.heartbeat_timeout_s {
             return Err(MavlinkError::LinkLost(age));
+        }
+        if let Some(p) = v.position_at {
+            let age = p.elapsed().as_secs_f64();
+            if age > self.cfg.heartbeat_timeout_s {
+                return Err(MavlinkError::PositionLost(age));
+            }
         }
         Ok(v.clone())
     }
@@ -529,60 +607,41 @@ impl Io {
         pending: Option<&Pending>,
     ) -> Option<bool> {
         let is_fc = self.is_flight_controller(h, m);
-        let mut g = lock(&self.shared);
-        let v = &mut g.vehicle;
+        let mut guard = lock(&self.shared);
+        let g: &mut Shared = &mut guard;
         let sys = u8::try_from(h.system_id).unwrap_or(0);
-        if v.target.is_none() && is_fc {
-            v.target = Some((sys, h.component_id));
+        if g.vehicle.target.is_none() && is_fc {
+            g.vehicle.target = Some((sys, h.component_id));
             tracing::info!(
                 system = h.system_id,
                 component = h.component_id,
                 "flight controller found"
             );
         }
-        if v.target.map(|t| t.0) != Some(sys) {
+        if g.vehicle.target.map(|t| t.0) != Some(sys) {
+            g.stats.foreign_messages += 1;
+            if g.stats.foreign_messages.is_power_of_two() {
+                tracing::warn!(
+                    system = h.system_id,
+                    count = g.stats.foreign_messages,
+                    "MAVLink from another system ignored"
+                );
+            }
             return None;
         }
+        let origin = g.origin;
+        let v = &mut g.vehicle;
         match m {
             MavMessage::HEARTBEAT(hb) if is_fc => {
-                let gap_s = v.last_heartbeat.map(|t| t.elapsed().as_secs_f64());
-                v.last_heartbeat = Some(Instant::now());
-                let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
-                v.custom_mode = hb.custom_mode;
-                v.armed = hb
-                    .base_mode
-                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                let now_offboard = wire::px4_mode(hb.custom_mode) == UavMode::Offboard;
-                if now_offboard && !was_offboard {
-                    v.offboard_confirmed = true;
-                    tracing::info!(armed = v.armed, "flight controller in OFFBOARD");
-                }
-                let left = v.offboard_confirmed
-                    && !now_offboard
-                    && !v.left_offboard_on_request
-                    && v.released.is_none();
-                if left && gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s) {
-                    // Out of OFFBOARD across a silence: we could not stream,
-                    // so PX4's own setpoint-loss failsafe (COM_OF_LOSS_T)
-                    // did it. Not a pilot: the vehicle may be taken back.
-                    tracing::warn!(
-                        gap_s,
-                        custom_mode = hb.custom_mode,
-                        "OFFBOARD ended during a link loss (the vehicle's failsafe)"
-                    );
-                    v.offboard_confirmed = false;
-                } else if left {
-                    let why = format!(
-                        "left OFFBOARD without our request (custom_mode {:#x})",
-                        hb.custom_mode
-                    );
-                    tracing::warn!("UAV released: {why}");
-                    v.released = Some(why);
-                }
+                self.on_heartbeat(v, hb.custom_mode, hb.base_mode);
+                g.stats.heartbeats += 1;
+                g.stats.offboard_s =
+                    v.offboard_s + v.offboard_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
-                if let Some(s) = wire::local_position(p, &self.cfg.origin) {
+                if let Some(s) = wire::local_position(p, &origin) {
                     v.position = Some(s);
+                    v.position_at = Some(Instant::now());
                 }
             }
             MavMessage::ATTITUDE(a) => {
@@ -596,18 +655,38 @@ impl Io {
             MavMessage::EXTENDED_SYS_STATE(s) => {
                 v.landed = s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND;
             }
+            MavMessage::GPS_GLOBAL_ORIGIN(o) => {
+                v.origin = wire::geodetic(o.latitude, o.longitude, o.altitude).map(|position| {
+                    VehicleOrigin {
+                        source: "GPS_GLOBAL_ORIGIN",
+                        position,
+                    }
+                });
+            }
+            MavMessage::HOME_POSITION(o) if v.origin.is_none_or(|o| o.source == "HOME_POSITION") => {
+                v.origin = wire::geodetic(o.latitude, o.longitude, o.altitude).map(|position| {
+                    VehicleOrigin {
+                        source: "HOME_POSITION",
+                        position,
+                    }
+                });
+            }
             MavMessage::COMMAND_ACK(a) => {
                 v.last_ack = Some((a.command, a.result));
                 if pending.is_some_and(|p| p.cmd == a.command) {
-                    if a.result != MavResult::MAV_RESULT_ACCEPTED
-                        && a.result != MavResult::MAV_RESULT_IN_PROGRESS
-                    {
+                    let accepted = matches!(
+                        a.result,
+                        MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS
+                    );
+                    if !accepted {
                         tracing::warn!(command = ?a.command, result = ?a.result, "command refused");
-                    } else if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.arm && !v.armed {
-                        drop(g);
-                        tracing::info!("OFFBOARD accepted; arming as configured");
-                        self.arm_requested = true;
-                        return Some(true);
+                        g.stats.commands_refused += 1;
+                    } else {
+                        g.stats.commands_acknowledged += 1;
+                        if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.arm && !v.armed {
+                            tracing::info!("OFFBOARD accepted; arming as configured");
+                            self.arm_requested = true;
+                        }
                     }
                     return Some(true);
                 }
@@ -615,6 +694,47 @@ impl Io {
             _ => {}
         }
         None
+    }
+
+    /// A heartbeat from our flight controller: mode, arming, and whether
+    /// OFFBOARD was left (by PX4's own failsafe across a silence, or by
+    /// someone else: then the vehicle is released).
+    fn on_heartbeat(&self, v: &mut Vehicle, custom_mode: u32, base_mode: MavModeFlag) {
+        let gap_s = v.last_heartbeat.map(|t| t.elapsed().as_secs_f64());
+        v.last_heartbeat = Some(Instant::now());
+        let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
+        v.custom_mode = custom_mode;
+        v.armed = base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        let now_offboard = wire::px4_mode(custom_mode) == UavMode::Offboard;
+        if now_offboard && !was_offboard {
+            v.offboard_confirmed = true;
+            v.offboard_since = Some(Instant::now());
+            tracing::info!(armed = v.armed, "flight controller in OFFBOARD");
+        }
+        if !now_offboard {
+            if let Some(t) = v.offboard_since.take() {
+                v.offboard_s += t.elapsed().as_secs_f64();
+            }
+        }
+        let left = v.offboard_confirmed
+            && !now_offboard
+            && !v.left_offboard_on_request
+            && v.released.is_none();
+        if left && gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s) {
+            // Out of OFFBOARD across a silence: we could not stream, so
+            // PX4's own setpoint-loss failsafe (COM_OF_LOSS_T) did it. Not
+            // a pilot: the vehicle may be taken back.
+            tracing::warn!(
+                gap_s,
+                custom_mode,
+                "OFFBOARD ended during a link loss (the vehicle's failsafe)"
+            );
+            v.offboard_confirmed = false;
+        } else if left {
+            let why = format!("left OFFBOARD without our request (custom_mode {custom_mode:#x})");
+            tracing::warn!("UAV released: {why}");
+            v.released = Some(why);
+        }
     }
 
     fn failsafes(&mut self, queue: &mut std::collections::VecDeque<Pending>) {

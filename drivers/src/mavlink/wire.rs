@@ -9,6 +9,8 @@ use mavlink::dialects::common::{
 
 /// PX4's main modes (custom_mode bits 16..24) and AUTO sub-modes (24..32).
 pub mod px4 {
+    pub const MAIN_MANUAL: u32 = 1;
+    pub const MAIN_POSCTL: u32 = 3;
     pub const MAIN_AUTO: u32 = 4;
     pub const MAIN_OFFBOARD: u32 = 6;
     pub const SUB_AUTO_LOITER: u32 = 3;
@@ -122,6 +124,17 @@ pub fn local_position(
     let p = NedPoint::new(f64::from(m.x), f64::from(m.y), f64::from(m.z));
     let v = NedVector::new(f64::from(m.vx), f64::from(m.vy), f64::from(m.vz));
     (p.is_finite() && v.is_finite()).then(|| (origin.from_local_ned(p), v.to_enu()))
+}
+
+/// A position in MAVLink's integers (degrees x 1e7, mm) as WGS-84;
+/// `None` when out of range.
+pub fn geodetic(lat_e7: i32, lon_e7: i32, alt_mm: i32) -> Option<hal::GeodeticPosition> {
+    let p = hal::GeodeticPosition {
+        latitude_deg: f64::from(lat_e7) * 1e-7,
+        longitude_deg: f64::from(lon_e7) * 1e-7,
+        altitude_m: f64::from(alt_mm) * 1e-3,
+    };
+    p.is_valid().then_some(p)
 }
 
 /// ATTITUDE's yaw (NED, from north clockwise) as ENU yaw.

@@ -7,7 +7,9 @@ use hal::{
     Timestamp,
 };
 
-use super::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs, trajectory_msgs};
+use super::msgs::{
+    geometry_msgs, nav_msgs, sensor_msgs, std_msgs, std_srvs, trajectory_msgs, visualization_msgs,
+};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConvertError {
@@ -343,7 +345,10 @@ pub fn odom(
         surge_m_s: finite("twist.linear.x", t.linear.x)?,
         sway_m_s: finite("twist.linear.y", t.linear.y)?,
         yaw_rate_rad_s: finite("twist.angular.z", t.angular.z)?,
-        position_variance_m2: m.pose.covariance[0] + m.pose.covariance[7],
+        position_variance_m2: finite(
+            "pose.covariance",
+            m.pose.covariance[0] + m.pose.covariance[7],
+        )?,
     })
 }
 
@@ -445,6 +450,13 @@ pub fn pose_stamped(
             orientation: yaw_quaternion(yaw_rad),
         },
     }
+}
+
+/// geometry_msgs/PoseStamped -> its stamp and position (the orientation
+/// checked, then left).
+pub fn pose(m: &geometry_msgs::PoseStamped) -> Result<(Timestamp, EnuPoint), ConvertError> {
+    quaternion(&m.pose.orientation)?;
+    Ok((stamp(m.header.stamp), point(&m.pose.position)?))
 }
 
 pub fn point_stamped(t: Timestamp, p: EnuPoint, frame: &str) -> geometry_msgs::PointStamped {
@@ -679,5 +691,110 @@ mod tests {
         assert!(
             (back.surge_m_s - 0.8).abs() < 1e-12 && (back.position_variance_m2 - 0.2).abs() < 1e-12
         );
+    }
+}
+
+pub fn float64(data: f64) -> std_msgs::Float64 {
+    std_msgs::Float64 { data }
+}
+
+pub fn text(data: String) -> std_msgs::String {
+    std_msgs::String { data }
+}
+
+pub fn trigger_response(success: bool, message: &str) -> std_srvs::TriggerRes {
+    std_srvs::TriggerRes {
+        success,
+        message: message.to_owned(),
+    }
+}
+
+/// The UAV as nav_msgs/Odometry: pose and twist both in the world frame
+/// (the autopilot reports its velocity in its local frame, not the body's).
+pub fn uav_odometry(
+    t: Timestamp,
+    p: EnuPoint,
+    v: EnuVector,
+    yaw_rad: f64,
+    world_frame: &str,
+) -> nav_msgs::Odometry {
+    nav_msgs::Odometry {
+        header: header(t, world_frame),
+        child_frame_id: world_frame.to_owned(),
+        pose: geometry_msgs::PoseWithCovariance {
+            pose: geometry_msgs::Pose {
+                position: ros_point(p),
+                orientation: yaw_quaternion(yaw_rad),
+            },
+            covariance: [0.0; 36],
+        },
+        twist: geometry_msgs::TwistWithCovariance {
+            twist: geometry_msgs::Twist {
+                linear: geometry_msgs::Vector3 {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                },
+                angular: geometry_msgs::Vector3::default(),
+            },
+            covariance: [0.0; 36],
+        },
+    }
+}
+
+/// What RViz draws of the team.
+#[derive(Debug, Clone, Copy)]
+pub struct TeamPicture {
+    pub usv: EnuPoint,
+    pub object: EnuPoint,
+    pub uav: Option<EnuPoint>,
+}
+
+/// The path (a polyline sampled once), the tethers and the three bodies.
+pub fn markers(
+    now: Timestamp,
+    frame: &str,
+    path: &[geometry_msgs::Point],
+    team: &TeamPicture,
+) -> visualization_msgs::MarkerArray {
+    use visualization_msgs::Marker;
+    let marker =
+        |id: i32, kind: u8, scale: f64, rgb: [f32; 3], points: Vec<geometry_msgs::Point>| Marker {
+            header: header(now, frame),
+            ns: "tether_team".into(),
+            id,
+            type_: i32::from(kind),
+            action: Marker::ADD as i32,
+            pose: geometry_msgs::Pose {
+                orientation: yaw_quaternion(0.0),
+                ..Default::default()
+            },
+            scale: geometry_msgs::Vector3 {
+                x: scale,
+                y: scale,
+                z: scale,
+            },
+            color: std_msgs::ColorRGBA {
+                r: rgb[0],
+                g: rgb[1],
+                b: rgb[2],
+                a: 1.0,
+            },
+            points,
+            ..Default::default()
+        };
+    let o = ros_point(team.object);
+    let mut tethers = vec![ros_point(team.usv), o.clone()];
+    let mut bodies = vec![ros_point(team.usv), o.clone()];
+    if let Some(u) = team.uav {
+        tethers.extend([o, ros_point(u)]);
+        bodies.push(ros_point(u));
+    }
+    visualization_msgs::MarkerArray {
+        markers: vec![
+            marker(0, Marker::LINE_STRIP, 0.2, [0.2, 0.6, 1.0], path.to_vec()),
+            marker(1, Marker::LINE_LIST, 0.05, [0.9, 0.9, 0.2], tethers),
+            marker(2, Marker::SPHERE_LIST, 1.0, [1.0, 0.3, 0.2], bodies),
+        ],
     }
 }

@@ -7,6 +7,7 @@ rosrust::rosmsg_include!(
     std_msgs / Float32,
     std_msgs / Float64,
     std_msgs / ColorRGBA,
+    std_msgs / String,
     sensor_msgs / NavSatFix,
     sensor_msgs / NavSatStatus,
     sensor_msgs / Imu,

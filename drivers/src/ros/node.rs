@@ -21,6 +21,8 @@ pub enum NodeError {
     #[error("ROS: {0}")]
     Ros(String),
     #[error("{0}")]
+    MasterRestarted(String),
+    #[error("{0}")]
     Other(String),
 }
 
@@ -230,6 +232,18 @@ pub fn param_string(name: &str, default: &str) -> Result<String, NodeError> {
     Ok(param_raw::<String>(name)?.unwrap_or_else(|| default.to_owned()))
 }
 
+pub fn param_bool(name: &str, default: bool) -> Result<bool, NodeError> {
+    Ok(param_raw::<bool>(name)?.unwrap_or(default))
+}
+
+/// A `[lat, lon]` or `[lat, lon, alt]` parameter, if set.
+pub fn param_position(name: &str) -> Result<Option<GeodeticPosition>, NodeError> {
+    match param_raw::<Vec<f64>>(name)? {
+        Some(v) => position_of(name, &v).map(Some),
+        None => Ok(None),
+    }
+}
+
 /// `~config`: a TOML file (else the built-in defaults).
 pub fn load_config() -> Result<Config, NodeError> {
     match param_raw::<String>("~config")? {
@@ -245,7 +259,8 @@ pub fn load_config() -> Result<Config, NodeError> {
 /// The shared datum parameter every node agrees on.
 pub const SHARED_DATUM: &str = "/tether_team/datum";
 
-fn parse_datum(name: &str, v: &[f64]) -> Result<GeodeticPosition, NodeError> {
+/// `[lat, lon]` or `[lat, lon, alt]` (degrees, m) as a position.
+pub fn position_of(name: &str, v: &[f64]) -> Result<GeodeticPosition, NodeError> {
     let bad = |why: &str| NodeError::Param {
         name: name.into(),
         why: why.into(),
@@ -276,8 +291,8 @@ fn parse_datum(name: &str, v: &[f64]) -> Result<GeodeticPosition, NodeError> {
 /// takes the first fix and publishes it as the shared datum).
 pub fn datum() -> Result<Option<GeodeticPosition>, NodeError> {
     for name in ["~datum", SHARED_DATUM] {
-        if let Some(v) = param_raw::<Vec<f64>>(name)? {
-            return parse_datum(name, &v).map(Some);
+        if let Some(p) = param_position(name)? {
+            return Ok(Some(p));
         }
     }
     Ok(None)
@@ -287,6 +302,77 @@ pub fn publish_shared_datum(p: &GeodeticPosition) {
     if let Some(param) = rosrust::param(SHARED_DATUM) {
         if let Err(e) = param.set(&vec![p.latitude_deg, p.longitude_deg, p.altitude_m]) {
             tracing::warn!(error = %e, "cannot set {SHARED_DATUM}");
+        }
+    }
+}
+
+/// Watches the ROS master from a thread of its own (its XML-RPC calls may
+/// block while the master is down). rosrust cannot register again with a
+/// master that restarted, so a node whose master no longer knows it must
+/// exit and be restarted by its supervisor (roslaunch `respawn`, systemd).
+/// A master that is merely unreachable is logged: the existing connections
+/// still carry the data.
+#[derive(Debug, Clone)]
+pub struct MasterWatch {
+    lost: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+/// How often the master is asked.
+const MASTER_POLL: Duration = Duration::from_secs(1);
+
+impl MasterWatch {
+    pub fn start() -> MasterWatch {
+        let lost = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let w = MasterWatch { lost: lost.clone() };
+        let me = rosrust::name();
+        let spawned = std::thread::Builder::new()
+            .name("master-watch".into())
+            .spawn(move || watch_master(&me, &lost));
+        if let Err(e) = spawned {
+            tracing::error!(error = %e, "cannot watch the ROS master");
+        }
+        w
+    }
+
+    /// Why the node must exit, once the master has forgotten it.
+    pub fn restarted(&self) -> Option<String> {
+        lock(&self.lost).clone()
+    }
+}
+
+fn knows(state: &rosrust::api::SystemState, me: &str) -> bool {
+    state
+        .publishers
+        .iter()
+        .chain(&state.subscribers)
+        .chain(&state.services)
+        .any(|t| t.connections.iter().any(|c| c == me))
+}
+
+fn watch_master(me: &str, lost: &std::sync::Mutex<Option<String>>) {
+    let mut unreachable_since: Option<std::time::Instant> = None;
+    while rosrust::is_ok() {
+        std::thread::sleep(MASTER_POLL);
+        match rosrust::state() {
+            Ok(s) if knows(&s, me) => {
+                if unreachable_since.take().is_some() {
+                    tracing::info!("ROS master reachable again");
+                }
+            }
+            Ok(_) => {
+                let why = format!(
+                    "the ROS master no longer knows {me}: it restarted, and rosrust cannot register again; exiting so that the supervisor restarts the node"
+                );
+                tracing::error!("{why}");
+                *lock(lost) = Some(why);
+                return;
+            }
+            Err(e) => {
+                if unreachable_since.is_none() {
+                    tracing::warn!(error = %e, "ROS master unreachable; existing connections still carry data");
+                    unreachable_since = Some(std::time::Instant::now());
+                }
+            }
         }
     }
 }

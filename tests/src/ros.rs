@@ -1,7 +1,6 @@
-//! Test harness: a private roscore per test, the nodes as child processes,
-//! rospy peers on Debian's /usr/bin/python3.
-
-#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! The ROS tests' harness: a private roscore per test, the nodes (release
+//! binaries, built by `scripts/test-all` before the tests) as child
+//! processes, rospy peers on Debian's /usr/bin/python3.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -64,6 +63,7 @@ fn interrupt(c: &mut Child, grace: Duration) {
     let _ = c.wait();
 }
 
+#[derive(Debug)]
 pub struct Master {
     pub port: u16,
     pub dir: tempfile::TempDir,
@@ -124,15 +124,46 @@ impl Drop for Master {
     }
 }
 
-pub fn bin(name: &str) -> &'static str {
-    match name {
-        "usv_node" => env!("CARGO_BIN_EXE_usv_node"),
-        "commander_node" => env!("CARGO_BIN_EXE_commander_node"),
-        "sim_node" => env!("CARGO_BIN_EXE_sim_node"),
-        other => panic!("no node {other}"),
+/// The newest modification time under `dir`.
+fn newest(dir: &Path) -> std::time::SystemTime {
+    let mut t = std::time::SystemTime::UNIX_EPOCH;
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        let m = if p.is_dir() {
+            newest(&p)
+        } else {
+            e.metadata().and_then(|m| m.modified()).unwrap_or(t)
+        };
+        t = t.max(m);
     }
+    t
 }
 
+/// A node binary of this build (`target/<profile>/<name>`), refused when
+/// missing or older than the sources it is built from.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().and_then(Path::parent).unwrap();
+    let path = dir.join(name);
+    let built = std::fs::metadata(&path)
+        .and_then(|m| m.modified())
+        .unwrap_or_else(|_| {
+            panic!(
+                "{} missing: build the nodes first (cargo build --release --bins; scripts/test-all does)",
+                path.display()
+            )
+        });
+    for src in ["drivers/src", "sim-link/src", "mission/src", "team-mpc/src", "sim-backend/src"] {
+        assert!(
+            newest(&repo_root().join(src)) <= built,
+            "{} is older than {src}: rebuild it (cargo build --release --bins)",
+            path.display()
+        );
+    }
+    path
+}
+
+#[derive(Debug)]
 pub struct Node {
     child: Option<Child>,
     stderr_path: PathBuf,
@@ -147,7 +178,7 @@ impl Node {
     pub fn spawn_on_port(port: u16, name: &str, args: &[&str]) -> Node {
         let dir = tempfile::tempdir().unwrap();
         let stderr_path = dir.path().join("stderr.log");
-        let child = command_on(port, dir.path(), bin(name))
+        let child = command_on(port, dir.path(), bin(name).to_str().unwrap())
             .args(args)
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&stderr_path).unwrap())
@@ -162,7 +193,7 @@ impl Node {
 
     pub fn run_to_end(m: &Master, name: &str, args: &[&str], timeout: Duration) -> Output {
         let mut child = m
-            .command(bin(name))
+            .command(bin(name).to_str().unwrap())
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -218,10 +249,10 @@ impl Drop for Node {
     }
 }
 
-/// Runs a rospy peer from drivers/tests/peers and parses its JSON line.
+/// Runs a rospy peer from tests/peers and parses its JSON line.
 pub fn peer(m: &Master, script: &str, args: &[&str]) -> serde_json::Value {
     let py = "/usr/bin/python3";
-    let path = repo_root().join("drivers/tests/peers").join(script);
+    let path = repo_root().join("tests/peers").join(script);
     let o = m.command(py).arg(&path).args(args).output().unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     let line = out.lines().rev().find(|l| l.starts_with('{')).unwrap_or_else(|| {
@@ -234,6 +265,7 @@ pub fn peer(m: &Master, script: &str, args: &[&str]) -> serde_json::Value {
 }
 
 /// The tether_team ROS package in a temp dir, with the test build's nodes.
+#[derive(Debug)]
 pub struct Package {
     dir: tempfile::TempDir,
 }

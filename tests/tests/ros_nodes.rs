@@ -4,11 +4,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
 use std::time::{Duration, Instant};
 
-use common::{peer, Master, Node, Package};
+use tests::ros::{self as common, peer, Master, Node, Package};
 use rosrust::Message as _;
 
 use drivers::ros::msgs;

@@ -69,17 +69,123 @@ pub struct Summary {
     pub usv_estimate_rms_m: Option<f64>,
     pub nan_detected: bool,
     pub real_time_factor: f64,
+    /// The MAVLink link to the UAV, when one carried the run (the field
+    /// commander, a simulated PX4 behind a real link).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uav_link: Option<UavLinkSummary>,
+}
+
+/// What the UAV's MAVLink link carried over a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct UavLinkSummary {
+    pub url: String,
+    pub setpoints_sent: u64,
+    pub heartbeats_heard: u64,
+    pub commands_acknowledged: u64,
+    pub commands_refused: u64,
+    /// Commands that got no COMMAND_ACK after every retry.
+    pub commands_unanswered: u64,
+    /// Frames refused for a missing or bad signature.
+    pub signing_rejects: u64,
+    /// Bytes skipped and frames with a bad CRC.
+    pub garbage: u64,
+    /// Datagrams from a sender that is not our flight controller, and
+    /// messages from another system id.
+    pub foreign: u64,
+    /// Time the vehicle reported OFFBOARD, s.
+    pub offboard_s: f64,
+    /// Where PX4's local origin was taken from.
+    pub origin: String,
+}
+
+/// What a summary needs besides the samples.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SummaryInfo {
+    pub mission: String,
+    pub mode: String,
+    pub seed: u64,
+    /// "estimated", "ideal" or "field".
+    pub state: String,
+    pub degraded_to_usv_only: bool,
+    pub stops: u64,
+    pub faults_injected: u64,
+    pub object_estimate_rms_m: Option<f64>,
+    pub usv_estimate_rms_m: Option<f64>,
+    pub nan_detected: bool,
+    /// Wall time of the run, s.
+    pub wall_s: f64,
+    pub uav_link: Option<UavLinkSummary>,
+}
+
+impl Summary {
+    /// The paper's figures from a run's samples (the recovery time needs
+    /// the undisturbed twin: the caller sets it).
+    pub fn from_samples(samples: &[Sample], info: SummaryInfo) -> Summary {
+        let duration_s = samples.last().map_or(0.0, |s| s.t_s);
+        let n = samples.len().max(1) as f64;
+        let mean = samples.iter().map(|s| s.distance_m).sum::<f64>() / n;
+        let max = samples.iter().map(|s| s.distance_m).fold(0.0, f64::max);
+        let approach = approach_time_s(samples);
+        let uav_min = samples
+            .iter()
+            .filter_map(|s| s.uav.map(|u| u[2]))
+            .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |m| m.min(z))));
+        let mut solve: Vec<f64> = samples
+            .iter()
+            .map(|s| s.mpc_solve_us)
+            .filter(|v| v.is_finite())
+            .collect();
+        let solves = samples.iter().filter(|s| s.mpc_solve_us.is_finite());
+        let iterations_mean = solves
+            .clone()
+            .map(|s| f64::from(s.mpc_iterations))
+            .sum::<f64>()
+            / solves.count().max(1) as f64;
+        Summary {
+            mission: info.mission,
+            mode: info.mode,
+            seed: info.seed,
+            duration_s,
+            mean_distance_m: mean,
+            max_distance_m: max,
+            approach_time_s: approach,
+            recovery_time_s: None,
+            slack_fraction: slack_fraction(samples, f64::NEG_INFINITY),
+            slack_fraction_after_approach: approach.map(|t| slack_fraction(samples, t)),
+            usv_astern_fraction: astern_fraction(samples),
+            uav_min_altitude_m: uav_min,
+            mpc_median_us: percentile(&mut solve, 500),
+            mpc_p99_us: percentile(&mut solve, 990),
+            mpc_iterations_mean: iterations_mean,
+            fallbacks: samples.iter().filter(|s| s.fallback).count() as u64,
+            degraded_to_usv_only: info.degraded_to_usv_only,
+            stops: info.stops,
+            faults_injected: info.faults_injected,
+            state: info.state,
+            object_estimate_rms_m: info.object_estimate_rms_m,
+            usv_estimate_rms_m: info.usv_estimate_rms_m,
+            nan_detected: info.nan_detected,
+            real_time_factor: duration_s / info.wall_s.max(1e-9),
+            uav_link: info.uav_link,
+        }
+    }
 }
 
 /// Going astern faster than this counts in `usv_astern_fraction`, m/s.
 pub const ASTERN_M_S: f64 = 0.3;
 
-/// Fraction of samples from `from_s` on with a tether in use carrying nothing.
+/// Fraction of samples from `from_s` on with a tether in use carrying
+/// nothing. Samples whose tensions are unknown (NaN: no load cell, as in
+/// the field) are left out; NaN when none is known.
 pub fn slack_fraction(samples: &[Sample], from_s: f64) -> f64 {
     let (mut n, mut slack) = (0_usize, 0_usize);
-    for s in samples.iter().filter(|s| s.t_s >= from_s) {
+    let known = |s: &&Sample| !s.usv_tension_n.is_nan();
+    for s in samples.iter().filter(|s| s.t_s >= from_s).filter(known) {
         n += 1;
         slack += usize::from(s.usv_tension_n <= 0.0 || (s.uav.is_some() && s.uav_tension_n <= 0.0));
+    }
+    if n == 0 && !samples.is_empty() && !samples.iter().any(|s| known(&s)) {
+        return f64::NAN;
     }
     slack as f64 / n.max(1) as f64
 }

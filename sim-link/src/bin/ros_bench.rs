@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use clap::Parser;
 use drivers::ros::convert::{self, TrackPoint};
 use drivers::ros::msgs::{sensor_msgs, std_msgs};
-use drivers::ros::{msgs::nav_msgs, usv_node};
+use drivers::ros::{msgs::nav_msgs, topics};
 use hal::Clock;
 
 #[derive(Parser, Debug)]
@@ -77,18 +77,18 @@ fn main() -> anyhow::Result<()> {
     let arrivals: Arc<Mutex<Vec<Instant>>> = Arc::default();
     let _sub = {
         let a = arrivals.clone();
-        rosrust::subscribe(usv_node::LEFT_TOPIC, 100, move |_m: std_msgs::Float32| {
+        rosrust::subscribe(topics::LEFT_THRUST.name, 100, move |_m: std_msgs::Float32| {
             if let Ok(mut v) = a.lock() {
                 v.push(Instant::now());
             }
         })
         .map_err(|e| anyhow::anyhow!("{e}"))?
     };
-    let imu = rosrust::publish::<sensor_msgs::Imu>(usv_node::IMU_TOPIC, 10)
+    let imu = rosrust::publish::<sensor_msgs::Imu>(topics::IMU.name, 10)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let gps = rosrust::publish::<sensor_msgs::NavSatFix>(usv_node::GPS_TOPIC, 10)
+    let gps = rosrust::publish::<sensor_msgs::NavSatFix>(topics::GPS.name, 10)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let path = rosrust::publish::<nav_msgs::Path>(usv_node::REFERENCE_TOPIC, 2)
+    let path = rosrust::publish::<nav_msgs::Path>(topics::USV_REFERENCE.name, 2)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let t_wait = Instant::now();
     while (imu.subscriber_count() == 0
@@ -192,8 +192,8 @@ fn main() -> anyhow::Result<()> {
             "imu_messages": sent.len() - warmup,
             "thrust_messages": span.len(),
             "thrust_rate_hz": rate,
-            "latency_ms_p50": runner::percentile(&mut lat_ms, 500),
-            "latency_ms_p99": runner::percentile(&mut lat_ms, 990),
+            "latency_ms_p50": record::percentile(&mut lat_ms, 500),
+            "latency_ms_p99": record::percentile(&mut lat_ms, 990),
             "latency_ms_max": lat_ms.last().copied().unwrap_or(f64::NAN),
             "missed_periods": missed,
             "thrust_gaps_over_15ms": gaps_missed,

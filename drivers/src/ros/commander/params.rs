@@ -1,0 +1,127 @@
+//! The commander's parameters, each read once, defaults from the
+//! libraries' own (`Config`, `UavLinkConfig`, `ObjectEstimatorConfig`).
+
+use std::path::PathBuf;
+
+use config::{Config, LinkUrl, UavLinkConfig};
+use estimation::ObjectEstimatorConfig;
+use hal::GeodeticPosition;
+use mission::{Mission, Mode};
+
+use crate::ros::node::{self, NodeError};
+
+#[derive(Debug, Clone)]
+pub struct Params {
+    pub cfg: Config,
+    pub mission: Mission,
+    pub mode: Mode,
+    pub world_frame: String,
+    /// Start without waiting for `tether_team/start`.
+    pub autostart: bool,
+    /// Where `run.mcap` and `summary.json` go.
+    pub out: Option<PathBuf>,
+    /// The vessel's odometry older than this stops the team, s.
+    pub odom_timeout_s: f64,
+    /// The object's estimate older than this stops the team, s.
+    pub object_timeout_s: f64,
+    pub object: ObjectEstimatorConfig,
+    /// The velocity's std when the object's velocity topic gives none, m/s.
+    pub object_velocity_std_m_s: f64,
+    /// `[uav_link]` with `~uav_link`, `~uav_key`, `~uav_arm` over it.
+    pub uav_link: UavLinkConfig,
+    /// `~uav_origin` (or `[uav_link] origin`): PX4's local origin given,
+    /// not asked of the vehicle.
+    pub uav_origin: Option<GeodeticPosition>,
+}
+
+fn bad(name: &str, why: impl Into<String>) -> NodeError {
+    NodeError::Param {
+        name: name.into(),
+        why: why.into(),
+    }
+}
+
+fn mode(name: &str) -> Result<Mode, NodeError> {
+    match node::param_string(name, Mode::UsvOnly.name())?.as_str() {
+        "usv-only" => Ok(Mode::UsvOnly),
+        "team" => Ok(Mode::Team),
+        other => Err(bad(name, format!("'{other}': expected usv-only or team"))),
+    }
+}
+
+/// `~mission`: a mission file, else the paper's circle.
+pub fn mission() -> Result<Mission, NodeError> {
+    let p = node::param_string("~mission", "")?;
+    if p.is_empty() {
+        return Ok(Mission::paper_circle());
+    }
+    Ok(Mission::load(std::path::Path::new(&p))?)
+}
+
+/// `[uav_link]` with the ROS parameters over it.
+fn uav_link(cfg: &Config) -> Result<UavLinkConfig, NodeError> {
+    let mut u = cfg.uav_link.clone();
+    let url = node::param_string("~uav_link", &u.url.to_string())?;
+    u.url = url
+        .parse::<LinkUrl>()
+        .map_err(|e| bad("~uav_link", e.to_string()))?;
+    u.key_file = node::param_string("~uav_key", &u.key_file)?;
+    u.arm = node::param_bool("~uav_arm", u.arm)?;
+    Ok(u)
+}
+
+fn origin(u: &UavLinkConfig) -> Result<Option<GeodeticPosition>, NodeError> {
+    if let Some(o) = node::param_position("~uav_origin")? {
+        return Ok(Some(o));
+    }
+    match u.origin.as_slice() {
+        [] => Ok(None),
+        v => node::position_of("[uav_link] origin", v).map(Some),
+    }
+}
+
+impl Params {
+    pub fn load() -> Result<Params, NodeError> {
+        let cfg = node::load_config()?;
+        let object_defaults = ObjectEstimatorConfig {
+            default_std_m: cfg.sensors.tracker.position_std_m.max(0.01),
+            ..ObjectEstimatorConfig::default()
+        };
+        let object = ObjectEstimatorConfig {
+            accel_noise_position_only_m2_s3: node::param_f64(
+                "~object_accel_noise",
+                object_defaults.accel_noise_position_only_m2_s3,
+                1e-5,
+                10.0,
+            )?,
+            accel_noise_with_velocity_m2_s3: node::param_f64(
+                "~object_accel_noise_with_velocity",
+                object_defaults.accel_noise_with_velocity_m2_s3,
+                1e-5,
+                10.0,
+            )?,
+            ..object_defaults
+        };
+        let uav_link = uav_link(&cfg)?;
+        let out = node::param_string("~out", "")?;
+        Ok(Params {
+            mission: mission()?,
+            mode: mode("~mode")?,
+            world_frame: node::param_string("~world_frame", "map")?,
+            autostart: node::param_bool("~autostart", false)?,
+            out: (!out.is_empty()).then(|| PathBuf::from(out)),
+            odom_timeout_s: node::param_f64("~odom_timeout", 0.25, 0.05, 10.0)?,
+            object_timeout_s: node::param_f64("~object_timeout", 1.0, 0.1, 30.0)?,
+            object,
+            object_velocity_std_m_s: node::param_f64(
+                "~object_velocity_std",
+                cfg.sensors.tracker.velocity_std_m_s.max(0.01),
+                1e-3,
+                10.0,
+            )?,
+            uav_origin: origin(&uav_link)?,
+            uav_link,
+            cfg,
+        })
+    }
+}

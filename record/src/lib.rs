@@ -1,0 +1,16 @@
+//! The record of a run: the control ticks' samples, the summary computed
+//! from them (the paper's figures) and the MCAP log. The simulated runs
+//! (`runner`) and the field commander (`drivers`) write the same record,
+//! so a day on the water and a simulated run read alike.
+//!
+//! Architecture invariant: knows no robot, simulator or driver; plain data in.
+
+mod log;
+mod metrics;
+mod ros1;
+
+pub use log::{LogError, RunLog, Topic};
+pub use metrics::{
+    approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample,
+    Summary, SummaryInfo, UavLinkSummary,
+};

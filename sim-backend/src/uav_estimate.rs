@@ -1,0 +1,191 @@
+//! The UAV's own state estimate, as its autopilot reports it: the truth a
+//! little while ago, a slowly wandering bias and white noise (the figures
+//! and their sources are on `config::UavEstimateConfig`).
+
+use std::collections::VecDeque;
+
+use config::UavEstimateConfig;
+use hal::{EnuPoint, EnuVector, Timestamp};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// What the autopilot says of itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavEstimate {
+    /// When the truth it reports was true.
+    pub stamp: Timestamp,
+    pub position: EnuPoint,
+    pub velocity: EnuVector,
+}
+
+#[derive(Debug)]
+pub(crate) struct UavEstimator {
+    cfg: UavEstimateConfig,
+    period_ns: u64,
+    next_ns: u64,
+    rng: ChaCha8Rng,
+    bias_m: [f64; 3],
+    /// Truth at each physics step, newest last, kept for the delay.
+    history: VecDeque<(u64, [f64; 3], [f64; 3])>,
+    latest: UavEstimate,
+    /// Estimates made so far (each a new LOCAL_POSITION_NED).
+    pub count: u64,
+}
+
+impl UavEstimator {
+    pub fn new(cfg: &UavEstimateConfig, mut rng: ChaCha8Rng, p: [f64; 3], v: [f64; 3]) -> Self {
+        let b = cfg.position_bias_std_m;
+        let mut normal = || -> f64 { rng.sample(StandardNormal) };
+        // The bias starts from its stationary spread.
+        let bias_m = [b[0] * normal(), b[0] * normal(), b[1] * normal()];
+        let period_ns = Timestamp::from_secs_f64(1.0 / cfg.rate_hz)
+            .as_nanos()
+            .max(1);
+        let mut e = UavEstimator {
+            cfg: cfg.clone(),
+            period_ns,
+            next_ns: period_ns,
+            rng,
+            bias_m,
+            history: VecDeque::new(),
+            latest: UavEstimate {
+                stamp: Timestamp::ZERO,
+                position: EnuPoint::from_array(p),
+                velocity: EnuVector::from_array(v),
+            },
+            count: 0,
+        };
+        e.latest = e.measure(0, p, v);
+        e
+    }
+
+    pub fn exact(&self) -> bool {
+        self.cfg.is_exact()
+    }
+
+    pub fn latest(&self) -> UavEstimate {
+        self.latest
+    }
+
+    fn normal(&mut self, std: f64) -> f64 {
+        let n: f64 = self.rng.sample(StandardNormal);
+        std * n
+    }
+
+    fn measure(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3]) -> UavEstimate {
+        let [nh, nv] = self.cfg.position_noise_std_m;
+        let nvel = self.cfg.velocity_noise_std_m_s;
+        let b = self.bias_m;
+        let position = EnuPoint::new(
+            p[0] + b[0] + self.normal(nh),
+            p[1] + b[1] + self.normal(nh),
+            p[2] + b[2] + self.normal(nv),
+        );
+        let velocity = EnuVector::new(
+            v[0] + self.normal(nvel),
+            v[1] + self.normal(nvel),
+            v[2] + self.normal(nvel),
+        );
+        UavEstimate {
+            stamp: Timestamp::from_nanos(t_ns),
+            position,
+            velocity,
+        }
+    }
+
+    /// Records the truth at `t_ns` and, when due, makes a new estimate.
+    pub fn step(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3]) {
+        if self.exact() {
+            return;
+        }
+        let delay_ns = Timestamp::from_secs_f64(self.cfg.delay_s).as_nanos();
+        self.history.push_back((t_ns, p, v));
+        while self
+            .history
+            .get(1)
+            .is_some_and(|(t, _, _)| t.saturating_add(delay_ns) <= t_ns)
+        {
+            self.history.pop_front();
+        }
+        if t_ns < self.next_ns {
+            return;
+        }
+        while self.next_ns <= t_ns {
+            self.next_ns += self.period_ns;
+        }
+        self.walk_bias();
+        let Some(&(t, p, v)) = self.history.front() else {
+            return;
+        };
+        self.latest = self.measure(t, p, v);
+        self.count += 1;
+    }
+
+    /// One step of the first-order Gauss-Markov bias, exact in distribution.
+    fn walk_bias(&mut self) {
+        let dt = self.period_ns as f64 * 1e-9;
+        let a = (-dt / self.cfg.bias_time_constant_s).exp();
+        let s = (1.0 - a * a).sqrt();
+        let [bh, bv] = self.cfg.position_bias_std_m;
+        for (i, std) in [(0, bh), (1, bh), (2, bv)] {
+            let w = self.normal(std * s);
+            self.bias_m[i] = a * self.bias_m[i] + w;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::rng_for;
+
+    fn run(cfg: &UavEstimateConfig, secs: f64) -> Vec<(UavEstimate, [f64; 3])> {
+        let mut e = UavEstimator::new(cfg, rng_for(7, 5), [0.0; 3], [1.0, 0.0, 0.0]);
+        let mut out = Vec::new();
+        let step = 5_000_000;
+        let mut last = e.count;
+        for k in 1..=(secs * 200.0) as u64 {
+            let t = k * step;
+            let p = [t as f64 * 1e-9, 0.0, 3.0];
+            e.step(t, p, [1.0, 0.0, 0.0]);
+            if e.count != last {
+                last = e.count;
+                out.push((e.latest(), p));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_estimate_is_late_by_its_delay_and_keeps_its_rate() {
+        let cfg = UavEstimateConfig {
+            position_noise_std_m: [0.0; 2],
+            position_bias_std_m: [0.0; 2],
+            velocity_noise_std_m_s: 0.0,
+            ..UavEstimateConfig::rtk()
+        };
+        let out = run(&cfg, 10.0);
+        assert!((out.len() as f64 - 10.0 * cfg.rate_hz).abs() <= 1.0, "{}", out.len());
+        for (est, truth_now) in out.iter().skip(5) {
+            let lag_m = truth_now[0] - est.position.x;
+            assert!((lag_m - cfg.delay_s).abs() < 0.006, "lag {lag_m} m at 1 m/s");
+        }
+    }
+
+    #[test]
+    fn the_bias_wanders_with_its_configured_spread() {
+        let cfg = UavEstimateConfig::gnss();
+        let out = run(&cfg, 600.0);
+        let err: Vec<f64> = out
+            .iter()
+            .map(|(e, _)| e.position.y) // the truth's y is 0
+            .collect();
+        let sd = (err.iter().map(|x| x * x).sum::<f64>() / err.len() as f64).sqrt();
+        let want = cfg.position_bias_std_m[0].hypot(cfg.position_noise_std_m[0]);
+        assert!(sd > 0.4 * want && sd < 2.0 * want, "sd {sd} m, want ~{want}");
+        // Slow: consecutive estimates differ by about the white noise only.
+        let step: f64 = err.windows(2).map(|w| (w[1] - w[0]).abs()).sum::<f64>() / err.len() as f64;
+        assert!(step < 3.0 * cfg.position_noise_std_m[0], "step {step}");
+    }
+}

@@ -1,0 +1,525 @@
+//! A simulated PX4 behind a real MAVLink 2 endpoint: the world's UAV (its
+//! tether pulling, its estimate as the autopilot reports it) speaking to
+//! the commander as PX4 does.
+//!
+//! - HEARTBEAT with PX4's custom modes at 1 Hz; SYS_STATUS (the battery
+//!   draining with the thrust) and EXTENDED_SYS_STATE at 2 Hz;
+//!   LOCAL_POSITION_NED and ATTITUDE at the estimate's rate (50 Hz);
+//!   GPS_GLOBAL_ORIGIN and HOME_POSITION every 5 s and on request.
+//! - OFFBOARD only after more than 1 s of setpoints at more than 2 Hz
+//!   (COMMAND_ACK TEMPORARILY_REJECTED otherwise); setpoints silent for
+//!   COM_OF_LOSS_T = 1 s: hold (both in `sim_backend::World`).
+//! - SET_POSITION_TARGET_LOCAL_NED by its type mask; force setpoints,
+//!   other frames and non-finite values ignored and counted.
+//! - Arming refused when not ready, disarming refused in the air.
+//! - Signing when given a key: outgoing signed, unsigned refused.
+//!
+//! Ports as PX4 SITL's offboard link: the vehicle sends from 14580 to 14540,
+//! so a command that drives this vehicle drives PX4 SITL unchanged.
+
+mod io;
+pub mod wire;
+
+use std::time::{Instant, SystemTime};
+
+use drivers::mavlink::link::{LinkError, LinkUrl};
+use drivers::mavlink::wire::{px4, LocalOrigin};
+use estimation::LocalDatum;
+use hal::{GeodeticPosition, Timestamp, UavMode};
+use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_LONG_DATA};
+use serde::Serialize;
+use sim_backend::World;
+
+use io::{Endpoint, Inbound, Outbound};
+
+/// PX4 SITL's vehicle-side port for the offboard link.
+pub const SITL_VEHICLE_BIND: &str = "0.0.0.0:14580";
+/// PX4 SITL's offboard API port, where the vehicle sends.
+pub const SITL_OFFBOARD_PORT: u16 = 14540;
+
+/// MAVLink message ids the vehicle answers MAV_CMD_REQUEST_MESSAGE for.
+const MSG_GPS_GLOBAL_ORIGIN: f32 = 49.0;
+const MSG_HOME_POSITION: f32 = 242.0;
+/// MAV_CMD_COMPONENT_ARM_DISARM's param2 that forces a disarm in the air.
+const FORCE_DISARM: f32 = 21196.0;
+
+#[derive(Debug, Clone)]
+pub struct VehicleConfig {
+    /// Where it sends (`udpout:HOST:14540`), or `udpin:`/`serial:`.
+    pub url: LinkUrl,
+    /// The local address for `udpout` (PX4 SITL: 0.0.0.0:14580).
+    pub bind: Option<String>,
+    pub system_id: u8,
+    pub component_id: u8,
+    pub signing_key: Option<[u8; 32]>,
+    /// The world's datum: where the EKF origin is on the globe.
+    pub datum: GeodeticPosition,
+    /// Bad input from the vehicle side, for tests: junk bursts per second,
+    /// and a second vehicle's heartbeat and positions on the same link.
+    pub junk_hz: f64,
+    pub second_vehicle: bool,
+}
+
+impl VehicleConfig {
+    /// PX4 SITL's defaults: system 1, autopilot component 1, sending from
+    /// 14580 when the URL is `udpout`.
+    pub fn new(url: LinkUrl, datum: GeodeticPosition) -> Self {
+        let bind = matches!(url, LinkUrl::UdpOut(_)).then(|| SITL_VEHICLE_BIND.to_owned());
+        VehicleConfig {
+            url,
+            bind,
+            system_id: 1,
+            component_id: 1,
+            signing_key: None,
+            datum,
+            junk_hz: 0.0,
+            second_vehicle: false,
+        }
+    }
+}
+
+/// A mode change seen at the vehicle.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModeRecord {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Wall time, s since the Unix epoch (to compare across processes).
+    pub wall_s: f64,
+    pub mode: String,
+    /// The command that changed it, or "failsafe".
+    pub cause: String,
+    /// For OFFBOARD: how long setpoints had streamed, s.
+    pub stream_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CommandRecord {
+    pub t_s: f64,
+    pub wall_s: f64,
+    pub command: String,
+    pub result: String,
+}
+
+/// Setpoints PX4 would ignore, by reason.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Refusals {
+    pub frame: u64,
+    pub force: u64,
+    pub not_finite: u64,
+    pub empty: u64,
+    /// Addressed to another system.
+    pub other_target: u64,
+}
+
+/// Percentiles of the setpoint stream as it arrived, ms.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct StreamTiming {
+    pub setpoints: usize,
+    pub period_ms_p50: f64,
+    pub period_ms_p99: f64,
+    /// |period - median period|.
+    pub jitter_ms_p50: f64,
+    pub jitter_ms_p99: f64,
+    pub jitter_ms_max: f64,
+}
+
+/// Everything the vehicle saw, for the run's record.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct VehicleReport {
+    pub frames: u64,
+    pub garbage: u64,
+    pub unsigned_rejected: u64,
+    pub bad_signature: u64,
+    pub unparsed: u64,
+    pub stray_datagrams: u64,
+    pub send_errors: u64,
+    pub gcs_heartbeats: u64,
+    pub setpoints: u64,
+    pub setpoints_refused: Refusals,
+    pub commands: Vec<CommandRecord>,
+    pub modes: Vec<ModeRecord>,
+    pub positions_sent: u64,
+    /// Frames that came while the vehicle was silent (a link fault).
+    pub dropped_while_silent: u64,
+    pub silent_s: f64,
+    pub stream: StreamTiming,
+}
+
+pub struct SimPx4 {
+    cfg: VehicleConfig,
+    io: Endpoint,
+    origin: LocalOrigin,
+    origin_geo: GeodeticPosition,
+    /// The custom mode reported for a mode the team did not ask for.
+    other_mode: u32,
+    mode: UavMode,
+    next_heartbeat_ns: u64,
+    next_status_ns: u64,
+    next_origin_ns: u64,
+    next_junk_ns: u64,
+    estimates_sent: u64,
+    was_silent_at: Option<u64>,
+    arrivals: Vec<Instant>,
+    junk_state: u64,
+    report: VehicleReport,
+}
+
+impl std::fmt::Debug for SimPx4 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SimPx4")
+            .field("url", &self.cfg.url)
+            .finish_non_exhaustive()
+    }
+}
+
+fn wall_s() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn mode_name(custom_mode: u32) -> String {
+    match ((custom_mode >> 16) & 0xff, (custom_mode >> 24) & 0xff) {
+        (px4::MAIN_OFFBOARD, _) => "OFFBOARD".into(),
+        (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER) => "AUTO_LOITER".into(),
+        (px4::MAIN_AUTO, px4::SUB_AUTO_LAND) => "AUTO_LAND".into(),
+        (px4::MAIN_AUTO, px4::SUB_AUTO_RTL) => "AUTO_RTL".into(),
+        (px4::MAIN_POSCTL, _) => "POSCTL".into(),
+        (main, sub) => format!("main {main} sub {sub}"),
+    }
+}
+
+impl SimPx4 {
+    /// Opens the endpoint. The EKF origin is where the UAV is now (PX4
+    /// sets it where its estimator starts).
+    pub fn start(cfg: VehicleConfig, world: &World) -> Result<SimPx4, LinkError> {
+        let io = Endpoint::open(&cfg.url, cfg.bind.as_deref(), cfg.signing_key)?;
+        let origin = LocalOrigin {
+            enu: world.uav_position(),
+        };
+        let origin_geo = LocalDatum::new(cfg.datum)
+            .map_or(cfg.datum, |d| d.to_geodetic(origin.enu));
+        tracing::info!(url = ?cfg.url, bind = ?cfg.bind, "simulated PX4 up");
+        Ok(SimPx4 {
+            io,
+            origin,
+            origin_geo,
+            other_mode: px4::custom_mode(px4::MAIN_POSCTL, 0),
+            mode: world.uav_mode(),
+            next_heartbeat_ns: 0,
+            next_status_ns: 0,
+            next_origin_ns: 0,
+            next_junk_ns: 0,
+            estimates_sent: world.uav_estimates_made(),
+            was_silent_at: None,
+            arrivals: Vec::new(),
+            junk_state: 0x2545_F491_4F6C_DD1D,
+            report: VehicleReport::default(),
+            cfg,
+        })
+    }
+
+    /// Where the vehicle's local NED origin is in the world.
+    pub fn origin(&self) -> LocalOrigin {
+        self.origin
+    }
+
+    /// Takes what arrived and sends what is due; call every few ms.
+    pub fn service(&mut self, w: &mut World) {
+        self.note_mode(w, "failsafe", None);
+        let now = w.time().as_nanos();
+        let silent = !w.uav_link_up();
+        self.note_silence(silent, now);
+        while let Ok(m) = self.io.rx.try_recv() {
+            if silent {
+                self.report.dropped_while_silent += 1;
+            } else {
+                self.handle(m, w);
+            }
+        }
+        if !silent {
+            self.telemetry(w);
+        }
+    }
+
+    fn note_silence(&mut self, silent: bool, now: u64) {
+        match (silent, self.was_silent_at) {
+            (true, None) => {
+                tracing::warn!("simulated PX4: link fault, silent");
+                self.was_silent_at = Some(now);
+            }
+            (false, Some(t)) => {
+                tracing::info!("simulated PX4: talking again");
+                self.report.silent_s += now.saturating_sub(t) as f64 * 1e-9;
+                self.was_silent_at = None;
+            }
+            _ => {}
+        }
+    }
+
+    fn custom_mode(&self, mode: UavMode) -> u32 {
+        match mode {
+            UavMode::Offboard => px4::custom_mode(px4::MAIN_OFFBOARD, 0),
+            UavMode::Hold => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LOITER),
+            UavMode::Landing => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LAND),
+            _ => self.other_mode,
+        }
+    }
+
+    fn note_mode(&mut self, w: &World, cause: &str, stream_s: Option<f64>) {
+        let mode = w.uav_mode();
+        if mode == self.mode {
+            return;
+        }
+        self.mode = mode;
+        let name = mode_name(self.custom_mode(mode));
+        tracing::info!(mode = %name, cause, "simulated PX4: mode");
+        self.report.modes.push(ModeRecord {
+            t_s: w.time().as_secs_f64(),
+            wall_s: wall_s(),
+            mode: name,
+            cause: cause.into(),
+            stream_s: stream_s.filter(|_| mode == UavMode::Offboard),
+        });
+    }
+
+    fn send(&self, m: MavMessage) {
+        self.send_as(self.cfg.system_id, m);
+    }
+
+    fn send_as(&self, system: u8, m: MavMessage) {
+        self.io
+            .send(Outbound::Message(system, self.cfg.component_id, Box::new(m)));
+    }
+
+    fn handle(&mut self, m: Inbound, w: &mut World) {
+        let sys = self.cfg.system_id;
+        let ours = |target: u8| target == 0 || target == sys;
+        match &m.message {
+            MavMessage::HEARTBEAT(_) => self.report.gcs_heartbeats += 1,
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) if !ours(sp.target_system) => {
+                self.report.setpoints_refused.other_target += 1;
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => match wire::target_of(sp, &self.origin)
+            {
+                Ok(t) => {
+                    w.uav_target(t);
+                    self.report.setpoints += 1;
+                    self.arrivals.push(m.at);
+                }
+                Err(why) => self.refuse_setpoint(why),
+            },
+            MavMessage::COMMAND_LONG(c) if ours(c.target_system) => {
+                let result = self.command(c, w);
+                self.report.commands.push(CommandRecord {
+                    t_s: w.time().as_secs_f64(),
+                    wall_s: wall_s(),
+                    command: format!("{:?}", c.command),
+                    result: format!("{result:?}"),
+                });
+                self.send(wire::command_ack(c.command, result));
+            }
+            _ => {}
+        }
+    }
+
+    fn refuse_setpoint(&mut self, why: wire::Refused) {
+        let r = &mut self.report.setpoints_refused;
+        let n = match why {
+            wire::Refused::Frame => &mut r.frame,
+            wire::Refused::Force => &mut r.force,
+            wire::Refused::NotFinite => &mut r.not_finite,
+            wire::Refused::Empty => &mut r.empty,
+        };
+        *n += 1;
+        if n.is_power_of_two() {
+            tracing::warn!(reason = ?why, count = *n, "simulated PX4: setpoint ignored");
+        }
+    }
+
+    fn command(&mut self, c: &COMMAND_LONG_DATA, w: &mut World) -> MavResult {
+        let cause = format!("{:?}", c.command);
+        let result = match c.command {
+            MavCmd::MAV_CMD_DO_SET_MODE => self.set_mode(c, w),
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                let done = if c.param1 > 0.5 {
+                    w.uav_arm()
+                } else {
+                    w.uav_disarm(c.param2 == FORCE_DISARM)
+                };
+                match done {
+                    Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+                    Err(e) => {
+                        tracing::warn!(error = %e, "simulated PX4: arming command refused");
+                        MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                    }
+                }
+            }
+            MavCmd::MAV_CMD_NAV_LAND => {
+                w.uav_land();
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                self.other_mode = px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_RTL);
+                w.uav_hold_as(UavMode::Other);
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_GPS_GLOBAL_ORIGIN => {
+                self.send(wire::gps_global_origin(&self.origin_geo));
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_HOME_POSITION => {
+                self.send(wire::home_position(&self.origin_geo));
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        };
+        let stream = w.uav_setpoint_stream_s();
+        self.note_mode(w, &cause, stream);
+        result
+    }
+
+    /// DO_SET_MODE(1, main, sub), PX4's custom modes.
+    fn set_mode(&mut self, c: &COMMAND_LONG_DATA, w: &mut World) -> MavResult {
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let (main, sub) = (c.param2.round() as u32, c.param3.round() as u32);
+        match (main, sub) {
+            (px4::MAIN_OFFBOARD, _) => match w.uav_request_offboard() {
+                Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+                Err(e) => {
+                    tracing::warn!(error = %e, "simulated PX4: OFFBOARD refused");
+                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                }
+            },
+            (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER) => {
+                w.uav_hold();
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            (px4::MAIN_AUTO, px4::SUB_AUTO_LAND) => {
+                w.uav_land();
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            (1..=8, _) => {
+                // A mode of the pilot's or PX4's own (position, RTL...): the
+                // simulated vehicle holds where it is.
+                self.other_mode = px4::custom_mode(main, sub);
+                w.uav_hold_as(UavMode::Other);
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            _ => MavResult::MAV_RESULT_DENIED,
+        }
+    }
+
+    fn telemetry(&mut self, w: &World) {
+        let now = w.time().as_nanos();
+        if now >= self.next_heartbeat_ns {
+            self.next_heartbeat_ns = now + 1_000_000_000;
+            self.send(wire::heartbeat(self.custom_mode(w.uav_mode()), w.uav_armed()));
+            if self.cfg.second_vehicle {
+                self.send_as(
+                    self.cfg.system_id.wrapping_add(1),
+                    wire::heartbeat(px4::custom_mode(px4::MAIN_POSCTL, 0), true),
+                );
+            }
+        }
+        if now >= self.next_status_ns {
+            self.next_status_ns = now + 500_000_000;
+            self.send(wire::sys_status(w.uav_battery_fraction()));
+            self.send(wire::extended_sys_state(w.uav_landed()));
+        }
+        if now >= self.next_origin_ns {
+            self.next_origin_ns = now + 5_000_000_000;
+            self.send(wire::gps_global_origin(&self.origin_geo));
+            self.send(wire::home_position(&self.origin_geo));
+        }
+        if w.uav_estimates_made() != self.estimates_sent {
+            self.estimates_sent = w.uav_estimates_made();
+            let e = w.uav_estimate();
+            self.send(wire::local_position(&e, &self.origin));
+            self.send(wire::attitude(now, w.uav_attitude_rad()));
+            self.report.positions_sent += 1;
+            if self.cfg.second_vehicle && self.report.positions_sent.is_multiple_of(5) {
+                let mut far = e;
+                far.position.x += 100.0;
+                self.send_as(
+                    self.cfg.system_id.wrapping_add(1),
+                    wire::local_position(&far, &self.origin),
+                );
+            }
+        }
+        self.junk(now);
+    }
+
+    /// Bad bytes on the link (tests of the commander's receive side): a
+    /// random burst and a frame with a broken CRC.
+    fn junk(&mut self, now: u64) {
+        if self.cfg.junk_hz <= 0.0 || now < self.next_junk_ns {
+            return;
+        }
+        let period = Timestamp::from_secs_f64(1.0 / self.cfg.junk_hz).as_nanos();
+        self.next_junk_ns = now + period.max(1);
+        let mut bytes: Vec<u8> = (0..40).map(|_| self.next_random()).collect();
+        let mut frame = drivers::mavlink::framing::encode(
+            mavlink::MavHeader {
+                system_id: u32::from(self.cfg.system_id),
+                component_id: self.cfg.component_id,
+                sequence: 0,
+            },
+            &wire::heartbeat(0, false),
+            None,
+        );
+        if let Some(b) = frame.last_mut() {
+            *b ^= 0xff;
+        }
+        bytes.extend_from_slice(&frame);
+        self.io.send(Outbound::Raw(bytes));
+    }
+
+    fn next_random(&mut self) -> u8 {
+        let mut x = self.junk_state;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.junk_state = x;
+        x.to_le_bytes()[0]
+    }
+
+    /// The record so far.
+    pub fn report(&self) -> VehicleReport {
+        let c = self.io.counts();
+        let mut r = self.report.clone();
+        r.frames = c.rx.frames;
+        r.garbage = c.rx.garbage;
+        r.unsigned_rejected = c.rx.unsigned_rejected;
+        r.bad_signature = c.rx.bad_signature;
+        r.unparsed = c.rx.unparsed;
+        r.stray_datagrams = c.stray_datagrams;
+        r.send_errors = c.send_errors;
+        r.stream = stream_timing(&self.arrivals);
+        r
+    }
+}
+
+/// The stream's timing, leaving out gaps over 250 ms (link faults, stops)
+/// and the first 2 s (the link coming up).
+fn stream_timing(arrivals: &[Instant]) -> StreamTiming {
+    let Some(first) = arrivals.first() else {
+        return StreamTiming::default();
+    };
+    let mut periods: Vec<f64> = arrivals
+        .windows(2)
+        .filter(|p| p[0].duration_since(*first).as_secs_f64() > 2.0)
+        .map(|p| p[1].duration_since(p[0]).as_secs_f64() * 1e3)
+        .filter(|ms| *ms < 250.0)
+        .collect();
+    let p50 = record::percentile(&mut periods, 500);
+    let mut jitter: Vec<f64> = periods.iter().map(|p| (p - p50).abs()).collect();
+    StreamTiming {
+        setpoints: arrivals.len(),
+        period_ms_p50: p50,
+        period_ms_p99: record::percentile(&mut periods, 990),
+        jitter_ms_p50: record::percentile(&mut jitter, 500),
+        jitter_ms_p99: record::percentile(&mut jitter, 990),
+        jitter_ms_max: jitter.iter().copied().fold(0.0, f64::max),
+    }
+}
