@@ -190,7 +190,8 @@ mod tests {
         };
         let fields: Vec<_> = problems.iter().map(|p| p.field.as_str()).collect();
         assert_eq!(fields, ["uav_link.heartbeat_timeout_s", "uav_link.origin"]);
-        let ok = "[uav_link]\nurl = \"serial:/dev/ttyUSB0:57600\"\non_release = \"return-to-launch\"\n";
+        let ok =
+            "[uav_link]\nurl = \"serial:/dev/ttyUSB0:57600\"\non_release = \"return-to-launch\"\n";
         let c = Config::from_toml_str(ok, "x.toml").unwrap();
         assert_eq!(c.uav_link.on_release, ReleaseAction::ReturnToLaunch);
     }

@@ -142,7 +142,12 @@ impl Default for UavLinkConfig {
 
 impl UavLinkConfig {
     pub(crate) fn check(&self, c: &mut Checker) {
-        c.require(self.system_id > 0, "system_id", f64::from(self.system_id), "1..=255");
+        c.require(
+            self.system_id > 0,
+            "system_id",
+            f64::from(self.system_id),
+            "1..=255",
+        );
         c.require(
             self.component_id > 0,
             "component_id",
@@ -182,8 +187,14 @@ mod tests {
     #[test]
     fn urls_parse_print_and_say_what_is_allowed() {
         for (text, url) in [
-            ("udpout:127.0.0.1:14540", LinkUrl::UdpOut("127.0.0.1:14540".into())),
-            ("udpin:0.0.0.0:14540", LinkUrl::UdpIn("0.0.0.0:14540".into())),
+            (
+                "udpout:127.0.0.1:14540",
+                LinkUrl::UdpOut("127.0.0.1:14540".into()),
+            ),
+            (
+                "udpin:0.0.0.0:14540",
+                LinkUrl::UdpIn("0.0.0.0:14540".into()),
+            ),
             (
                 "serial:/dev/ttyUSB0:57600",
                 LinkUrl::Serial {

@@ -311,7 +311,12 @@ impl UavConfig {
         c.non_negative("drag_quadratic_n_s2_m2", self.drag_quadratic_n_s2_m2);
         c.between("hover_power_w", self.hover_power_w, 1.0, 1e5);
         c.between("battery_capacity_wh", self.battery_capacity_wh, 1.0, 1e5);
-        c.between("battery_start_fraction", self.battery_start_fraction, 0.0, 1.0);
+        c.between(
+            "battery_start_fraction",
+            self.battery_start_fraction,
+            0.0,
+            1.0,
+        );
         c.section("controller", |c| {
             let k = &self.controller;
             c.between("rate_hz", k.rate_hz, 1.0, 1000.0);

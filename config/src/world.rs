@@ -310,7 +310,12 @@ impl SensorsConfig {
                 c.between("position_bias_std_m", v, 0.0, 10.0);
             }
             c.between("bias_time_constant_s", u.bias_time_constant_s, 0.1, 1e5);
-            c.between("velocity_noise_std_m_s", u.velocity_noise_std_m_s, 0.0, 10.0);
+            c.between(
+                "velocity_noise_std_m_s",
+                u.velocity_noise_std_m_s,
+                0.0,
+                10.0,
+            );
         });
     }
 }

@@ -1,6 +1,8 @@
-//! The field drivers: ROS 1 on the vessel computer ([`ros`]) and, later,
-//! MAVLink to the PX4 UAV. Everything here is glue between a wire format and
-//! the `hal` types; the control logic lives in `mission` and `team-mpc`.
+//! The field drivers: ROS 1 on the vessel computer ([`ros`]) and MAVLink
+//! 2 to the PX4 UAV ([`mavlink`]). Everything here is glue between a wire
+//! format and the `hal` types; the control logic lives in `mission` and
+//! `team-mpc`.
 
+pub mod clock;
 pub mod mavlink;
 pub mod ros;

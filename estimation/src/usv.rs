@@ -141,6 +141,16 @@ impl UsvEstimator {
         self.datum
     }
 
+    /// Sets the local frame's origin if it is not set yet (another node's
+    /// datum, learnt after start-up); `false` when it already was.
+    pub fn adopt_datum(&mut self, d: LocalDatum) -> bool {
+        if self.datum.is_some() {
+            return false;
+        }
+        self.datum = Some(d);
+        true
+    }
+
     /// Feeds a fix; returns its ENU position when it was used.
     pub fn gnss(&mut self, fix: &GnssFix) -> Option<EnuPoint> {
         if fix.status == GnssStatus::NoFix || !fix.position.is_valid() {

@@ -111,6 +111,27 @@ pub struct Commander {
     answering_since: Option<Timestamp>,
 }
 
+/// A tick this much before a task's time still runs it: half the 10 ms
+/// tick, so that a wall-clock loop's jitter does not push a 50 ms stream
+/// to 60 ms.
+const EARLY_NS: u64 = 5_000_000;
+
+/// Whether a periodic task is due at `now`; its next time stays on its
+/// grid (`next + period`) unless the loop fell a whole period behind.
+fn due(next: &mut Timestamp, now: Timestamp, period_ns: u64) -> bool {
+    let (t, n) = (now.as_nanos(), next.as_nanos());
+    if t.saturating_add(EARLY_NS) < n {
+        return false;
+    }
+    let grid = n.saturating_add(period_ns);
+    *next = Timestamp::from_nanos(if grid > t {
+        grid
+    } else {
+        t.saturating_add(period_ns)
+    });
+    true
+}
+
 /// A lost UAV must answer this long before it is flown again.
 const REJOIN_AFTER_NS: u128 = 2_000_000_000;
 
@@ -343,8 +364,7 @@ impl Commander {
                 }
                 None => self.degrade("no UAV given".into(), false, &mut events),
             }
-        } else if self.may_rejoin && now >= self.next_uav {
-            self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
+        } else if self.may_rejoin && due(&mut self.next_uav, now, UAV_PERIOD_NS) {
             st.uav = self.try_rejoin(now, uav.as_deref_mut(), &mut events);
         }
         if self.mode == Mode::UsvOnly {
@@ -354,8 +374,7 @@ impl Commander {
         // UAV, 20 Hz, before the MPC: the setpoint stream keeps its period
         // whatever the solve takes (the plan it samples is at most 0.1 s old).
         let mut uav_setpoint = None;
-        if self.mode == Mode::Team && now >= self.next_uav {
-            self.next_uav = now.saturating_add(core::time::Duration::from_nanos(UAV_PERIOD_NS));
+        if self.mode == Mode::Team && due(&mut self.next_uav, now, UAV_PERIOD_NS) {
             if let Some(u) = &mut uav {
                 let phase = *self.uav_phase.get_or_insert(UavPhase::Streaming {
                     since: now,
@@ -402,8 +421,7 @@ impl Commander {
 
         // MPC, 10 Hz.
         let mut mpc_ran = false;
-        if now >= self.next_mpc {
-            self.next_mpc = now.saturating_add(core::time::Duration::from_nanos(MPC_PERIOD_NS));
+        if due(&mut self.next_mpc, now, MPC_PERIOD_NS) {
             self.refs.clear();
             // The boat's place: a boat-to-object distance further along the path.
             let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
@@ -636,5 +654,38 @@ fn apply<T: UsvThrusters>(
         mode: c.mode,
         events,
         done: c.done,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ms(t: u64) -> Timestamp {
+        Timestamp::from_nanos(t * 1_000_000)
+    }
+
+    #[test]
+    fn a_jittered_tick_keeps_the_stream_on_its_grid() {
+        let mut next = Timestamp::ZERO;
+        let mut fired = Vec::new();
+        // A 10 ms loop whose ticks come up to 0.4 ms early or late.
+        let jitter_us: [i64; 7] = [0, 300, -400, 400, -200, 100, -350];
+        for k in 1..200i64 {
+            let us = k * 10_000 + jitter_us[usize::try_from(k % 7).unwrap()];
+            let t = Timestamp::from_nanos(u64::try_from(us * 1000).unwrap());
+            if due(&mut next, t, 50_000_000) {
+                fired.push(t.as_nanos() / 1_000_000);
+            }
+        }
+        let periods: Vec<u64> = fired.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(periods.iter().all(|p| (49..=51).contains(p)), "{periods:?}");
+        // Exact ticks fire exactly on the period; a stall resynchronises.
+        let mut next = Timestamp::ZERO;
+        assert!(due(&mut next, ms(0), 50_000_000));
+        assert!(!due(&mut next, ms(40), 50_000_000));
+        assert!(due(&mut next, ms(50), 50_000_000));
+        assert!(due(&mut next, ms(500), 50_000_000));
+        assert_eq!(next, ms(550), "no burst after a stall");
     }
 }

@@ -11,6 +11,6 @@ mod ros1;
 
 pub use log::{LogError, RunLog, Topic};
 pub use metrics::{
-    approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample,
-    Summary, SummaryInfo, UavLinkSummary,
+    approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample, Summary,
+    SummaryInfo, UavLinkSummary,
 };

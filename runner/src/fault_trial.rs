@@ -10,9 +10,9 @@ use config::Config;
 use mission::{Fault, FaultKind, Mission, Mode};
 use serde::Serialize;
 
-use record::recovery_time_s;
 use crate::run::{run_mission, RunError, RunOptions, RunResult};
 use crate::Sample;
+use record::recovery_time_s;
 
 /// What `experiment faults --json` prints per fault.
 #[derive(Debug, Clone, Serialize)]

@@ -31,7 +31,12 @@ impl FaultInjector {
     /// Applies what is due at sim time `t_s`. `team`: the in-process loop,
     /// whose plan link a `link_delay` slows (over ROS the link is real and
     /// that fault is skipped).
-    pub fn apply(&mut self, t_s: f64, w: &mut World, mut team: Option<&mut TeamLoop>) -> Vec<FaultChange> {
+    pub fn apply(
+        &mut self,
+        t_s: f64,
+        w: &mut World,
+        mut team: Option<&mut TeamLoop>,
+    ) -> Vec<FaultChange> {
         let mut out = Vec::new();
         for (f, on) in &mut self.faults {
             let now = f.active(t_s);

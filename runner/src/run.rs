@@ -218,7 +218,12 @@ pub fn truth_sample(w: &World, t_s: f64, r: EnuPoint) -> Sample {
 
 /// The mission's pushes on the object, at their mission times after
 /// `offset_s` of world time (where the mission's clock started).
-pub fn schedule_disturbances(w: &mut World, mission: &Mission, reference: &Reference, offset_s: f64) {
+pub fn schedule_disturbances(
+    w: &mut World,
+    mission: &Mission,
+    reference: &Reference,
+    offset_s: f64,
+) {
     for d in &mission.disturbances {
         let h = reference.at(d.at_s).heading_rad;
         let dir = match d.direction {

@@ -166,10 +166,17 @@ mod tests {
             ..UavEstimateConfig::rtk()
         };
         let out = run(&cfg, 10.0);
-        assert!((out.len() as f64 - 10.0 * cfg.rate_hz).abs() <= 1.0, "{}", out.len());
+        assert!(
+            (out.len() as f64 - 10.0 * cfg.rate_hz).abs() <= 1.0,
+            "{}",
+            out.len()
+        );
         for (est, truth_now) in out.iter().skip(5) {
             let lag_m = truth_now[0] - est.position.x;
-            assert!((lag_m - cfg.delay_s).abs() < 0.006, "lag {lag_m} m at 1 m/s");
+            assert!(
+                (lag_m - cfg.delay_s).abs() < 0.006,
+                "lag {lag_m} m at 1 m/s"
+            );
         }
     }
 
@@ -183,7 +190,10 @@ mod tests {
             .collect();
         let sd = (err.iter().map(|x| x * x).sum::<f64>() / err.len() as f64).sqrt();
         let want = cfg.position_bias_std_m[0].hypot(cfg.position_noise_std_m[0]);
-        assert!(sd > 0.4 * want && sd < 2.0 * want, "sd {sd} m, want ~{want}");
+        assert!(
+            sd > 0.4 * want && sd < 2.0 * want,
+            "sd {sd} m, want ~{want}"
+        );
         // Slow: consecutive estimates differ by about the white noise only.
         let step: f64 = err.windows(2).map(|w| (w[1] - w[0]).abs()).sum::<f64>() / err.len() as f64;
         assert!(step < 3.0 * cfg.position_noise_std_m[0], "step {step}");

@@ -346,11 +346,7 @@ impl World {
         let left = -s * f[0] + c * f[1];
         let up = f[2].max(1e-6);
         // Tilting forward (nose down) is a positive pitch about FLU's left axis.
-        (
-            (-left).atan2(forward.hypot(up)),
-            forward.atan2(up),
-            yaw,
-        )
+        ((-left).atan2(forward.hypot(up)), forward.atan2(up), yaw)
     }
 
     pub fn tensions(&self) -> Tensions {

@@ -63,7 +63,12 @@ impl Params {
         let mode = match node::param_string("~mode", Mode::UsvOnly.name())?.as_str() {
             "usv-only" => Mode::UsvOnly,
             "team" => Mode::Team,
-            other => return Err(bad("~mode", format!("'{other}': expected usv-only or team"))),
+            other => {
+                return Err(bad(
+                    "~mode",
+                    format!("'{other}': expected usv-only or team"),
+                ))
+            }
         };
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let seed = node::param_f64("~seed", 1.0, 0.0, 1e9)?.round() as u64;
@@ -193,12 +198,11 @@ impl SimIo {
             }
         })?;
         let (refs, r) = (references.clone(), rejects.clone());
-        let reference = topics::OBJECT_REFERENCE.subscribe(10, move |m| {
-            match convert::pose(&m) {
+        let reference =
+            topics::OBJECT_REFERENCE.subscribe(10, move |m| match convert::pose(&m) {
                 Ok((t, p)) => node::lock(&refs).push((t, p)),
                 Err(e) => r.note(topics::OBJECT_REFERENCE.name, &e),
-            }
-        })?;
+            })?;
         Ok(SimIo {
             commands,
             references,
@@ -292,14 +296,26 @@ impl SimNode {
         let t_world = self.sim.world().time().as_secs_f64();
         let start = *self.mission_start.get_or_insert_with(|| {
             tracing::info!(t_world, "the commander's mission started");
-            runner::schedule_disturbances(&mut self.sim.world(), &self.p.mission, &self.reference, t_world);
+            runner::schedule_disturbances(
+                &mut self.sim.world(),
+                &self.p.mission,
+                &self.reference,
+                t_world,
+            );
             t_world
         });
         let t = t_world - start;
         for c in self.injector.apply(t, &mut self.sim.world(), None) {
             let verb = if c.started { "started" } else { "ended" };
             tracing::warn!(fault = c.name, t, "fault {verb}");
-            self.events.push((t, format!("Fault{}({})", if c.started { "Started" } else { "Ended" }, c.name)));
+            self.events.push((
+                t,
+                format!(
+                    "Fault{}({})",
+                    if c.started { "Started" } else { "Ended" },
+                    c.name
+                ),
+            ));
         }
         let w = self.sim.world();
         for (_, r) in refs {
@@ -308,14 +324,18 @@ impl SimNode {
     }
 
     fn at(&self, t: Timestamp) -> Timestamp {
-        self.t0_ros.saturating_add(Duration::from_nanos(t.as_nanos()))
+        self.t0_ros
+            .saturating_add(Duration::from_nanos(t.as_nanos()))
     }
 
     fn publish_sensors(&mut self) {
         let wf = &self.p.world_frame;
         while let Ok(Some(mut f)) = self.gnss.poll_fix() {
             f.stamp = self.at(f.stamp);
-            let _ = self.io.gps.send(convert::navsatfix(&f, "wamv/gps_wamv_link"));
+            let _ = self
+                .io
+                .gps
+                .send(convert::navsatfix(&f, "wamv/gps_wamv_link"));
         }
         while let Ok(Some(mut s)) = self.imu.poll_sample() {
             s.stamp = self.at(s.stamp);
@@ -325,16 +345,25 @@ impl SimNode {
             let stamp = self.at(f.stamp);
             // The velocity first: the commander pairs it with the next fix.
             if let Some(v) = f.velocity {
-                let _ = self.io.object_velocity.send(convert::twist_stamped(stamp, v, wf));
+                let _ = self
+                    .io
+                    .object_velocity
+                    .send(convert::twist_stamped(stamp, v, wf));
             }
-            let _ = self.io.object.send(convert::point_stamped(stamp, f.position, wf));
+            let _ = self
+                .io
+                .object
+                .send(convert::point_stamped(stamp, f.position, wf));
             let g = hal::GnssFix {
                 stamp,
                 position: self.datum.to_geodetic(f.position),
                 covariance_enu_m2: f.covariance_m2,
                 status: hal::GnssStatus::Fix,
             };
-            let _ = self.io.object_fix.send(convert::navsatfix(&g, "object_gps_link"));
+            let _ = self
+                .io
+                .object_fix
+                .send(convert::navsatfix(&g, "object_gps_link"));
         }
     }
 
@@ -378,7 +407,11 @@ impl SimNode {
             mode: self.p.mode.name().into(),
             seed: self.p.seed,
             state: "truth".into(),
-            faults_injected: self.events.iter().filter(|(_, e)| e.starts_with("FaultStarted")).count() as u64,
+            faults_injected: self
+                .events
+                .iter()
+                .filter(|(_, e)| e.starts_with("FaultStarted"))
+                .count() as u64,
             wall_s: self.sim.world().time().as_secs_f64(),
             ..SummaryInfo::default()
         };
@@ -390,10 +423,16 @@ impl SimNode {
             "events": self.events,
         });
         let path = dir.join("truth.json");
-        let written = std::fs::create_dir_all(dir)
-            .and_then(|()| std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap_or_default()));
+        let written = std::fs::create_dir_all(dir).and_then(|()| {
+            std::fs::write(
+                &path,
+                serde_json::to_string_pretty(&doc).unwrap_or_default(),
+            )
+        });
         match written {
-            Ok(()) => tracing::info!(file = %path.display(), mean_distance_m = summary.mean_distance_m, "truth written"),
+            Ok(()) => {
+                tracing::info!(file = %path.display(), mean_distance_m = summary.mean_distance_m, "truth written")
+            }
             Err(e) => tracing::error!(file = %path.display(), error = %e, "truth not written"),
         }
     }

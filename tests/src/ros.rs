@@ -153,7 +153,13 @@ pub fn bin(name: &str) -> PathBuf {
                 path.display()
             )
         });
-    for src in ["drivers/src", "sim-link/src", "mission/src", "team-mpc/src", "sim-backend/src"] {
+    for src in [
+        "drivers/src",
+        "sim-link/src",
+        "mission/src",
+        "team-mpc/src",
+        "sim-backend/src",
+    ] {
         assert!(
             newest(&repo_root().join(src)) <= built,
             "{} is older than {src}: rebuild it (cargo build --release --bins)",

@@ -6,8 +6,8 @@
 
 use std::time::{Duration, Instant};
 
-use tests::ros::{self as common, peer, Master, Node, Package};
 use rosrust::Message as _;
+use tests::ros::{self as common, peer, Master, Node, Package};
 
 use drivers::ros::msgs;
 

@@ -42,6 +42,8 @@ pub struct MavlinkConfig {
     /// Battery fraction under which the vehicle is released.
     pub battery_min_fraction: f64,
     pub on_release: ReleaseAction,
+    /// Where the vehicle's local origin is at start (see
+    /// [`MavlinkUav::set_origin`] to place it once it is known).
     pub origin: LocalOrigin,
     /// Signing: key, link id, and whether unsigned frames are refused.
     pub signing: Option<([u8; 32], u8, bool)>,
@@ -136,9 +138,7 @@ impl hal::Error for MavlinkError {
             MavlinkError::LinkLost(_)
             | MavlinkError::PositionLost(_)
             | MavlinkError::Closed
-            | MavlinkError::Link(_) => {
-                hal::ErrorKind::LinkLost
-            }
+            | MavlinkError::Link(_) => hal::ErrorKind::LinkLost,
             MavlinkError::Released(_) => hal::ErrorKind::Released,
             MavlinkError::BadSetpoint => hal::ErrorKind::OutOfRange,
             MavlinkError::Key(_) => hal::ErrorKind::Other,
@@ -163,8 +163,10 @@ struct Vehicle {
     left_offboard_on_request: bool,
     released: Option<String>,
     last_ack: Option<(MavCmd, MavResult)>,
-    /// When the latest LOCAL_POSITION_NED came.
+    /// When the latest LOCAL_POSITION_NED came, and its stamp on the
+    /// driver's clock.
     position_at: Option<Instant>,
+    position_stamp: Timestamp,
     /// The EKF origin, from GPS_GLOBAL_ORIGIN (else HOME_POSITION).
     origin: Option<VehicleOrigin>,
     /// Since when the vehicle has reported OFFBOARD, and the time in
@@ -206,6 +208,9 @@ enum Out {
     Command(MavCmd, [f32; 7]),
 }
 
+/// The clock the driver stamps states with.
+pub type SharedClock = Arc<dyn hal::Clock + Send + Sync>;
+
 pub struct MavlinkUav {
     cfg: MavlinkConfig,
     shared: Arc<Mutex<Shared>>,
@@ -230,8 +235,17 @@ fn lock(m: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
 }
 
 impl MavlinkUav {
-    /// Opens the link and starts the I/O thread.
+    /// Opens the link and starts the I/O thread; states are stamped on the
+    /// wall clock (ROS's time base).
     pub fn connect(cfg: MavlinkConfig) -> Result<MavlinkUav, MavlinkError> {
+        Self::connect_with_clock(cfg, Arc::new(crate::clock::WallClock))
+    }
+
+    /// As [`MavlinkUav::connect`], stamping states with `clock`.
+    pub fn connect_with_clock(
+        cfg: MavlinkConfig,
+        clock: SharedClock,
+    ) -> Result<MavlinkUav, MavlinkError> {
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
@@ -252,6 +266,7 @@ impl MavlinkUav {
             }),
             seq: 0,
             arm_requested: false,
+            clock,
         };
         let thread = std::thread::Builder::new()
             .name("mavlink-io".into())
@@ -378,7 +393,7 @@ impl hal::Uav for MavlinkUav {
         let v = self.check()?;
         let (position, velocity) = v.position.ok_or(MavlinkError::NotReady)?;
         Ok(UavState {
-            stamp: Timestamp::from_secs_f64(self.started.elapsed().as_secs_f64()),
+            stamp: v.position_stamp,
             position,
             velocity,
             yaw_rad: v.yaw_rad,
@@ -409,8 +424,8 @@ impl hal::Uav for MavlinkUav {
         let target = v.target.ok_or(MavlinkError::NotReady)?;
         #[allow(clippy::cast_possible_truncation)]
         let ms = self.started.elapsed().as_millis() as u32;
-        let m = wire::setpoint_message(sp, &self.cfg.origin, ms, target)
-            .ok_or(MavlinkError::BadSetpoint)?;
+        let origin = lock(&self.shared).origin;
+        let m = wire::setpoint_message(sp, &origin, ms, target).ok_or(MavlinkError::BadSetpoint)?;
         self.queue(Out::Message(Box::new(m)))
     }
 
@@ -434,6 +449,7 @@ struct Io {
     seq: u8,
     /// OFFBOARD was accepted and arming is configured: arm next.
     arm_requested: bool,
+    clock: SharedClock,
 }
 
 struct Pending {
@@ -618,7 +634,10 @@ impl Io {
                 "flight controller found"
             );
         }
-        if g.vehicle.target.map(|t| t.0) != Some(sys) {
+        let Some((target, _)) = g.vehicle.target else {
+            return None;
+        };
+        if target != sys {
             g.stats.foreign_messages += 1;
             if g.stats.foreign_messages.is_power_of_two() {
                 tracing::warn!(
@@ -642,6 +661,7 @@ impl Io {
                 if let Some(s) = wire::local_position(p, &origin) {
                     v.position = Some(s);
                     v.position_at = Some(Instant::now());
+                    v.position_stamp = self.clock.now();
                 }
             }
             MavMessage::ATTITUDE(a) => {
@@ -663,7 +683,9 @@ impl Io {
                     }
                 });
             }
-            MavMessage::HOME_POSITION(o) if v.origin.is_none_or(|o| o.source == "HOME_POSITION") => {
+            MavMessage::HOME_POSITION(o)
+                if v.origin.is_none_or(|o| o.source == "HOME_POSITION") =>
+            {
                 v.origin = wire::geodetic(o.latitude, o.longitude, o.altitude).map(|position| {
                     VehicleOrigin {
                         source: "HOME_POSITION",

@@ -123,37 +123,46 @@ impl VesselIo {
         let track: Shared<Option<Track>> = Arc::default();
         let thrust_plan: Shared<Option<ThrustPlan>> = Arc::default();
         let (i, r) = (inbox.clone(), rejects.clone());
-        let gps = topics::GPS.subscribe(10, move |m| match convert::gnss_fix(&m, RosClock.now()) {
-            Ok(f) => i.push_gnss(f),
-            Err(e) => r.note(topics::GPS.name, &e),
-        })?;
+        let gps =
+            topics::GPS.subscribe(10, move |m| match convert::gnss_fix(&m, RosClock.now()) {
+                Ok(f) => i.push_gnss(f),
+                Err(e) => r.note(topics::GPS.name, &e),
+            })?;
         let (i, r) = (inbox.clone(), rejects.clone());
-        let imu = topics::IMU.subscribe(10, move |m| match convert::imu_sample(&m, RosClock.now()) {
-            Ok(s) => i.push_imu(s),
-            Err(e) => r.note(topics::IMU.name, &e),
-        })?;
-        let (i, r, t, wf) = (inbox.clone(), rejects.clone(), track.clone(), world_frame.to_owned());
-        let reference = topics::USV_REFERENCE.subscribe(2, move |m| match convert::track(&m, &wf) {
-            Ok(points) => {
-                let poses = points
-                    .iter()
-                    .map(|p| TrackPose {
-                        stamp: p.stamp,
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        yaw_rad: p.yaw_rad,
-                    })
-                    .collect();
-                *node::lock(&t) = Some((poses, convert::stamp(m.header.stamp), RosClock.now()));
-                i.wake();
-            }
-            Err(e) => r.note(topics::USV_REFERENCE.name, &e),
-        })?;
+        let imu =
+            topics::IMU.subscribe(10, move |m| match convert::imu_sample(&m, RosClock.now()) {
+                Ok(s) => i.push_imu(s),
+                Err(e) => r.note(topics::IMU.name, &e),
+            })?;
+        let (i, r, t, wf) = (
+            inbox.clone(),
+            rejects.clone(),
+            track.clone(),
+            world_frame.to_owned(),
+        );
+        let reference =
+            topics::USV_REFERENCE.subscribe(2, move |m| match convert::track(&m, &wf) {
+                Ok(points) => {
+                    let poses = points
+                        .iter()
+                        .map(|p| TrackPose {
+                            stamp: p.stamp,
+                            x_m: p.x_m,
+                            y_m: p.y_m,
+                            yaw_rad: p.yaw_rad,
+                        })
+                        .collect();
+                    *node::lock(&t) = Some((poses, convert::stamp(m.header.stamp), RosClock.now()));
+                    i.wake();
+                }
+                Err(e) => r.note(topics::USV_REFERENCE.name, &e),
+            })?;
         let (r, tp) = (rejects.clone(), thrust_plan.clone());
-        let thrust = topics::USV_THRUST_PLAN.subscribe(2, move |m| match convert::thrust_plan(&m) {
-            Ok(p) => *node::lock(&tp) = Some(p),
-            Err(e) => r.note(topics::USV_THRUST_PLAN.name, &e),
-        })?;
+        let thrust =
+            topics::USV_THRUST_PLAN.subscribe(2, move |m| match convert::thrust_plan(&m) {
+                Ok(p) => *node::lock(&tp) = Some(p),
+                Err(e) => r.note(topics::USV_THRUST_PLAN.name, &e),
+            })?;
         Ok(VesselIo {
             inbox,
             rejects,
@@ -292,6 +301,9 @@ impl UsvNode {
 
     fn read_sensors(&mut self) {
         while let Ok(Some(f)) = self.gnss.poll_fix() {
+            if self.estimator.datum().is_none() {
+                self.adopt_shared_datum();
+            }
             self.estimator.gnss(&f);
         }
         while let Ok(Some(s)) = self.imu.poll_sample() {
@@ -308,6 +320,27 @@ impl UsvNode {
                 node::publish_shared_datum(&d.origin);
                 self.datum_shared = true;
             }
+        }
+    }
+
+    /// Before the first fix becomes the datum, another node's (the world's
+    /// in simulation, a previous vessel's) is taken if it has appeared.
+    fn adopt_shared_datum(&mut self) {
+        match node::datum() {
+            Ok(Some(p)) => {
+                if let Some(d) = LocalDatum::new(p) {
+                    self.estimator.adopt_datum(d);
+                    self.datum_shared = true;
+                    tracing::info!(
+                        latitude = p.latitude_deg,
+                        longitude = p.longitude_deg,
+                        "local ENU datum from {}",
+                        node::SHARED_DATUM
+                    );
+                }
+            }
+            Ok(None) => {}
+            Err(e) => tracing::warn!(error = %e, "datum parameter unreadable"),
         }
     }
 
@@ -329,7 +362,9 @@ impl UsvNode {
         self.read_sensors();
         self.take_plan();
         let state = self.estimator.state(now);
-        let step = self.vessel.step(now, state.clone().map_err(|e| e.to_string()));
+        let step = self
+            .vessel
+            .step(now, state.clone().map_err(|e| e.to_string()));
         if step.changed {
             match &step.stopped {
                 Some(r) => tracing::warn!(reason = %r, "thrusters stopped"),

@@ -77,11 +77,15 @@ fn main() -> anyhow::Result<()> {
     let arrivals: Arc<Mutex<Vec<Instant>>> = Arc::default();
     let _sub = {
         let a = arrivals.clone();
-        rosrust::subscribe(topics::LEFT_THRUST.name, 100, move |_m: std_msgs::Float32| {
-            if let Ok(mut v) = a.lock() {
-                v.push(Instant::now());
-            }
-        })
+        rosrust::subscribe(
+            topics::LEFT_THRUST.name,
+            100,
+            move |_m: std_msgs::Float32| {
+                if let Ok(mut v) = a.lock() {
+                    v.push(Instant::now());
+                }
+            },
+        )
         .map_err(|e| anyhow::anyhow!("{e}"))?
     };
     let imu = rosrust::publish::<sensor_msgs::Imu>(topics::IMU.name, 10)

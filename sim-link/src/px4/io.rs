@@ -68,8 +68,8 @@ impl Endpoint {
         let counts = Arc::new(Mutex::new(IoCounts::default()));
         // Sign what goes out, refuse unsigned frames coming in (as PX4 with
         // signing enabled does, safety-critical messages aside).
-        let signing = signing_key
-            .map(|k| SigningData::from_config(SigningConfig::new(k, 0, true, false)));
+        let signing =
+            signing_key.map(|k| SigningData::from_config(SigningConfig::new(k, 0, true, false)));
         let io = Io {
             counts: counts.clone(),
             signing,

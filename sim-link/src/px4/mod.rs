@@ -191,14 +191,18 @@ fn mode_name(custom_mode: u32) -> String {
 
 impl SimPx4 {
     /// Opens the endpoint. The EKF origin is where the UAV is now (PX4
-    /// sets it where its estimator starts).
+    /// sets it where its estimator starts), on MAVLink's 1e-7 degree and
+    /// millimetre grid as a GNSS fix is.
     pub fn start(cfg: VehicleConfig, world: &World) -> Result<SimPx4, LinkError> {
         let io = Endpoint::open(&cfg.url, cfg.bind.as_deref(), cfg.signing_key)?;
+        let datum = LocalDatum::new(cfg.datum);
+        let here = datum.map_or(cfg.datum, |d| d.to_geodetic(world.uav_position()));
+        let origin_geo = wire::on_grid(&here);
         let origin = LocalOrigin {
-            enu: world.uav_position(),
+            enu: datum
+                .and_then(|d| d.to_enu(&origin_geo))
+                .unwrap_or_else(|| world.uav_position()),
         };
-        let origin_geo = LocalDatum::new(cfg.datum)
-            .map_or(cfg.datum, |d| d.to_geodetic(origin.enu));
         tracing::info!(url = ?cfg.url, bind = ?cfg.bind, "simulated PX4 up");
         Ok(SimPx4 {
             io,
@@ -288,8 +292,11 @@ impl SimPx4 {
     }
 
     fn send_as(&self, system: u8, m: MavMessage) {
-        self.io
-            .send(Outbound::Message(system, self.cfg.component_id, Box::new(m)));
+        self.io.send(Outbound::Message(
+            system,
+            self.cfg.component_id,
+            Box::new(m),
+        ));
     }
 
     fn handle(&mut self, m: Inbound, w: &mut World) {
@@ -300,15 +307,16 @@ impl SimPx4 {
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) if !ours(sp.target_system) => {
                 self.report.setpoints_refused.other_target += 1;
             }
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => match wire::target_of(sp, &self.origin)
-            {
-                Ok(t) => {
-                    w.uav_target(t);
-                    self.report.setpoints += 1;
-                    self.arrivals.push(m.at);
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                match wire::target_of(sp, &self.origin) {
+                    Ok(t) => {
+                        w.uav_target(t);
+                        self.report.setpoints += 1;
+                        self.arrivals.push(m.at);
+                    }
+                    Err(why) => self.refuse_setpoint(why),
                 }
-                Err(why) => self.refuse_setpoint(why),
-            },
+            }
             MavMessage::COMMAND_LONG(c) if ours(c.target_system) => {
                 let result = self.command(c, w);
                 self.report.commands.push(CommandRecord {
@@ -414,7 +422,10 @@ impl SimPx4 {
         let now = w.time().as_nanos();
         if now >= self.next_heartbeat_ns {
             self.next_heartbeat_ns = now + 1_000_000_000;
-            self.send(wire::heartbeat(self.custom_mode(w.uav_mode()), w.uav_armed()));
+            self.send(wire::heartbeat(
+                self.custom_mode(w.uav_mode()),
+                w.uav_armed(),
+            ));
             if self.cfg.second_vehicle {
                 self.send_as(
                     self.cfg.system_id.wrapping_add(1),

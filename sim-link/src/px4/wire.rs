@@ -53,10 +53,7 @@ pub fn sys_status(battery_fraction: f64) -> MavMessage {
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let (percent, mv) = (
-        (f * 100.0).round() as i8,
-        ((3.5 + 0.7 * f) * 4000.0) as u16,
-    );
+    let (percent, mv) = ((f * 100.0).round() as i8, ((3.5 + 0.7 * f) * 4000.0) as u16);
     MavMessage::SYS_STATUS(SYS_STATUS_DATA {
         onboard_control_sensors_present: sensors,
         onboard_control_sensors_enabled: sensors,
@@ -121,6 +118,15 @@ fn e7(deg: f64) -> i32 {
 #[allow(clippy::cast_possible_truncation)]
 fn mm(m: f64) -> i32 {
     (m * 1e3).round() as i32
+}
+
+/// A position as MAVLink carries it (1e-7 degree, 1 mm).
+pub fn on_grid(g: &GeodeticPosition) -> GeodeticPosition {
+    GeodeticPosition {
+        latitude_deg: f64::from(e7(g.latitude_deg)) * 1e-7,
+        longitude_deg: f64::from(e7(g.longitude_deg)) * 1e-7,
+        altitude_m: f64::from(mm(g.altitude_m)) * 1e-3,
+    }
 }
 
 pub fn gps_global_origin(g: &GeodeticPosition) -> MavMessage {
@@ -234,8 +240,12 @@ mod tests {
         };
         let t = target_of(&m, &origin).unwrap();
         let close = |a: Option<f64>, b: f64| (a.unwrap() - b).abs() < 1e-5;
-        assert!(close(t.position[0], 10.0) && close(t.position[1], 20.0) && close(t.position[2], 5.0));
-        assert!(close(t.velocity[0], 1.0) && close(t.velocity[1], -0.5) && close(t.velocity[2], 0.2));
+        assert!(
+            close(t.position[0], 10.0) && close(t.position[1], 20.0) && close(t.position[2], 5.0)
+        );
+        assert!(
+            close(t.velocity[0], 1.0) && close(t.velocity[1], -0.5) && close(t.velocity[2], 0.2)
+        );
         assert_eq!(t.acceleration, [None; 3], "masked out");
         assert!(close(t.yaw_rad, 0.3));
     }

@@ -88,11 +88,13 @@ impl Inputs {
         let subscribers = vec![
             {
                 let (odom, rejects, wf) = (odom.clone(), rejects.clone(), wf.clone());
-                topics::USV_ODOM.subscribe(10, move |m: nav_msgs::Odometry| {
-                    match convert::odom(&m, &wf, RosClock.now()) {
-                        Ok(o) => *node::lock(&odom) = Some(o),
-                        Err(e) => rejects.note(topics::USV_ODOM.name, &e),
-                    }
+                topics::USV_ODOM.subscribe(10, move |m: nav_msgs::Odometry| match convert::odom(
+                    &m,
+                    &wf,
+                    RosClock.now(),
+                ) {
+                    Ok(o) => *node::lock(&odom) = Some(o),
+                    Err(e) => rejects.note(topics::USV_ODOM.name, &e),
                 })?
             },
             {

@@ -6,9 +6,9 @@
 //! `~autostart`); at the mission's end the team stops, the summary is
 //! written and the node exits 0.
 
+mod field_log;
 mod io;
 mod params;
-mod field_log;
 mod uav;
 
 use std::time::Duration;
@@ -18,9 +18,9 @@ use hal::{Clock, ObjectTracker as _, Timestamp, Uav as _, UavState};
 use mission::{Commander, CommanderReport, Event, Mode, Reference};
 use team_mpc::{TeamState, UsvState};
 
+use self::field_log::{FieldRecord, Tick};
 use self::io::{Inputs, Outputs, Request};
 use self::params::Params;
-use self::field_log::{FieldRecord, Tick};
 use super::convert::{self, Odom, TeamPicture, TrackPoint};
 use super::inbox::InboxTracker;
 use super::msgs::geometry_msgs;
@@ -115,7 +115,10 @@ impl CommanderNode {
             }
         }
         self.end(RosClock.now(), "shutting down");
-        tracing::info!(refused = self.inputs.rejects.count(), "commander_node shutting down");
+        tracing::info!(
+            refused = self.inputs.rejects.count(),
+            "commander_node shutting down"
+        );
         Ok(())
     }
 
@@ -191,7 +194,10 @@ impl CommanderNode {
             }
             self.event(report.mission_time_s, now, format!("{e:?}"));
         }
-        let team = self.commander.as_ref().is_some_and(|c| c.mode() == Mode::Team);
+        let team = self
+            .commander
+            .as_ref()
+            .is_some_and(|c| c.mode() == Mode::Team);
         let uav_state = self
             .uav
             .as_mut()
@@ -228,18 +234,22 @@ impl CommanderNode {
                 publish_plan(&self.out, at, &report.state.usv, plan, frame);
             }
             let r = report.reference;
-            let _ = self
-                .out
-                .reference
-                .send(convert::pose_stamped(now, r.position, r.heading_rad, frame));
+            let _ = self.out.reference.send(convert::pose_stamped(
+                now,
+                r.position,
+                r.heading_rad,
+                frame,
+            ));
             let d = report.state.object_position.horizontal_distance(r.position);
             let _ = self.out.distance.send(convert::float64(d));
         }
         if let Some(sp) = report.uav_setpoint {
-            let _ = self
-                .out
-                .uav_setpoint
-                .send(convert::pose_stamped(now, sp.position, sp.yaw_rad.unwrap_or(0.0), frame));
+            let _ = self.out.uav_setpoint.send(convert::pose_stamped(
+                now,
+                sp.position,
+                sp.yaw_rad.unwrap_or(0.0),
+                frame,
+            ));
             if let Some(u) = uav {
                 let _ = self.out.uav_odom.send(convert::uav_odometry(
                     u.stamp, u.position, u.velocity, u.yaw_rad, frame,
@@ -276,7 +286,10 @@ impl CommanderNode {
         }
         tracing::info!(reason = why, "the team stops: USV thrust 0, UAV holding");
         self.event(0.0, now, format!("TeamStopped({why})"));
-        let link = self.uav.as_ref().map(|u| link_summary(u, &self.origin_source));
+        let link = self
+            .uav
+            .as_ref()
+            .map(|u| link_summary(u, &self.origin_source));
         if let Some(r) = self.record.take() {
             if let Err(e) = r.finish(link) {
                 tracing::error!(error = %e, "the run's record is incomplete");
@@ -357,7 +370,9 @@ fn team_state(
     let o = odom.ok_or("no USV odometry yet")?;
     let age = now.saturating_since(o.stamp).as_secs_f64();
     if age > p.odom_timeout_s {
-        return Err(format!("USV odometry {age:.2} s old (is usv_node running?)"));
+        return Err(format!(
+            "USV odometry {age:.2} s old (is usv_node running?)"
+        ));
     }
     let (position, velocity, age) = object.ok_or("no object position yet")?;
     if age > p.object_timeout_s {

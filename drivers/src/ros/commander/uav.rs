@@ -10,7 +10,7 @@ use hal::{GeodeticPosition, Uav as _};
 use super::params::Params;
 use crate::mavlink::wire::LocalOrigin;
 use crate::mavlink::{load_key, MavlinkConfig, MavlinkUav};
-use crate::ros::node::{self, NodeError};
+use crate::ros::node::{self, NodeError, RosClock};
 
 /// How long the vehicle has to report its origin once asked, s.
 const ORIGIN_WAIT_S: f64 = 5.0;
@@ -52,7 +52,8 @@ pub fn connect(p: &Params) -> Result<Connected, NodeError> {
             .map_err(|e| bad("~uav_key", e.to_string()))?;
         c.signing = Some((k, 1, true));
     }
-    let uav = MavlinkUav::connect(c).map_err(|e| bad("~uav_link", format!("{}: {e}", link.url)))?;
+    let uav = MavlinkUav::connect_with_clock(c, std::sync::Arc::new(RosClock))
+        .map_err(|e| bad("~uav_link", format!("{}: {e}", link.url)))?;
     let timeout = link.connect_timeout_s;
     if wait_for(timeout, || uav.heard().then_some(())).is_none() {
         return Err(bad(
@@ -82,7 +83,10 @@ pub fn connect(p: &Params) -> Result<Connected, NodeError> {
     if first.is_none() {
         return Err(bad(
             "~uav_link",
-            format!("the flight controller on {} sent no LOCAL_POSITION_NED within {timeout} s", link.url),
+            format!(
+                "the flight controller on {} sent no LOCAL_POSITION_NED within {timeout} s",
+                link.url
+            ),
         ));
     }
     Ok(Connected {
