@@ -98,8 +98,13 @@ pub struct UavLinkConfig {
     pub component_id: u8,
     /// Accept only a PX4 autopilot's heartbeat (else any vehicle's).
     pub require_px4: bool,
-    /// No heartbeat for this long: the link is lost, s (PX4 sends 1 Hz).
+    /// No heartbeat for this long: the link is lost, s. PX4 sends 1 Hz:
+    /// two missed and a half.
     pub heartbeat_timeout_s: f64,
+    /// No LOCAL_POSITION_NED for this long: the link (or the estimate) is
+    /// lost, s. PX4 streams it at 30 Hz or more on an onboard link: this
+    /// is what notices a silent link quickly.
+    pub position_timeout_s: f64,
     /// At start-up, a vehicle that has not answered in this long is an
     /// error, s.
     pub connect_timeout_s: f64,
@@ -127,7 +132,8 @@ impl Default for UavLinkConfig {
             system_id: 1,
             component_id: 191,
             require_px4: true,
-            heartbeat_timeout_s: 1.0,
+            heartbeat_timeout_s: 2.5,
+            position_timeout_s: 0.5,
             connect_timeout_s: 15.0,
             command_timeout_s: 0.5,
             command_retries: 3,
@@ -154,7 +160,8 @@ impl UavLinkConfig {
             f64::from(self.component_id),
             "1..=255",
         );
-        c.between("heartbeat_timeout_s", self.heartbeat_timeout_s, 0.2, 30.0);
+        c.between("heartbeat_timeout_s", self.heartbeat_timeout_s, 1.1, 30.0);
+        c.between("position_timeout_s", self.position_timeout_s, 0.05, 10.0);
         c.between("connect_timeout_s", self.connect_timeout_s, 0.5, 600.0);
         c.between("command_timeout_s", self.command_timeout_s, 0.05, 10.0);
         c.require(

@@ -417,8 +417,18 @@ impl SimNode {
         };
         let summary = Summary::from_samples(&self.truth, info);
         let vehicle: Option<VehicleReport> = self.px4.as_ref().map(SimPx4::report);
+        let n = self.truth.len().max(1) as f64;
+        let mean = |f: fn(&Sample) -> f64| self.truth.iter().map(f).sum::<f64>() / n;
+        let taut =
+            |f: fn(&Sample) -> f64| self.truth.iter().filter(|s| f(s) > 0.0).count() as f64 / n;
         let doc = serde_json::json!({
             "summary": summary,
+            "tethers": {
+                "usv_mean_n": mean(|s| s.usv_tension_n),
+                "uav_mean_n": mean(|s| s.uav_tension_n),
+                "usv_taut_fraction": taut(|s| s.usv_tension_n),
+                "uav_taut_fraction": taut(|s| s.uav_tension_n),
+            },
             "vehicle": vehicle,
             "events": self.events,
         });

@@ -37,6 +37,8 @@ pub struct MavlinkConfig {
     pub require_px4: bool,
     /// No heartbeat for this long: the link is lost, s.
     pub heartbeat_timeout_s: f64,
+    /// No position for this long: the link is lost, s.
+    pub position_timeout_s: f64,
     /// Arm after OFFBOARD is confirmed.
     pub arm: bool,
     /// Battery fraction under which the vehicle is released.
@@ -68,6 +70,7 @@ impl MavlinkConfig {
             component_id: s.component_id,
             require_px4: s.require_px4,
             heartbeat_timeout_s: s.heartbeat_timeout_s,
+            position_timeout_s: s.position_timeout_s,
             arm: s.arm,
             battery_min_fraction: s.battery_min_fraction,
             on_release: s.on_release,
@@ -167,6 +170,8 @@ struct Vehicle {
     /// driver's clock.
     position_at: Option<Instant>,
     position_stamp: Timestamp,
+    /// The longest gap between positions since the last heartbeat, s.
+    position_gap_s: f64,
     /// The EKF origin, from GPS_GLOBAL_ORIGIN (else HOME_POSITION).
     origin: Option<VehicleOrigin>,
     /// Since when the vehicle has reported OFFBOARD, and the time in
@@ -352,7 +357,7 @@ impl MavlinkUav {
         }
         if let Some(p) = v.position_at {
             let age = p.elapsed().as_secs_f64();
-            if age > self.cfg.heartbeat_timeout_s {
+            if age > self.cfg.position_timeout_s {
                 return Err(MavlinkError::PositionLost(age));
             }
         }
@@ -659,6 +664,8 @@ impl Io {
             }
             MavMessage::LOCAL_POSITION_NED(p) => {
                 if let Some(s) = wire::local_position(p, &origin) {
+                    let gap = v.position_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                    v.position_gap_s = v.position_gap_s.max(gap);
                     v.position = Some(s);
                     v.position_at = Some(Instant::now());
                     v.position_stamp = self.clock.now();
@@ -742,7 +749,13 @@ impl Io {
             && !now_offboard
             && !v.left_offboard_on_request
             && v.released.is_none();
-        if left && gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s) {
+        let positions_stale = v
+            .position_at
+            .is_some_and(|t| t.elapsed().as_secs_f64() > self.cfg.position_timeout_s);
+        let silent = gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s)
+            || std::mem::take(&mut v.position_gap_s) > self.cfg.position_timeout_s
+            || positions_stale;
+        if left && silent {
             // Out of OFFBOARD across a silence: we could not stream, so
             // PX4's own setpoint-loss failsafe (COM_OF_LOSS_T) did it. Not
             // a pilot: the vehicle may be taken back.

@@ -1,16 +1,26 @@
-<!-- The whole system closed loop on one machine: simulated world, vessel and
-     commander, talking through ROS topics only. -->
+<!-- The whole system closed loop on one machine: the simulated world
+     (and, in team mode, its UAV as a PX4 over MAVLink, sending from 14580
+     to 14540 as PX4 SITL does), the vessel and the commander, talking
+     through ROS topics and MAVLink only. Runs the mission to its end and
+     exits; with out:=DIR the commander writes run.mcap and summary.json
+     there and the world truth.json. -->
 <launch>
   <arg name="config" default=""/>
   <arg name="mission" default="" doc="mission TOML (empty: the paper's circle)"/>
-  <arg name="mode" default="usv-only"/>
+  <arg name="mode" default="usv-only" doc="usv-only or team"/>
   <arg name="seed" default="1"/>
   <arg name="autostart" default="true"/>
+  <arg name="out" default=""/>
+  <arg name="uav_port" default="14540" doc="the offboard port the simulated PX4 sends to"/>
+  <arg name="vehicle_port" default="14580" doc="the port the simulated PX4 sends from"/>
   <node pkg="tether_team" type="sim_node" name="sim_node" output="screen" required="true">
     <param name="config" value="$(arg config)"/>
     <param name="mission" value="$(arg mission)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="out" value="$(arg out)"/>
+    <param name="uav_link" value="udpout:127.0.0.1:$(arg uav_port)"/>
+    <param name="uav_bind" value="0.0.0.0:$(arg vehicle_port)"/>
   </node>
   <include file="$(find tether_team)/launch/vessel.launch">
     <arg name="config" value="$(arg config)"/>
@@ -20,5 +30,7 @@
     <arg name="mission" value="$(arg mission)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="autostart" value="$(arg autostart)"/>
+    <arg name="out" value="$(arg out)"/>
+    <arg name="uav_link" value="udpin:0.0.0.0:$(arg uav_port)"/>
   </include>
 </launch>

@@ -1,8 +1,11 @@
-<!-- The vessel computer: the USV reference controller on VRX's topics. -->
+<!-- The vessel computer: the USV reference controller on VRX's topics.
+     Respawned when it exits (a killed node, a restarted roscore: rosrust
+     cannot register again, so the node exits and comes back). -->
 <launch>
   <arg name="config" default="" doc="TOML config file (empty: built-in defaults)"/>
-  <arg name="datum" default="" doc="[lat, lon] of the local ENU origin (empty: the first fix)"/>
-  <node pkg="tether_team" type="usv_node" name="usv_node" output="screen" required="true">
+  <arg name="datum" default="" doc="[lat, lon] of the local ENU origin (empty: /tether_team/datum, else the first fix)"/>
+  <node pkg="tether_team" type="usv_node" name="usv_node" output="screen"
+        respawn="true" respawn_delay="1">
     <param name="config" value="$(arg config)"/>
     <rosparam param="datum" if="$(eval datum != '')" subst_value="true">$(arg datum)</rosparam>
   </node>

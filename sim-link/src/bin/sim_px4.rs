@@ -1,0 +1,87 @@
+//! The simulated PX4 on its own, without ROS: the world's UAV on its
+//! tether to a floating object, behind a MAVLink 2 endpoint, in real time.
+//! For a ground station or an offboard program to be tried against
+//! (`sim_px4 --link udpout:127.0.0.1:14540` is where PX4 SITL would
+//! send); prints what it saw as JSON at the end.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use config::Config;
+use hal::{EnuPoint, Timestamp};
+use sim_backend::{InitialState, Presence, World};
+use sim_link::px4::{SimPx4, VehicleConfig};
+
+#[derive(Debug, Parser)]
+#[command(about = "A simulated PX4 (on its tether) behind a MAVLink 2 endpoint")]
+struct Args {
+    /// Where it sends: udpout:HOST:PORT (from --bind), udpin:HOST:PORT
+    /// (answers the first sender), serial:PATH:BAUD.
+    #[arg(long, default_value = "udpout:127.0.0.1:14540")]
+    link: String,
+    /// Local address for udpout (PX4 SITL's vehicle port).
+    #[arg(long, default_value = sim_link::px4::SITL_VEHICLE_BIND)]
+    bind: String,
+    /// MAVLink 2 signing key file (32 bytes or 64 hex digits).
+    #[arg(long)]
+    key: Option<PathBuf>,
+    /// How long to run, s.
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Battery charge at the start, 0..1 (under 0.15 arming is refused).
+    #[arg(long)]
+    battery: Option<f64>,
+    /// Configuration file (TOML).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let a = Args::parse();
+    let mut cfg = match &a.config {
+        Some(p) => Config::load(p)?,
+        None => Config::default(),
+    };
+    if let Some(b) = a.battery {
+        cfg.uav.battery_start_fraction = b;
+    }
+    let presence = Presence {
+        object: true,
+        usv: false,
+        uav: true,
+    };
+    let height = 0.5 * (cfg.tethers.uav.length_m + 1.0);
+    let init = InitialState::towing(&cfg, EnuPoint::origin(), 0.0, height, 0.05);
+    let mut world = World::new(&cfg, presence, &init)?;
+    let d = &cfg.sensors.gnss.datum;
+    let datum = hal::GeodeticPosition {
+        latitude_deg: d.latitude_deg,
+        longitude_deg: d.longitude_deg,
+        altitude_m: d.altitude_m,
+    };
+    let mut v = VehicleConfig::new(a.link.parse()?, datum);
+    if v.bind.is_some() {
+        v.bind = Some(a.bind.clone());
+    }
+    if let Some(k) = &a.key {
+        v.signing_key = Some(drivers::mavlink::load_key(k)?);
+    }
+    let mut px4 = SimPx4::start(v, &world)?;
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < a.seconds {
+        let t = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        world.advance_to(Timestamp::from_nanos(t));
+        px4.service(&mut world);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    println!("{}", serde_json::to_string(&px4.report())?);
+    Ok(())
+}
