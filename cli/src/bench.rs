@@ -15,8 +15,9 @@ pub enum BenchCommand {
     Sim(SimBenchArgs),
     /// The MPC's QPs from a closed-loop run, ours against OSQP on the same problems.
     Mpc(crate::bench_mpc::MpcBenchArgs),
-    /// The UAV setpoint stream's period at an emulated MAVLink vehicle while
-    /// the team loop and its MPC run in the same process (real time).
+    /// The UAV setpoint stream's period at the simulated PX4 while the whole
+    /// ROS system runs in team mode (roscore, sim_node, usv_node,
+    /// commander_node; real time).
     UavLink(crate::bench_link::LinkBenchArgs),
 }
 
@@ -47,7 +48,7 @@ struct SimBench {
 pub fn run(cfg: &Config, cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Mpc(a) => crate::bench_mpc::run(cfg, a),
-        BenchCommand::UavLink(a) => crate::bench_link::run(cfg, a),
+        BenchCommand::UavLink(a) => crate::bench_link::run(a),
         BenchCommand::Sim(a) => {
             anyhow::ensure!(
                 a.seconds > 0.0 && a.repeat > 0,

@@ -99,6 +99,14 @@ impl Transport {
         }
     }
 
+    /// The UDP peer talked to, once known.
+    pub fn peer(&self) -> Option<SocketAddr> {
+        match self {
+            Transport::Udp { peer, .. } => *peer,
+            _ => None,
+        }
+    }
+
     /// Locks a bound UDP socket to `peer` (the flight controller); `true`
     /// when this call locked it.
     pub fn lock_peer(&mut self, from: SocketAddr) -> bool {

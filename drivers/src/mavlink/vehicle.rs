@@ -557,7 +557,11 @@ impl Io {
                             if is_fc && t.lock_peer(addr) {
                                 tracing::info!(%addr, "locked to the flight controller");
                             } else {
-                                lock(&self.shared).stats.stray_datagrams += 1;
+                                // Before the lock, frames before the first heartbeat are
+                                // only unheard; after it, another sender's are strays.
+                                if t.peer().is_some() {
+                                    lock(&self.shared).stats.stray_datagrams += 1;
+                                }
                                 continue;
                             }
                         }

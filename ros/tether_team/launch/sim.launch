@@ -11,16 +11,17 @@
   <arg name="seed" default="1"/>
   <arg name="autostart" default="true"/>
   <arg name="out" default=""/>
-  <arg name="uav_port" default="14540" doc="the offboard port the simulated PX4 sends to"/>
-  <arg name="vehicle_port" default="14580" doc="the port the simulated PX4 sends from"/>
+  <arg name="uav_link" default="udpin:0.0.0.0:14540" doc="the commander's side of the UAV's MAVLink link"/>
+  <arg name="vehicle_link" default="udpout:127.0.0.1:14540" doc="the simulated PX4's side: where it sends (or serial:PATH:BAUD)"/>
+  <arg name="vehicle_bind" default="0.0.0.0:14580" doc="where the simulated PX4 sends from (udpout)"/>
   <node pkg="tether_team" type="sim_node" name="sim_node" output="screen" required="true">
     <param name="config" value="$(arg config)"/>
     <param name="mission" value="$(arg mission)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="out" value="$(arg out)"/>
-    <param name="uav_link" value="udpout:127.0.0.1:$(arg uav_port)"/>
-    <param name="uav_bind" value="0.0.0.0:$(arg vehicle_port)"/>
+    <param name="uav_link" value="$(arg vehicle_link)"/>
+    <param name="uav_bind" value="$(arg vehicle_bind)"/>
   </node>
   <include file="$(find tether_team)/launch/vessel.launch">
     <arg name="config" value="$(arg config)"/>
@@ -31,6 +32,6 @@
     <arg name="mode" value="$(arg mode)"/>
     <arg name="autostart" value="$(arg autostart)"/>
     <arg name="out" value="$(arg out)"/>
-    <arg name="uav_link" value="udpin:0.0.0.0:$(arg uav_port)"/>
+    <arg name="uav_link" value="$(arg uav_link)"/>
   </include>
 </launch>
