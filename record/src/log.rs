@@ -58,7 +58,7 @@ impl Topic {
             Topic::ObjectReference => "/tether_team/object/reference",
             Topic::UsvPose => "/tether_team/usv/pose",
             Topic::UavPose => "/tether_team/uav/pose",
-            Topic::Distance => "/tether_team/object/distance",
+            Topic::Distance => "/tether_team/tracking/distance",
             Topic::Tensions => "/tether_team/tethers",
             Topic::Thrust => "/tether_team/usv/thrust",
             Topic::UavSetpoint => "/tether_team/uav/setpoint",

@@ -299,4 +299,126 @@ impl Package {
         c.env("ROS_PACKAGE_PATH", self.dir.path());
         c
     }
+
+    /// The directory to put on ROS_PACKAGE_PATH.
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+impl Node {
+    /// Waits for the node to exit by itself, with what it said on
+    /// stderr; panics after `timeout`.
+    pub fn wait(mut self, timeout: Duration) -> (std::process::ExitStatus, String) {
+        let mut c = self.child.take().unwrap();
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if let Ok(Some(s)) = c.try_wait() {
+                return (s, self.stderr());
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+        panic!("node did not exit within {timeout:?}: {}", self.stderr());
+    }
+}
+
+/// A roslaunch run, its output in a file.
+#[derive(Debug)]
+pub struct Launch {
+    child: Option<Child>,
+    log: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+impl Launch {
+    pub fn start(pkg: &Package, m: &Master, file: &str, args: &[String]) -> Launch {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("launch.log");
+        let f = std::fs::File::create(&log).unwrap();
+        let child = pkg
+            .command(m, "roslaunch")
+            .args(["tether_team", file])
+            .args(args)
+            .stdout(f.try_clone().unwrap())
+            .stderr(f)
+            .spawn()
+            .unwrap();
+        Launch {
+            child: Some(child),
+            log,
+            _dir: dir,
+        }
+    }
+
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Waits for the launch to end by itself; panics after `timeout`.
+    pub fn wait(&mut self, timeout: Duration) -> std::process::ExitStatus {
+        let c = self.child.as_mut().unwrap();
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if let Ok(Some(s)) = c.try_wait() {
+                self.child = None;
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        panic!("roslaunch did not end within {timeout:?}:\n{}", self.log());
+    }
+}
+
+impl Drop for Launch {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            interrupt(&mut c, Duration::from_secs(10));
+        }
+    }
+}
+
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The messages on `topic` of an MCAP file.
+pub fn mcap_messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+/// The `event` texts of an MCAP file's `/tether_team/events`.
+pub fn mcap_events(path: &Path) -> Vec<String> {
+    mcap_messages(path, "/tether_team/events")
+        .iter()
+        .map(|b| {
+            let v: serde_json::Value = serde_json::from_slice(b).unwrap();
+            v["event"].as_str().unwrap_or_default().to_owned()
+        })
+        .collect()
+}
+
+/// Seconds since the Unix epoch (the vehicle's records use it).
+pub fn wall_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::SystemTime::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
 }

@@ -1,0 +1,320 @@
+//! The team as it goes on the boat and the drone: roscore, `usv_node`,
+//! `commander_node` in team mode and the simulated world with its PX4
+//! behind a real MAVLink link, as separate processes. Real time: each test
+//! runs a short mission (under a minute). These fail, never skip, when ROS
+//! or the release binaries are missing (`scripts/test-all` has both).
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde_json::Value;
+use tests::ros::{
+    free_udp_port, mcap_events, mcap_messages, read_json, repo_root, wall_s, Launch, Master, Node,
+    Package,
+};
+
+const MISSION_TIMEOUT: Duration = Duration::from_secs(150);
+
+fn mission(name: &str) -> PathBuf {
+    repo_root().join("missions").join(name)
+}
+
+/// `sim.launch` in team mode on free ports, its records in `out`.
+fn team_launch(pkg: &Package, m: &Master, mission: &Path, out: &Path, extra: &[&str]) -> Launch {
+    let port = free_udp_port();
+    let mut args = vec![
+        "mode:=team".to_string(),
+        "seed:=0".into(),
+        format!("mission:={}", mission.display()),
+        format!("out:={}", out.display()),
+        format!("uav_link:=udpin:127.0.0.1:{port}"),
+        format!("vehicle_link:=udpout:127.0.0.1:{port}"),
+        format!("vehicle_bind:=127.0.0.1:{}", free_udp_port()),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    Launch::start(pkg, m, "sim.launch", &args)
+}
+
+fn modes(truth: &Value) -> Vec<(String, String)> {
+    truth["vehicle"]["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m["mode"].as_str().unwrap().to_owned(),
+                m["cause"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect()
+}
+
+fn position(events: &[String], prefix: &str) -> Option<usize> {
+    events.iter().position(|e| e.starts_with(prefix))
+}
+
+/// The short arc in team mode through ROS and MAVLink tracks the object as
+/// the in-process team does on the same mission and seed, entered OFFBOARD
+/// by DO_SET_MODE after more than 1 s of setpoints, and flew its tether
+/// taut; the commander's summary has the link's figures.
+#[test]
+fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let arc = mission("short-arc.toml");
+    let mut l = team_launch(&pkg, &m, &arc, out.path(), &[]);
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    let truth = read_json(&out.path().join("truth.json"));
+    let first = &truth["vehicle"]["modes"][0];
+    assert_eq!(first["mode"], "OFFBOARD", "{truth}");
+    assert_eq!(first["cause"], "MAV_CMD_DO_SET_MODE", "{truth}");
+    assert!(first["stream_s"].as_f64().unwrap() > 1.0, "{first}");
+    let t = &truth["tethers"];
+    assert!(t["uav_taut_fraction"].as_f64().unwrap() > 0.8, "{t}");
+    assert!(t["uav_mean_n"].as_f64().unwrap() > 2.0, "{t}");
+    let ros = truth["summary"]["mean_distance_m"].as_f64().unwrap();
+    let inproc = runner::run_mission(
+        &config::Config::default(),
+        &mission::Mission::load(&arc).unwrap(),
+        &runner::RunOptions::new(mission::Mode::Team, 0),
+    )
+    .unwrap()
+    .summary
+    .mean_distance_m;
+    assert!(
+        (ros - inproc).abs() < 0.05,
+        "through ROS and MAVLink {ros:.3} m, in process {inproc:.3} m"
+    );
+    let s = read_json(&out.path().join("summary.json"));
+    assert_eq!(s["state"], "field");
+    assert_eq!(s["degraded_to_usv_only"], false, "{s}");
+    let link = &s["uav_link"];
+    assert!(link["setpoints_sent"].as_u64().unwrap() > 500, "{link}");
+    assert!(link["heartbeats_heard"].as_u64().unwrap() > 30, "{link}");
+    assert!(link["commands_acknowledged"].as_u64().unwrap() >= 2, "{link}");
+    assert_eq!(link["commands_refused"], 0, "{link}");
+    assert!(link["offboard_s"].as_f64().unwrap() > 30.0, "{link}");
+    assert_eq!(link["origin"], "GPS_GLOBAL_ORIGIN", "{link}");
+    // The log holds every sample the summary was made of.
+    let mcap = out.path().join("run.mcap");
+    let distances = mcap_messages(&mcap, "/tether_team/tracking/distance").len();
+    let expected = s["duration_s"].as_f64().unwrap() * 10.0;
+    assert!((distances as f64 - expected).abs() < 0.05 * expected, "{distances} of {expected}");
+}
+
+/// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
+/// then the team again, OFFBOARD asked for and given again; the mission ends.
+#[test]
+fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let file = out.path().join("lost.toml");
+    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
+        + "\n[[fault]]\nkind = \"uav_lost\"\nat_s = 10.0\nduration_s = 3.0\n";
+    std::fs::write(&file, text).unwrap();
+    let mut l = team_launch(&pkg, &m, &file, out.path(), &[]);
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    let events = mcap_events(&out.path().join("run.mcap"));
+    let lost = position(&events, "DegradedToUsvOnly").expect("degraded");
+    let back = position(&events, "Rejoined").expect("rejoined");
+    let again = events.iter().skip(back).position(|e| e == "OffboardRequested");
+    assert!(lost < back && again.is_some(), "{events:?}");
+    assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
+    let truth = read_json(&out.path().join("truth.json"));
+    let seen = modes(&truth);
+    assert_eq!(
+        seen.iter().map(|(m, c)| format!("{m} {c}")).collect::<Vec<_>>()[..3],
+        [
+            "OFFBOARD MAV_CMD_DO_SET_MODE",
+            "AUTO_LOITER failsafe",
+            "OFFBOARD MAV_CMD_DO_SET_MODE"
+        ],
+        "{seen:?}"
+    );
+    assert!(truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 20, "{truth}");
+}
+
+/// usv_node killed mid-mission: within 0.5 s the commander has the UAV
+/// hold and says why; roslaunch respawns the node and the mission goes on.
+#[test]
+fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let mut l = team_launch(&pkg, &m, &mission("short-arc.toml"), out.path(), &[]);
+    // Into the mission, the UAV in OFFBOARD.
+    let up = m.wait_for(Duration::from_secs(40), || {
+        m.output("rostopic", &["echo", "-n", "1", "/tether_team/events"])
+            .contains("OffboardRequested")
+    });
+    assert!(up, "no OFFBOARD:\n{}", l.log());
+    std::thread::sleep(Duration::from_secs(5));
+    let killed_at = wall_s();
+    let pkill = std::process::Command::new("pkill")
+        .args(["-KILL", "-f", "tether_team/bin/usv_node"])
+        .status()
+        .unwrap();
+    assert!(pkill.success(), "no usv_node to kill");
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    let truth = read_json(&out.path().join("truth.json"));
+    let hold = truth["vehicle"]["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["mode"] == "AUTO_LOITER" && m["wall_s"].as_f64().unwrap() > killed_at)
+        .unwrap_or_else(|| panic!("no hold after the kill: {truth}"));
+    let after = hold["wall_s"].as_f64().unwrap() - killed_at;
+    assert_eq!(hold["cause"], "MAV_CMD_DO_SET_MODE", "{hold}");
+    assert!(after <= 0.5, "the UAV held {after:.2} s after the vessel died");
+    let events = mcap_events(&out.path().join("run.mcap"));
+    let stop = position(&events, "Stopped(\"USV odometry").expect("a stop naming the vessel");
+    let resumed = position(&events, "Resumed").expect("resumed");
+    let offboard = events.iter().rposition(|e| e == "OffboardRequested").unwrap();
+    assert!(stop < resumed && resumed < offboard, "{events:?}");
+    assert!(l.log().contains("respawning"), "{}", l.log());
+    let s = read_json(&out.path().join("summary.json"));
+    assert!(s["stops"].as_u64().unwrap() >= 1, "{s}");
+}
+
+/// roscore restarted under the nodes: each one notices, says so and exits
+/// non-zero (rosrust cannot register again); roslaunch respawns the
+/// vessel's node against the new master; its thrust was 0 on the way out.
+#[test]
+fn a_restarted_roscore_makes_every_node_exit_and_be_respawned() {
+    let port = tests::ros::free_port();
+    let m = Master::start_on(port);
+    let pkg = Package::install();
+    let arc = format!("_mission:={}", mission("short-arc.toml").display());
+    let sim = Node::spawn(&m, "sim_node", &[&arc]);
+    let vessel = Launch::start(&pkg, &m, "vessel.launch", &[]);
+    let cmd = Node::spawn(&m, "commander_node", &[&arc, "_autostart:=true"]);
+    let driving = m.wait_for(Duration::from_secs(30), || {
+        m.output("rostopic", &["echo", "-n", "1", "/tether_team/tracking/distance"])
+            .contains("data")
+    });
+    assert!(driving, "the mission did not start: {}", cmd.stderr());
+    let watcher = m
+        .command("/usr/bin/python3")
+        .arg(repo_root().join("tests/peers/thrust_watch.py"))
+        .arg("12")
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    drop(m);
+    let m = Master::start_on(port);
+    for (name, node) in [("sim_node", sim), ("commander_node", cmd)] {
+        let (status, said) = node.wait(Duration::from_secs(20));
+        assert!(!status.success(), "{name} {status}");
+        assert!(said.contains("no longer knows"), "{name}: {said}");
+    }
+    let back = m.wait_for(Duration::from_secs(20), || {
+        m.output("rosnode", &["list"]).contains("/usv_node")
+    });
+    assert!(back, "usv_node not respawned:\n{}", vessel.log());
+    assert!(vessel.log().contains("no longer knows /usv_node"), "{}", vessel.log());
+    let w = watcher.wait_with_output().unwrap();
+    let r: Value = serde_json::from_slice(w.stdout.rsplit(|b| *b == b'\n').find(|l| l.starts_with(b"{")).unwrap()).unwrap();
+    assert!(r["nonzero"].as_u64().unwrap() > 10, "it was driving: {r}");
+    assert_eq!(r["last_left"], 0.0, "{r}");
+    assert_eq!(r["last_right"], 0.0, "{r}");
+}
+
+/// A wrong `~uav_link` and a vehicle that never answers are clear errors
+/// naming the parameter, not hangs.
+#[test]
+fn a_wrong_uav_link_or_a_silent_vehicle_is_an_error_naming_the_parameter() {
+    let m = Master::start();
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("fast.toml");
+    std::fs::write(&cfg, "[uav_link]\nconnect_timeout_s = 2.0\n").unwrap();
+    let bad = Node::spawn(&m, "commander_node", &["_mode:=team", "_uav_link:=udp:nowhere"]);
+    let (status, said) = bad.wait(Duration::from_secs(15));
+    assert!(!status.success());
+    assert!(said.contains("~uav_link") && said.contains("expected udpout:HOST:PORT"), "{said}");
+    let silent_url = format!("_uav_link:=udpin:127.0.0.1:{}", free_udp_port());
+    let silent = Node::spawn(
+        &m,
+        "commander_node",
+        &["_mode:=team", &silent_url, &format!("_config:={}", cfg.display())],
+    );
+    let (status, said) = silent.wait(Duration::from_secs(15));
+    assert!(!status.success());
+    assert!(said.contains("~uav_link") && said.contains("no flight controller answered"), "{said}");
+}
+
+/// Junk on the link and a second vehicle's heartbeat and positions, from
+/// the vehicle's side: counted, logged, and the mission and its record are
+/// whole.
+#[test]
+fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
+    let m = Master::start();
+    let out = tempfile::tempdir().unwrap();
+    let port = free_udp_port();
+    let line = format!("_mission:={}", mission("short-arc.toml").display());
+    let o = format!("_out:={}", out.path().display());
+    let _sim = Node::spawn(
+        &m,
+        "sim_node",
+        &[
+            &line,
+            "_mode:=team",
+            &o,
+            &format!("_uav_link:=udpout:127.0.0.1:{port}"),
+            &format!("_uav_bind:=127.0.0.1:{}", free_udp_port()),
+            "_uav_junk_hz:=20",
+            "_uav_second_vehicle:=true",
+        ],
+    );
+    let _usv = Node::spawn(&m, "usv_node", &[]);
+    let cmd = Node::spawn(
+        &m,
+        "commander_node",
+        &[&line, "_mode:=team", "_autostart:=true", &o, &format!("_uav_link:=udpin:127.0.0.1:{port}")],
+    );
+    let (status, said) = cmd.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}: {said}");
+    let s = read_json(&out.path().join("summary.json"));
+    let link = &s["uav_link"];
+    assert!(link["garbage"].as_u64().unwrap() > 100, "{link}");
+    assert!(link["foreign"].as_u64().unwrap() > 10, "{link}");
+    assert_eq!(s["degraded_to_usv_only"], false, "{s}");
+    assert!(s["mean_distance_m"].as_f64().unwrap() < 0.3, "{s}");
+    let events = mcap_events(&out.path().join("run.mcap"));
+    assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
+    let distances = mcap_messages(&out.path().join("run.mcap"), "/tether_team/tracking/distance").len();
+    let expected = s["duration_s"].as_f64().unwrap() * 10.0;
+    assert!((distances as f64 - expected).abs() < 0.05 * expected, "{distances} of {expected}");
+}
+
+/// The deployment recipe: the vessel and the shore in two network
+/// namespaces joined by a veth pair, ROS across it, MAVLink over a socat
+/// pty pair as a radio would carry it.
+#[test]
+fn two_hosts_in_network_namespaces_with_a_serial_radio() {
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let status = std::process::Command::new(repo_root().join("scripts/field-netns"))
+        .arg(mission("short-arc.toml"))
+        .arg(out.path())
+        .arg("--serial")
+        .env("ROS_PACKAGE_PATH", pkg.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    let log = |n: &str| std::fs::read_to_string(out.path().join("logs").join(n)).unwrap_or_default();
+    assert!(status.success(), "{status}:\n{}\n{}", log("commander_node.log"), log("sim_node.log"));
+    let s = read_json(&out.path().join("summary.json"));
+    assert!(s["uav_link"]["url"].as_str().unwrap().starts_with("serial:"), "{s}");
+    assert!(s["uav_link"]["offboard_s"].as_f64().unwrap() > 30.0, "{s}");
+    let truth = read_json(&out.path().join("truth.json"));
+    assert!(truth["summary"]["mean_distance_m"].as_f64().unwrap() < 0.2, "{truth}");
+}
