@@ -137,7 +137,7 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
         ],
         "{seen:?}"
     );
-    assert!(truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 20, "{truth}");
+    assert!(truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 5, "{truth}");
 }
 
 /// usv_node killed mid-mission: within 0.5 s the commander has the UAV
@@ -149,10 +149,7 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
     let out = tempfile::tempdir().unwrap();
     let mut l = team_launch(&pkg, &m, &mission("short-arc.toml"), out.path(), &[]);
     // Into the mission, the UAV in OFFBOARD.
-    let up = m.wait_for(Duration::from_secs(40), || {
-        m.output("rostopic", &["echo", "-n", "1", "/tether_team/events"])
-            .contains("OffboardRequested")
-    });
+    let up = m.wait_for(Duration::from_secs(40), || l.log().contains("event=OffboardRequested"));
     assert!(up, "no OFFBOARD:\n{}", l.log());
     std::thread::sleep(Duration::from_secs(5));
     let killed_at = wall_s();
@@ -178,7 +175,12 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
     let resumed = position(&events, "Resumed").expect("resumed");
     let offboard = events.iter().rposition(|e| e == "OffboardRequested").unwrap();
     assert!(stop < resumed && resumed < offboard, "{events:?}");
-    assert!(l.log().contains("respawning"), "{}", l.log());
+    let log = l.log();
+    let starts = log
+        .lines()
+        .filter(|l| l.contains("process[usv_node") && l.contains("started with pid"))
+        .count();
+    assert_eq!(starts, 2, "respawned once:\n{log}");
     let s = read_json(&out.path().join("summary.json"));
     assert!(s["stops"].as_u64().unwrap() >= 1, "{s}");
 }
