@@ -25,11 +25,15 @@ pub struct LinkBenchArgs {
 }
 
 fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
 }
 
 fn free_udp_port() -> anyhow::Result<u16> {
-    Ok(std::net::UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
+    Ok(std::net::UdpSocket::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
 }
 
 /// The ROS environment of a private master on loopback.
@@ -48,7 +52,9 @@ struct Children(Vec<Child>);
 impl Drop for Children {
     fn drop(&mut self) {
         for c in &mut self.0 {
-            let _ = Command::new("kill").args(["-INT", &c.id().to_string()]).status();
+            let _ = Command::new("kill")
+                .args(["-INT", &c.id().to_string()])
+                .status();
         }
         for c in &mut self.0 {
             let t = Instant::now();
@@ -96,7 +102,9 @@ pub fn run(a: &LinkBenchArgs) -> anyhow::Result<()> {
     let mut c = Command::new("roscore");
     ros(&mut c, port, &tmp);
     c.args(["-p", &port.to_string()]);
-    children.0.push(c.spawn().context("roscore (Debian's ros-core)")?);
+    children
+        .0
+        .push(c.spawn().context("roscore (Debian's ros-core)")?);
     wait_for_master(port, &tmp)?;
     let m = format!("_mission:={}", mission.display());
     let o = format!("_out:={}", out.display());
@@ -124,7 +132,10 @@ fn wait_for_master(port: u16, log: &Path) -> anyhow::Result<()> {
     while t.elapsed() < Duration::from_secs(30) {
         let mut c = Command::new("rosparam");
         ros(&mut c, port, log);
-        if c.args(["get", "/rosdistro"]).status().is_ok_and(|s| s.success()) {
+        if c.args(["get", "/rosdistro"])
+            .status()
+            .is_ok_and(|s| s.success())
+        {
             return Ok(());
         }
         std::thread::sleep(Duration::from_millis(200));

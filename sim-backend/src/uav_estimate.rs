@@ -140,12 +140,12 @@ mod tests {
     use super::*;
     use crate::world::rng_for;
 
-    fn run(cfg: &UavEstimateConfig, secs: f64) -> Vec<(UavEstimate, [f64; 3])> {
+    fn run(cfg: &UavEstimateConfig, secs: u64) -> Vec<(UavEstimate, [f64; 3])> {
         let mut e = UavEstimator::new(cfg, rng_for(7, 5), [0.0; 3], [1.0, 0.0, 0.0]);
         let mut out = Vec::new();
         let step = 5_000_000;
         let mut last = e.count;
-        for k in 1..=(secs * 200.0) as u64 {
+        for k in 1..=secs * 200 {
             let t = k * step;
             let p = [t as f64 * 1e-9, 0.0, 3.0];
             e.step(t, p, [1.0, 0.0, 0.0]);
@@ -165,7 +165,7 @@ mod tests {
             velocity_noise_std_m_s: 0.0,
             ..UavEstimateConfig::rtk()
         };
-        let out = run(&cfg, 10.0);
+        let out = run(&cfg, 10);
         assert!(
             (out.len() as f64 - 10.0 * cfg.rate_hz).abs() <= 1.0,
             "{}",
@@ -183,7 +183,7 @@ mod tests {
     #[test]
     fn the_bias_wanders_with_its_configured_spread() {
         let cfg = UavEstimateConfig::gnss();
-        let out = run(&cfg, 600.0);
+        let out = run(&cfg, 600);
         let err: Vec<f64> = out
             .iter()
             .map(|(e, _)| e.position.y) // the truth's y is 0

@@ -95,7 +95,10 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     let link = &s["uav_link"];
     assert!(link["setpoints_sent"].as_u64().unwrap() > 500, "{link}");
     assert!(link["heartbeats_heard"].as_u64().unwrap() > 30, "{link}");
-    assert!(link["commands_acknowledged"].as_u64().unwrap() >= 2, "{link}");
+    assert!(
+        link["commands_acknowledged"].as_u64().unwrap() >= 2,
+        "{link}"
+    );
     assert_eq!(link["commands_refused"], 0, "{link}");
     assert!(link["offboard_s"].as_f64().unwrap() > 30.0, "{link}");
     assert_eq!(link["origin"], "GPS_GLOBAL_ORIGIN", "{link}");
@@ -103,7 +106,10 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     let mcap = out.path().join("run.mcap");
     let distances = mcap_messages(&mcap, "/tether_team/tracking/distance").len();
     let expected = s["duration_s"].as_f64().unwrap() * 10.0;
-    assert!((distances as f64 - expected).abs() < 0.05 * expected, "{distances} of {expected}");
+    assert!(
+        (distances as f64 - expected).abs() < 0.05 * expected,
+        "{distances} of {expected}"
+    );
 }
 
 /// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
@@ -123,13 +129,18 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     let events = mcap_events(&out.path().join("run.mcap"));
     let lost = position(&events, "DegradedToUsvOnly").expect("degraded");
     let back = position(&events, "Rejoined").expect("rejoined");
-    let again = events.iter().skip(back).position(|e| e == "OffboardRequested");
+    let again = events
+        .iter()
+        .skip(back)
+        .position(|e| e == "OffboardRequested");
     assert!(lost < back && again.is_some(), "{events:?}");
     assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
     let truth = read_json(&out.path().join("truth.json"));
     let seen = modes(&truth);
     assert_eq!(
-        seen.iter().map(|(m, c)| format!("{m} {c}")).collect::<Vec<_>>()[..3],
+        seen.iter()
+            .map(|(m, c)| format!("{m} {c}"))
+            .collect::<Vec<_>>()[..3],
         [
             "OFFBOARD MAV_CMD_DO_SET_MODE",
             "AUTO_LOITER failsafe",
@@ -137,7 +148,10 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
         ],
         "{seen:?}"
     );
-    assert!(truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 5, "{truth}");
+    assert!(
+        truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 5,
+        "{truth}"
+    );
 }
 
 /// usv_node killed mid-mission: within 0.5 s the commander has the UAV
@@ -149,7 +163,9 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
     let out = tempfile::tempdir().unwrap();
     let mut l = team_launch(&pkg, &m, &mission("short-arc.toml"), out.path(), &[]);
     // Into the mission, the UAV in OFFBOARD.
-    let up = m.wait_for(Duration::from_secs(40), || l.log().contains("event=OffboardRequested"));
+    let up = m.wait_for(Duration::from_secs(40), || {
+        l.log().contains("event=OffboardRequested")
+    });
     assert!(up, "no OFFBOARD:\n{}", l.log());
     std::thread::sleep(Duration::from_secs(5));
     let killed_at = wall_s();
@@ -169,11 +185,17 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
         .unwrap_or_else(|| panic!("no hold after the kill: {truth}"));
     let after = hold["wall_s"].as_f64().unwrap() - killed_at;
     assert_eq!(hold["cause"], "MAV_CMD_DO_SET_MODE", "{hold}");
-    assert!(after <= 0.5, "the UAV held {after:.2} s after the vessel died");
+    assert!(
+        after <= 0.5,
+        "the UAV held {after:.2} s after the vessel died"
+    );
     let events = mcap_events(&out.path().join("run.mcap"));
     let stop = position(&events, "Stopped(\"USV odometry").expect("a stop naming the vessel");
     let resumed = position(&events, "Resumed").expect("resumed");
-    let offboard = events.iter().rposition(|e| e == "OffboardRequested").unwrap();
+    let offboard = events
+        .iter()
+        .rposition(|e| e == "OffboardRequested")
+        .unwrap();
     assert!(stop < resumed && resumed < offboard, "{events:?}");
     let log = l.log();
     let starts = log
@@ -198,8 +220,11 @@ fn a_restarted_roscore_makes_every_node_exit_and_be_respawned() {
     let vessel = Launch::start(&pkg, &m, "vessel.launch", &[]);
     let cmd = Node::spawn(&m, "commander_node", &[&arc, "_autostart:=true"]);
     let driving = m.wait_for(Duration::from_secs(30), || {
-        m.output("rostopic", &["echo", "-n", "1", "/tether_team/tracking/distance"])
-            .contains("data")
+        m.output(
+            "rostopic",
+            &["echo", "-n", "1", "/tether_team/tracking/distance"],
+        )
+        .contains("data")
     });
     assert!(driving, "the mission did not start: {}", cmd.stderr());
     let watcher = m
@@ -221,9 +246,19 @@ fn a_restarted_roscore_makes_every_node_exit_and_be_respawned() {
         m.output("rosnode", &["list"]).contains("/usv_node")
     });
     assert!(back, "usv_node not respawned:\n{}", vessel.log());
-    assert!(vessel.log().contains("no longer knows /usv_node"), "{}", vessel.log());
+    assert!(
+        vessel.log().contains("no longer knows /usv_node"),
+        "{}",
+        vessel.log()
+    );
     let w = watcher.wait_with_output().unwrap();
-    let r: Value = serde_json::from_slice(w.stdout.rsplit(|b| *b == b'\n').find(|l| l.starts_with(b"{")).unwrap()).unwrap();
+    let r: Value = serde_json::from_slice(
+        w.stdout
+            .rsplit(|b| *b == b'\n')
+            .find(|l| l.starts_with(b"{"))
+            .unwrap(),
+    )
+    .unwrap();
     assert!(r["nonzero"].as_u64().unwrap() > 10, "it was driving: {r}");
     assert_eq!(r["last_left"], 0.0, "{r}");
     assert_eq!(r["last_right"], 0.0, "{r}");
@@ -237,19 +272,33 @@ fn a_wrong_uav_link_or_a_silent_vehicle_is_an_error_naming_the_parameter() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("fast.toml");
     std::fs::write(&cfg, "[uav_link]\nconnect_timeout_s = 2.0\n").unwrap();
-    let bad = Node::spawn(&m, "commander_node", &["_mode:=team", "_uav_link:=udp:nowhere"]);
+    let bad = Node::spawn(
+        &m,
+        "commander_node",
+        &["_mode:=team", "_uav_link:=udp:nowhere"],
+    );
     let (status, said) = bad.wait(Duration::from_secs(15));
     assert!(!status.success());
-    assert!(said.contains("~uav_link") && said.contains("expected udpout:HOST:PORT"), "{said}");
+    assert!(
+        said.contains("~uav_link") && said.contains("expected udpout:HOST:PORT"),
+        "{said}"
+    );
     let silent_url = format!("_uav_link:=udpin:127.0.0.1:{}", free_udp_port());
     let silent = Node::spawn(
         &m,
         "commander_node",
-        &["_mode:=team", &silent_url, &format!("_config:={}", cfg.display())],
+        &[
+            "_mode:=team",
+            &silent_url,
+            &format!("_config:={}", cfg.display()),
+        ],
     );
     let (status, said) = silent.wait(Duration::from_secs(15));
     assert!(!status.success());
-    assert!(said.contains("~uav_link") && said.contains("no flight controller answered"), "{said}");
+    assert!(
+        said.contains("~uav_link") && said.contains("no flight controller answered"),
+        "{said}"
+    );
 }
 
 /// Junk on the link and a second vehicle's heartbeat and positions, from
@@ -279,7 +328,13 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
     let cmd = Node::spawn(
         &m,
         "commander_node",
-        &[&line, "_mode:=team", "_autostart:=true", &o, &format!("_uav_link:=udpin:127.0.0.1:{port}")],
+        &[
+            &line,
+            "_mode:=team",
+            "_autostart:=true",
+            &o,
+            &format!("_uav_link:=udpin:127.0.0.1:{port}"),
+        ],
     );
     let (status, said) = cmd.wait(MISSION_TIMEOUT);
     assert!(status.success(), "{status}: {said}");
@@ -291,9 +346,16 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
     assert!(s["mean_distance_m"].as_f64().unwrap() < 0.3, "{s}");
     let events = mcap_events(&out.path().join("run.mcap"));
     assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
-    let distances = mcap_messages(&out.path().join("run.mcap"), "/tether_team/tracking/distance").len();
+    let distances = mcap_messages(
+        &out.path().join("run.mcap"),
+        "/tether_team/tracking/distance",
+    )
+    .len();
     let expected = s["duration_s"].as_f64().unwrap() * 10.0;
-    assert!((distances as f64 - expected).abs() < 0.05 * expected, "{distances} of {expected}");
+    assert!(
+        (distances as f64 - expected).abs() < 0.05 * expected,
+        "{distances} of {expected}"
+    );
 }
 
 /// The deployment recipe: the vessel and the shore in two network
@@ -312,11 +374,26 @@ fn two_hosts_in_network_namespaces_with_a_serial_radio() {
         .stderr(std::process::Stdio::null())
         .status()
         .unwrap();
-    let log = |n: &str| std::fs::read_to_string(out.path().join("logs").join(n)).unwrap_or_default();
-    assert!(status.success(), "{status}:\n{}\n{}", log("commander_node.log"), log("sim_node.log"));
+    let log =
+        |n: &str| std::fs::read_to_string(out.path().join("logs").join(n)).unwrap_or_default();
+    assert!(
+        status.success(),
+        "{status}:\n{}\n{}",
+        log("commander_node.log"),
+        log("sim_node.log")
+    );
     let s = read_json(&out.path().join("summary.json"));
-    assert!(s["uav_link"]["url"].as_str().unwrap().starts_with("serial:"), "{s}");
+    assert!(
+        s["uav_link"]["url"]
+            .as_str()
+            .unwrap()
+            .starts_with("serial:"),
+        "{s}"
+    );
     assert!(s["uav_link"]["offboard_s"].as_f64().unwrap() > 30.0, "{s}");
     let truth = read_json(&out.path().join("truth.json"));
-    assert!(truth["summary"]["mean_distance_m"].as_f64().unwrap() < 0.2, "{truth}");
+    assert!(
+        truth["summary"]["mean_distance_m"].as_f64().unwrap() < 0.2,
+        "{truth}"
+    );
 }

@@ -16,6 +16,7 @@ fn message_md5_sums_match_rosmsg() {
     let ours = [
         ("std_msgs/Float32", msgs::std_msgs::Float32::md5sum()),
         ("std_msgs/Float64", msgs::std_msgs::Float64::md5sum()),
+        ("std_msgs/String", msgs::std_msgs::String::md5sum()),
         (
             "sensor_msgs/NavSatFix",
             msgs::sensor_msgs::NavSatFix::md5sum(),

@@ -643,9 +643,7 @@ impl Io {
                 "flight controller found"
             );
         }
-        let Some((target, _)) = g.vehicle.target else {
-            return None;
-        };
+        let (target, _) = g.vehicle.target?;
         if target != sys {
             g.stats.foreign_messages += 1;
             if g.stats.foreign_messages.is_power_of_two() {
