@@ -680,7 +680,10 @@ mod tests {
         }
         let periods: Vec<u64> = fired.windows(2).map(|w| w[1] - w[0]).collect();
         // The first fire comes at the first tick, then on the grid.
-        assert!(periods.iter().skip(1).all(|p| (49..=51).contains(p)), "{periods:?}");
+        assert!(
+            periods.iter().skip(1).all(|p| (49..=51).contains(p)),
+            "{periods:?}"
+        );
         // Exact ticks fire exactly on the period; a stall resynchronises.
         let mut next = Timestamp::ZERO;
         assert!(due(&mut next, ms(0), 50_000_000));

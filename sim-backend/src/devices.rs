@@ -185,7 +185,10 @@ impl Uav for SimUav {
         with(&self.world, |w| {
             let e = w.uav_estimate();
             UavState {
-                stamp: e.stamp,
+                // When it is read, as a receiver stamps a message: the
+                // estimate's own age is not known to the reader (no time
+                // sync), over MAVLink or here.
+                stamp: w.time(),
                 position: e.position,
                 velocity: e.velocity,
                 yaw_rad: w.uav_attitude_rad().2,

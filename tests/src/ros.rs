@@ -153,15 +153,23 @@ pub fn bin(name: &str) -> PathBuf {
                 path.display()
             )
         });
-    for src in [
-        "drivers/src",
-        "sim-link/src",
-        "mission/src",
-        "team-mpc/src",
-        "sim-backend/src",
-    ] {
+    // The crates each binary is built from (the field stack never links
+    // the simulator).
+    let mut crates = vec![
+        "hal",
+        "config",
+        "record",
+        "team-mpc",
+        "mission",
+        "estimation",
+        "drivers",
+    ];
+    if name.starts_with("sim_") {
+        crates.extend(["sim-backend", "runner", "sim-link"]);
+    }
+    for src in crates.iter().map(|c| format!("{c}/src")) {
         assert!(
-            newest(&repo_root().join(src)) <= built,
+            newest(&repo_root().join(&src)) <= built,
             "{} is older than {src}: rebuild it (cargo build --release --bins)",
             path.display()
         );
