@@ -101,8 +101,8 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
         None => run_mission(cfg, &mission, &opts)?,
         Some(url) => {
             let mut c = MavlinkConfig::new(url.parse::<LinkUrl>()?);
-            c.arm = a.uav_arm;
-            c.require_px4 = false;
+            c.link.arm = a.uav_arm;
+            c.link.require_px4 = false;
             if let Some(k) = &a.uav_key {
                 c.signing = Some((load_key(k)?, 1, true));
             }

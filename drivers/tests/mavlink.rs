@@ -141,7 +141,7 @@ fn udp_vehicle(duration_s: f64, extra: &[&str]) -> (Peer, MavlinkUav) {
 
 fn cfg(url: &str) -> MavlinkConfig {
     let mut c = MavlinkConfig::new(url.parse::<LinkUrl>().unwrap());
-    c.arm = true;
+    c.link.arm = true;
     c
 }
 
@@ -468,7 +468,7 @@ fn mavsdk_vehicle_side_as_a_second_peer() {
     let peer = Peer(Some(child));
     std::thread::sleep(Duration::from_millis(1000));
     let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
-    c.require_px4 = false;
+    c.link.require_px4 = false;
     let mut uav = MavlinkUav::connect(c).unwrap();
     wait_ready(&mut uav, Duration::from_secs(4));
     assert!(fly(&mut uav, 4.0).is_none());

@@ -190,6 +190,20 @@ impl RunLog {
         self.write(topic, t_ns, &ros1::float64(v))
     }
 
+    /// The UAV's setpoint (world ENU; velocity and acceleration when given).
+    pub fn uav_setpoint(
+        &mut self,
+        t_ns: u64,
+        position: [f64; 3],
+        velocity: Option<[f64; 3]>,
+        acceleration: Option<[f64; 3]>,
+    ) -> Result<(), LogError> {
+        let v = serde_json::json!({
+            "position": position, "velocity": velocity, "acceleration": acceleration,
+        });
+        self.json(Topic::UavSetpoint, t_ns, &v)
+    }
+
     pub fn json<T: Serialize>(&mut self, topic: Topic, t_ns: u64, v: &T) -> Result<(), LogError> {
         let b = serde_json::to_vec(v)?;
         self.write(topic, t_ns, &b)

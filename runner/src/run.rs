@@ -494,15 +494,11 @@ fn run_loop<U: Uav>(
                 &json!({"port_n": report.thrust.port_n, "starboard_n": report.thrust.starboard_n}),
             )?;
             if let Some(sp) = report.uav_setpoint {
-                l.json(
-                    Topic::UavSetpoint,
-                    t_ns,
-                    &json!({
-                        "position": sp.position.to_array(),
-                        "velocity": sp.velocity.map(|v| v.to_array()),
-                        "acceleration": sp.acceleration.map(|v| v.to_array()),
-                    }),
-                )?;
+                let (v, a) = (
+                    sp.velocity.map(|v| v.to_array()),
+                    sp.acceleration.map(|a| a.to_array()),
+                );
+                l.uav_setpoint(t_ns, sp.position.to_array(), v, a)?;
             }
         }
         let sample_tick = report.mpc_ran || (stopped && t_ns.is_multiple_of(100_000_000));

@@ -235,3 +235,26 @@ fn nix_interrupt(c: &std::process::Child) -> std::io::Result<std::process::ExitS
         .args(["-INT", &c.id().to_string()])
         .status()
 }
+
+/// The vessel computer's systemd units are valid units (their programs
+/// exist, their keys are known).
+#[test]
+fn the_systemd_units_verify() {
+    let dir = common::repo_root().join("ros/tether_team/systemd");
+    let units: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "service"))
+        .collect();
+    assert_eq!(units.len(), 2, "{units:?}");
+    let out = common::command("systemd-analyze")
+        .arg("verify")
+        .args(&units)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

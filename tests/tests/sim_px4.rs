@@ -7,7 +7,7 @@
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
-use tests::ros::{bin, repo_root};
+use tests::ros::{bin, free_udp_port, repo_root};
 
 /// PX4's custom modes: main << 16 | sub << 24.
 const OFFBOARD: u64 = 6 << 16;
@@ -15,14 +15,6 @@ const AUTO_LOITER: u64 = (4 << 16) | (3 << 24);
 /// MAV_RESULT.
 const ACCEPTED: u64 = 0;
 const TEMPORARILY_REJECTED: u64 = 1;
-
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// Runs `sim_px4` for `seconds` against the peer's scenario; both JSONs.
 fn run(scenario: &str, seconds: f64, vehicle_args: &[&str], peer_args: &[&str]) -> (Value, Value) {

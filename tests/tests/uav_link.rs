@@ -45,7 +45,7 @@ fn run_with_peer(fault: &[&str]) -> runner::RunResult {
             .parse::<LinkUrl>()
             .unwrap(),
     );
-    c.arm = true;
+    c.link.arm = true;
     let mut uav = MavlinkUav::connect(c).unwrap();
     let mission = Mission::from_pieces(
         "sitl-line",

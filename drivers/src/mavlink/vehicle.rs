@@ -29,55 +29,31 @@ pub use config::ReleaseAction;
 
 #[derive(Debug, Clone)]
 pub struct MavlinkConfig {
-    pub url: LinkUrl,
-    /// Our ids (an onboard computer by default).
-    pub system_id: u8,
-    pub component_id: u8,
-    /// Accept only a PX4 autopilot's heartbeat (else any vehicle's).
-    pub require_px4: bool,
-    /// No heartbeat for this long: the link is lost, s.
-    pub heartbeat_timeout_s: f64,
-    /// No position for this long: the link is lost, s.
-    pub position_timeout_s: f64,
-    /// Arm after OFFBOARD is confirmed.
-    pub arm: bool,
-    /// Battery fraction under which the vehicle is released.
-    pub battery_min_fraction: f64,
-    pub on_release: ReleaseAction,
+    /// The `[uav_link]` settings (URL, ids, time-outs, battery floor...).
+    pub link: config::UavLinkConfig,
     /// Where the vehicle's local origin is at start (see
     /// [`MavlinkUav::set_origin`] to place it once it is known).
     pub origin: LocalOrigin,
     /// Signing: key, link id, and whether unsigned frames are refused.
     pub signing: Option<([u8; 32], u8, bool)>,
-    pub command_timeout_s: f64,
-    pub command_retries: u8,
 }
 
 impl MavlinkConfig {
     /// The defaults of `[uav_link]` with another URL.
     pub fn new(url: LinkUrl) -> Self {
-        let mut c = Self::from_settings(&config::UavLinkConfig::default());
-        c.url = url;
-        c
+        Self::from_settings(&config::UavLinkConfig {
+            url,
+            ..config::UavLinkConfig::default()
+        })
     }
 
     /// From the `[uav_link]` section (the key file is read by
     /// [`load_key`]; the origin is set once known).
     pub fn from_settings(s: &config::UavLinkConfig) -> Self {
         MavlinkConfig {
-            url: s.url.clone(),
-            system_id: s.system_id,
-            component_id: s.component_id,
-            require_px4: s.require_px4,
-            heartbeat_timeout_s: s.heartbeat_timeout_s,
-            position_timeout_s: s.position_timeout_s,
-            arm: s.arm,
-            battery_min_fraction: s.battery_min_fraction,
-            on_release: s.on_release,
+            link: s.clone(),
             origin: LocalOrigin::default(),
             signing: None,
-            command_timeout_s: s.command_timeout_s,
-            command_retries: s.command_retries,
         }
     }
 }
@@ -227,7 +203,7 @@ pub struct MavlinkUav {
 impl std::fmt::Debug for MavlinkUav {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MavlinkUav")
-            .field("url", &self.cfg.url)
+            .field("url", &self.cfg.link.url)
             .finish_non_exhaustive()
     }
 }
@@ -256,7 +232,7 @@ impl MavlinkUav {
             .build()
             .map_err(|e| MavlinkError::Link(e.to_string()))?;
         let transport = rt
-            .block_on(Transport::open(&cfg.url))
+            .block_on(Transport::open(&cfg.link.url))
             .map_err(|e| MavlinkError::Link(e.to_string()))?;
         let shared = Arc::new(Mutex::new(Shared {
             origin: cfg.origin,
@@ -287,7 +263,7 @@ impl MavlinkUav {
                 rt.block_on(io.run(transport, rx))
             })
             .map_err(|e| MavlinkError::Link(e.to_string()))?;
-        tracing::info!(url = ?cfg.url, "MAVLink link open; waiting for the flight controller");
+        tracing::info!(url = ?cfg.link.url, "MAVLink link open; waiting for the flight controller");
         Ok(MavlinkUav {
             cfg,
             shared,
@@ -308,7 +284,7 @@ impl MavlinkUav {
 
     /// The URL the link was opened on.
     pub fn url(&self) -> &LinkUrl {
-        &self.cfg.url
+        &self.cfg.link.url
     }
 
     /// Whether a flight controller's heartbeat has been heard.
@@ -352,12 +328,12 @@ impl MavlinkUav {
             return Err(MavlinkError::NotReady);
         };
         let age = hb.elapsed().as_secs_f64();
-        if age > self.cfg.heartbeat_timeout_s {
+        if age > self.cfg.link.heartbeat_timeout_s {
             return Err(MavlinkError::LinkLost(age));
         }
         if let Some(p) = v.position_at {
             let age = p.elapsed().as_secs_f64();
-            if age > self.cfg.position_timeout_s {
+            if age > self.cfg.link.position_timeout_s {
                 return Err(MavlinkError::PositionLost(age));
             }
         }
@@ -468,8 +444,8 @@ impl Io {
     fn header(&mut self) -> MavHeader {
         self.seq = self.seq.wrapping_add(1);
         MavHeader {
-            system_id: u32::from(self.cfg.system_id),
-            component_id: self.cfg.component_id,
+            system_id: u32::from(self.cfg.link.system_id),
+            component_id: self.cfg.link.component_id,
             sequence: self.seq,
         }
     }
@@ -518,7 +494,7 @@ impl Io {
         let mut pending: Option<Pending> = None;
         let mut deframer = Deframer::default();
         let mut buf = vec![0u8; 4096];
-        let timeout = Duration::from_secs_f64(self.cfg.command_timeout_s.max(0.05));
+        let timeout = Duration::from_secs_f64(self.cfg.link.command_timeout_s.max(0.05));
         loop {
             let deadline = pending.as_ref().map(|p| p.deadline);
             tokio::select! {
@@ -583,7 +559,7 @@ impl Io {
                 },
                 _ = async { if let Some(d) = deadline { tokio::time::sleep_until(d).await } else { std::future::pending::<()>().await } } => {
                     if let Some(mut p) = pending.take() {
-                        if p.confirmation >= self.cfg.command_retries {
+                        if p.confirmation >= self.cfg.link.command_retries {
                             tracing::warn!(command = ?p.cmd, "no COMMAND_ACK after retries");
                             lock(&self.shared).stats.commands_failed += 1;
                         } else {
@@ -617,7 +593,8 @@ impl Io {
                     MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
                 ) && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID;
                 vehicle
-                    && (!self.cfg.require_px4 || hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4)
+                    && (!self.cfg.link.require_px4
+                        || hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4)
             }
             _ => false,
         }
@@ -714,7 +691,8 @@ impl Io {
                         g.stats.commands_refused += 1;
                     } else {
                         g.stats.commands_acknowledged += 1;
-                        if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.arm && !v.armed {
+                        if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.link.arm && !v.armed
+                        {
                             tracing::info!("OFFBOARD accepted; arming as configured");
                             self.arm_requested = true;
                         }
@@ -753,9 +731,9 @@ impl Io {
             && v.released.is_none();
         let positions_stale = v
             .position_at
-            .is_some_and(|t| t.elapsed().as_secs_f64() > self.cfg.position_timeout_s);
-        let silent = gap_s.is_some_and(|g| g > self.cfg.heartbeat_timeout_s)
-            || std::mem::take(&mut v.position_gap_s) > self.cfg.position_timeout_s
+            .is_some_and(|t| t.elapsed().as_secs_f64() > self.cfg.link.position_timeout_s);
+        let silent = gap_s.is_some_and(|g| g > self.cfg.link.heartbeat_timeout_s)
+            || std::mem::take(&mut v.position_gap_s) > self.cfg.link.position_timeout_s
             || positions_stale;
         if left && silent {
             // Out of OFFBOARD across a silence: we could not stream, so
@@ -788,17 +766,19 @@ impl Io {
         if v.released.is_some() {
             return;
         }
-        let low = v.battery.filter(|b| *b < self.cfg.battery_min_fraction);
+        let low = v
+            .battery
+            .filter(|b| *b < self.cfg.link.battery_min_fraction);
         if let Some(b) = low {
             let why = format!(
                 "battery {:.0} % under {:.0} %",
                 100.0 * b,
-                100.0 * self.cfg.battery_min_fraction
+                100.0 * self.cfg.link.battery_min_fraction
             );
-            tracing::warn!(action = ?self.cfg.on_release, "UAV released: {why}");
+            tracing::warn!(action = ?self.cfg.link.on_release, "UAV released: {why}");
             v.released = Some(why);
             v.left_offboard_on_request = true;
-            let action = match self.cfg.on_release {
+            let action = match self.cfg.link.on_release {
                 ReleaseAction::Nothing => None,
                 ReleaseAction::Hold => Some((
                     MavCmd::MAV_CMD_DO_SET_MODE,

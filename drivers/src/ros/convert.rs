@@ -301,17 +301,22 @@ pub fn object_velocity(
     Ok((stamp_or(&m.header, received), v))
 }
 
+/// A linear velocity as a twist (no rotation).
+fn twist(v: EnuVector) -> geometry_msgs::Twist {
+    geometry_msgs::Twist {
+        linear: geometry_msgs::Vector3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        },
+        angular: geometry_msgs::Vector3::default(),
+    }
+}
+
 pub fn twist_stamped(t: Timestamp, v: EnuVector, frame: &str) -> geometry_msgs::TwistStamped {
     geometry_msgs::TwistStamped {
         header: header(t, frame),
-        twist: geometry_msgs::Twist {
-            linear: geometry_msgs::Vector3 {
-                x: v.x,
-                y: v.y,
-                z: v.z,
-            },
-            angular: geometry_msgs::Vector3::default(),
-        },
+        twist: twist(v),
     }
 }
 
@@ -729,14 +734,7 @@ pub fn uav_odometry(
             covariance: [0.0; 36],
         },
         twist: geometry_msgs::TwistWithCovariance {
-            twist: geometry_msgs::Twist {
-                linear: geometry_msgs::Vector3 {
-                    x: v.x,
-                    y: v.y,
-                    z: v.z,
-                },
-                angular: geometry_msgs::Vector3::default(),
-            },
+            twist: twist(v),
             covariance: [0.0; 36],
         },
     }

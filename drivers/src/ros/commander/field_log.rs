@@ -103,17 +103,11 @@ impl FieldRecord {
         let t_ns = t.now.as_nanos();
         let r = t.report;
         if let Some(sp) = r.uav_setpoint {
-            self.write(|l| {
-                l.json(
-                    Topic::UavSetpoint,
-                    t_ns,
-                    &json!({
-                        "position": sp.position.to_array(),
-                        "velocity": sp.velocity.map(|v| v.to_array()),
-                        "acceleration": sp.acceleration.map(|v| v.to_array()),
-                    }),
-                )
-            });
+            let (v, a) = (
+                sp.velocity.map(|v| v.to_array()),
+                sp.acceleration.map(|a| a.to_array()),
+            );
+            self.write(|l| l.uav_setpoint(t_ns, sp.position.to_array(), v, a));
         }
         let due = r.mpc_ran
             || (t.stopped
