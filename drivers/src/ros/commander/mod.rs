@@ -64,6 +64,9 @@ struct CommanderNode {
     path_line: Vec<geometry_msgs::Point>,
     last_marker: Timestamp,
     last_state: TeamState,
+    /// A fresh state has been seen: the mission's clock runs.
+    had_state: bool,
+    waiting_logged: bool,
 }
 
 impl CommanderNode {
@@ -92,6 +95,8 @@ impl CommanderNode {
             watch,
             last_marker: Timestamp::ZERO,
             last_state: TeamState::default(),
+            had_state: false,
+            waiting_logged: false,
         }
     }
 
@@ -141,6 +146,16 @@ impl CommanderNode {
             return Ok(Flow::Go);
         };
         let fresh = team_state(now, self.inputs.odom(), self.object.at(now), &self.p);
+        if let (Err(why), false) = (&fresh, self.had_state) {
+            // Before the first state the mission has not begun (as in
+            // process): its clock starts with the first fresh state.
+            if !self.waiting_logged {
+                tracing::info!(reason = %why, "waiting for a first state");
+                self.waiting_logged = true;
+            }
+            return Ok(Flow::Go);
+        }
+        self.had_state = true;
         let report = match &fresh {
             Ok(s) => c.tick(now, s, self.uav.as_mut()),
             Err(why) => c.stop_tick(now, why, self.uav.as_mut()),
