@@ -313,7 +313,12 @@ fn run_loop<U: Uav>(
     external_uav: bool,
 ) -> Result<RunResult, RunError> {
     let wall = Instant::now();
-    let (cfg, reference, sim) = build_sim(cfg, mission, world_mode, opts.seed, opts.disturbances)?;
+    // Ground truth for all: the UAV's own estimate too.
+    let mut cfg = cfg.clone();
+    if opts.ideal_state {
+        cfg.sensors.uav_estimate = config::UavEstimateConfig::exact();
+    }
+    let (cfg, reference, sim) = build_sim(&cfg, mission, world_mode, opts.seed, opts.disturbances)?;
     let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
     let clock = sim.clock();
     // Mission time is sim time: faults and disturbances are scheduled on it,
