@@ -185,6 +185,7 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
         .unwrap_or_else(|| panic!("no hold after the kill: {truth}"));
     let after = hold["wall_s"].as_f64().unwrap() - killed_at;
     assert_eq!(hold["cause"], "MAV_CMD_DO_SET_MODE", "{hold}");
+    eprintln!("the UAV held {after:.3} s after the vessel died");
     assert!(
         after <= 0.5,
         "the UAV held {after:.2} s after the vessel died"
