@@ -11,9 +11,10 @@ use clap::Args;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
 use config::{Config, PredictionModel, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
+use hal::{TeamState, UavKinematics};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
-use team_mpc::{ReferencePoint, TeamMpc, TeamState, UavKinematics, THRUST_UNIT_N};
+use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
 

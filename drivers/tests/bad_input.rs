@@ -158,8 +158,7 @@ proptest! {
         m.twist.twist.linear = v;
         m.twist.twist.angular = w;
         if let Ok(o) = convert::odom(&m, "map", t0()) {
-            prop_assert!(o.position.is_finite() && o.yaw_rad.is_finite());
-            prop_assert!(o.surge_m_s.is_finite() && o.sway_m_s.is_finite() && o.yaw_rate_rad_s.is_finite());
+            prop_assert!(o.usv.is_finite());
         }
     }
 

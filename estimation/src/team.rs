@@ -7,8 +7,8 @@
 //! point: a taut tether is a measurement of sorts, and it stops a constant
 //! velocity guess from running off on a turn.
 
+use hal::TeamState;
 use hal::{GnssFix, ImuSample, ObjectFix, Timestamp};
-use team_mpc::TeamState;
 
 use crate::object::{ObjectEstimator, ObjectEstimatorConfig};
 use crate::usv::{NotReady, UsvEstimator, UsvEstimatorConfig, UsvSource};

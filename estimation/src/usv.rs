@@ -13,8 +13,8 @@
 //! - IMU stale, NaN or frozen (identical readings): heading from the GNSS
 //!   course over ground while the boat makes way, yaw rate taken as zero.
 
+use hal::UsvState;
 use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, Timestamp};
-use team_mpc::UsvState;
 
 use crate::cv::{CvFilter, Update};
 use crate::geodesy::LocalDatum;

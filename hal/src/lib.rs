@@ -18,6 +18,7 @@ pub mod clock;
 pub mod error;
 pub mod frame;
 pub mod sensors;
+pub mod state;
 pub mod thrusters;
 pub mod uav;
 
@@ -28,5 +29,6 @@ pub use sensors::{
     GeodeticPosition, Gnss, GnssFix, GnssStatus, Imu, ImuSample, ObjectFix, ObjectTracker,
     Quaternion,
 };
+pub use state::{TeamState, UavKinematics, UsvState};
 pub use thrusters::{ThrustCommand, ThrustLimits, UsvThrusters};
 pub use uav::{NoUav, Uav, UavLink, UavMode, UavSetpoint, UavState};

@@ -6,7 +6,8 @@
 
 use config::Config;
 use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
-use team_mpc::{MpcOutput, ReferencePoint, TeamMpc, TeamState, UavKinematics};
+use hal::{TeamState, UavKinematics};
+use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
 
 use crate::path::{Reference, ReferenceSample};
 use crate::usv_control::{sample_plan, UsvControlGains, UsvController};
@@ -511,7 +512,7 @@ impl UsvFollower {
         &self,
         now: Timestamp,
         plan: Option<(Timestamp, &[UsvWaypoint])>,
-        state: &team_mpc::UsvState,
+        state: &hal::UsvState,
         limits: hal::ThrustLimits,
     ) -> ThrustCommand {
         let Some((at, p)) = plan else {

@@ -5,8 +5,9 @@
 
 use config::UsvConfig;
 use hal::frame::wrap_angle;
+use hal::UsvState;
 use hal::{ThrustCommand, ThrustLimits};
-use team_mpc::{UsvState, UsvWaypoint};
+use team_mpc::UsvWaypoint;
 
 /// Gains, chosen here (*assumed*), in SI per second.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -10,8 +10,9 @@
 
 use config::{Config, UsvConfig};
 use hal::frame::wrap_angle;
+use hal::UsvState;
 use hal::{EnuPoint, EnuVector, ThrustCommand, ThrustLimits, Timestamp};
-use team_mpc::{UsvState, UsvWaypoint};
+use team_mpc::UsvWaypoint;
 
 use crate::usv_control::{allocate, sample_plan, UsvControlGains, UsvController};
 

@@ -9,10 +9,11 @@ use hal::{
     Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav,
     UsvThrusters,
 };
+use hal::{TeamState, UsvState};
 use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
 use serde_json::json;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
-use team_mpc::{MpcStatus, TeamState, UsvState};
+use team_mpc::MpcStatus;
 
 use crate::faults::FaultInjector;
 use record::{recovery_time_s, RunLog, Sample, Summary, SummaryInfo, Topic};
@@ -112,12 +113,7 @@ pub fn team_state(w: &World) -> TeamState {
 }
 
 fn finite(s: &TeamState) -> bool {
-    s.object_position.is_finite()
-        && s.object_velocity.is_finite()
-        && s.usv.position.is_finite()
-        && s.usv.yaw_rad.is_finite()
-        && s.usv.surge_m_s.is_finite()
-        && s.usv.yaw_rate_rad_s.is_finite()
+    s.object_position.is_finite() && s.object_velocity.is_finite() && s.usv.is_finite()
 }
 
 /// Runs `mission` to its end (the end of the path) and measures it.

@@ -375,14 +375,9 @@ impl SimNode {
             .io
             .truth_object
             .send(convert::point_stamped(stamp, w.object_position(), wf));
-        let p = w.usv_pose();
         let o = Odom {
             stamp,
-            position: EnuPoint::new(p.x_m, p.y_m, 0.0),
-            yaw_rad: p.yaw_rad,
-            surge_m_s: p.u_m_s,
-            sway_m_s: p.v_m_s,
-            yaw_rate_rad_s: p.r_rad_s,
+            usv: runner::team_state(&w).usv,
             position_variance_m2: 0.0,
         };
         let _ = self

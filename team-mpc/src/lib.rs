@@ -3,7 +3,7 @@
 //! bounds, solved by clarabel set up once and updated in place every tick.
 //!
 //! Architecture invariant: this crate knows nothing of ROS, MAVLink, the
-//! simulator or the mission; it takes a [`TeamState`] and an object
+//! simulator or the mission; it takes a [`hal::TeamState`] and an object
 //! reference and returns commands and predicted trajectories in world ENU.
 //!
 //! ## The no-lift condition as an altitude band
@@ -29,5 +29,5 @@ mod sparse;
 pub use model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};
 pub use mpc::{
     altitude_band, FallbackKind, MpcError, MpcOutput, MpcStats, MpcStatus, QpSnapshot,
-    ReferencePoint, TeamMpc, TeamState, UavKinematics, UavWaypoint, UsvState, UsvWaypoint,
+    ReferencePoint, TeamMpc, UavWaypoint, UsvWaypoint,
 };

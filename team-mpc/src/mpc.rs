@@ -8,7 +8,7 @@ use clarabel::solver::{
 };
 use config::{Config, QpSolver};
 use hal::frame::wrap_angle;
-use hal::{EnuPoint, EnuVector, ThrustCommand};
+use hal::{EnuPoint, EnuVector, TeamState, ThrustCommand};
 use nalgebra::{DMatrix, SMatrix};
 
 use crate::model::{
@@ -18,32 +18,6 @@ use crate::model::{
 use crate::ocp::{OcpSettings, OcpStatus};
 use crate::riccati::{RiccatiQp, Tick};
 use crate::sparse::Assembler;
-
-/// The USV as the MPC sees it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct UsvState {
-    pub position: EnuPoint,
-    pub yaw_rad: f64,
-    pub surge_m_s: f64,
-    pub sway_m_s: f64,
-    pub yaw_rate_rad_s: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UavKinematics {
-    pub position: EnuPoint,
-    pub velocity: EnuVector,
-}
-
-/// Everything the MPC needs to know about the team now.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TeamState {
-    pub object_position: EnuPoint,
-    pub object_velocity: EnuVector,
-    pub usv: UsvState,
-    /// `None` in usv-only mode.
-    pub uav: Option<UavKinematics>,
-}
 
 /// The object's reference at one step of the horizon.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,11 +1,11 @@
 //! Behaviour of the MPC on its own linear model (issue 3's required tests).
 
 use config::Config;
-use hal::{EnuPoint, EnuVector};
+use hal::{EnuPoint, EnuVector, TeamState, UavKinematics, UsvState};
 use nalgebra::DVector;
 use team_mpc::{
     continuous, discretise, ix, Dims, ModelParams, MpcError, MpcStatus, ReferencePoint, TeamMpc,
-    TeamState, UavKinematics, UsvState, THRUST_UNIT_N,
+    THRUST_UNIT_N,
 };
 
 /// The paper's linear model as the plant, in world axes (heading stays near 0).

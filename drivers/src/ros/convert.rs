@@ -4,8 +4,9 @@
 
 use hal::{
     EnuPoint, EnuVector, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion,
-    Timestamp,
+    Timestamp, UsvState,
 };
+use mission::vessel::TrackPose;
 
 use super::msgs::{
     geometry_msgs, nav_msgs, sensor_msgs, std_msgs, std_srvs, trajectory_msgs, visualization_msgs,
@@ -325,11 +326,7 @@ pub fn twist_stamped(t: Timestamp, v: EnuVector, frame: &str) -> geometry_msgs::
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Odom {
     pub stamp: Timestamp,
-    pub position: EnuPoint,
-    pub yaw_rad: f64,
-    pub surge_m_s: f64,
-    pub sway_m_s: f64,
-    pub yaw_rate_rad_s: f64,
+    pub usv: UsvState,
     /// Horizontal position variance (x + y), m^2.
     pub position_variance_m2: f64,
 }
@@ -345,11 +342,13 @@ pub fn odom(
     let t = &m.twist.twist;
     Ok(Odom {
         stamp: stamp_or(&m.header, received),
-        position: p,
-        yaw_rad: q.yaw_rad(),
-        surge_m_s: finite("twist.linear.x", t.linear.x)?,
-        sway_m_s: finite("twist.linear.y", t.linear.y)?,
-        yaw_rate_rad_s: finite("twist.angular.z", t.angular.z)?,
+        usv: UsvState {
+            position: p,
+            yaw_rad: q.yaw_rad(),
+            surge_m_s: finite("twist.linear.x", t.linear.x)?,
+            sway_m_s: finite("twist.linear.y", t.linear.y)?,
+            yaw_rate_rad_s: finite("twist.angular.z", t.angular.z)?,
+        },
         position_variance_m2: finite(
             "pose.covariance",
             m.pose.covariance[0] + m.pose.covariance[7],
@@ -367,22 +366,22 @@ pub fn odometry_msg(o: &Odom, world_frame: &str, body_frame: &str) -> nav_msgs::
         child_frame_id: body_frame.to_owned(),
         pose: geometry_msgs::PoseWithCovariance {
             pose: geometry_msgs::Pose {
-                position: ros_point(o.position),
-                orientation: yaw_quaternion(o.yaw_rad),
+                position: ros_point(o.usv.position),
+                orientation: yaw_quaternion(o.usv.yaw_rad),
             },
             covariance: pose_cov,
         },
         twist: geometry_msgs::TwistWithCovariance {
             twist: geometry_msgs::Twist {
                 linear: geometry_msgs::Vector3 {
-                    x: o.surge_m_s,
-                    y: o.sway_m_s,
+                    x: o.usv.surge_m_s,
+                    y: o.usv.sway_m_s,
                     z: 0.0,
                 },
                 angular: geometry_msgs::Vector3 {
                     x: 0.0,
                     y: 0.0,
-                    z: o.yaw_rate_rad_s,
+                    z: o.usv.yaw_rate_rad_s,
                 },
             },
             covariance: [0.0; 36],
@@ -390,20 +389,11 @@ pub fn odometry_msg(o: &Odom, world_frame: &str, body_frame: &str) -> nav_msgs::
     }
 }
 
-/// One pose of a planned USV track.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackPoint {
-    pub stamp: Timestamp,
-    pub x_m: f64,
-    pub y_m: f64,
-    pub yaw_rad: f64,
-}
-
 /// nav_msgs/Path -> track points with strictly increasing stamps. An empty
 /// path is valid: it means "stop".
-pub fn track(m: &nav_msgs::Path, world_frame: &str) -> Result<Vec<TrackPoint>, ConvertError> {
+pub fn track(m: &nav_msgs::Path, world_frame: &str) -> Result<Vec<TrackPose>, ConvertError> {
     check_frame(&m.header, world_frame)?;
-    let mut out: Vec<TrackPoint> = Vec::with_capacity(m.poses.len());
+    let mut out: Vec<TrackPose> = Vec::with_capacity(m.poses.len());
     for (i, p) in m.poses.iter().enumerate() {
         check_frame(&p.header, world_frame)?;
         let pos = point(&p.pose.position)?;
@@ -412,7 +402,7 @@ pub fn track(m: &nav_msgs::Path, world_frame: &str) -> Result<Vec<TrackPoint>, C
         if out.last().is_some_and(|l| t <= l.stamp) {
             return Err(ConvertError::StampsNotIncreasing { index: i });
         }
-        out.push(TrackPoint {
+        out.push(TrackPose {
             stamp: t,
             x_m: pos.x,
             y_m: pos.y,
@@ -422,7 +412,7 @@ pub fn track(m: &nav_msgs::Path, world_frame: &str) -> Result<Vec<TrackPoint>, C
     Ok(out)
 }
 
-pub fn path_msg(stamp_now: Timestamp, points: &[TrackPoint], world_frame: &str) -> nav_msgs::Path {
+pub fn path_msg(stamp_now: Timestamp, points: &[TrackPose], world_frame: &str) -> nav_msgs::Path {
     nav_msgs::Path {
         header: header(stamp_now, world_frame),
         poses: points
@@ -620,8 +610,8 @@ mod tests {
 
     #[test]
     fn paths_need_increasing_stamps_and_the_world_frame() {
-        let pts: Vec<TrackPoint> = (0..3)
-            .map(|i| TrackPoint {
+        let pts: Vec<TrackPose> = (0..3)
+            .map(|i| TrackPose {
                 stamp: Timestamp::from_secs_f64(10.0 + f64::from(i)),
                 x_m: f64::from(i),
                 y_m: 0.0,
@@ -683,18 +673,21 @@ mod tests {
     fn odometry_round_trips_in_enu() {
         let o = Odom {
             stamp: Timestamp::from_secs_f64(2.0),
-            position: EnuPoint::new(1.0, 10.0, 0.0),
-            yaw_rad: 1.0,
-            surge_m_s: 0.8,
-            sway_m_s: -0.1,
-            yaw_rate_rad_s: 0.05,
+            usv: UsvState {
+                position: EnuPoint::new(1.0, 10.0, 0.0),
+                yaw_rad: 1.0,
+                surge_m_s: 0.8,
+                sway_m_s: -0.1,
+                yaw_rate_rad_s: 0.05,
+            },
             position_variance_m2: 0.2,
         };
         let m = odometry_msg(&o, "map", "wamv/base_link");
         let back = odom(&m, "map", Timestamp::ZERO).unwrap();
-        assert!((back.yaw_rad - 1.0).abs() < 1e-12 && back.position == o.position);
+        assert!((back.usv.yaw_rad - 1.0).abs() < 1e-12 && back.usv.position == o.usv.position);
         assert!(
-            (back.surge_m_s - 0.8).abs() < 1e-12 && (back.position_variance_m2 - 0.2).abs() < 1e-12
+            (back.usv.surge_m_s - 0.8).abs() < 1e-12
+                && (back.position_variance_m2 - 0.2).abs() < 1e-12
         );
     }
 }

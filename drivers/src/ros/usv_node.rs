@@ -379,11 +379,7 @@ impl UsvNode {
         };
         let o = Odom {
             stamp: now,
-            position: s.position,
-            yaw_rad: s.yaw_rad,
-            surge_m_s: s.surge_m_s,
-            sway_m_s: s.sway_m_s,
-            yaw_rate_rad_s: s.yaw_rate_rad_s,
+            usv: s,
             position_variance_m2: self.estimator.position_variance(now).unwrap_or(0.0),
         };
         let m = convert::odometry_msg(&o, &self.s.world_frame, &self.s.body_frame);

@@ -13,10 +13,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use drivers::ros::convert::{self, TrackPoint};
+use drivers::ros::convert;
 use drivers::ros::msgs::{sensor_msgs, std_msgs};
 use drivers::ros::{msgs::nav_msgs, topics};
 use hal::Clock;
+use mission::vessel::TrackPose;
 
 #[derive(Parser, Debug)]
 struct Args {
@@ -117,8 +118,8 @@ fn main() -> anyhow::Result<()> {
         }
         let now = clock.now();
         if k % 10 == 0 {
-            let points: Vec<TrackPoint> = (0..21)
-                .map(|i| TrackPoint {
+            let points: Vec<TrackPose> = (0..21)
+                .map(|i| TrackPose {
                     stamp: now.saturating_add(Duration::from_millis(100 * i)),
                     x_m: 0.1 * f64::from(u32::try_from(i).unwrap_or(0)),
                     y_m: 0.0,

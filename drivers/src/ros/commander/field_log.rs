@@ -6,11 +6,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use hal::TeamState;
 use hal::{ObjectFix, Timestamp, UavState};
 use mission::{CommanderReport, Mode};
 use record::{RunLog, Sample, Summary, SummaryInfo, Topic, UavLinkSummary};
 use serde_json::json;
-use team_mpc::{MpcOutput, MpcStatus, TeamState};
+use team_mpc::{MpcOutput, MpcStatus};
 
 use crate::ros::node::NodeError;
 

@@ -15,17 +15,18 @@ use std::time::Duration;
 
 use estimation::ObjectEstimator;
 use hal::{Clock, ObjectTracker as _, Timestamp, Uav as _, UavState};
+use hal::{TeamState, UsvState};
 use mission::{Commander, CommanderReport, Event, Mode, Reference};
-use team_mpc::{TeamState, UsvState};
 
 use self::field_log::{FieldRecord, Tick};
 use self::io::{Inputs, Outputs, Request};
 use self::params::Params;
-use super::convert::{self, Odom, TeamPicture, TrackPoint};
+use super::convert::{self, Odom, TeamPicture};
 use super::inbox::InboxTracker;
 use super::msgs::geometry_msgs;
 use super::node::{self, MasterWatch, NodeError, RosClock};
 use crate::mavlink::MavlinkUav;
+use mission::vessel::TrackPose;
 
 pub fn main() -> Result<(), NodeError> {
     node::run_node("commander_node", run)
@@ -329,13 +330,13 @@ fn publish_plan(
     plan: &[team_mpc::UsvWaypoint],
     frame: &str,
 ) {
-    let points: Vec<TrackPoint> = std::iter::once(TrackPoint {
+    let points: Vec<TrackPose> = std::iter::once(TrackPose {
         stamp: at,
         x_m: usv.position.x,
         y_m: usv.position.y,
         yaw_rad: usv.yaw_rad,
     })
-    .chain(plan.iter().map(|w| TrackPoint {
+    .chain(plan.iter().map(|w| TrackPose {
         stamp: at.saturating_add(Duration::from_secs_f64(w.t_s.max(0.0))),
         x_m: w.position.x,
         y_m: w.position.y,
@@ -396,13 +397,7 @@ fn team_state(
     Ok(TeamState {
         object_position: position,
         object_velocity: velocity,
-        usv: UsvState {
-            position: o.position,
-            yaw_rad: o.yaw_rad,
-            surge_m_s: o.surge_m_s,
-            sway_m_s: o.sway_m_s,
-            yaw_rate_rad_s: o.yaw_rate_rad_s,
-        },
+        usv: o.usv,
         uav: None,
     })
 }
