@@ -22,7 +22,8 @@ pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig};
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
-    ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig, UsvConfig,
+    HullDamping, ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig,
+    UsvConfig,
 };
 pub use world::{
     DatumConfig, EnvironmentConfig, GnssConfig, ImuConfig, PhysicsConfig, SensorsConfig, SimConfig,

@@ -2,8 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use std::f64::consts::PI;
+
 use crate::check::Checker;
 use crate::thrust_curve::ThrustCurve;
+use crate::world::PhysicsConfig;
 
 /// The floating object: a sphere.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -41,7 +44,71 @@ impl Default for ObjectConfig {
     }
 }
 
+/// The sphere's hydrostatics, written once: the simulator's forces and the
+/// MPC's model take them from here.
 impl ObjectConfig {
+    pub fn volume_m3(&self) -> f64 {
+        4.0 / 3.0 * PI * self.radius_m.powi(3)
+    }
+
+    /// Submerged volume with the lowest point `h` deep (a spherical cap).
+    pub fn cap_volume_m3(&self, h: f64) -> f64 {
+        let r = self.radius_m;
+        let h = h.clamp(0.0, 2.0 * r);
+        PI * h * h * (3.0 * r - h) / 3.0
+    }
+
+    /// The draft at which buoyancy carries the weight (bisection: the cap's
+    /// volume grows with the draft).
+    pub fn rest_draft_m(&self, p: &PhysicsConfig) -> f64 {
+        let target = self.mass_kg / p.water_density_kg_m3;
+        let (mut lo, mut hi) = (0.0, 2.0 * self.radius_m);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.cap_volume_m3(mid) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// The centre's height above the still water at rest, m.
+    pub fn rest_height_m(&self, p: &PhysicsConfig) -> f64 {
+        self.radius_m - self.rest_draft_m(p)
+    }
+
+    /// Mass plus added mass, kg, the added mass at the resting draft.
+    pub fn inertia_kg(&self, p: &PhysicsConfig) -> f64 {
+        let rest_volume = (self.mass_kg / p.water_density_kg_m3).min(self.volume_m3());
+        self.mass_kg + self.added_mass_coefficient * p.water_density_kg_m3 * rest_volume
+    }
+
+    /// The submerged part's frontal area (a circular segment) and its
+    /// waterplane area at draft `h`, m^2.
+    pub fn areas_m2(&self, h: f64) -> (f64, f64) {
+        if h <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let r = self.radius_m;
+        let d = r - h; // the centre's height above the surface, in [-r, r]
+        let frontal = r * r * (d / r).clamp(-1.0, 1.0).acos() - d * (r * r - d * d).max(0.0).sqrt();
+        (frontal, PI * (r * r - d * d).max(0.0))
+    }
+
+    /// Horizontal drag at the resting draft: linear, N/(m/s) (scaled by the
+    /// submerged fraction), and quadratic, N/(m/s)^2.
+    pub fn drag_at_rest(&self, p: &PhysicsConfig) -> (f64, f64) {
+        let h = self.rest_draft_m(p);
+        let fraction = self.cap_volume_m3(h) / self.volume_m3();
+        let (frontal, _) = self.areas_m2(h);
+        (
+            self.linear_drag_n_s_m * fraction,
+            0.5 * p.water_density_kg_m3 * self.drag_coefficient * frontal,
+        )
+    }
+
     pub(crate) fn check(&self, c: &mut Checker) {
         c.between("radius_m", self.radius_m, 0.01, 10.0);
         c.positive("mass_kg", self.mass_kg);
@@ -129,7 +196,43 @@ impl Default for UsvConfig {
     }
 }
 
+/// The hull's damping law (VRX's D(v)): per axis (surge, sway, yaw) a
+/// linear coefficient plus a quadratic one times the speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HullDamping {
+    pub linear: [f64; 3],
+    pub quadratic: [f64; 3],
+}
+
+impl HullDamping {
+    /// The coefficients at body velocities `nu` relative to the water; the
+    /// force is `-d * nu`.
+    pub fn at(&self, nu: [f64; 3]) -> [f64; 3] {
+        [0, 1, 2].map(|i| self.linear[i] + self.quadratic[i] * nu[i].abs())
+    }
+}
+
 impl UsvConfig {
+    pub fn damping_law(&self) -> HullDamping {
+        HullDamping {
+            linear: [
+                self.damping_surge_linear,
+                self.damping_sway_linear,
+                self.damping_yaw_linear,
+            ],
+            quadratic: [
+                self.damping_surge_quadratic,
+                self.damping_sway_quadratic,
+                self.damping_yaw_quadratic,
+            ],
+        }
+    }
+
+    /// The damping coefficients at `nu` (see [`HullDamping::at`]).
+    pub fn damping(&self, nu: [f64; 3]) -> [f64; 3] {
+        self.damping_law().at(nu)
+    }
+
     /// Surge, sway and yaw inertia including added mass.
     pub fn inertia(&self) -> [f64; 3] {
         [

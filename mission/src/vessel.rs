@@ -62,8 +62,7 @@ pub fn plan_from_track(
         };
         prev_surge = surge;
         prev_r = r;
-        let d_u = usv.damping_surge_linear + usv.damping_surge_quadratic * surge.abs();
-        let d_r = usv.damping_yaw_linear + usv.damping_yaw_quadratic * r.abs();
+        let [d_u, _, d_r] = usv.damping([surge, 0.0, r]);
         let x = m11 * du + d_u * surge;
         let n = m33 * dr + d_r * r;
         out.push(UsvWaypoint {
@@ -253,8 +252,7 @@ impl Vessel {
             .map_or(0.0, |t| stamp.saturating_since(t).as_secs_f64().min(0.5));
         self.last_accel = Some(stamp);
         let u = &self.usv_cfg;
-        let drag =
-            (u.damping_surge_linear + u.damping_surge_quadratic * surge_m_s.abs()) * surge_m_s;
+        let drag = u.damping([surge_m_s, 0.0, 0.0])[0] * surge_m_s;
         let sample = self.controller.m11() * accel_m_s2 - self.last_x_n + drag;
         let k = (dt / self.settings.tow_observer_s).min(1.0);
         let lim = 2.0 * self.limits.max_forward_n;

@@ -19,7 +19,7 @@ mod usv;
 mod world;
 
 pub use devices::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker, SimUav};
-pub use object::{cap_volume, ObjectModel};
+pub use object::ObjectModel;
 pub use sensors::{ImuFault, SensorId};
 pub use tether::{tether_force, TetherForce};
 pub use uav::Target;

@@ -101,9 +101,7 @@ impl UsvModel {
         let vr = s.v_m_s - cur[1];
         let r = s.r_rad_s;
 
-        let d_u = c.damping_surge_linear + c.damping_surge_quadratic * ur.abs();
-        let d_v = c.damping_sway_linear + c.damping_sway_quadratic * vr.abs();
-        let d_r = c.damping_yaw_linear + c.damping_yaw_quadratic * r.abs();
+        let [d_u, d_v, d_r] = c.damping([ur, vr, r]);
 
         let half = 0.5 * c.thruster_separation_m;
         // Port sits at +y (FLU): its forward push turns the bow to starboard.

@@ -90,8 +90,7 @@ pub struct ModelParams {
     pub object_inertia_kg: f64,
     pub object_damping_n_s_m: f64,
     pub usv_inertia: [f64; 3],
-    pub usv_damping_linear: [f64; 3],
-    pub usv_damping_quadratic: [f64; 3],
+    pub usv_damping: config::HullDamping,
     pub thruster_separation_m: f64,
     pub uav_a1: f64,
     pub uav_b1: f64,
@@ -206,24 +205,11 @@ impl ModelParams {
     pub fn from_config(cfg: &Config) -> Self {
         let o = &cfg.object;
         let u = &cfg.usv;
-        // A floating object displaces its own mass: added mass = coefficient x mass.
-        let displaced = o.mass_kg.min(
-            cfg.physics.water_density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * o.radius_m.powi(3),
-        );
         ModelParams {
-            object_inertia_kg: o.mass_kg + o.added_mass_coefficient * displaced,
+            object_inertia_kg: o.inertia_kg(&cfg.physics),
             object_damping_n_s_m: cfg.mpc.object_damping_n_s_m,
             usv_inertia: u.inertia(),
-            usv_damping_linear: [
-                u.damping_surge_linear,
-                u.damping_sway_linear,
-                u.damping_yaw_linear,
-            ],
-            usv_damping_quadratic: [
-                u.damping_surge_quadratic,
-                u.damping_sway_quadratic,
-                u.damping_yaw_quadratic,
-            ],
+            usv_damping: u.damping_law(),
             thruster_separation_m: u.thruster_separation_m,
             uav_a1: cfg.mpc.uav_a1,
             uav_b1: cfg.mpc.uav_b1,
@@ -312,11 +298,7 @@ fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> 
     const N: usize = NG;
     use ix::*;
     let mut m = SMatrix::<f64, N, N>::zeros();
-    let d = [
-        p.usv_damping_linear[0] + p.usv_damping_quadratic[0] * nu[0].abs(),
-        p.usv_damping_linear[1] + p.usv_damping_quadratic[1] * nu[1].abs(),
-        p.usv_damping_linear[2] + p.usv_damping_quadratic[2] * nu[2].abs(),
-    ];
+    let d = p.usv_damping.at(nu);
     let inertia = p.usv_inertia;
     let half = 0.5 * p.thruster_separation_m * THRUST_UNIT_N;
     let bcol = |j: usize| NX_MAX + j;

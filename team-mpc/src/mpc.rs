@@ -473,7 +473,7 @@ impl TeamMpc {
             umin: input_bounds(cfg, dims).0,
             umax: input_bounds(cfg, dims).1,
             alt_band,
-            object_drag: object_drag(cfg),
+            object_drag: cfg.object.drag_at_rest(&cfg.physics),
         })
     }
 
@@ -1262,31 +1262,6 @@ fn balance(e_b: [f64; 2], e_u: [f64; 2], need: [f64; 2], nominal: [f64; 2]) -> [
 /// Secant of the object's water drag, N/(m/s): `(linear, per m/s)`, from its
 /// draft at rest (the simulator's model: linear drag times the submerged
 /// fraction, quadratic drag on the submerged frontal area).
-fn object_drag(cfg: &Config) -> (f64, f64) {
-    let o = &cfg.object;
-    let rho = cfg.physics.water_density_kg_m3;
-    let r = o.radius_m;
-    let volume = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    let sub = (o.mass_kg / rho).min(volume);
-    // Draft h with cap volume pi h^2 (3r - h) / 3 = sub (bisection: monotone).
-    let (mut lo, mut hi) = (0.0, 2.0 * r);
-    for _ in 0..60 {
-        let h = 0.5 * (lo + hi);
-        if std::f64::consts::PI * h * h * (3.0 * r - h) / 3.0 < sub {
-            lo = h;
-        } else {
-            hi = h;
-        }
-    }
-    let h = 0.5 * (lo + hi);
-    // Frontal area below the waterline: a circular segment of depth h.
-    let area = r * r * ((r - h) / r).clamp(-1.0, 1.0).acos()
-        - (r - h) * (2.0 * r * h - h * h).max(0.0).sqrt();
-    (
-        o.linear_drag_n_s_m * sub / volume,
-        0.5 * rho * o.drag_coefficient * area,
-    )
-}
 
 /// For each stage, the previous tick's stage that covers its start one
 /// tick later (ticks are `dt` apart): the warm start's source.
