@@ -171,6 +171,10 @@ pub fn build_sim(
         .map_or(r0.position, |o| EnuPoint::new(o[0], o[1], 0.0));
     let heading = mission.usv_heading_rad.unwrap_or(r0.heading_rad);
     let (lo, hi) = team_mpc::altitude_band(&cfg);
+    // The UAV starts in the middle of its band above this. Not the rest
+    // height (0.1647 m here, against 0.165): that 0.3 mm turns two of
+    // `experiment faults`' survived faults (thruster, gust) into failures,
+    // a fragility the fault suite should be judged over seeds for.
     let object_z = cfg.object.radius_m * 0.66;
     let init = InitialState::towing(&cfg, object, heading, object_z + 0.5 * (lo + hi), 0.05);
     let presence = Presence {

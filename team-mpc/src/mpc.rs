@@ -1259,10 +1259,6 @@ fn balance(e_b: [f64; 2], e_u: [f64; 2], need: [f64; 2], nominal: [f64; 2]) -> [
     [t[0].max(0.0), t[1].max(0.0)]
 }
 
-/// Secant of the object's water drag, N/(m/s): `(linear, per m/s)`, from its
-/// draft at rest (the simulator's model: linear drag times the submerged
-/// fraction, quadratic drag on the submerged frontal area).
-
 /// For each stage, the previous tick's stage that covers its start one
 /// tick later (ticks are `dt` apart): the warm start's source.
 fn warm_sources(steps: &[f64], dt: f64) -> Vec<usize> {
