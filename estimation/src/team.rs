@@ -12,7 +12,7 @@ use hal::{GnssFix, ImuSample, ObjectFix, Timestamp};
 
 use crate::object::{ObjectEstimator, ObjectEstimatorConfig};
 use crate::usv::{NotReady, UsvEstimator, UsvEstimatorConfig, UsvSource};
-use crate::LocalDatum;
+use geodesy::LocalDatum;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TeamEstimatorConfig {

@@ -17,7 +17,7 @@ use hal::UsvState;
 use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, Timestamp};
 
 use crate::cv::{CvFilter, Update};
-use crate::geodesy::LocalDatum;
+use geodesy::LocalDatum;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UsvEstimatorConfig {

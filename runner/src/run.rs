@@ -4,11 +4,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use config::Config;
-use estimation::{LocalDatum, TeamEstimator, TeamEstimatorConfig, UsvSource};
-use hal::{
-    Clock, EnuPoint, EnuVector, GeodeticPosition, Gnss, Imu, ObjectTracker, Timestamp, Uav,
-    UsvThrusters,
-};
+use estimation::{TeamEstimator, TeamEstimatorConfig, UsvSource};
+use geodesy::LocalDatum;
+use hal::{Clock, EnuPoint, EnuVector, Gnss, Imu, ObjectTracker, Timestamp, Uav, UsvThrusters};
 use hal::{TeamState, UsvState};
 use mission::{Direction, Event, Mission, Mode, Reference, TeamLoop};
 use serde_json::json;
@@ -333,14 +331,7 @@ fn run_loop<U: Uav>(
     };
     // The simulated GNSS's datum is the world's origin: estimates land in the
     // world's frame, so they compare with ground truth directly.
-    let d = &cfg.sensors.gnss.datum;
-    let datum = LocalDatum {
-        origin: GeodeticPosition {
-            latitude_deg: d.latitude_deg,
-            longitude_deg: d.longitude_deg,
-            altitude_m: d.altitude_m,
-        },
-    };
+    let datum = LocalDatum::from_config(&cfg.sensors.gnss.datum);
     let mut estimator = (!opts.ideal_state)
         .then(|| TeamEstimator::new(TeamEstimatorConfig::from_config(&cfg), Some(datum)));
     let mut injector = FaultInjector::new(

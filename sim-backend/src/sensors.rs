@@ -3,9 +3,7 @@
 use std::collections::VecDeque;
 
 use config::Config;
-use hal::{
-    EnuPoint, GeodeticPosition, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion, Timestamp,
-};
+use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, ObjectFix, Quaternion, Timestamp};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -101,6 +99,8 @@ pub(crate) struct Sensors {
     imu: Channel<ImuSample>,
     tracker: Channel<ObjectFix>,
     cfg: config::SensorsConfig,
+    /// Where the world frame's origin is on the globe.
+    datum: geodesy::LocalDatum,
     imu_fault: Option<ImuFault>,
     last_imu: Option<ImuSample>,
 }
@@ -122,6 +122,7 @@ impl Sensors {
                 rng_for(seed, 4),
             ),
             cfg: s.clone(),
+            datum: geodesy::LocalDatum::from_config(&s.gnss.datum),
             imu_fault: None,
             last_imu: None,
         }
@@ -142,23 +143,11 @@ impl Sensors {
             let e = truth.usv.x_m + self.gnss.normal(g.horizontal_std_m);
             let n = truth.usv.y_m + self.gnss.normal(g.horizontal_std_m);
             let u = self.gnss.normal(g.vertical_std_m);
-            let (lat, lon, alt) = map_3d::enu2geodetic(
-                e,
-                n,
-                u,
-                g.datum.latitude_deg.to_radians(),
-                g.datum.longitude_deg.to_radians(),
-                g.datum.altitude_m,
-                map_3d::Ellipsoid::WGS84,
-            );
+            let position = self.datum.to_geodetic(EnuPoint::new(e, n, u));
             let h2 = g.horizontal_std_m * g.horizontal_std_m;
             self.gnss.push(GnssFix {
                 stamp,
-                position: GeodeticPosition {
-                    latitude_deg: lat.to_degrees(),
-                    longitude_deg: lon.to_degrees(),
-                    altitude_m: alt,
-                },
+                position,
                 covariance_enu_m2: diag(h2, h2, g.vertical_std_m * g.vertical_std_m),
                 status: GnssStatus::Fix,
             });

@@ -21,7 +21,7 @@ use drivers::ros::msgs::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs};
 use drivers::ros::node::{self, MasterWatch, NodeError, RosClock};
 use drivers::ros::topics;
 use drivers::ros::usv_node::Rejects;
-use estimation::LocalDatum;
+use geodesy::LocalDatum;
 use hal::{Clock as _, EnuPoint, Gnss as _, Imu as _, ObjectTracker as _, Timestamp};
 use mission::{Mission, Mode, Reference};
 use record::{Sample, Summary, SummaryInfo};
@@ -122,14 +122,8 @@ fn run() -> Result<(), NodeError> {
     let watch = MasterWatch::start();
     let (cfg, reference, sim) = runner::build_sim(&p.cfg, &p.mission, p.mode, p.seed, false)
         .map_err(|e| NodeError::Other(e.to_string()))?;
-    let d = &cfg.sensors.gnss.datum;
-    let origin = hal::GeodeticPosition {
-        latitude_deg: d.latitude_deg,
-        longitude_deg: d.longitude_deg,
-        altitude_m: d.altitude_m,
-    };
-    let datum = LocalDatum::new(origin)
-        .ok_or_else(|| NodeError::Other("config datum is not a valid position".into()))?;
+    let datum = LocalDatum::from_config(&cfg.sensors.gnss.datum);
+    let origin = datum.origin;
     // Everyone else agrees on the simulated world's datum.
     node::publish_shared_datum(&datum.origin);
     let px4 = match p.mode {

@@ -8,18 +8,13 @@ use std::time::{Duration, Instant};
 use config::Config;
 use drivers::mavlink::wire::LocalOrigin;
 use drivers::mavlink::{MavlinkConfig, MavlinkUav};
-use estimation::LocalDatum;
+use geodesy::LocalDatum;
 use hal::{EnuPoint, EnuVector, GeodeticPosition, Timestamp, Uav as _, UavMode, UavSetpoint};
 use sim_backend::{InitialState, Presence, World};
 use sim_link::px4::{SimPx4, VehicleConfig};
 
 fn datum(cfg: &Config) -> GeodeticPosition {
-    let d = &cfg.sensors.gnss.datum;
-    GeodeticPosition {
-        latitude_deg: d.latitude_deg,
-        longitude_deg: d.longitude_deg,
-        altitude_m: d.altitude_m,
-    }
+    LocalDatum::from_config(&cfg.sensors.gnss.datum).origin
 }
 
 fn free_udp_port() -> u16 {
@@ -85,7 +80,7 @@ fn state_and_setpoints_cross_the_link_in_the_worlds_frame() {
         .vehicle_origin()
         .expect("the vehicle reports its origin");
     assert_eq!(o.source, "GPS_GLOBAL_ORIGIN");
-    let d = LocalDatum::new(datum(&Config::default())).unwrap();
+    let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
     let enu = d.to_enu(&o.position).unwrap();
     let here = p.world.uav_position();
     assert!(

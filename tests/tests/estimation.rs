@@ -3,7 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use estimation::{LocalDatum, UsvEstimator, UsvEstimatorConfig};
+use estimation::{UsvEstimator, UsvEstimatorConfig};
+use geodesy::LocalDatum;
 use hal::{Clock, EnuPoint, Gnss, Imu};
 use sim_backend::{InitialState, Presence, Sim, World};
 
@@ -19,12 +20,7 @@ fn usv_estimate_within_half_a_metre_rms_and_two_degrees() {
         uav: false,
     };
     let sim = Sim::new(World::new(&cfg, presence, &init).unwrap());
-    let d = &cfg.sensors.gnss.datum;
-    let datum = LocalDatum::new(hal::GeodeticPosition {
-        latitude_deg: d.latitude_deg,
-        longitude_deg: d.longitude_deg,
-        altitude_m: d.altitude_m,
-    });
+    let datum = Some(LocalDatum::from_config(&cfg.sensors.gnss.datum));
     let mut est = UsvEstimator::new(UsvEstimatorConfig::default(), datum);
     let (mut gnss, mut imu, clock) = (sim.gnss(), sim.imu(), sim.clock());
     let (mut se_pos, mut se_yaw, mut n) = (0.0, 0.0, 0u32);

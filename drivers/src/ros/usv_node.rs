@@ -10,7 +10,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use config::Config;
-use estimation::{LocalDatum, UsvEstimator, UsvEstimatorConfig};
+use estimation::{UsvEstimator, UsvEstimatorConfig};
+use geodesy::LocalDatum;
 use hal::{Clock, Gnss as _, Imu as _, Timestamp, UsvThrusters as _};
 use mission::vessel::{TrackPose, Vessel, VesselSettings};
 

@@ -61,12 +61,7 @@ fn main() -> anyhow::Result<()> {
     let height = 0.5 * (cfg.tethers.uav.length_m + 1.0);
     let init = InitialState::towing(&cfg, EnuPoint::origin(), 0.0, height, 0.05);
     let mut world = World::new(&cfg, presence, &init)?;
-    let d = &cfg.sensors.gnss.datum;
-    let datum = hal::GeodeticPosition {
-        latitude_deg: d.latitude_deg,
-        longitude_deg: d.longitude_deg,
-        altitude_m: d.altitude_m,
-    };
+    let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum).origin;
     let mut v = VehicleConfig::new(a.link.parse()?, datum);
     if v.bind.is_some() {
         v.bind = Some(a.bind.clone());

@@ -24,7 +24,7 @@ use std::time::{Instant, SystemTime};
 
 use drivers::mavlink::link::{LinkError, LinkUrl};
 use drivers::mavlink::wire::{px4, LocalOrigin};
-use estimation::LocalDatum;
+use geodesy::LocalDatum;
 use hal::{GeodeticPosition, Timestamp, UavMode};
 use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_LONG_DATA};
 use serde::Serialize;

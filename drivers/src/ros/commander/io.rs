@@ -4,7 +4,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use estimation::LocalDatum;
+use geodesy::LocalDatum;
 use hal::{Clock, Timestamp};
 
 use super::params::Params;

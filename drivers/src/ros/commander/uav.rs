@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use estimation::LocalDatum;
+use geodesy::LocalDatum;
 use hal::{GeodeticPosition, Uav as _};
 
 use super::params::Params;

@@ -1,4 +1,6 @@
-//! WGS-84 geodetic <-> local ENU about a datum (map_3d, f64 throughout).
+//! WGS-84 geodetic <-> local ENU about a datum (map_3d, f64 throughout):
+//! the one place the world frame meets the globe, for the estimators, the
+//! simulated sensors and the drivers alike.
 
 use hal::{EnuPoint, GeodeticPosition};
 
@@ -12,6 +14,18 @@ impl LocalDatum {
     /// `None` for a position that is not a valid WGS-84 point.
     pub fn new(origin: GeodeticPosition) -> Option<Self> {
         origin.is_valid().then_some(LocalDatum { origin })
+    }
+
+    /// The configured datum (`sensors.gnss.datum`, whose range the
+    /// configuration's validation has checked).
+    pub fn from_config(d: &config::DatumConfig) -> Self {
+        LocalDatum {
+            origin: GeodeticPosition {
+                latitude_deg: d.latitude_deg,
+                longitude_deg: d.longitude_deg,
+                altitude_m: d.altitude_m,
+            },
+        }
     }
 
     /// A point's local ENU coordinates, m; `None` for an invalid position.
