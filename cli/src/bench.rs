@@ -19,6 +19,9 @@ pub enum BenchCommand {
     /// ROS system runs in team mode (roscore, sim_node, usv_node,
     /// commander_node; real time).
     UavLink(crate::bench_link::LinkBenchArgs),
+    /// The vessel node's latency from sensor to thrust through a real
+    /// roscore (usv_node as a child process).
+    Ros(crate::bench_ros::RosBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -49,6 +52,7 @@ pub fn run(cfg: &Config, cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Mpc(a) => crate::bench_mpc::run(cfg, a),
         BenchCommand::UavLink(a) => crate::bench_link::run(a),
+        BenchCommand::Ros(a) => crate::bench_ros::run(a),
         BenchCommand::Sim(a) => {
             anyhow::ensure!(
                 a.seconds > 0.0 && a.repeat > 0,

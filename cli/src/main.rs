@@ -5,9 +5,11 @@ mod alloc_count;
 mod bench;
 mod bench_link;
 mod bench_mpc;
+mod bench_ros;
 mod experiment;
 mod plot;
 mod sim;
+mod sim_px4;
 mod tow;
 
 use std::path::PathBuf;
@@ -48,6 +50,8 @@ enum Command {
     /// Benchmarks, printed as JSON.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The simulated PX4 (on its tether) behind a MAVLink 2 endpoint, alone.
+    SimPx4(sim_px4::SimPx4Args),
 }
 
 #[derive(Debug, Args)]
@@ -101,5 +105,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Bench(b) => bench::run(&cfg, &b),
         Command::Experiment(e) => experiment::run(&cfg, &e),
+        Command::SimPx4(a) => sim_px4::run(&cfg, &a),
     }
 }

@@ -158,14 +158,18 @@ pub fn bin(name: &str) -> PathBuf {
     let mut crates = vec![
         "hal",
         "config",
+        "geodesy",
         "record",
         "team-mpc",
         "mission",
         "estimation",
         "drivers",
     ];
-    if name.starts_with("sim_") {
+    if name.starts_with("sim_") || name == "tether-team" {
         crates.extend(["sim-backend", "runner", "sim-link"]);
+    }
+    if name == "tether-team" {
+        crates.push("cli");
     }
     for src in crates.iter().map(|c| format!("{c}/src")) {
         assert!(

@@ -16,7 +16,7 @@ const AUTO_LOITER: u64 = (4 << 16) | (3 << 24);
 const ACCEPTED: u64 = 0;
 const TEMPORARILY_REJECTED: u64 = 1;
 
-/// Runs `sim_px4` for `seconds` against the peer's scenario; both JSONs.
+/// Runs `tether-team sim-px4` for `seconds` against the peer's scenario; both JSONs.
 fn run(scenario: &str, seconds: f64, vehicle_args: &[&str], peer_args: &[&str]) -> (Value, Value) {
     let py = repo_root().join(".venv-peers/bin/python");
     assert!(
@@ -25,7 +25,8 @@ fn run(scenario: &str, seconds: f64, vehicle_args: &[&str], peer_args: &[&str]) 
         py.display()
     );
     let port = free_udp_port();
-    let vehicle = Command::new(bin("sim_px4"))
+    let vehicle = Command::new(bin("tether-team"))
+        .arg("sim-px4")
         .args([
             "--link",
             &format!("udpout:127.0.0.1:{port}"),
@@ -55,7 +56,7 @@ fn run(scenario: &str, seconds: f64, vehicle_args: &[&str], peer_args: &[&str]) 
         &peer.stdout,
         &format!("peer ({})", String::from_utf8_lossy(&peer.stderr)),
     );
-    (p, parse(&v.stdout, "sim_px4"))
+    (p, parse(&v.stdout, "tether-team sim-px4"))
 }
 
 #[test]

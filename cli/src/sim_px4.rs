@@ -1,21 +1,20 @@
-//! The simulated PX4 on its own, without ROS: the world's UAV on its
-//! tether to a floating object, behind a MAVLink 2 endpoint, in real time.
-//! For a ground station or an offboard program to be tried against
-//! (`sim_px4 --link udpout:127.0.0.1:14540` is where PX4 SITL would
-//! send); prints what it saw as JSON at the end.
+//! `sim-px4`: the simulated PX4 on its own, without ROS: the world's UAV on
+//! its tether to a floating object, behind a MAVLink 2 endpoint, in real
+//! time. For a ground station or an offboard program to be tried against
+//! (`tether-team sim-px4 --link udpout:127.0.0.1:14540` is where PX4 SITL
+//! would send); prints what it saw as JSON at the end.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use clap::Parser;
+use clap::Args;
 use config::Config;
 use hal::{EnuPoint, Timestamp};
 use sim_backend::{InitialState, Presence, World};
 use sim_link::px4::{SimPx4, VehicleConfig};
 
-#[derive(Debug, Parser)]
-#[command(about = "A simulated PX4 (on its tether) behind a MAVLink 2 endpoint")]
-struct Args {
+#[derive(Debug, Args)]
+pub struct SimPx4Args {
     /// Where it sends: udpout:HOST:PORT (from --bind), udpin:HOST:PORT
     /// (answers the first sender), serial:PATH:BAUD.
     #[arg(long, default_value = "udpout:127.0.0.1:14540")]
@@ -32,24 +31,10 @@ struct Args {
     /// Battery charge at the start, 0..1 (under 0.15 arming is refused).
     #[arg(long)]
     battery: Option<f64>,
-    /// Configuration file (TOML).
-    #[arg(long)]
-    config: Option<PathBuf>,
 }
 
-fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    let a = Args::parse();
-    let mut cfg = match &a.config {
-        Some(p) => Config::load(p)?,
-        None => Config::default(),
-    };
+pub fn run(cfg: &Config, a: &SimPx4Args) -> anyhow::Result<()> {
+    let mut cfg = cfg.clone();
     if let Some(b) = a.battery {
         cfg.uav.battery_start_fraction = b;
     }

@@ -1,5 +1,5 @@
-//! Benchmark of the vessel node's path from sensor to thrust over a real
-//! roscore: `cargo run --release -p drivers --bin ros_bench -- [--duration 60]`.
+//! `bench ros`: the vessel node's path from sensor to thrust over a real
+//! roscore (`tether-team bench ros --duration 60`).
 //!
 //! Starts a private roscore and the sibling `usv_node` binary, then acts as
 //! the peer: IMU at 100 Hz, GNSS at 15 Hz, a reference at 10 Hz, and times
@@ -12,15 +12,15 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use clap::Parser;
+use clap::Args;
 use drivers::ros::convert;
 use drivers::ros::msgs::{sensor_msgs, std_msgs};
 use drivers::ros::{msgs::nav_msgs, topics};
 use hal::Clock;
 use mission::vessel::TrackPose;
 
-#[derive(Parser, Debug)]
-struct Args {
+#[derive(Args, Debug)]
+pub struct RosBenchArgs {
     /// Seconds of measurement.
     #[arg(long, default_value_t = 60.0)]
     duration: f64,
@@ -38,8 +38,7 @@ impl Drop for Kill {
     }
 }
 
-fn main() -> anyhow::Result<()> {
-    let args = Args::parse();
+pub fn run(args: &RosBenchArgs) -> anyhow::Result<()> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
         .local_addr()?
         .port();
