@@ -10,20 +10,13 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use hal::{EnuPoint, EnuVector, ErrorType, Timestamp, UavLink, UavMode, UavSetpoint, UavState};
-use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavLandedState, MavMessage, MavModeFlag, MavResult, MavState, MavType,
-    COMMAND_LONG_DATA, HEARTBEAT_DATA,
-};
+use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, SigningConfig, SigningData};
 use tokio::sync::mpsc;
 
 use super::framing::{encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
-use super::wire::{self, px4, LocalOrigin};
-
-/// MAVLink message ids asked for with MAV_CMD_REQUEST_MESSAGE.
-const MSG_GPS_GLOBAL_ORIGIN: f32 = 49.0;
-const MSG_HOME_POSITION: f32 = 242.0;
+use super::wire::{self, px4, Ack, Command, LocalOrigin, Report};
 
 pub use config::ReleaseAction;
 
@@ -141,7 +134,7 @@ struct Vehicle {
     /// We asked for a mode other than OFFBOARD (hold, land): not a takeover.
     left_offboard_on_request: bool,
     released: Option<String>,
-    last_ack: Option<(MavCmd, MavResult)>,
+    last_ack: Option<Ack>,
     /// When the latest LOCAL_POSITION_NED came, and its stamp on the
     /// driver's clock.
     position_at: Option<Instant>,
@@ -186,7 +179,7 @@ struct Shared {
 
 enum Out {
     Message(Box<MavMessage>),
-    Command(MavCmd, [f32; 7]),
+    Command(Command),
 }
 
 /// The clock the driver stamps states with.
@@ -278,7 +271,7 @@ impl MavlinkUav {
     }
 
     /// The last COMMAND_ACK heard.
-    pub fn last_ack(&self) -> Option<(MavCmd, MavResult)> {
+    pub fn last_ack(&self) -> Option<Ack> {
         lock(&self.shared).vehicle.last_ack
     }
 
@@ -299,11 +292,8 @@ impl MavlinkUav {
 
     /// Asks the vehicle for GPS_GLOBAL_ORIGIN and HOME_POSITION.
     pub fn request_origin(&self) -> Result<(), MavlinkError> {
-        for id in [MSG_GPS_GLOBAL_ORIGIN, MSG_HOME_POSITION] {
-            self.queue(Out::Command(
-                MavCmd::MAV_CMD_REQUEST_MESSAGE,
-                [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            ))?;
+        for id in [wire::MSG_GPS_GLOBAL_ORIGIN, wire::MSG_HOME_POSITION] {
+            self.queue(Out::Command(Command::RequestMessage(id)))?;
         }
         Ok(())
     }
@@ -344,22 +334,6 @@ impl MavlinkUav {
         self.tx.send(out).map_err(|_| MavlinkError::Closed)
     }
 
-    fn set_mode(&self, main: u32, sub: u32) -> Result<(), MavlinkError> {
-        #[allow(clippy::cast_precision_loss)]
-        self.queue(Out::Command(
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [
-                px4::BASE_MODE_CUSTOM,
-                main as f32,
-                sub as f32,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            ],
-        ))
-    }
-
     fn leave_offboard(&self) {
         lock(&self.shared).vehicle.left_offboard_on_request = true;
     }
@@ -388,16 +362,13 @@ impl hal::Uav for MavlinkUav {
 
     fn arm(&mut self) -> Result<(), MavlinkError> {
         self.check()?;
-        self.queue(Out::Command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ))
+        self.queue(Out::Command(Command::Arm))
     }
 
     fn request_offboard(&mut self) -> Result<(), MavlinkError> {
         self.check()?;
         lock(&self.shared).vehicle.left_offboard_on_request = false;
-        self.set_mode(px4::MAIN_OFFBOARD, 0)
+        self.queue(Out::Command(Command::offboard()))
     }
 
     fn send_setpoint(&mut self, sp: &UavSetpoint) -> Result<(), MavlinkError> {
@@ -413,13 +384,13 @@ impl hal::Uav for MavlinkUav {
     fn hold(&mut self) -> Result<(), MavlinkError> {
         self.check()?;
         self.leave_offboard();
-        self.set_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LOITER)
+        self.queue(Out::Command(Command::hold()))
     }
 
     fn land(&mut self) -> Result<(), MavlinkError> {
         self.check()?;
         self.leave_offboard();
-        self.queue(Out::Command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]))
+        self.queue(Out::Command(Command::Land))
     }
 }
 
@@ -434,8 +405,7 @@ struct Io {
 }
 
 struct Pending {
-    cmd: MavCmd,
-    params: [f32; 7],
+    cmd: Command,
     confirmation: u8,
     deadline: tokio::time::Instant,
 }
@@ -455,7 +425,7 @@ impl Io {
         let bytes = encode(h, m, self.signing.as_ref());
         match t.send(&bytes).await {
             Ok(()) => {
-                if matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)) {
+                if wire::is_setpoint(m) {
                     lock(&self.shared).stats.setpoints_sent += 1;
                 }
             }
@@ -471,20 +441,8 @@ impl Io {
     }
 
     fn command_message(&self, p: &Pending) -> Option<MavMessage> {
-        let (ts, tc) = lock(&self.shared).vehicle.target?;
-        Some(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p.params[0],
-            param2: p.params[1],
-            param3: p.params[2],
-            param4: p.params[3],
-            param5: p.params[4],
-            param6: p.params[5],
-            param7: p.params[6],
-            command: p.cmd,
-            target_system: ts,
-            target_component: tc,
-            confirmation: p.confirmation,
-        }))
+        let target = lock(&self.shared).vehicle.target?;
+        Some(wire::command_long(p.cmd, p.confirmation, target))
     }
 
     async fn run(mut self, mut t: Transport, mut rx: mpsc::UnboundedReceiver<Out>) {
@@ -498,22 +456,12 @@ impl Io {
         loop {
             let deadline = pending.as_ref().map(|p| p.deadline);
             tokio::select! {
-                _ = heartbeat.tick() => {
-                    let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                        custom_mode: 0,
-                        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                        base_mode: MavModeFlag::empty(),
-                        system_status: MavState::MAV_STATE_ACTIVE,
-                        mavlink_version: 3,
-                    });
-                    self.send(&mut t, &hb).await;
-                }
+                _ = heartbeat.tick() => self.send(&mut t, &wire::companion_heartbeat()).await,
                 _ = watchdog.tick() => self.failsafes(&mut queue),
                 out = rx.recv() => match out {
                     Some(Out::Message(m)) => self.send(&mut t, &m).await,
-                    Some(Out::Command(cmd, params)) => queue.push_back(Pending {
-                        cmd, params, confirmation: 0, deadline: tokio::time::Instant::now(),
+                    Some(Out::Command(cmd)) => queue.push_back(Pending {
+                        cmd, confirmation: 0, deadline: tokio::time::Instant::now(),
                     }),
                     None => return, // the MavlinkUav was dropped
                 },
@@ -521,32 +469,14 @@ impl Io {
                     Ok((n, from, from_peer)) => {
                         let bytes = buf.get(..n).unwrap_or(&[]);
                         if let (Some(addr), false) = (from, from_peer) {
-                            // udpin before the lock: only a flight controller's heartbeat locks.
-                            let mut probe = Deframer::default();
-                            probe.push(bytes);
-                            let mut is_fc = false;
-                            while let Some((h, m)) = probe.next(self.signing.as_ref()) {
-                                if self.is_flight_controller(&h, &m) {
-                                    is_fc = true;
-                                }
-                            }
-                            if is_fc && t.lock_peer(addr) {
-                                tracing::info!(%addr, "locked to the flight controller");
-                            } else {
-                                // Before the lock, frames before the first heartbeat are
-                                // only unheard; after it, another sender's are strays.
-                                if t.peer().is_some() {
-                                    lock(&self.shared).stats.stray_datagrams += 1;
-                                }
+                            if !self.lock_to(&mut t, addr, bytes) {
                                 continue;
                             }
                         }
                         deframer.push(bytes);
                         while let Some((h, m)) = deframer.next(self.signing.as_ref()) {
-                            if let Some(done) = self.on_message(&h, &m, pending.as_ref()) {
-                                if done {
-                                    pending = None;
-                                }
+                            if self.on_message(&h, &m, pending.as_ref()) {
+                                pending = None;
                             }
                         }
                         lock(&self.shared).stats.rx = deframer.counts;
@@ -585,135 +515,150 @@ impl Io {
         }
     }
 
-    fn is_flight_controller(&self, _h: &MavHeader, m: &MavMessage) -> bool {
-        match m {
-            MavMessage::HEARTBEAT(hb) => {
-                let vehicle = !matches!(
-                    hb.mavtype,
-                    MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
-                ) && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID;
-                vehicle
-                    && (!self.cfg.link.require_px4
-                        || hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4)
-            }
+    /// udpin before the lock: only a flight controller's heartbeat locks the
+    /// socket to its sender. Before the lock, frames ahead of the first
+    /// heartbeat are only unheard; after it, another sender's are strays.
+    fn lock_to(&mut self, t: &mut Transport, addr: std::net::SocketAddr, bytes: &[u8]) -> bool {
+        let mut probe = Deframer::default();
+        probe.push(bytes);
+        let mut is_fc = false;
+        while let Some((_, m)) = probe.next(self.signing.as_ref()) {
+            is_fc |= self.is_flight_controller(&m);
+        }
+        if is_fc && t.lock_peer(addr) {
+            tracing::info!(%addr, "locked to the flight controller");
+            return true;
+        }
+        if t.peer().is_some() {
+            lock(&self.shared).stats.stray_datagrams += 1;
+        }
+        false
+    }
+
+    fn is_flight_controller(&self, m: &MavMessage) -> bool {
+        match wire::report(m, &LocalOrigin::default()) {
+            Report::Heartbeat {
+                flight_controller,
+                px4,
+                ..
+            } => flight_controller && (!self.cfg.link.require_px4 || px4),
             _ => false,
         }
     }
 
-    /// Updates the vehicle from one message; `Some(true)` when it
-    /// acknowledged the pending command.
-    fn on_message(
-        &mut self,
-        h: &MavHeader,
-        m: &MavMessage,
-        pending: Option<&Pending>,
-    ) -> Option<bool> {
-        let is_fc = self.is_flight_controller(h, m);
+    /// Updates the vehicle from one message; `true` when it acknowledged
+    /// the pending command.
+    fn on_message(&mut self, h: &MavHeader, m: &MavMessage, pending: Option<&Pending>) -> bool {
+        let report = wire::report(m, &lock(&self.shared).origin);
+        let is_fc = matches!(report, Report::Heartbeat { flight_controller: true, px4, .. }
+            if px4 || !self.cfg.link.require_px4);
         let mut guard = lock(&self.shared);
         let g: &mut Shared = &mut guard;
         let sys = u8::try_from(h.system_id).unwrap_or(0);
         if g.vehicle.target.is_none() && is_fc {
             g.vehicle.target = Some((sys, h.component_id));
             tracing::info!(
-                system = h.system_id,
+                system = sys,
                 component = h.component_id,
                 "flight controller found"
             );
         }
-        let (target, _) = g.vehicle.target?;
-        if target != sys {
-            g.stats.foreign_messages += 1;
-            if g.stats.foreign_messages.is_power_of_two() {
-                tracing::warn!(
-                    system = h.system_id,
-                    count = g.stats.foreign_messages,
-                    "MAVLink from another system ignored"
-                );
+        match g.vehicle.target {
+            None => return false,
+            Some((target, _)) if target != sys => {
+                g.stats.foreign_messages += 1;
+                if g.stats.foreign_messages.is_power_of_two() {
+                    tracing::warn!(
+                        system = sys,
+                        count = g.stats.foreign_messages,
+                        "MAVLink from another system ignored"
+                    );
+                }
+                return false;
             }
-            return None;
+            Some(_) => {}
         }
-        let origin = g.origin;
-        let v = &mut g.vehicle;
-        match m {
-            MavMessage::HEARTBEAT(hb) if is_fc => {
-                self.on_heartbeat(v, hb.custom_mode, hb.base_mode);
+        match report {
+            Report::Heartbeat {
+                custom_mode, armed, ..
+            } if is_fc => {
+                self.on_heartbeat(&mut g.vehicle, custom_mode, armed);
+                let v = &g.vehicle;
                 g.stats.heartbeats += 1;
                 g.stats.offboard_s =
                     v.offboard_s + v.offboard_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
             }
-            MavMessage::LOCAL_POSITION_NED(p) => {
-                if let Some(s) = wire::local_position(p, &origin) {
-                    let gap = v.position_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
-                    v.position_gap_s = v.position_gap_s.max(gap);
-                    v.position = Some(s);
-                    v.position_at = Some(Instant::now());
-                    v.position_stamp = self.clock.now();
-                }
+            Report::Ack(a) => {
+                let (answered, arm) = self.on_ack(g, a, pending);
+                drop(guard);
+                self.arm_requested |= arm;
+                return answered;
             }
-            MavMessage::ATTITUDE(a) => {
-                if let Some(y) = wire::attitude_yaw_enu(a) {
-                    v.yaw_rad = y;
-                }
+            r => self.note(&mut g.vehicle, r),
+        }
+        false
+    }
+
+    /// A report that only updates the vehicle's state.
+    fn note(&self, v: &mut Vehicle, r: Report) {
+        match r {
+            Report::Position(p, vel) => {
+                let gap = v.position_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                v.position_gap_s = v.position_gap_s.max(gap);
+                v.position = Some((p, vel));
+                v.position_at = Some(Instant::now());
+                v.position_stamp = self.clock.now();
             }
-            MavMessage::SYS_STATUS(s) if s.battery_remaining >= 0 => {
-                v.battery = Some(f64::from(s.battery_remaining) / 100.0);
-            }
-            MavMessage::EXTENDED_SYS_STATE(s) => {
-                v.landed = s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND;
-            }
-            MavMessage::GPS_GLOBAL_ORIGIN(o) => {
-                v.origin = wire::geodetic(o.latitude, o.longitude, o.altitude).map(|position| {
-                    VehicleOrigin {
-                        source: "GPS_GLOBAL_ORIGIN",
-                        position,
-                    }
-                });
-            }
-            MavMessage::HOME_POSITION(o)
-                if v.origin.is_none_or(|o| o.source == "HOME_POSITION") =>
+            Report::YawEnu(y) => v.yaw_rad = y,
+            Report::Battery(b) => v.battery = Some(b),
+            Report::Landed(l) => v.landed = l,
+            // GPS_GLOBAL_ORIGIN is the EKF's; HOME_POSITION stands in until it comes.
+            Report::Origin(source, position)
+                if source == "GPS_GLOBAL_ORIGIN"
+                    || v.origin.is_none_or(|o| o.source == "HOME_POSITION") =>
             {
-                v.origin = wire::geodetic(o.latitude, o.longitude, o.altitude).map(|position| {
-                    VehicleOrigin {
-                        source: "HOME_POSITION",
-                        position,
-                    }
-                });
-            }
-            MavMessage::COMMAND_ACK(a) => {
-                v.last_ack = Some((a.command, a.result));
-                if pending.is_some_and(|p| p.cmd == a.command) {
-                    let accepted = matches!(
-                        a.result,
-                        MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS
-                    );
-                    if !accepted {
-                        tracing::warn!(command = ?a.command, result = ?a.result, "command refused");
-                        g.stats.commands_refused += 1;
-                    } else {
-                        g.stats.commands_acknowledged += 1;
-                        if a.command == MavCmd::MAV_CMD_DO_SET_MODE && self.cfg.link.arm && !v.armed
-                        {
-                            tracing::info!("OFFBOARD accepted; arming as configured");
-                            self.arm_requested = true;
-                        }
-                    }
-                    return Some(true);
-                }
+                v.origin = Some(VehicleOrigin { source, position });
             }
             _ => {}
         }
-        None
+    }
+
+    /// A COMMAND_ACK: whether it answers the pending command, and whether
+    /// to arm now (OFFBOARD accepted, arming configured).
+    fn on_ack(&self, g: &mut Shared, a: Ack, pending: Option<&Pending>) -> (bool, bool) {
+        g.vehicle.last_ack = Some(a);
+        let Some(p) = pending.filter(|p| p.cmd.answered_by(&a)) else {
+            return (false, false);
+        };
+        if !a.accepted {
+            tracing::warn!(command = ?p.cmd, result = a.result, "command refused");
+            g.stats.commands_refused += 1;
+            return (true, false);
+        }
+        g.stats.commands_acknowledged += 1;
+        let arm = matches!(
+            p.cmd,
+            Command::SetMode {
+                main: px4::MAIN_OFFBOARD,
+                ..
+            }
+        ) && self.cfg.link.arm
+            && !g.vehicle.armed;
+        if arm {
+            tracing::info!("OFFBOARD accepted; arming as configured");
+        }
+        (true, arm)
     }
 
     /// A heartbeat from our flight controller: mode, arming, and whether
     /// OFFBOARD was left (by PX4's own failsafe across a silence, or by
     /// someone else: then the vehicle is released).
-    fn on_heartbeat(&self, v: &mut Vehicle, custom_mode: u32, base_mode: MavModeFlag) {
+    fn on_heartbeat(&self, v: &mut Vehicle, custom_mode: u32, armed: bool) {
         let gap_s = v.last_heartbeat.map(|t| t.elapsed().as_secs_f64());
         v.last_heartbeat = Some(Instant::now());
         let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
         v.custom_mode = custom_mode;
-        v.armed = base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        v.armed = armed;
         let now_offboard = wire::px4_mode(custom_mode) == UavMode::Offboard;
         if now_offboard && !was_offboard {
             v.offboard_confirmed = true;
@@ -753,50 +698,32 @@ impl Io {
     }
 
     fn failsafes(&mut self, queue: &mut std::collections::VecDeque<Pending>) {
-        if std::mem::take(&mut self.arm_requested) {
+        let now = tokio::time::Instant::now();
+        let mut push = |cmd| {
             queue.push_back(Pending {
-                cmd: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                cmd,
                 confirmation: 0,
-                deadline: tokio::time::Instant::now(),
-            });
+                deadline: now,
+            })
+        };
+        if std::mem::take(&mut self.arm_requested) {
+            push(Command::Arm);
         }
         let mut g = lock(&self.shared);
         let v = &mut g.vehicle;
-        if v.released.is_some() {
+        let floor = self.cfg.link.battery_min_fraction;
+        let Some(b) = v.battery.filter(|b| *b < floor && v.released.is_none()) else {
             return;
-        }
-        let low = v
-            .battery
-            .filter(|b| *b < self.cfg.link.battery_min_fraction);
-        if let Some(b) = low {
-            let why = format!(
-                "battery {:.0} % under {:.0} %",
-                100.0 * b,
-                100.0 * self.cfg.link.battery_min_fraction
-            );
-            tracing::warn!(action = ?self.cfg.link.on_release, "UAV released: {why}");
-            v.released = Some(why);
-            v.left_offboard_on_request = true;
-            let action = match self.cfg.link.on_release {
-                ReleaseAction::Nothing => None,
-                ReleaseAction::Hold => Some((
-                    MavCmd::MAV_CMD_DO_SET_MODE,
-                    [px4::BASE_MODE_CUSTOM, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
-                )),
-                ReleaseAction::Land => Some((MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])),
-                ReleaseAction::ReturnToLaunch => {
-                    Some((MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7]))
-                }
-            };
-            if let Some((cmd, params)) = action {
-                queue.push_back(Pending {
-                    cmd,
-                    params,
-                    confirmation: 0,
-                    deadline: tokio::time::Instant::now(),
-                });
-            }
+        };
+        let why = format!("battery {:.0} % under {:.0} %", 100.0 * b, 100.0 * floor);
+        tracing::warn!(action = ?self.cfg.link.on_release, "UAV released: {why}");
+        v.released = Some(why);
+        v.left_offboard_on_request = true;
+        match self.cfg.link.on_release {
+            ReleaseAction::Nothing => {}
+            ReleaseAction::Hold => push(Command::hold()),
+            ReleaseAction::Land => push(Command::Land),
+            ReleaseAction::ReturnToLaunch => push(Command::ReturnToLaunch),
         }
     }
 }

@@ -2,9 +2,11 @@
 //! become NED (through `hal::frame`) and PX4's modes become `hal::UavMode`.
 
 use hal::frame::{yaw_enu_to_ned, yaw_ned_to_enu};
-use hal::{EnuPoint, EnuVector, NedPoint, NedVector, UavMode, UavSetpoint};
+use hal::{EnuPoint, EnuVector, GeodeticPosition, NedPoint, NedVector, UavMode, UavSetpoint};
 use mavlink::dialects::common::{
-    MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult, MavState,
+    MavType, PositionTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 
 /// PX4's main modes (custom_mode bits 16..24) and AUTO sub-modes (24..32).
@@ -114,6 +116,199 @@ pub fn setpoint_message(
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
         },
     ))
+}
+
+/// A command to the flight controller (COMMAND_LONG), in our terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Command {
+    /// MAV_CMD_DO_SET_MODE with a PX4 custom mode.
+    SetMode {
+        main: u32,
+        sub: u32,
+    },
+    Arm,
+    Land,
+    ReturnToLaunch,
+    /// MAV_CMD_REQUEST_MESSAGE for a message id.
+    RequestMessage(u32),
+}
+
+/// Message ids the driver asks for.
+pub const MSG_GPS_GLOBAL_ORIGIN: u32 = 49;
+pub const MSG_HOME_POSITION: u32 = 242;
+
+impl Command {
+    pub fn offboard() -> Command {
+        Command::SetMode {
+            main: px4::MAIN_OFFBOARD,
+            sub: 0,
+        }
+    }
+
+    /// AUTO_LOITER: PX4's hold.
+    pub fn hold() -> Command {
+        Command::SetMode {
+            main: px4::MAIN_AUTO,
+            sub: px4::SUB_AUTO_LOITER,
+        }
+    }
+
+    fn mav_cmd(self) -> MavCmd {
+        match self {
+            Command::SetMode { .. } => MavCmd::MAV_CMD_DO_SET_MODE,
+            Command::Arm => MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            Command::Land => MavCmd::MAV_CMD_NAV_LAND,
+            Command::ReturnToLaunch => MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            Command::RequestMessage(_) => MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        }
+    }
+
+    #[allow(clippy::cast_precision_loss)]
+    fn params(self) -> [f32; 7] {
+        match self {
+            Command::SetMode { main, sub } => [
+                px4::BASE_MODE_CUSTOM,
+                main as f32,
+                sub as f32,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            Command::Arm => [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            Command::Land | Command::ReturnToLaunch => [0.0; 7],
+            Command::RequestMessage(id) => [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        }
+    }
+
+    /// Whether an acknowledgement of `command` answers this command.
+    pub fn answered_by(self, ack: &Ack) -> bool {
+        ack.command == self.mav_cmd() as u32
+    }
+}
+
+/// COMMAND_LONG for a command, the `confirmation`-th time it is sent.
+pub fn command_long(c: Command, confirmation: u8, target: (u8, u8)) -> MavMessage {
+    let p = c.params();
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command: c.mav_cmd(),
+        target_system: target.0,
+        target_component: target.1,
+        confirmation,
+    })
+}
+
+/// Our own heartbeat: an onboard controller, not an autopilot.
+pub fn companion_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
+/// A COMMAND_ACK in our terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ack {
+    /// The MAV_CMD it answers.
+    pub command: u32,
+    /// ACCEPTED or IN_PROGRESS.
+    pub accepted: bool,
+    pub result: &'static str,
+}
+
+/// What a message from the vehicle says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Report {
+    Heartbeat {
+        custom_mode: u32,
+        armed: bool,
+        /// A vehicle's autopilot (not a ground station or a companion).
+        flight_controller: bool,
+        px4: bool,
+    },
+    /// World ENU position and velocity (through `origin`).
+    Position(EnuPoint, EnuVector),
+    YawEnu(f64),
+    Battery(f64),
+    Landed(bool),
+    /// The EKF origin: "GPS_GLOBAL_ORIGIN" or "HOME_POSITION".
+    Origin(&'static str, GeodeticPosition),
+    Ack(Ack),
+    /// Nothing the driver uses, or a value out of range.
+    Other,
+}
+
+fn result_name(r: MavResult) -> &'static str {
+    match r {
+        MavResult::MAV_RESULT_ACCEPTED => "ACCEPTED",
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED => "TEMPORARILY_REJECTED",
+        MavResult::MAV_RESULT_DENIED => "DENIED",
+        MavResult::MAV_RESULT_UNSUPPORTED => "UNSUPPORTED",
+        MavResult::MAV_RESULT_FAILED => "FAILED",
+        MavResult::MAV_RESULT_IN_PROGRESS => "IN_PROGRESS",
+        _ => "OTHER",
+    }
+}
+
+/// A message from the vehicle in our terms; positions through `origin`.
+pub fn report(m: &MavMessage, origin: &LocalOrigin) -> Report {
+    let some = |r: Option<Report>| r.unwrap_or(Report::Other);
+    match m {
+        MavMessage::HEARTBEAT(hb) => Report::Heartbeat {
+            custom_mode: hb.custom_mode,
+            armed: hb
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+            flight_controller: !matches!(
+                hb.mavtype,
+                MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
+            ) && hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID,
+            px4: hb.autopilot == MavAutopilot::MAV_AUTOPILOT_PX4,
+        },
+        MavMessage::LOCAL_POSITION_NED(p) => {
+            some(local_position(p, origin).map(|(p, v)| Report::Position(p, v)))
+        }
+        MavMessage::ATTITUDE(a) => some(attitude_yaw_enu(a).map(Report::YawEnu)),
+        MavMessage::SYS_STATUS(s) if s.battery_remaining >= 0 => {
+            Report::Battery(f64::from(s.battery_remaining) / 100.0)
+        }
+        MavMessage::EXTENDED_SYS_STATE(s) => {
+            Report::Landed(s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND)
+        }
+        MavMessage::GPS_GLOBAL_ORIGIN(o) => some(
+            geodetic(o.latitude, o.longitude, o.altitude)
+                .map(|p| Report::Origin("GPS_GLOBAL_ORIGIN", p)),
+        ),
+        MavMessage::HOME_POSITION(o) => some(
+            geodetic(o.latitude, o.longitude, o.altitude)
+                .map(|p| Report::Origin("HOME_POSITION", p)),
+        ),
+        MavMessage::COMMAND_ACK(a) => Report::Ack(Ack {
+            command: a.command as u32,
+            accepted: matches!(
+                a.result,
+                MavResult::MAV_RESULT_ACCEPTED | MavResult::MAV_RESULT_IN_PROGRESS
+            ),
+            result: result_name(a.result),
+        }),
+        _ => Report::Other,
+    }
+}
+
+/// Whether a message we send is a setpoint (for the counters).
+pub fn is_setpoint(m: &MavMessage) -> bool {
+    matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_))
 }
 
 /// LOCAL_POSITION_NED -> world ENU position and velocity; `None` if not finite.
