@@ -174,15 +174,6 @@ pub struct MpcConfig {
     /// mean distance went from 8.8 m to 4.3 m, the boat alone recovered in
     /// 39 s instead of 53 s; no change on the undisturbed circle.
     pub slack_aware_coupling: bool,
-    /// Offset-free MPC: gain of the disturbance estimate (per tick, 0 turns
-    /// it off) and its limits. The paper's model omits the object's drag and
-    /// the tether's load on the boat; this learns them as constant
-    /// accelerations. Off by default: measured on the circle, the object's
-    /// estimate destabilises the team (the paper's coupling makes its
-    /// prediction error large), and the boat's alone changed nothing.
-    pub disturbance_gain: f64,
-    pub disturbance_max_object_m_s2: f64,
-    pub disturbance_max_usv_m_s2: f64,
     /// The taut-tether model (`model = "taut-tether"`): the tethers' axial
     /// stiffness and damping as the MPC sees them, N/m and N/(m/s). Far
     /// softer than the lines (a stiff line makes the prediction hinge on
@@ -275,9 +266,6 @@ impl Default for MpcConfig {
             los_lookahead_m: 3.0,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
-            disturbance_gain: 0.0,
-            disturbance_max_object_m_s2: 2.0,
-            disturbance_max_usv_m_s2: 0.5,
             tether_axial_stiffness_n_m: 750.0,
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
@@ -356,19 +344,6 @@ impl MpcConfig {
             );
             c.section("weights", |c| u.weights.check(c));
         });
-        c.between("disturbance_gain", self.disturbance_gain, 0.0, 1.0);
-        c.between(
-            "disturbance_max_object_m_s2",
-            self.disturbance_max_object_m_s2,
-            0.0,
-            20.0,
-        );
-        c.between(
-            "disturbance_max_usv_m_s2",
-            self.disturbance_max_usv_m_s2,
-            0.0,
-            5.0,
-        );
         c.between(
             "tether_axial_stiffness_n_m",
             self.tether_axial_stiffness_n_m,

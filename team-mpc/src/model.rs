@@ -15,17 +15,11 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 pub const NX_MAX: usize = 16;
 pub const NU_MAX: usize = 5;
 
-/// Disturbance accelerations the model can carry (offset-free MPC): the
-/// object's (x, y) and the USV's (surge, sway, yaw), in the tick's frame.
-pub const ND: usize = 5;
-
 /// Discrete model at full size; rows and columns beyond the mode's are zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DiscreteModel {
     pub a: SMatrix<f64, NX_MAX, NX_MAX>,
     pub b: SMatrix<f64, NX_MAX, NU_MAX>,
-    /// Effect of a constant disturbance acceleration over the step.
-    pub e: SMatrix<f64, NX_MAX, ND>,
     /// Affine term over the step (the taut-tether model's forces at the
     /// linearisation point; zero in the paper's model).
     pub c: SVector<f64, NX_MAX>,
@@ -279,20 +273,19 @@ pub fn discrete_pair(
     (split(&e), split(&long_e))
 }
 
-/// The generator's columns: states, inputs, disturbances, the constant 1.
-const NG: usize = NX_MAX + NU_MAX + ND + 1;
+/// The generator's columns: states, inputs, the constant 1.
+const NG: usize = NX_MAX + NU_MAX + 1;
 const AFFINE: usize = NG - 1;
 
 fn split(e: &SMatrix<f64, NG, NG>) -> DiscreteModel {
     DiscreteModel {
         a: e.fixed_view::<NX_MAX, NX_MAX>(0, 0).into_owned(),
         b: e.fixed_view::<NX_MAX, NU_MAX>(0, NX_MAX).into_owned(),
-        e: e.fixed_view::<NX_MAX, ND>(0, NX_MAX + NU_MAX).into_owned(),
         c: e.fixed_view::<NX_MAX, 1>(0, AFFINE).into_owned(),
     }
 }
 
-/// The continuous model with its inputs and disturbances as extra
+/// The continuous model with its inputs as extra
 /// (constant) states: its exponential times dt is the zero-order hold.
 fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> {
     const N: usize = NG;
@@ -327,12 +320,6 @@ fn generator(p: &ModelParams, dims: Dims, nu: [f64; 3]) -> SMatrix<f64, NG, NG> 
         None => paper_coupling(&mut m, p, dims),
         Some(t) => tether_forces(&mut m, p, dims, nu, t),
     }
-    let dcol = |j: usize| NX_MAX + NU_MAX + j;
-    m[(VO, dcol(0))] = 1.0;
-    m[(VO + 1, dcol(1))] = 1.0;
-    m[(UB, dcol(2))] = 1.0;
-    m[(VB, dcol(3))] = 1.0;
-    m[(RB, dcol(4))] = 1.0;
     m
 }
 
@@ -523,7 +510,6 @@ mod tests {
             assert!((short.a - s.a).amax() < 1e-12);
             assert!((coarse.a - l.a).amax() < 1e-10, "{long}");
             assert!((coarse.b - l.b).amax() < 1e-10, "{long}");
-            assert!((coarse.e - l.e).amax() < 1e-10, "{long}");
         }
     }
 

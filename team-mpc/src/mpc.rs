@@ -248,11 +248,6 @@ pub struct TeamMpc {
     normals: Vec<[f64; 2]>,
     radii: Vec<f64>,
     x0: Vec<f64>,
-    /// Offset-free MPC: disturbance accelerations, object (x, y) in world
-    /// ENU and USV (surge, sway, yaw) in the body frame.
-    disturbance: [f64; 5],
-    /// What the last plan predicted for now: object velocity (world) and USV body velocity.
-    predicted_now: Option<[f64; 5]>,
     umin: Vec<f64>,
     umax: Vec<f64>,
     /// Altitude band of the UAV above the object's centre, m.
@@ -468,8 +463,6 @@ impl TeamMpc {
             normals: mpc_normals,
             radii,
             x0: vec![0.0; dims.nx],
-            disturbance: [0.0; 5],
-            predicted_now: None,
             umin: input_bounds(cfg, dims).0,
             umax: input_bounds(cfg, dims).1,
             alt_band,
@@ -588,13 +581,12 @@ impl TeamMpc {
             fine_steps: self.cfg.mpc.fine_steps,
         };
         self.fill_reference(state, reference, &frame);
-        self.update_disturbance(state);
         let started = Instant::now();
         let (status, iterations, usable) = if self.riccati.is_some() {
-            let (status, iterations) = self.solve_riccati(&models, state, &frame);
+            let (status, iterations) = self.solve_riccati(&models, state);
             (status, iterations, status == SolverStatus::Solved)
         } else {
-            match self.solve_clarabel(&models, state, &frame) {
+            match self.solve_clarabel(&models, state) {
                 Some(r) => r,
                 None => return Ok(self.fallback(state)),
             }
@@ -630,8 +622,7 @@ impl TeamMpc {
     }
 
     /// The Riccati path: the QP's data straight into the stage problems.
-    fn solve_riccati(&mut self, models: &Models, st: &TeamState, f: &Frame) -> (SolverStatus, u32) {
-        let disturbance = self.disturbance_in(f);
+    fn solve_riccati(&mut self, models: &Models, st: &TeamState) -> (SolverStatus, u32) {
         let z_band = self.z_band(st);
         let uav_vmax = self.uav_vmax();
         let Some(ric) = self.riccati.as_mut() else {
@@ -648,7 +639,6 @@ impl TeamMpc {
             q_diag: &self.q_diag,
             r_diag: &self.r_diag,
             w_diag: &self.w_diag,
-            disturbance,
             umin: &self.umin,
             umax: &self.umax,
             normals: &self.normals,
@@ -700,7 +690,6 @@ impl TeamMpc {
         &mut self,
         models: &Models,
         st: &TeamState,
-        f: &Frame,
     ) -> Option<(SolverStatus, u32, bool)> {
         self.a_asm.begin();
         fill_a(
@@ -718,7 +707,7 @@ impl TeamMpc {
         }
         self.a_asm.scatter(&mut self.a_nz);
         self.fill_q();
-        self.fill_b(models, st, f);
+        self.fill_b(models, st);
         let updated = self
             .solver
             .update_A(&self.a_nz)
@@ -1000,48 +989,6 @@ impl TeamMpc {
         }
     }
 
-    /// Offset-free correction: what the last plan predicted for now against
-    /// what is measured, integrated into constant disturbance accelerations.
-    fn update_disturbance(&mut self, st: &TeamState) {
-        let g = self.cfg.mpc.disturbance_gain;
-        let Some(pred) = self.predicted_now.take() else {
-            return;
-        };
-        if g <= 0.0 {
-            return;
-        }
-        let meas = [
-            st.object_velocity.x,
-            st.object_velocity.y,
-            st.usv.surge_m_s,
-            st.usv.sway_m_s,
-            st.usv.yaw_rate_rad_s,
-        ];
-        let lim = [
-            self.cfg.mpc.disturbance_max_object_m_s2,
-            self.cfg.mpc.disturbance_max_object_m_s2,
-            self.cfg.mpc.disturbance_max_usv_m_s2,
-            self.cfg.mpc.disturbance_max_usv_m_s2,
-            self.cfg.mpc.disturbance_max_usv_m_s2,
-        ];
-        for i in 0..5 {
-            let d = self.disturbance[i] + g * (meas[i] - pred[i]) / self.dt;
-            self.disturbance[i] = if d.is_finite() {
-                d.clamp(-lim[i], lim[i])
-            } else {
-                0.0
-            };
-        }
-    }
-
-    /// The disturbance accelerations in the tick's frame (the object's are
-    /// kept in world axes, the boat's in its body frame).
-    fn disturbance_in(&self, f: &Frame) -> [f64; crate::model::ND] {
-        let d = self.disturbance;
-        let o = f.vec_in(d[0], d[1]);
-        [o[0], o[1], d[2], d[3], d[4]]
-    }
-
     /// The UAV's altitude band, absolute z, m.
     fn z_band(&self, st: &TeamState) -> (f64, f64) {
         let z = st.object_position.z;
@@ -1053,12 +1000,7 @@ impl TeamMpc {
         self.cfg.mpc.uav_max_speed_m_s / self.params.uav_a1
     }
 
-    /// The disturbance accelerations the MPC currently assumes.
-    pub fn disturbance(&self) -> [f64; 5] {
-        self.disturbance
-    }
-
-    fn fill_b(&mut self, models: &Models, st: &TeamState, f: &Frame) {
+    fn fill_b(&mut self, models: &Models, st: &TeamState) {
         let lay = self.lay;
         let m = &self.cfg.mpc;
         for v in &mut self.b {
@@ -1068,13 +1010,10 @@ impl TeamMpc {
         for i in 0..lay.nx {
             self.b[i] = (0..lay.nx).map(|j| ad[(i, j)] * self.x0[j]).sum();
         }
-        // The estimated disturbance, constant over the horizon, in the tick's frame.
-        let d = self.disturbance_in(f);
         for k in 0..lay.n {
-            let (e, c) = (&models.model(k).e, &models.model(k).c);
+            let c = &models.model(k).c;
             for i in 0..lay.nx {
-                self.b[k * lay.nx + i] +=
-                    c[i] + (0..crate::model::ND).map(|j| e[(i, j)] * d[j]).sum::<f64>();
+                self.b[k * lay.nx + i] += c[i];
             }
         }
         let (umin, umax) = (&self.umin, &self.umax);
@@ -1172,9 +1111,6 @@ impl TeamMpc {
             .first()
             .map_or(EnuVector::zero(), |w| w.acceleration);
         self.out.max_slack = max_slack;
-        let x1 = &z[lay.x(0)..lay.x(0) + lay.nx];
-        let vo = f.vec_out([x1[ix::VO], x1[ix::VO + 1]]);
-        self.predicted_now = Some([vo[0], vo[1], x1[ix::UB], x1[ix::VB], x1[ix::RB]]);
     }
 
     /// The previous plan shifted, or the safe command; counted and logged.

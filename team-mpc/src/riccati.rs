@@ -8,7 +8,7 @@
 //! stage cost. The optimum is the same as the whole QP's, with one slack per
 //! soft row instead of one per stage.
 
-use crate::model::{ix, Dims, DiscreteModel, ND, NU_MAX, NX_MAX};
+use crate::model::{ix, Dims, DiscreteModel, NU_MAX, NX_MAX};
 use crate::ocp::{OcpQp, OcpSettings, OcpSolver, OcpStatus, Row};
 
 /// What one tick's QP is made of, in the model's indices (QP units).
@@ -25,8 +25,6 @@ pub(crate) struct Tick<'a> {
     pub q_diag: &'a [f64],
     pub r_diag: &'a [f64],
     pub w_diag: &'a [f64],
-    /// Disturbance accelerations in the tick's frame.
-    pub disturbance: [f64; ND],
     pub umin: &'a [f64],
     pub umax: &'a [f64],
     /// Per stage: the band's normal (tick frame) and radius.
@@ -156,12 +154,9 @@ impl<const NX: usize, const NU: usize> Part<NX, NU> {
         }
         for k in 0..n {
             let model = t.models[t.model_of[k]];
-            // Constant disturbance, and what the free states push in.
+            // The affine term, and what the free states push in.
             for (i, &si) in self.states.iter().enumerate() {
-                let mut c: f64 = model.c[si]
-                    + (0..ND)
-                        .map(|d| model.e[(si, d)] * t.disturbance[d])
-                        .sum::<f64>();
+                let mut c: f64 = model.c[si];
                 for (f, &sf) in free.states.iter().enumerate() {
                     c += model.a[(si, sf)] * free.x[k][f];
                 }
@@ -222,8 +217,7 @@ impl FreeStates {
             let m = t.models[t.model_of[k]];
             let mut next = [0.0; 2];
             for (f, &s) in self.states.iter().enumerate() {
-                let mut v: f64 =
-                    m.c[s] + (0..ND).map(|d| m.e[(s, d)] * t.disturbance[d]).sum::<f64>();
+                let mut v: f64 = m.c[s];
                 for (g, &sg) in self.states.iter().enumerate() {
                     v += m.a[(s, sg)] * now[g];
                 }
