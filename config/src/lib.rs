@@ -198,6 +198,15 @@ mod tests {
     }
 
     #[test]
+    fn the_mpc_period_is_whole_control_ticks() {
+        let e = Config::from_toml_str("[mpc]\ndt_s = 0.015\n", "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("mpc.dt_s") && e.contains("0.01 s"), "{e}");
+        assert!(Config::from_toml_str("[mpc]\ndt_s = 0.05\n", "x.toml").is_ok());
+    }
+
+    #[test]
     fn the_taut_tether_model_with_clarabel_is_refused() {
         let text = "[mpc]\nmodel = \"taut-tether\"\nsolver = \"clarabel\"\n";
         let msg = Config::from_toml_str(text, "x.toml")

@@ -309,6 +309,14 @@ impl MpcConfig {
             "an integer in [2, 400]",
         );
         c.between("dt_s", self.dt_s, 0.01, 1.0);
+        // The control loop ticks every 10 ms: the MPC's period is whole ticks.
+        let ticks = self.dt_s / 0.01;
+        c.require(
+            (ticks - ticks.round()).abs() < 1e-9,
+            "dt_s",
+            self.dt_s,
+            "a multiple of 0.01 s (the control loop's tick)",
+        );
         c.require(
             self.fine_steps >= 1 && self.fine_steps <= self.horizon,
             "fine_steps",

@@ -88,7 +88,6 @@ enum UavPhase {
     Gone,
 }
 
-const MPC_PERIOD_NS: u64 = 100_000_000;
 const UAV_PERIOD_NS: u64 = 50_000_000;
 const STREAM_BEFORE_OFFBOARD_NS: u64 = 1_500_000_000;
 
@@ -101,6 +100,8 @@ pub struct Commander {
     plan: Option<(Timestamp, MpcOutput)>,
     start: Option<Timestamp>,
     next_mpc: Timestamp,
+    /// The MPC's period (`mpc.dt_s`), ns.
+    mpc_period_ns: u64,
     next_uav: Timestamp,
     uav_phase: Option<UavPhase>,
     refs: Vec<ReferencePoint>,
@@ -163,6 +164,7 @@ impl Commander {
             plan: None,
             start: None,
             next_mpc: Timestamp::ZERO,
+            mpc_period_ns: Timestamp::from_secs_f64(cfg.mpc.dt_s).as_nanos(),
             next_uav: Timestamp::ZERO,
             uav_phase: None,
             finished: false,
@@ -422,7 +424,7 @@ impl Commander {
 
         // MPC, 10 Hz.
         let mut mpc_ran = false;
-        if due(&mut self.next_mpc, now, MPC_PERIOD_NS) {
+        if due(&mut self.next_mpc, now, self.mpc_period_ns) {
             self.refs.clear();
             // The boat's place: a boat-to-object distance further along the path.
             let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)

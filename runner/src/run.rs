@@ -351,6 +351,7 @@ fn run_loop<U: Uav>(
     let mut had_state = false;
     let mut last_basis: Option<Option<(UsvSource, bool)>> = None;
     let mut est_err = (0.0, 0.0, 0usize);
+    let mpc_period_ns = Timestamp::from_secs_f64(cfg.mpc.dt_s).as_nanos();
     let limit_s = reference.duration_s() + 120.0;
     loop {
         let now = clock.now();
@@ -497,7 +498,7 @@ fn run_loop<U: Uav>(
                 l.uav_setpoint(t_ns, sp.position.to_array(), v, a)?;
             }
         }
-        let sample_tick = report.mpc_ran || (stopped && t_ns.is_multiple_of(100_000_000));
+        let sample_tick = report.mpc_ran || (stopped && t_ns.is_multiple_of(mpc_period_ns));
         if sample_tick {
             let plan = team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p);
             let w = sim.world();

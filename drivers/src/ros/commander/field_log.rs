@@ -25,6 +25,8 @@ pub struct FieldRecord {
     wall: Instant,
     mission: String,
     mode: Mode,
+    /// The MPC's period: the samples' spacing while stopped too, s.
+    period_s: f64,
     log_errors: u64,
 }
 
@@ -50,7 +52,12 @@ pub struct Tick<'a> {
 }
 
 impl FieldRecord {
-    pub fn create(dir: PathBuf, mission: &str, mode: Mode) -> Result<FieldRecord, NodeError> {
+    pub fn create(
+        dir: PathBuf,
+        mission: &str,
+        mode: Mode,
+        period_s: f64,
+    ) -> Result<FieldRecord, NodeError> {
         std::fs::create_dir_all(&dir)
             .map_err(|e| NodeError::Other(format!("~out {}: {e}", dir.display())))?;
         let log = RunLog::create(&dir.join("run.mcap"))
@@ -66,6 +73,7 @@ impl FieldRecord {
             wall: Instant::now(),
             mission: mission.to_owned(),
             mode,
+            period_s,
             log_errors: 0,
         })
     }
@@ -99,7 +107,7 @@ impl FieldRecord {
         });
     }
 
-    /// The tick's sample (at the MPC's rate, or every 0.1 s while stopped).
+    /// The tick's sample (at the MPC's rate, also while stopped).
     pub fn tick(&mut self, t: &Tick<'_>) {
         let t_ns = t.now.as_nanos();
         let r = t.report;
@@ -115,7 +123,7 @@ impl FieldRecord {
                 && self
                     .samples
                     .last()
-                    .is_none_or(|s| r.mission_time_s - s.t_s >= 0.1));
+                    .is_none_or(|s| r.mission_time_s - s.t_s >= self.period_s));
         if !due {
             return;
         }

@@ -182,6 +182,7 @@ impl CommanderNode {
                 dir.clone(),
                 &self.p.mission.name,
                 self.p.mode,
+                self.p.cfg.mpc.dt_s,
             )?);
         }
         self.event(0.0, now, "MissionStarted".into());
