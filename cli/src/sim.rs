@@ -170,7 +170,10 @@ fn print_summary(r: &RunResult, out: &Path) {
         _ => println!("  state                   {}", s.state),
     }
     if s.faults_injected > 0 {
-        let rejoined = r.events.iter().any(|(_, e)| e == "Rejoined");
+        let rejoined = r
+            .events
+            .iter()
+            .any(|(_, e)| *e == runner::RunEvent::Loop(mission::Event::Rejoined));
         println!(
             "  faults                  {} injected (events in run.mcap, /tether_team/events){}",
             s.faults_injected,

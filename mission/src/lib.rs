@@ -16,6 +16,6 @@ pub use fault::{Fault, FaultKind, ImuFailure, Side};
 pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
 pub use team_loop::{
-    Commander, CommanderReport, Event, LoopError, Mode, TeamLoop, TickReport, UsvFollower,
+    log_plan, Commander, CommanderReport, Event, LoopError, Mode, TeamLoop, TickReport, UsvFollower,
 };
 pub use usv_control::{UsvControlGains, UsvController, UsvSetpoint};

@@ -63,6 +63,29 @@ pub struct CommanderReport {
     pub state: TeamState,
 }
 
+/// Writes a tick's plan to the run's log: the MPC's status and the boat's
+/// planned track (waypoint times are seconds after the tick).
+pub fn log_plan(
+    log: &mut record::RunLog,
+    t_ns: u64,
+    mode: Mode,
+    plan: &MpcOutput,
+) -> Result<(), record::LogError> {
+    let status = record::MpcRecord {
+        mode: mode.name(),
+        status: format!("{:?}", plan.status),
+        solver_status: plan.solver_status,
+        iterations: plan.iterations,
+        solve_time_us: plan.solve_time_us,
+        max_slack: plan.max_slack,
+    };
+    let track = plan.usv_trajectory.iter().map(|w| {
+        let at = t_ns.saturating_add(Timestamp::from_secs_f64(w.t_s).as_nanos());
+        (at, [w.position.x, w.position.y, w.position.z], w.yaw_rad)
+    });
+    log.mpc(t_ns, &status, track)
+}
+
 /// What one tick of the whole loop did.
 #[derive(Debug, Clone)]
 pub struct TickReport {

@@ -3,13 +3,14 @@
 //! (`runner`) and the field commander (`drivers`) write the same record,
 //! so a day on the water and a simulated run read alike.
 //!
-//! Architecture invariant: knows no robot, simulator or driver; plain data in.
+//! Architecture invariant: knows no simulator, controller or driver: the
+//! `hal` types and plain data in.
 
 mod log;
 mod metrics;
 mod ros1;
 
-pub use log::{LogError, RunLog, Topic};
+pub use log::{LogError, MpcRecord, RunLog, Topic};
 pub use metrics::{
     approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Sample, Summary,
     SummaryInfo, UavLinkSummary,

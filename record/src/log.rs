@@ -9,6 +9,7 @@ use std::path::Path;
 
 use mcap::records::MessageHeader;
 use serde::Serialize;
+use serde_json::json;
 
 use crate::ros1;
 
@@ -111,6 +112,17 @@ pub enum LogError {
     Json(#[from] serde_json::Error),
 }
 
+/// The MPC's status on the log.
+#[derive(Debug, Clone, Serialize)]
+pub struct MpcRecord<'a> {
+    pub mode: &'a str,
+    pub status: String,
+    pub solver_status: &'a str,
+    pub iterations: u32,
+    pub solve_time_us: f64,
+    pub max_slack: f64,
+}
+
 pub struct RunLog {
     writer: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<Topic, u16>,
@@ -191,17 +203,57 @@ impl RunLog {
     }
 
     /// The UAV's setpoint (world ENU; velocity and acceleration when given).
-    pub fn uav_setpoint(
-        &mut self,
-        t_ns: u64,
-        position: [f64; 3],
-        velocity: Option<[f64; 3]>,
-        acceleration: Option<[f64; 3]>,
-    ) -> Result<(), LogError> {
-        let v = serde_json::json!({
-            "position": position, "velocity": velocity, "acceleration": acceleration,
+    pub fn uav_setpoint(&mut self, t_ns: u64, sp: &hal::UavSetpoint) -> Result<(), LogError> {
+        let v = json!({
+            "position": sp.position.to_array(),
+            "velocity": sp.velocity.map(|v| v.to_array()),
+            "acceleration": sp.acceleration.map(|a| a.to_array()),
         });
         self.json(Topic::UavSetpoint, t_ns, &v)
+    }
+
+    pub fn gnss(&mut self, f: &hal::GnssFix) -> Result<(), LogError> {
+        let p = &f.position;
+        let v = json!({
+            "latitude": p.latitude_deg, "longitude": p.longitude_deg,
+            "altitude": p.altitude_m, "position_covariance": f.covariance_enu_m2,
+        });
+        self.json(Topic::Gnss, f.stamp.as_nanos(), &v)
+    }
+
+    pub fn imu(&mut self, s: &hal::ImuSample) -> Result<(), LogError> {
+        let q = s.orientation;
+        let v = json!({
+            "orientation": [q.x, q.y, q.z, q.w],
+            "angular_velocity": s.angular_velocity_rad_s,
+            "linear_acceleration": s.linear_acceleration_m_s2,
+        });
+        self.json(Topic::Imu, s.stamp.as_nanos(), &v)
+    }
+
+    pub fn tracker(&mut self, f: &hal::ObjectFix) -> Result<(), LogError> {
+        let v = json!({"position": f.position.to_array(), "covariance": f.covariance_m2});
+        self.json(Topic::Tracker, f.stamp.as_nanos(), &v)
+    }
+
+    pub fn thrust(&mut self, t_ns: u64, t: &hal::ThrustCommand) -> Result<(), LogError> {
+        let v = json!({"port_n": t.port_n, "starboard_n": t.starboard_n});
+        self.json(Topic::Thrust, t_ns, &v)
+    }
+
+    pub fn event(&mut self, t_ns: u64, text: &str) -> Result<(), LogError> {
+        self.json(Topic::Events, t_ns, &json!({ "event": text }))
+    }
+
+    /// One tick of the MPC: its status and the boat's planned track.
+    pub fn mpc(
+        &mut self,
+        t_ns: u64,
+        status: &MpcRecord<'_>,
+        track: impl ExactSizeIterator<Item = (u64, [f64; 3], f64)>,
+    ) -> Result<(), LogError> {
+        self.json(Topic::MpcStatus, t_ns, status)?;
+        self.path(Topic::UsvPlan, t_ns, track)
     }
 
     pub fn json<T: Serialize>(&mut self, topic: Topic, t_ns: u64, v: &T) -> Result<(), LogError> {

@@ -6,10 +6,12 @@
 
 mod fault_trial;
 mod faults;
+mod mission_run;
 mod run;
 
 pub use fault_trial::{expected_response, fault_suite, run_fault, FaultReport};
 pub use faults::{FaultChange, FaultInjector};
+pub use mission_run::{MissionRun, RunEvent, Step};
 pub use record::{approach_time_s, percentile, recovery_time_s, Sample, Summary};
 pub use run::{
     build_sim, run_mission, run_mission_with_uav, schedule_disturbances, team_state, truth_sample,

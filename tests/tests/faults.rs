@@ -3,9 +3,9 @@
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use config::Config;
-use mission::{Fault, FaultKind, Mission, Mode};
+use mission::{Event, Fault, FaultKind, Mission, Mode};
 use record::Topic;
-use runner::{fault_suite, run_fault, run_mission, RunOptions};
+use runner::{fault_suite, run_fault, run_mission, RunEvent, RunOptions};
 
 fn circle(ideal: bool) -> runner::RunResult {
     let mut o = RunOptions::new(Mode::Team, 0);
@@ -62,7 +62,9 @@ fn every_fault_on_the_circle_is_survived_with_its_defined_response() {
         assert!(!run.summary.nan_detected);
         // Never a refused (NaN or out of range) thrust command.
         assert!(
-            !run.events.iter().any(|(_, e)| e.contains("ThrustRefused")),
+            !run.events
+                .iter()
+                .any(|(_, e)| matches!(e, RunEvent::Loop(Event::ThrustRefused(_)))),
             "{}: {:?}",
             rep.fault,
             run.events
@@ -84,7 +86,10 @@ fn every_fault_on_the_circle_is_survived_with_its_defined_response() {
     // Its link came back after 10 s: the UAV is flown again.
     assert!(rep.response.contains("rejoined"), "{rep:#?}");
     assert!(run.summary.degraded_to_usv_only);
-    assert!(run.events.iter().any(|(_, e)| e == "Finished"));
+    assert!(run
+        .events
+        .iter()
+        .any(|(_, e)| *e == RunEvent::Loop(Event::Finished)));
     // GNSS out for 5 s: dead reckoning keeps the object within 2.5 m
     // (measured 2.0 m; 1.8 m on the UAV's exact state).
     let (rep, _) = by("gnss_dropout");

@@ -10,8 +10,8 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use drivers::mavlink::{LinkUrl, MavlinkConfig, MavlinkUav};
-use mission::{Mission, Mode, Piece};
-use runner::{run_mission_with_uav, RunOptions};
+use mission::{Event, Mission, Mode, Piece};
+use runner::{run_mission_with_uav, RunEvent, RunOptions};
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -65,12 +65,12 @@ fn check(r: &runner::RunResult) {
     let degraded = r
         .events
         .iter()
-        .any(|(_, e)| e.contains("DegradedToUsvOnly"));
+        .any(|(_, e)| matches!(e, RunEvent::Loop(Event::DegradedToUsvOnly(_))));
     assert!(degraded, "no switch to USV-only: {:?}", r.events);
     let offboard_first = r
         .events
         .iter()
-        .position(|(_, e)| e.contains("OffboardRequested"));
+        .position(|(_, e)| *e == RunEvent::Loop(Event::OffboardRequested));
     assert!(offboard_first.is_some(), "{:?}", r.events);
     assert!(
         r.summary.duration_s >= 19.5,

@@ -10,7 +10,6 @@ use hal::TeamState;
 use hal::{ObjectFix, Timestamp, UavState};
 use mission::{CommanderReport, Mode};
 use record::{RunLog, Sample, Summary, SummaryInfo, Topic, UavLinkSummary};
-use serde_json::json;
 use team_mpc::{MpcOutput, MpcStatus};
 
 use crate::ros::node::NodeError;
@@ -94,29 +93,19 @@ impl FieldRecord {
 
     pub fn event(&mut self, t_s: f64, now: Timestamp, text: &str) {
         self.events.push((t_s, text.to_owned()));
-        self.write(|l| l.json(Topic::Events, now.as_nanos(), &json!({ "event": text })));
+        self.write(|l| l.event(now.as_nanos(), text));
     }
 
     pub fn object_fix(&mut self, f: &ObjectFix) {
-        self.write(|l| {
-            l.json(
-                Topic::Tracker,
-                f.stamp.as_nanos(),
-                &json!({"position": f.position.to_array(), "covariance": f.covariance_m2}),
-            )
-        });
+        self.write(|l| l.tracker(f));
     }
 
     /// The tick's sample (at the MPC's rate, also while stopped).
     pub fn tick(&mut self, t: &Tick<'_>) {
         let t_ns = t.now.as_nanos();
         let r = t.report;
-        if let Some(sp) = r.uav_setpoint {
-            let (v, a) = (
-                sp.velocity.map(|v| v.to_array()),
-                sp.acceleration.map(|a| a.to_array()),
-            );
-            self.write(|l| l.uav_setpoint(t_ns, sp.position.to_array(), v, a));
+        if let Some(sp) = &r.uav_setpoint {
+            self.write(|l| l.uav_setpoint(t_ns, sp));
         }
         let due = r.mpc_ran
             || (t.stopped
@@ -144,25 +133,10 @@ impl FieldRecord {
             }
             l.float(Topic::Distance, t_ns, s.distance_m)
         });
-        let Some(plan) = t.plan else {
-            return;
-        };
-        self.write(|l| {
-            l.json(
-                Topic::MpcStatus,
-                t_ns,
-                &json!({
-                    "mode": t.report.mode.name(), "status": format!("{:?}", plan.status),
-                    "solver_status": plan.solver_status, "iterations": plan.iterations,
-                    "solve_time_us": plan.solve_time_us, "max_slack": plan.max_slack,
-                }),
-            )?;
-            let poses = plan.usv_trajectory.iter().map(|w| {
-                let at = t_ns.saturating_add(Timestamp::from_secs_f64(w.t_s).as_nanos());
-                (at, [w.position.x, w.position.y, w.position.z], w.yaw_rad)
-            });
-            l.path(Topic::UsvPlan, t_ns, poses)
-        });
+        if let Some(plan) = t.plan.filter(|_| t.report.mpc_ran) {
+            let mode = t.report.mode;
+            self.write(|l| mission::log_plan(l, t_ns, mode, plan));
+        }
     }
 
     /// Closes the log and writes `summary.json`; returns the summary.

@@ -1,0 +1,514 @@
+//! One mission on the simulated world as a value: each [`MissionRun::step`]
+//! is one 10 ms tick (faults, sensors, estimate, the team's tick, the
+//! sample); [`MissionRun::finish`] makes the summary.
+
+use std::time::Instant;
+
+use config::Config;
+use estimation::{Health, TeamEstimator, TeamEstimatorConfig, UsvSource};
+use geodesy::LocalDatum;
+use hal::{Clock, EnuPoint, Gnss, Imu, ObjectTracker, TeamState, Timestamp, Uav, UsvThrusters};
+use mission::{Event, Mission, Mode, Reference, TeamLoop, TickReport};
+use record::{RunLog, Sample, Summary, SummaryInfo, Topic};
+use serde_json::json;
+use sim_backend::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker};
+use team_mpc::MpcStatus;
+
+use crate::faults::FaultInjector;
+use crate::run::{build_sim, team_state, truth_sample, RunError, RunOptions, RunResult};
+
+/// Something that happened in a run; text only where it is logged.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunEvent {
+    FaultStarted(&'static str),
+    FaultEnded(&'static str),
+    /// What the estimate rests on now.
+    Estimate {
+        usv: UsvSource,
+        object_held: bool,
+    },
+    /// No estimate (why, when the estimators said).
+    EstimateLost(Option<String>),
+    /// What the team loop did.
+    Loop(Event),
+}
+
+impl std::fmt::Display for RunEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunEvent::FaultStarted(n) => write!(f, "FaultStarted({n})"),
+            RunEvent::FaultEnded(n) => write!(f, "FaultEnded({n})"),
+            RunEvent::Estimate { usv, object_held } => {
+                write!(
+                    f,
+                    "Estimate(usv: {usv:?}, object held by tether: {object_held})"
+                )
+            }
+            RunEvent::EstimateLost(Some(why)) => write!(f, "EstimateLost({why})"),
+            RunEvent::EstimateLost(None) => write!(f, "EstimateLost"),
+            RunEvent::Loop(e) => write!(f, "{e:?}"),
+        }
+    }
+}
+
+/// The estimators must have a state this soon after the start, s.
+pub(crate) const START_TIMEOUT_S: f64 = 10.0;
+const TICK_NS: u64 = 10_000_000;
+
+/// Whether the run goes on after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    Continue,
+    Done,
+}
+
+type Estimate = Result<(TeamState, Option<Health>), String>;
+
+/// The simulated world's devices the loop drives.
+struct Devices<U> {
+    clock: SimClock,
+    thrusters: SimThrusters,
+    uav: Option<U>,
+    gnss: SimGnss,
+    imu: SimImu,
+    tracker: SimTracker,
+}
+
+pub struct MissionRun<'m, U: Uav> {
+    opts: RunOptions,
+    mission: &'m Mission,
+    cfg: Config,
+    reference: Reference,
+    sim: Sim,
+    team: TeamLoop,
+    dev: Devices<U>,
+    log: Option<RunLog>,
+    estimator: Option<TeamEstimator>,
+    injector: FaultInjector,
+    /// A UAV of the caller's (a real vehicle) instead of the world's.
+    external_uav: bool,
+    samples: Vec<Sample>,
+    events: Vec<(f64, RunEvent)>,
+    nan: bool,
+    had_state: bool,
+    last_basis: Option<Option<(UsvSource, bool)>>,
+    /// Sums of the estimates' squared errors (object, boat) and their count.
+    est_err: (f64, f64, usize),
+    mpc_period_ns: u64,
+    limit_s: f64,
+    wall: Instant,
+}
+
+impl<U: Uav> std::fmt::Debug for MissionRun<'_, U> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MissionRun")
+            .field("mission", &self.mission.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'m, U: Uav> MissionRun<'m, U> {
+    /// Sets the run up. `world_mode` decides whether the world holds a UAV;
+    /// `make_uav` hands the loop its UAV device (the world's, or an
+    /// external one, then `external_uav`).
+    pub fn new(
+        cfg: &Config,
+        mission: &'m Mission,
+        opts: &RunOptions,
+        world_mode: Mode,
+        make_uav: impl FnOnce(&Sim) -> Option<U>,
+        external_uav: bool,
+    ) -> Result<Self, RunError> {
+        let wall = Instant::now();
+        // Ground truth for all: the UAV's own estimate too.
+        let mut cfg = cfg.clone();
+        if opts.ideal_state {
+            cfg.sensors.uav_estimate = config::UavEstimateConfig::exact();
+        }
+        let (cfg, reference, sim) =
+            build_sim(&cfg, mission, world_mode, opts.seed, opts.disturbances)?;
+        let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
+        let clock = sim.clock();
+        // Mission time is sim time: faults and disturbances are scheduled on it.
+        team.start_clock(clock.now());
+        let dev = Devices {
+            clock,
+            thrusters: sim.thrusters(),
+            uav: make_uav(&sim),
+            gnss: sim.gnss(),
+            imu: sim.imu(),
+            tracker: sim.tracker(),
+        };
+        let log = opts.log_path.as_deref().map(RunLog::create).transpose()?;
+        // The simulated GNSS's datum is the world's origin: estimates land
+        // in the world's frame and compare with ground truth directly.
+        let datum = LocalDatum::from_config(&cfg.sensors.gnss.datum);
+        let estimator = (!opts.ideal_state)
+            .then(|| TeamEstimator::new(TeamEstimatorConfig::from_config(&cfg), Some(datum)));
+        let faults = if opts.disturbances {
+            &mission.faults[..]
+        } else {
+            &[]
+        };
+        Ok(MissionRun {
+            injector: FaultInjector::new(faults, external_uav),
+            mpc_period_ns: Timestamp::from_secs_f64(cfg.mpc.dt_s).as_nanos(),
+            limit_s: reference.duration_s() + 120.0,
+            opts: opts.clone(),
+            mission,
+            cfg,
+            reference,
+            sim,
+            team,
+            dev,
+            log,
+            estimator,
+            external_uav,
+            samples: Vec::new(),
+            events: Vec::new(),
+            nan: false,
+            had_state: false,
+            last_basis: None,
+            est_err: (0.0, 0.0, 0),
+            wall,
+        })
+    }
+
+    /// The configuration the world runs (the mission's environment in it).
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// One 10 ms tick.
+    pub fn step(&mut self) -> Result<Step, RunError> {
+        let now = self.dev.clock.now();
+        let mut events = self.apply_faults(now);
+        self.read_sensors()?;
+        let truth = team_state(&self.sim.world());
+        if !finite(&truth) {
+            tracing::error!(t = now.as_secs_f64(), "non-finite world state: run stopped");
+            self.nan = true;
+            return Ok(Step::Done);
+        }
+        let estimate = self.estimate(now, truth, &mut events);
+        let report = match &estimate {
+            Ok((state, _)) => {
+                self.had_state = true;
+                let (t, u) = (&mut self.dev.thrusters, self.dev.uav.as_mut());
+                self.team.tick(now, state, t, u)
+            }
+            Err(why) if !self.had_state => return self.wait_for_state(now, why),
+            Err(why) => {
+                let (t, u) = (&mut self.dev.thrusters, self.dev.uav.as_mut());
+                self.team.stop_tick(now, why, t, u)
+            }
+        };
+        events.extend(report.events.iter().cloned().map(RunEvent::Loop));
+        self.record(now, &report, events, &estimate)?;
+        if report.done || report.mission_time_s > self.limit_s {
+            return Ok(Step::Done);
+        }
+        self.advance(now, report.mission_time_s);
+        Ok(Step::Continue)
+    }
+
+    /// Before the first state the mission has not begun: the estimators
+    /// wait for their first readings, the boat idles.
+    fn wait_for_state(&mut self, now: Timestamp, why: &str) -> Result<Step, RunError> {
+        if now.as_secs_f64() > START_TIMEOUT_S {
+            return Err(RunError::NoState(why.to_owned()));
+        }
+        if let Err(e) = self.dev.thrusters.set_thrust(hal::ThrustCommand::ZERO) {
+            tracing::error!(error = %e, "thrusters refused 0");
+        }
+        let t_ns = now.as_nanos();
+        self.sim
+            .world()
+            .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
+        Ok(Step::Continue)
+    }
+
+    fn advance(&mut self, now: Timestamp, mission_time_s: f64) {
+        let t_ns = now.as_nanos();
+        if let Some(p) = &self.opts.progress {
+            if t_ns.is_multiple_of(1_000_000_000) {
+                p((mission_time_s / self.reference.duration_s().max(1e-9)).min(1.0));
+            }
+        }
+        self.sim
+            .world()
+            .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
+        if self.opts.realtime {
+            let due = self.wall + std::time::Duration::from_nanos(t_ns + TICK_NS);
+            if let Some(d) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+        }
+    }
+
+    fn apply_faults(&mut self, now: Timestamp) -> Vec<RunEvent> {
+        let t = now.as_secs_f64();
+        let changes = self
+            .injector
+            .apply(t, &mut self.sim.world(), Some(&mut self.team));
+        changes
+            .into_iter()
+            .map(|c| {
+                let verb = if c.started { "started" } else { "ended" };
+                tracing::warn!(fault = c.name, t, "fault {verb}");
+                if c.started {
+                    RunEvent::FaultStarted(c.name)
+                } else {
+                    RunEvent::FaultEnded(c.name)
+                }
+            })
+            .collect()
+    }
+
+    /// The sensors' readings into the log and the estimators, before the
+    /// state is asked for.
+    fn read_sensors(&mut self) -> Result<(), RunError> {
+        while let Ok(Some(f)) = self.dev.gnss.poll_fix() {
+            if let Some(e) = self.estimator.as_mut() {
+                e.gnss(&f);
+            }
+            if let Some(l) = self.log.as_mut() {
+                l.gnss(&f)?;
+            }
+        }
+        while let Ok(Some(s)) = self.dev.imu.poll_sample() {
+            if let Some(e) = self.estimator.as_mut() {
+                e.imu(&s);
+            }
+            if let Some(l) = self.log.as_mut() {
+                l.imu(&s)?;
+            }
+        }
+        while let Ok(Some(f)) = self.dev.tracker.poll_fix() {
+            if let Some(e) = self.estimator.as_mut() {
+                e.tracker(&f);
+            }
+            if let Some(l) = self.log.as_mut() {
+                l.tracker(&f)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The estimators' state (or the truth), and an event each time what
+    /// the estimate rests on changes.
+    fn estimate(
+        &mut self,
+        now: Timestamp,
+        truth: TeamState,
+        events: &mut Vec<RunEvent>,
+    ) -> Estimate {
+        let Some(e) = self.estimator.as_ref() else {
+            return Ok((truth, None));
+        };
+        let estimate = match e.state(now) {
+            Ok((s, h)) if finite(&s) => Ok((s, Some(h))),
+            Ok(_) => Err("the estimate is not finite".to_string()),
+            Err(e) => Err(e.to_string()),
+        };
+        let basis = match &estimate {
+            Ok((_, Some(h))) => Some((h.usv, h.object_constrained)),
+            _ => None,
+        };
+        if self.last_basis != Some(basis) && (self.had_state || basis.is_some()) {
+            let ev = match (basis, &estimate) {
+                (Some((usv, object_held)), _) => RunEvent::Estimate { usv, object_held },
+                (None, Err(e)) => RunEvent::EstimateLost(Some(e.clone())),
+                (None, Ok(_)) => RunEvent::EstimateLost(None),
+            };
+            tracing::info!(t = now.as_secs_f64(), "{ev}");
+            events.push(ev);
+        }
+        self.last_basis = Some(basis);
+        estimate
+    }
+
+    /// The tick's events, commands and (at the MPC's rate) sample.
+    fn record(
+        &mut self,
+        now: Timestamp,
+        report: &TickReport,
+        events: Vec<RunEvent>,
+        estimate: &Estimate,
+    ) -> Result<(), RunError> {
+        let t_ns = now.as_nanos();
+        for e in events {
+            if let Some(l) = self.log.as_mut() {
+                l.event(t_ns, &e.to_string())?;
+            }
+            self.events.push((report.mission_time_s, e));
+        }
+        if let Some(l) = self.log.as_mut() {
+            l.thrust(t_ns, &report.thrust)?;
+            if let Some(sp) = &report.uav_setpoint {
+                l.uav_setpoint(t_ns, sp)?;
+            }
+        }
+        let stopped = estimate.is_err();
+        if report.mpc_ran || (stopped && t_ns.is_multiple_of(self.mpc_period_ns)) {
+            self.sample(t_ns, report, estimate)?;
+        }
+        Ok(())
+    }
+
+    fn sample(
+        &mut self,
+        t_ns: u64,
+        report: &TickReport,
+        estimate: &Estimate,
+    ) -> Result<(), RunError> {
+        let ext_uav = if self.external_uav && report.mpc_ran {
+            self.dev
+                .uav
+                .as_mut()
+                .and_then(|u| u.state().ok())
+                .map(|s| (s.position, s.velocity))
+        } else {
+            None
+        };
+        let plan = self.team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p);
+        let mut sample = truth_sample(
+            &self.sim.world(),
+            report.mission_time_s,
+            report.reference.position,
+        );
+        if let Some(plan) = plan {
+            sample.mpc_solve_us = plan.solve_time_us;
+            sample.mpc_iterations = plan.iterations;
+            sample.fallback = matches!(plan.status, MpcStatus::Fallback(_));
+            sample.max_slack = plan.max_slack;
+        }
+        if self.external_uav {
+            let team_mode = self.team.mode() == Mode::Team;
+            sample.uav = ext_uav.filter(|_| team_mode).map(|(p, _)| p.to_array());
+            sample.uav_speed_m_s = ext_uav.map(|(_, v)| v.norm());
+        }
+        if let (true, Ok((est, h))) = (self.estimator.is_some(), estimate) {
+            self.estimate_error(t_ns, est, h.as_ref())?;
+        }
+        self.log_sample(t_ns, report, &sample)?;
+        self.samples.push(sample);
+        Ok(())
+    }
+
+    /// The estimate against the truth: into the RMS sums, and the log.
+    fn estimate_error(
+        &mut self,
+        t_ns: u64,
+        est: &TeamState,
+        h: Option<&Health>,
+    ) -> Result<(), RunError> {
+        let (o, p) = {
+            let w = self.sim.world();
+            (w.object_position(), w.usv_pose())
+        };
+        let eo = est.object_position.horizontal_distance(o);
+        let eu = est
+            .usv
+            .position
+            .horizontal_distance(EnuPoint::new(p.x_m, p.y_m, 0.0));
+        let e = &mut self.est_err;
+        *e = (e.0 + eo * eo, e.1 + eu * eu, e.2 + 1);
+        let (Some(l), Some(h)) = (self.log.as_mut(), h) else {
+            return Ok(());
+        };
+        l.json(
+            Topic::Estimate,
+            t_ns,
+            &json!({
+                "object_position": est.object_position.to_array(),
+                "object_velocity": est.object_velocity.to_array(),
+                "usv_position": est.usv.position.to_array(),
+                "usv_yaw_rad": est.usv.yaw_rad,
+                "usv_surge_m_s": est.usv.surge_m_s,
+                "usv_yaw_rate_rad_s": est.usv.yaw_rate_rad_s,
+                "usv_source": format!("{:?}", h.usv),
+                "object_fix_age_s": h.object_age_s,
+                "object_held_by_tether": h.object_constrained,
+                "object_error_m": eo, "usv_error_m": eu,
+            }),
+        )?;
+        Ok(())
+    }
+
+    fn log_sample(&mut self, t_ns: u64, report: &TickReport, s: &Sample) -> Result<(), RunError> {
+        let Some(l) = self.log.as_mut() else {
+            return Ok(());
+        };
+        let (ten, p) = {
+            let w = self.sim.world();
+            (w.tensions(), w.usv_pose())
+        };
+        let r = &report.reference;
+        l.pose(Topic::ObjectPose, t_ns, s.object, 0.0)?;
+        l.pose(
+            Topic::ObjectReference,
+            t_ns,
+            r.position.to_array(),
+            r.heading_rad,
+        )?;
+        l.pose(Topic::UsvPose, t_ns, [p.x_m, p.y_m, 0.0], p.yaw_rad)?;
+        if let Some(u) = s.uav {
+            l.pose(Topic::UavPose, t_ns, u, 0.0)?;
+        }
+        l.float(Topic::Distance, t_ns, s.distance_m)?;
+        l.json(
+            Topic::Tensions,
+            t_ns,
+            &json!({
+                "usv_n": ten.usv.tension_n, "uav_n": ten.uav.tension_n,
+                "usv_stretch_m": ten.usv.stretch_m, "uav_stretch_m": ten.uav.stretch_m,
+            }),
+        )?;
+        if let Some(plan) = self.team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p) {
+            mission::log_plan(l, t_ns, self.team.mode(), plan)?;
+        }
+        Ok(())
+    }
+
+    /// Closes the log and makes the summary.
+    pub fn finish(self) -> Result<RunResult, RunError> {
+        if let Some(l) = self.log {
+            l.finish()?;
+        }
+        let e = self.est_err;
+        let rms = |sum: f64| (e.2 > 0).then(|| (sum / e.2 as f64).sqrt());
+        let count = |f: fn(&RunEvent) -> bool| self.events.iter().filter(|(_, e)| f(e)).count();
+        let info = SummaryInfo {
+            mission: self.mission.name.clone(),
+            mode: self.opts.mode.name().into(),
+            seed: self.opts.seed,
+            state: if self.opts.ideal_state {
+                "ideal"
+            } else {
+                "estimated"
+            }
+            .into(),
+            degraded_to_usv_only: count(|e| {
+                matches!(e, RunEvent::Loop(Event::DegradedToUsvOnly(_)))
+            }) > 0,
+            stops: count(|e| matches!(e, RunEvent::Loop(Event::Stopped(_)))) as u64,
+            faults_injected: count(|e| matches!(e, RunEvent::FaultStarted(_))) as u64,
+            object_estimate_rms_m: rms(e.0),
+            usv_estimate_rms_m: rms(e.1),
+            nan_detected: self.nan,
+            wall_s: self.wall.elapsed().as_secs_f64(),
+            uav_link: None,
+        };
+        Ok(RunResult {
+            summary: Summary::from_samples(&self.samples, info),
+            samples: self.samples,
+            events: self.events,
+            undisturbed: None,
+        })
+    }
+}
+
+fn finite(s: &TeamState) -> bool {
+    s.object_position.is_finite() && s.object_velocity.is_finite() && s.usv.is_finite()
+}
