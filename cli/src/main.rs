@@ -1,5 +1,8 @@
 //! `tether-team`: the simulated team, benchmarks and configuration.
 
+// Benchmarks and the real-time tools measure and pace on the host's clock.
+#![allow(clippy::disallowed_methods)]
+
 #[allow(unsafe_code)]
 mod alloc_count;
 mod bench;

@@ -3,6 +3,9 @@
 //! format and the `hal` types; the control logic lives in `mission` and
 //! `team-mpc`.
 
+// Links and nodes keep wall-time watchdogs and cadences; robot time is RosClock.
+#![allow(clippy::disallowed_methods)]
+
 pub mod clock;
 pub mod mavlink;
 pub mod ros;

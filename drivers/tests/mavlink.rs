@@ -4,6 +4,8 @@
 //! peers are missing: scripts/test-all installs them.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+// Real-time tests wait on the host's clock.
+#![allow(clippy::disallowed_methods)]
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};

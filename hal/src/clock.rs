@@ -43,9 +43,25 @@ impl Timestamp {
 }
 
 /// The robot's clock. The simulator's advances only when the world steps;
-/// the drivers' reads the system's monotonic clock.
+/// on the vessel it is ROS time (wall time; `drivers::ros::node::RosClock`).
 pub trait Clock {
     fn now(&self) -> Timestamp;
+}
+
+/// Compute time, for reports and budgets: the host's monotonic clock, never
+/// the robot's (a simulated robot's clock stands still while the MPC solves).
+#[derive(Debug, Clone, Copy)]
+pub struct Stopwatch(std::time::Instant);
+
+impl Stopwatch {
+    #[allow(clippy::disallowed_methods)] // the one host-clock read of the control crates
+    pub fn start() -> Self {
+        Stopwatch(std::time::Instant::now())
+    }
+
+    pub fn elapsed(&self) -> Duration {
+        self.0.elapsed()
+    }
 }
 
 impl<C: Clock + ?Sized> Clock for &C {

@@ -22,7 +22,7 @@ pub mod state;
 pub mod thrusters;
 pub mod uav;
 
-pub use clock::{Clock, Timestamp};
+pub use clock::{Clock, Stopwatch, Timestamp};
 pub use error::{Error, ErrorKind, ErrorType};
 pub use frame::{Enu, EnuPoint, EnuVector, Ned, NedPoint, NedVector, Point3, Vector3};
 pub use sensors::{

@@ -2,8 +2,6 @@
 //! is one 10 ms tick (faults, sensors, estimate, the team's tick, the
 //! sample); [`MissionRun::finish`] makes the summary.
 
-use std::time::Instant;
-
 use config::Config;
 use estimation::{Health, TeamEstimator, TeamEstimatorConfig, UsvSource};
 use geodesy::LocalDatum;
@@ -96,7 +94,7 @@ pub struct MissionRun<'m, U: Uav> {
     est_err: (f64, f64, usize),
     mpc_period_ns: u64,
     limit_s: f64,
-    wall: Instant,
+    wall: hal::Stopwatch,
 }
 
 impl<U: Uav> std::fmt::Debug for MissionRun<'_, U> {
@@ -119,7 +117,7 @@ impl<'m, U: Uav> MissionRun<'m, U> {
         make_uav: impl FnOnce(&Sim) -> Option<U>,
         external_uav: bool,
     ) -> Result<Self, RunError> {
-        let wall = Instant::now();
+        let wall = hal::Stopwatch::start();
         // Ground truth for all: the UAV's own estimate too.
         let mut cfg = cfg.clone();
         if opts.ideal_state {
@@ -239,8 +237,8 @@ impl<'m, U: Uav> MissionRun<'m, U> {
             .world()
             .advance_to(Timestamp::from_nanos(t_ns + TICK_NS));
         if self.opts.realtime {
-            let due = self.wall + std::time::Duration::from_nanos(t_ns + TICK_NS);
-            if let Some(d) = due.checked_duration_since(Instant::now()) {
+            let due = std::time::Duration::from_nanos(t_ns + TICK_NS);
+            if let Some(d) = due.checked_sub(self.wall.elapsed()) {
                 std::thread::sleep(d);
             }
         }

@@ -1,7 +1,6 @@
 //! One mission on the simulated world.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use config::Config;
 use hal::{EnuPoint, EnuVector, Timestamp, Uav};
@@ -253,7 +252,7 @@ where
 {
     // The vehicle must be heard from before the mission starts; a UAV that
     // never answers is an error, not a silent USV-only run.
-    let t = Instant::now();
+    let t = hal::Stopwatch::start();
     let mut last = String::new();
     loop {
         match uav.state() {

@@ -24,11 +24,13 @@ fn with<T>(w: &Shared, f: impl FnOnce(&mut World) -> T) -> Result<T, SimError> {
 #[derive(Debug, Clone)]
 pub struct Sim {
     world: Shared,
+    clock: Rc<std::cell::Cell<u64>>,
 }
 
 impl Sim {
     pub fn new(world: World) -> Self {
         Sim {
+            clock: world.clock_cell(),
             world: Rc::new(RefCell::new(world)),
         }
     }
@@ -39,7 +41,7 @@ impl Sim {
     }
 
     pub fn clock(&self) -> SimClock {
-        SimClock(self.world.clone())
+        SimClock(self.clock.clone())
     }
     pub fn gnss(&self) -> SimGnss {
         SimGnss(self.world.clone())
@@ -62,14 +64,11 @@ impl Sim {
 
 /// The world's clock: advances only when the world steps.
 #[derive(Debug, Clone)]
-pub struct SimClock(Shared);
+pub struct SimClock(Rc<std::cell::Cell<u64>>);
 
 impl Clock for SimClock {
     fn now(&self) -> Timestamp {
-        self.0
-            .try_borrow()
-            .map(|w| w.time())
-            .unwrap_or(Timestamp::ZERO)
+        Timestamp::from_nanos(self.0.get())
     }
 }
 
@@ -227,5 +226,31 @@ impl Uav for SimUav {
     fn land(&mut self) -> Result<(), SimError> {
         self.up()?;
         with(&self.world, |w| w.uav_land())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{InitialState, Presence};
+
+    #[test]
+    fn the_clock_reads_the_world_time_while_the_world_is_borrowed() {
+        let cfg = config::Config::default();
+        let init = InitialState::towing(&cfg, hal::EnuPoint::new(0.0, 0.0, 0.3), 0.0, 3.0, 0.05);
+        let presence = Presence {
+            object: true,
+            usv: true,
+            uav: false,
+        };
+        let Ok(world) = World::new(&cfg, presence, &init) else {
+            panic!("the default world builds");
+        };
+        let sim = Sim::new(world);
+        let clock = sim.clock();
+        sim.world().advance_to(Timestamp::from_nanos(50_000_000));
+        let held = sim.world();
+        assert_eq!(clock.now(), held.time());
+        assert_eq!(clock.now().as_nanos(), 50_000_000);
     }
 }

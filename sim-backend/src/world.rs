@@ -145,6 +145,8 @@ pub struct World {
     env: Environment,
     x: X,
     t_ns: u64,
+    /// `t_ns` for the clocks handed out, readable while the world is borrowed.
+    clock: std::rc::Rc<std::cell::Cell<u64>>,
     step_ns: u64,
     dt: f64,
     thrusters: ThrusterInputs,
@@ -231,6 +233,7 @@ impl World {
             env,
             x,
             t_ns: 0,
+            clock: std::rc::Rc::default(),
             step_ns,
             dt: cfg.sim.physics_step_s,
             thrusters: ThrusterInputs::default(),
@@ -264,6 +267,11 @@ impl World {
     pub fn presence(&self) -> Presence {
         self.presence
     }
+    /// The world's time, shared: it reads the same while the world is borrowed.
+    pub fn clock_cell(&self) -> std::rc::Rc<std::cell::Cell<u64>> {
+        self.clock.clone()
+    }
+
     pub fn time(&self) -> Timestamp {
         Timestamp::from_nanos(self.t_ns)
     }
@@ -623,6 +631,7 @@ impl World {
             put3(&mut self.x, UAV_F, held.uav_demand_n);
         }
         self.t_ns += self.step_ns;
+        self.clock.set(self.t_ns);
         self.tensions = self.tether_forces(&self.x);
         if self.presence.uav {
             self.uav_bookkeeping(h);

@@ -6,5 +6,8 @@
 //! Architecture invariant: the field stack (`drivers`) never depends on
 //! this crate; it depends on `drivers` for the wire formats only.
 
+// The simulated PX4 runs in real time, paced on the host's clock.
+#![allow(clippy::disallowed_methods)]
+
 pub mod node;
 pub mod px4;

@@ -2,6 +2,8 @@
 //! what one side says, the other understands, in the world's frame.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+// Real-time tests wait on the host's clock.
+#![allow(clippy::disallowed_methods)]
 
 use std::time::{Duration, Instant};
 

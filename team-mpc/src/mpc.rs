@@ -1,7 +1,5 @@
 //! The MPC: reference shaping, QP assembly, solve, fallbacks, output.
 
-use std::time::Instant;
-
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -581,7 +579,7 @@ impl TeamMpc {
             fine_steps: self.cfg.mpc.fine_steps,
         };
         self.fill_reference(state, reference, &frame);
-        let started = Instant::now();
+        let started = hal::Stopwatch::start();
         let (status, iterations, usable) = if self.riccati.is_some() {
             let (status, iterations) = self.solve_riccati(&models, state);
             (status, iterations, status == SolverStatus::Solved)

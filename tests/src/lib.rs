@@ -1,4 +1,7 @@
 //! Helpers shared by the scenario tests in `tests/tests/`.
+
+// Real-time tests wait on the host's clock.
+#![allow(clippy::disallowed_methods)]
 // Test support: failing loudly is the point.
 #![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
 

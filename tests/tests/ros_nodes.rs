@@ -3,6 +3,8 @@
 //! README's test command (scripts/test-all) installs it.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+// Real-time tests wait on the host's clock.
+#![allow(clippy::disallowed_methods)]
 
 use std::time::{Duration, Instant};
 

@@ -7,7 +7,7 @@
 //! read the shared state or queue a message.
 
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use hal::{EnuPoint, EnuVector, ErrorType, Timestamp, UavLink, UavMode, UavSetpoint, UavState};
 use mavlink::dialects::common::MavMessage;
@@ -122,7 +122,7 @@ impl hal::Error for MavlinkError {
 #[derive(Debug, Clone, Default)]
 struct Vehicle {
     target: Option<(u8, u8)>,
-    last_heartbeat: Option<Instant>,
+    last_heartbeat: Option<Timestamp>,
     custom_mode: u32,
     armed: bool,
     position: Option<(EnuPoint, EnuVector)>,
@@ -135,17 +135,15 @@ struct Vehicle {
     left_offboard_on_request: bool,
     released: Option<String>,
     last_ack: Option<Ack>,
-    /// When the latest LOCAL_POSITION_NED came, and its stamp on the
-    /// driver's clock.
-    position_at: Option<Instant>,
-    position_stamp: Timestamp,
+    /// When the latest LOCAL_POSITION_NED came, on the driver's clock.
+    position_at: Option<Timestamp>,
     /// The longest gap between positions since the last heartbeat, s.
     position_gap_s: f64,
     /// The EKF origin, from GPS_GLOBAL_ORIGIN (else HOME_POSITION).
     origin: Option<VehicleOrigin>,
     /// Since when the vehicle has reported OFFBOARD, and the time in
     /// OFFBOARD before that, s.
-    offboard_since: Option<Instant>,
+    offboard_since: Option<Timestamp>,
     offboard_s: f64,
 }
 
@@ -189,7 +187,9 @@ pub struct MavlinkUav {
     cfg: MavlinkConfig,
     shared: Arc<Mutex<Shared>>,
     tx: mpsc::UnboundedSender<Out>,
-    started: Instant,
+    clock: SharedClock,
+    /// MAVLink's time_boot_ms counts from here.
+    started: Timestamp,
     _thread: std::thread::JoinHandle<()>,
 }
 
@@ -240,7 +240,7 @@ impl MavlinkUav {
             }),
             seq: 0,
             arm_requested: false,
-            clock,
+            clock: clock.clone(),
         };
         let thread = std::thread::Builder::new()
             .name("mavlink-io".into())
@@ -261,7 +261,8 @@ impl MavlinkUav {
             cfg,
             shared,
             tx,
-            started: Instant::now(),
+            started: clock.now(),
+            clock,
             _thread: thread,
         })
     }
@@ -317,12 +318,13 @@ impl MavlinkUav {
         let Some(hb) = v.last_heartbeat else {
             return Err(MavlinkError::NotReady);
         };
-        let age = hb.elapsed().as_secs_f64();
+        let now = self.clock.now();
+        let age = now.saturating_since(hb).as_secs_f64();
         if age > self.cfg.link.heartbeat_timeout_s {
             return Err(MavlinkError::LinkLost(age));
         }
         if let Some(p) = v.position_at {
-            let age = p.elapsed().as_secs_f64();
+            let age = now.saturating_since(p).as_secs_f64();
             if age > self.cfg.link.position_timeout_s {
                 return Err(MavlinkError::PositionLost(age));
             }
@@ -348,7 +350,7 @@ impl hal::Uav for MavlinkUav {
         let v = self.check()?;
         let (position, velocity) = v.position.ok_or(MavlinkError::NotReady)?;
         Ok(UavState {
-            stamp: v.position_stamp,
+            stamp: v.position_at.unwrap_or_default(),
             position,
             velocity,
             yaw_rad: v.yaw_rad,
@@ -375,7 +377,7 @@ impl hal::Uav for MavlinkUav {
         let v = self.check()?;
         let target = v.target.ok_or(MavlinkError::NotReady)?;
         #[allow(clippy::cast_possible_truncation)]
-        let ms = self.started.elapsed().as_millis() as u32;
+        let ms = self.clock.now().saturating_since(self.started).as_millis() as u32;
         let origin = lock(&self.shared).origin;
         let m = wire::setpoint_message(sp, &origin, ms, target).ok_or(MavlinkError::BadSetpoint)?;
         self.queue(Out::Message(Box::new(m)))
@@ -585,8 +587,10 @@ impl Io {
                 self.on_heartbeat(&mut g.vehicle, custom_mode, armed);
                 let v = &g.vehicle;
                 g.stats.heartbeats += 1;
-                g.stats.offboard_s =
-                    v.offboard_s + v.offboard_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                let now = self.clock.now();
+                g.stats.offboard_s = v.offboard_s
+                    + v.offboard_since
+                        .map_or(0.0, |t| now.saturating_since(t).as_secs_f64());
             }
             Report::Ack(a) => {
                 let (answered, arm) = self.on_ack(g, a, pending);
@@ -603,11 +607,13 @@ impl Io {
     fn note(&self, v: &mut Vehicle, r: Report) {
         match r {
             Report::Position(p, vel) => {
-                let gap = v.position_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                let now = self.clock.now();
+                let gap = v
+                    .position_at
+                    .map_or(0.0, |t| now.saturating_since(t).as_secs_f64());
                 v.position_gap_s = v.position_gap_s.max(gap);
                 v.position = Some((p, vel));
-                v.position_at = Some(Instant::now());
-                v.position_stamp = self.clock.now();
+                v.position_at = Some(now);
             }
             Report::YawEnu(y) => v.yaw_rad = y,
             Report::Battery(b) => v.battery = Some(b),
@@ -654,20 +660,22 @@ impl Io {
     /// OFFBOARD was left (by PX4's own failsafe across a silence, or by
     /// someone else: then the vehicle is released).
     fn on_heartbeat(&self, v: &mut Vehicle, custom_mode: u32, armed: bool) {
-        let gap_s = v.last_heartbeat.map(|t| t.elapsed().as_secs_f64());
-        v.last_heartbeat = Some(Instant::now());
+        let now = self.clock.now();
+        let since = |t: Timestamp| now.saturating_since(t).as_secs_f64();
+        let gap_s = v.last_heartbeat.map(since);
+        v.last_heartbeat = Some(now);
         let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
         v.custom_mode = custom_mode;
         v.armed = armed;
         let now_offboard = wire::px4_mode(custom_mode) == UavMode::Offboard;
         if now_offboard && !was_offboard {
             v.offboard_confirmed = true;
-            v.offboard_since = Some(Instant::now());
+            v.offboard_since = Some(now);
             tracing::info!(armed = v.armed, "flight controller in OFFBOARD");
         }
         if !now_offboard {
             if let Some(t) = v.offboard_since.take() {
-                v.offboard_s += t.elapsed().as_secs_f64();
+                v.offboard_s += since(t);
             }
         }
         let left = v.offboard_confirmed
@@ -676,7 +684,7 @@ impl Io {
             && v.released.is_none();
         let positions_stale = v
             .position_at
-            .is_some_and(|t| t.elapsed().as_secs_f64() > self.cfg.link.position_timeout_s);
+            .is_some_and(|t| since(t) > self.cfg.link.position_timeout_s);
         let silent = gap_s.is_some_and(|g| g > self.cfg.link.heartbeat_timeout_s)
             || std::mem::take(&mut v.position_gap_s) > self.cfg.link.position_timeout_s
             || positions_stale;
