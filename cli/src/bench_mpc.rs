@@ -14,6 +14,8 @@ use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use hal::{TeamState, UavKinematics};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
+use team_mpc::backend::split::SplitQp;
+use team_mpc::backend::{Limits, QpBackend, SolveStatus};
 use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
@@ -157,21 +159,7 @@ fn replay(
     recorded: &[(TeamState, Vec<ReferencePoint>)],
     after_tick: &mut dyn FnMut(&TeamMpc) -> anyhow::Result<()>,
 ) -> anyhow::Result<(Ours, Vec<Vec<f64>>)> {
-    replay_with(cfg, recorded, false, after_tick)
-}
-
-/// [`replay`], optionally with each QP solved again to 1e-10 (its timing
-/// then includes that second solve).
-fn replay_with(
-    cfg: &Config,
-    recorded: &[(TeamState, Vec<ReferencePoint>)],
-    reference_solves: bool,
-    after_tick: &mut dyn FnMut(&TeamMpc) -> anyhow::Result<()>,
-) -> anyhow::Result<(Ours, Vec<Vec<f64>>)> {
     let mut mpc = TeamMpc::new(cfg, true)?;
-    if reference_solves {
-        mpc.enable_reference_solves();
-    }
     let mut wall = Vec::with_capacity(recorded.len());
     let mut solver_only = Vec::with_capacity(recorded.len());
     let mut iters = Vec::with_capacity(recorded.len());
@@ -186,7 +174,7 @@ fn replay_with(
         wall.push(dt_us);
         solver_only.push(out.solve_time_us);
         iters.push(out.iterations);
-        firsts.push(mpc_first_input(&mpc, 0, if mpc.with_uav() { 5 } else { 2 }));
+        firsts.push(mpc.first_input().to_vec());
         after_tick(&mpc)?;
     }
     iters.sort_unstable();
@@ -262,16 +250,32 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
     // Its accuracy: each tick's QP solved again to 1e-10 (a separate replay:
     // the second solve is not timed above).
-    let mut worst = (0.0_f64, 0.0_f64);
+    let tight = Limits {
+        tolerance: 1e-10,
+        max_iterations: 200,
+        ..Limits::from_config(&cfg_tether.mpc)
+    };
+    let mut reference: Option<SplitQp> = None;
+    let (mut worst, mut unsolved) = ((0.0_f64, 0.0_f64), 0_u32);
     let mut check = |mpc: &TeamMpc| -> anyhow::Result<()> {
-        let x = first_input_diff(&mpc_first_input(mpc, 0, 5), mpc.reference_first_input());
-        worst = (worst.0.max(x.0), worst.1.max(x.1));
+        let r = match &mut reference {
+            Some(r) => r,
+            None => reference.insert(SplitQp::new(mpc.qp(), &tight).map_err(anyhow::Error::msg)?),
+        };
+        if r.solve(mpc.qp()).status != SolveStatus::Solved {
+            unsolved += 1;
+        }
+        let (mut x, mut u) = ([0.0; 16], [0.0; 5]);
+        r.stage(0, &mut x, &mut u);
+        let d = first_input_diff(mpc.first_input(), &u);
+        worst = (worst.0.max(d.0), worst.1.max(d.1));
         Ok(())
     };
-    replay_with(&cfg_tether, &tether_recorded, true, &mut check)?;
+    replay(&cfg_tether, &tether_recorded, &mut check)?;
     let tether_diff = serde_json::json!({
         "against": "ours at 1e-10, each tick's same QP",
         "thrust_n": worst.0, "uav_acceleration_m_s2": worst.1,
+        "reference_not_solved": unsolved,
     });
     // The solver comparison: the paper's model, which both solvers take.
     cfg.mpc.model = PredictionModel::Paper;
@@ -296,7 +300,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         let snap = mpc.snapshot().context("the clarabel MPC gives its QP")?;
         let (off, len) = snap.first_input;
         if a.no_tight {
-            tight_first.push(mpc_first_input(mpc, off, len));
+            tight_first.push(mpc.first_input().to_vec());
         } else {
             tight_first.push(
                 tight_solve(&snap)?
@@ -363,13 +367,6 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let _ = a.json;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
-}
-
-fn mpc_first_input(mpc: &TeamMpc, off: usize, len: usize) -> Vec<f64> {
-    mpc.last_solution()
-        .get(off..off + len)
-        .map(<[f64]>::to_vec)
-        .unwrap_or_default()
 }
 
 fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<Vec<f64>> {

@@ -178,6 +178,205 @@ impl Ctx<'_> {
     }
 }
 
+impl Ctx<'_> {
+    /// The path's start, first heading (rad) and speed.
+    fn path_start(&self, p: &PathSpec) -> Result<([f64; 2], f64, f64), MissionError> {
+        let start = match &p.start {
+            Some(s) => {
+                let v = *s.get_ref();
+                if !(v[0].is_finite() && v[1].is_finite() && v[0].abs() < 1e6 && v[1].abs() < 1e6) {
+                    return self.err(
+                        s.span(),
+                        "path.start",
+                        "must be two finite numbers (m, ENU) within 1000 km",
+                    );
+                }
+                v
+            }
+            None => [0.0, 0.0],
+        };
+        let heading = p.heading_deg.as_ref().map_or(0.0, |h| *h.get_ref());
+        if let Some(h) = p.heading_deg.as_ref().filter(|_| !heading.is_finite()) {
+            return self.err(
+                h.span(),
+                "path.heading_deg",
+                "must be a finite number of degrees",
+            );
+        }
+        let speed = *p.speed.get_ref();
+        if !(speed.is_finite() && speed > 0.0 && speed <= 3.0) {
+            return self.err(
+                p.speed.span(),
+                "path.speed",
+                format!("= {speed} must be in (0, 3] m/s"),
+            );
+        }
+        Ok((start, heading.to_radians(), speed))
+    }
+
+    fn piece(&self, i: usize, s: &Spanned<SegmentSpec>) -> Result<Piece, MissionError> {
+        match *s.get_ref() {
+            SegmentSpec::Line { length } => {
+                if !(length.is_finite() && length > 0.0 && length <= 1e5) {
+                    return self.err(
+                        s.span(),
+                        &format!("path.segments[{i}].line.length"),
+                        format!("= {length} must be in (0, 100000] m"),
+                    );
+                }
+                Ok(Piece::Line { length_m: length })
+            }
+            SegmentSpec::Arc { radius, angle_deg } => {
+                if !(radius.is_finite() && (1.0..=1e4).contains(&radius)) {
+                    return self.err(
+                        s.span(),
+                        &format!("path.segments[{i}].arc.radius"),
+                        format!("= {radius} must be in [1, 10000] m"),
+                    );
+                }
+                if !(angle_deg.is_finite() && angle_deg != 0.0 && angle_deg.abs() <= 3600.0) {
+                    return self.err(
+                        s.span(),
+                        &format!("path.segments[{i}].arc.angle_deg"),
+                        format!(
+                            "= {angle_deg} must be non-zero, within +-3600 (positive turns left)"
+                        ),
+                    );
+                }
+                Ok(Piece::Arc {
+                    radius_m: radius,
+                    angle_rad: angle_deg.to_radians(),
+                })
+            }
+        }
+    }
+
+    fn waypoints(
+        &self,
+        w: &Spanned<Vec<[f64; 2]>>,
+        turn_radius: Option<&Spanned<f64>>,
+    ) -> Result<Path, MissionError> {
+        let pts = w.get_ref();
+        if pts.len() < 2 {
+            return self.err(w.span(), "path.waypoints", "needs at least two points");
+        }
+        if pts.iter().any(|q| !(q[0].is_finite() && q[1].is_finite())) {
+            return self.err(w.span(), "path.waypoints", "must all be finite");
+        }
+        if pts
+            .windows(2)
+            .any(|q| (q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1]) < 0.1)
+        {
+            return self.err(
+                w.span(),
+                "path.waypoints",
+                "has two consecutive points closer than 0.1 m",
+            );
+        }
+        let Some(r) = turn_radius else {
+            return self.err(w.span(), "path.turn_radius", "is required with waypoints");
+        };
+        let v = *r.get_ref();
+        if !(v.is_finite() && v > 0.0 && v <= 1e4) {
+            return self.err(
+                r.span(),
+                "path.turn_radius",
+                format!("= {v} must be in (0, 10000] m"),
+            );
+        }
+        Ok(Path::from_waypoints(pts, v))
+    }
+
+    fn disturbance(
+        &self,
+        i: usize,
+        d: &Spanned<DisturbanceSpec>,
+    ) -> Result<Disturbance, MissionError> {
+        let span = d.span();
+        let d = d.get_ref();
+        let key = |k: &str| format!("disturbance[{i}].{k}");
+        if !(d.at_s.is_finite() && d.at_s >= 0.0) {
+            return self.err(span, &key("at_s"), "must be a time >= 0 s");
+        }
+        if !(d.force_n.is_finite() && d.force_n >= 0.0 && d.force_n <= 1e5) {
+            return self.err(span, &key("force_n"), "must be in [0, 100000] N");
+        }
+        if !(d.duration_s.is_finite() && d.duration_s > 0.0 && d.duration_s <= 3600.0) {
+            return self.err(span, &key("duration_s"), "must be in (0, 3600] s");
+        }
+        let direction = match &d.direction {
+            DirectionSpec::Side(s) if s == "left" => Direction::Left,
+            DirectionSpec::Side(s) if s == "right" => Direction::Right,
+            DirectionSpec::Side(s) => {
+                return self.err(
+                    span,
+                    &key("direction"),
+                    format!("= {s:?}: must be \"left\", \"right\" or degrees in ENU"),
+                )
+            }
+            DirectionSpec::Degrees(deg) if deg.is_finite() => Direction::Enu(deg.to_radians()),
+            DirectionSpec::Degrees(_) => {
+                return self.err(span, &key("direction"), "must be finite")
+            }
+        };
+        Ok(Disturbance {
+            at_s: d.at_s,
+            force_n: d.force_n,
+            duration_s: d.duration_s,
+            direction,
+        })
+    }
+
+    fn environment(&self, e: &Spanned<EnvironmentSpec>) -> Result<Environment, MissionError> {
+        let span = e.span();
+        let e = e.get_ref();
+        if e.current.iter().any(|c| !(c.is_finite() && c.abs() <= 5.0)) {
+            return self.err(
+                span,
+                "environment.current",
+                "must be two numbers within +-5 m/s",
+            );
+        }
+        if e.wind.iter().any(|c| !(c.is_finite() && c.abs() <= 40.0)) {
+            return self.err(
+                span,
+                "environment.wind",
+                "must be two numbers within +-40 m/s",
+            );
+        }
+        if let Some(g) = e.gust_std {
+            if !(g.is_finite() && (0.0..=20.0).contains(&g)) {
+                return self.err(span, "environment.gust_std", "must be in [0, 20] m/s");
+            }
+        }
+        Ok(Environment {
+            current_m_s: e.current,
+            wind_m_s: e.wind,
+            gust_std_m_s: e.gust_std,
+        })
+    }
+
+    /// Where the object starts and the boat's heading, when given.
+    fn start_posture(
+        &self,
+        s: &Spanned<StartSpec>,
+    ) -> Result<(Option<[f64; 2]>, Option<f64>), MissionError> {
+        let span = s.span();
+        let s = s.get_ref();
+        if let Some(o) = s.object {
+            if !(o[0].is_finite() && o[1].is_finite()) {
+                return self.err(span, "start.object", "must be two finite numbers (m, ENU)");
+            }
+        }
+        if let Some(h) = s.usv_heading_deg {
+            if !h.is_finite() {
+                return self.err(span, "start.usv_heading_deg", "must be finite");
+            }
+        }
+        Ok((s.object, s.usv_heading_deg.map(f64::to_radians)))
+    }
+}
+
 impl Mission {
     pub fn load(path: &FsPath) -> Result<Mission, MissionError> {
         let file = path.display().to_string();
@@ -205,37 +404,7 @@ impl Mission {
         let cx = Ctx { text, file };
         let path_span = spec.path.span();
         let p = spec.path.into_inner();
-        let start = match &p.start {
-            Some(s) => {
-                let v = *s.get_ref();
-                if !(v[0].is_finite() && v[1].is_finite() && v[0].abs() < 1e6 && v[1].abs() < 1e6) {
-                    return cx.err(
-                        s.span(),
-                        "path.start",
-                        "must be two finite numbers (m, ENU) within 1000 km",
-                    );
-                }
-                v
-            }
-            None => [0.0, 0.0],
-        };
-        let heading = p.heading_deg.as_ref().map_or(0.0, |h| *h.get_ref());
-        if let Some(h) = p.heading_deg.as_ref().filter(|_| !heading.is_finite()) {
-            return cx.err(
-                h.span(),
-                "path.heading_deg",
-                "must be a finite number of degrees",
-            );
-        }
-        let speed = *p.speed.get_ref();
-        if !(speed.is_finite() && speed > 0.0 && speed <= 3.0) {
-            return cx.err(
-                p.speed.span(),
-                "path.speed",
-                format!("= {speed} must be in (0, 3] m/s"),
-            );
-        }
-        let heading_rad = heading.to_radians();
+        let (start, heading_rad, speed) = cx.path_start(&p)?;
         let path = match (&p.segments, &p.waypoints) {
             (Some(_), Some(w)) => {
                 return cx.err(
@@ -249,169 +418,36 @@ impl Mission {
                 if segs.is_empty() {
                     return cx.err(path_span, "path.segments", "must not be empty");
                 }
-                let mut pieces = Vec::with_capacity(segs.len());
-                for (i, s) in segs.iter().enumerate() {
-                    let piece = match *s.get_ref() {
-                        SegmentSpec::Line { length } => {
-                            if !(length.is_finite() && length > 0.0 && length <= 1e5) {
-                                return cx.err(
-                                    s.span(),
-                                    &format!("path.segments[{i}].line.length"),
-                                    format!("= {length} must be in (0, 100000] m"),
-                                );
-                            }
-                            Piece::Line { length_m: length }
-                        }
-                        SegmentSpec::Arc { radius, angle_deg } => {
-                            if !(radius.is_finite() && (1.0..=1e4).contains(&radius)) {
-                                return cx.err(
-                                    s.span(),
-                                    &format!("path.segments[{i}].arc.radius"),
-                                    format!("= {radius} must be in [1, 10000] m"),
-                                );
-                            }
-                            if !(angle_deg.is_finite()
-                                && angle_deg != 0.0
-                                && angle_deg.abs() <= 3600.0)
-                            {
-                                return cx.err(s.span(), &format!("path.segments[{i}].arc.angle_deg"), format!("= {angle_deg} must be non-zero, within +-3600 (positive turns left)"));
-                            }
-                            Piece::Arc {
-                                radius_m: radius,
-                                angle_rad: angle_deg.to_radians(),
-                            }
-                        }
-                    };
-                    pieces.push(piece);
-                }
+                let pieces = segs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| cx.piece(i, s))
+                    .collect::<Result<Vec<_>, _>>()?;
                 Path::from_pieces(start, heading_rad, &pieces)
             }
-            (None, Some(w)) => {
-                let pts = w.get_ref();
-                if pts.len() < 2 {
-                    return cx.err(w.span(), "path.waypoints", "needs at least two points");
-                }
-                if pts.iter().any(|q| !(q[0].is_finite() && q[1].is_finite())) {
-                    return cx.err(w.span(), "path.waypoints", "must all be finite");
-                }
-                if pts
-                    .windows(2)
-                    .any(|q| (q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1]) < 0.1)
-                {
-                    return cx.err(
-                        w.span(),
-                        "path.waypoints",
-                        "has two consecutive points closer than 0.1 m",
-                    );
-                }
-                let r = match &p.turn_radius {
-                    Some(r) => {
-                        let v = *r.get_ref();
-                        if !(v.is_finite() && v > 0.0 && v <= 1e4) {
-                            return cx.err(
-                                r.span(),
-                                "path.turn_radius",
-                                format!("= {v} must be in (0, 10000] m"),
-                            );
-                        }
-                        v
-                    }
-                    None => {
-                        return cx.err(w.span(), "path.turn_radius", "is required with waypoints")
-                    }
-                };
-                Path::from_waypoints(pts, r)
-            }
+            (None, Some(w)) => cx.waypoints(w, p.turn_radius.as_ref())?,
         };
-        let mut disturbances = Vec::new();
-        for (i, d) in spec.disturbance.iter().enumerate() {
-            let span = d.span();
-            let d = d.get_ref();
-            let key = |k: &str| format!("disturbance[{i}].{k}");
-            if !(d.at_s.is_finite() && d.at_s >= 0.0) {
-                return cx.err(span, &key("at_s"), "must be a time >= 0 s");
-            }
-            if !(d.force_n.is_finite() && d.force_n >= 0.0 && d.force_n <= 1e5) {
-                return cx.err(span, &key("force_n"), "must be in [0, 100000] N");
-            }
-            if !(d.duration_s.is_finite() && d.duration_s > 0.0 && d.duration_s <= 3600.0) {
-                return cx.err(span, &key("duration_s"), "must be in (0, 3600] s");
-            }
-            let direction = match &d.direction {
-                DirectionSpec::Side(s) if s == "left" => Direction::Left,
-                DirectionSpec::Side(s) if s == "right" => Direction::Right,
-                DirectionSpec::Side(s) => {
-                    return cx.err(
-                        span,
-                        &key("direction"),
-                        format!("= {s:?}: must be \"left\", \"right\" or degrees in ENU"),
-                    )
-                }
-                DirectionSpec::Degrees(deg) if deg.is_finite() => Direction::Enu(deg.to_radians()),
-                DirectionSpec::Degrees(_) => {
-                    return cx.err(span, &key("direction"), "must be finite")
-                }
-            };
-            disturbances.push(Disturbance {
-                at_s: d.at_s,
-                force_n: d.force_n,
-                duration_s: d.duration_s,
-                direction,
-            });
-        }
-        let environment = match &spec.environment {
-            Some(e) => {
-                let span = e.span();
-                let e = e.get_ref();
-                if e.current.iter().any(|c| !(c.is_finite() && c.abs() <= 5.0)) {
-                    return cx.err(
-                        span,
-                        "environment.current",
-                        "must be two numbers within +-5 m/s",
-                    );
-                }
-                if e.wind.iter().any(|c| !(c.is_finite() && c.abs() <= 40.0)) {
-                    return cx.err(
-                        span,
-                        "environment.wind",
-                        "must be two numbers within +-40 m/s",
-                    );
-                }
-                if let Some(g) = e.gust_std {
-                    if !(g.is_finite() && (0.0..=20.0).contains(&g)) {
-                        return cx.err(span, "environment.gust_std", "must be in [0, 20] m/s");
-                    }
-                }
-                Some(Environment {
-                    current_m_s: e.current,
-                    wind_m_s: e.wind,
-                    gust_std_m_s: e.gust_std,
-                })
-            }
-            None => None,
-        };
+        let disturbances = spec
+            .disturbance
+            .iter()
+            .enumerate()
+            .map(|(i, d)| cx.disturbance(i, d))
+            .collect::<Result<Vec<_>, _>>()?;
+        let environment = spec
+            .environment
+            .as_ref()
+            .map(|e| cx.environment(e))
+            .transpose()?;
         let (object_start, usv_heading_rad) = match &spec.start {
-            Some(s) => {
-                let span = s.span();
-                let s = s.get_ref();
-                if let Some(o) = s.object {
-                    if !(o[0].is_finite() && o[1].is_finite()) {
-                        return cx.err(span, "start.object", "must be two finite numbers (m, ENU)");
-                    }
-                }
-                if let Some(h) = s.usv_heading_deg {
-                    if !h.is_finite() {
-                        return cx.err(span, "start.usv_heading_deg", "must be finite");
-                    }
-                }
-                (s.object, s.usv_heading_deg.map(f64::to_radians))
-            }
+            Some(s) => cx.start_posture(s)?,
             None => (None, None),
         };
-        let mut faults = Vec::with_capacity(spec.fault.len());
-        for (i, f) in spec.fault.iter().enumerate() {
-            faults.push(parse_fault(&cx, i, f)?);
-        }
+        let faults = spec
+            .fault
+            .iter()
+            .enumerate()
+            .map(|(i, f)| parse_fault(&cx, i, f))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Mission {
             faults,
             name: spec.name.unwrap_or_else(|| default_name.to_string()),

@@ -374,113 +374,132 @@ impl Commander {
             events.push(Event::Resumed);
             self.next_mpc = now;
         }
+        st.uav = self.uav_estimate(now, uav.as_deref_mut(), &mut events);
+        // UAV, 20 Hz, before the MPC: the setpoint stream keeps its period
+        // whatever the solve takes (the plan it samples is at most 0.1 s old).
+        let mut uav_setpoint = None;
+        if self.mode == Mode::Team && due(&mut self.next_uav, now, UAV_PERIOD_NS) {
+            if let Some(u) = &mut uav {
+                uav_setpoint = self.stream_uav(now, &st, &mut **u, &mut events);
+            }
+        }
+        let mpc_ran = due(&mut self.next_mpc, now, self.mpc_period_ns)
+            && self.run_mpc(now, t, &st, &mut events);
+        self.report(t, reference, mpc_ran, uav_setpoint, events, st)
+    }
 
-        // The UAV's own estimate, and the link's health.
+    /// The UAV's own estimate (`None` in usv-only), and the link's health:
+    /// a failing UAV degrades the team, a lost one that answers again may rejoin.
+    fn uav_estimate<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        uav: Option<&mut U>,
+        events: &mut Vec<Event>,
+    ) -> Option<UavKinematics> {
+        let mut estimate = None;
         if self.mode == Mode::Team {
-            match uav.as_deref_mut().map(|u| u.state()) {
+            match uav.map(|u| u.state()) {
                 Some(Ok(s)) => {
-                    st.uav = Some(UavKinematics {
+                    estimate = Some(UavKinematics {
                         position: s.position,
                         velocity: s.velocity,
                     })
                 }
                 Some(Err(e)) => {
                     let why = format!("UAV state: {e} ({})", e.kind());
-                    self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
+                    self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
                 }
-                None => self.degrade("no UAV given".into(), false, &mut events),
+                None => self.degrade("no UAV given".into(), false, events),
             }
         } else if self.may_rejoin && due(&mut self.next_uav, now, UAV_PERIOD_NS) {
-            st.uav = self.try_rejoin(now, uav.as_deref_mut(), &mut events);
+            estimate = self.try_rejoin(now, uav, events);
         }
-        if self.mode == Mode::UsvOnly {
-            st.uav = None;
-        }
+        estimate.filter(|_| self.mode == Mode::Team)
+    }
 
-        // UAV, 20 Hz, before the MPC: the setpoint stream keeps its period
-        // whatever the solve takes (the plan it samples is at most 0.1 s old).
-        let mut uav_setpoint = None;
-        if self.mode == Mode::Team && due(&mut self.next_uav, now, UAV_PERIOD_NS) {
-            if let Some(u) = &mut uav {
-                let phase = *self.uav_phase.get_or_insert(UavPhase::Streaming {
-                    since: now,
-                    hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),
-                });
-                let sp = match phase {
-                    UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
-                    UavPhase::Offboard => self.uav_setpoint_now(now),
-                    UavPhase::Gone => None,
-                };
-                if let Some(sp) = sp {
-                    match u.send_setpoint(&sp) {
-                        Ok(()) => uav_setpoint = Some(sp),
-                        Err(e) => {
-                            let why = format!("UAV setpoint: {e} ({})", e.kind());
-                            self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
-                        }
-                    }
-                }
-                if let UavPhase::Streaming { since, .. } = phase {
-                    if now.saturating_since(since).as_nanos()
-                        >= u128::from(STREAM_BEFORE_OFFBOARD_NS)
-                    {
-                        match u.request_offboard() {
-                            Ok(()) => {
-                                self.uav_phase = Some(UavPhase::Offboard);
-                                events.push(Event::OffboardRequested);
-                            }
-                            Err(e)
-                                if matches!(
-                                    e.kind(),
-                                    ErrorKind::LinkLost | ErrorKind::Released
-                                ) =>
-                            {
-                                let why = format!("offboard: {e}");
-                                self.degrade(why, e.kind() == ErrorKind::LinkLost, &mut events);
-                            }
-                            Err(e) => events.push(Event::OffboardRefused(e.to_string())),
-                        }
-                    }
-                }
-            }
-        }
-
-        // MPC, 10 Hz.
-        let mut mpc_ran = false;
-        if due(&mut self.next_mpc, now, self.mpc_period_ns) {
-            self.refs.clear();
-            // The boat's place: a boat-to-object distance further along the path.
-            let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
-                / self.reference.speed_m_s.max(1e-3);
-            for &dt in self.mpc.stage_times() {
-                let r = self.reference.at(t + dt);
-                let a = self.reference.at_extended(t + dt + lead_s);
-                self.refs.push(ReferencePoint {
-                    position: r.position,
-                    velocity: r.velocity,
-                    ahead: Some((a.position, a.velocity)),
-                });
-            }
-            match self.mpc.solve(&st, &self.refs) {
-                Ok(out) => {
-                    mpc_ran = true;
-                    match &mut self.plan {
-                        Some((at, p)) => {
-                            *at = now;
-                            p.clone_from(out);
-                        }
-                        None => self.plan = Some((now, out.clone())),
-                    }
-                }
+    /// One setpoint to the UAV (a hold while streaming before OFFBOARD,
+    /// then the plan's point), and OFFBOARD asked for once streaming is long
+    /// enough. Returns the setpoint sent.
+    fn stream_uav<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        st: &TeamState,
+        u: &mut U,
+        events: &mut Vec<Event>,
+    ) -> Option<UavSetpoint> {
+        let phase = *self.uav_phase.get_or_insert(UavPhase::Streaming {
+            since: now,
+            hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),
+        });
+        let sp = match phase {
+            UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
+            UavPhase::Offboard => self.uav_setpoint_now(now),
+            UavPhase::Gone => None,
+        };
+        let mut sent = None;
+        if let Some(sp) = sp {
+            match u.send_setpoint(&sp) {
+                Ok(()) => sent = Some(sp),
                 Err(e) => {
-                    tracing::error!(error = %e, "MPC refused the tick; holding");
-                    events.push(Event::MpcRefused(e.to_string()));
-                    self.plan = None;
+                    let why = format!("UAV setpoint: {e} ({})", e.kind());
+                    self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
                 }
             }
         }
+        let streamed_long = |since: Timestamp| {
+            now.saturating_since(since).as_nanos() >= u128::from(STREAM_BEFORE_OFFBOARD_NS)
+        };
+        if let UavPhase::Streaming { since, .. } = phase {
+            if streamed_long(since) {
+                match u.request_offboard() {
+                    Ok(()) => {
+                        self.uav_phase = Some(UavPhase::Offboard);
+                        events.push(Event::OffboardRequested);
+                    }
+                    Err(e) if matches!(e.kind(), ErrorKind::LinkLost | ErrorKind::Released) => {
+                        let why = format!("offboard: {e}");
+                        self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
+                    }
+                    Err(e) => events.push(Event::OffboardRefused(e.to_string())),
+                }
+            }
+        }
+        sent
+    }
 
-        self.report(t, reference, mpc_ran, uav_setpoint, events, st)
+    /// The MPC on the reference sampled at its stages; `true` if it ran.
+    fn run_mpc(&mut self, now: Timestamp, t: f64, st: &TeamState, events: &mut Vec<Event>) -> bool {
+        self.refs.clear();
+        // The boat's place: a boat-to-object distance further along the path.
+        let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
+            / self.reference.speed_m_s.max(1e-3);
+        for &dt in self.mpc.stage_times() {
+            let r = self.reference.at(t + dt);
+            let a = self.reference.at_extended(t + dt + lead_s);
+            self.refs.push(ReferencePoint {
+                position: r.position,
+                velocity: r.velocity,
+                ahead: Some((a.position, a.velocity)),
+            });
+        }
+        match self.mpc.solve(st, &self.refs) {
+            Ok(out) => {
+                match &mut self.plan {
+                    Some((at, p)) => {
+                        *at = now;
+                        p.clone_from(out);
+                    }
+                    None => self.plan = Some((now, out.clone())),
+                }
+                true
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "MPC refused the tick; holding");
+                events.push(Event::MpcRefused(e.to_string()));
+                self.plan = None;
+                false
+            }
+        }
     }
 
     /// The plan's UAV point for now: position, velocity and acceleration.

@@ -1,6 +1,7 @@
 //! The team MPC of the paper: a linear model of object, USV and UAV in the
 //! vessel-parallel frame, a QP with the UAV's tether band and soft state
-//! bounds, solved by clarabel set up once and updated in place every tick.
+//! bounds, solved every tick by the configured back-end ([`backend`]),
+//! set up once and updated in place.
 //!
 //! Architecture invariant: this crate knows nothing of ROS, MAVLink, the
 //! simulator or the mission; it takes a [`hal::TeamState`] and an object
@@ -20,14 +21,24 @@
 // Index loops read better than iterator chains in matrix assembly.
 #![allow(clippy::needless_range_loop)]
 
+pub mod backend;
+mod fallback;
+mod frame;
+mod horizon;
 mod model;
 mod mpc;
 pub mod ocp;
-mod riccati;
+mod output;
+pub mod qp;
+mod reference;
 mod sparse;
+mod tethers;
 
+pub use backend::clarabel::QpSnapshot;
 pub use model::{continuous, discretise, ix, Dims, ModelParams, THRUST_UNIT_N};
-pub use mpc::{
-    altitude_band, FallbackKind, MpcError, MpcOutput, MpcStats, MpcStatus, QpSnapshot,
-    ReferencePoint, TeamMpc, UavWaypoint, UsvWaypoint,
+pub use mpc::TeamMpc;
+pub use output::{
+    FallbackKind, MpcError, MpcOutput, MpcStats, MpcStatus, ReferencePoint, UavWaypoint,
+    UsvWaypoint,
 };
+pub use tethers::altitude_band;

@@ -31,6 +31,9 @@ pub struct Row {
     pub h: f64,
     /// Soft rows may be violated at the slack's price.
     pub soft: bool,
+    /// What the row is (the caller's name for it): a warm start carries a
+    /// row's values over to the row with the same tag, entries and softness.
+    pub tag: u16,
 }
 
 impl Row {
@@ -72,6 +75,7 @@ impl Row {
             len: u8::try_from(entries.len()).unwrap_or(u8::MAX),
             h,
             soft,
+            tag: 0,
         };
         for (i, &(j, c)) in entries.iter().take(ROW_MAX).enumerate() {
             r.idx[i] = u8::try_from(j).unwrap_or(u8::MAX);
@@ -313,6 +317,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     fn match_rows(&mut self, qp: &OcpQp<NX, NU>) {
         let same = |a: &Row, b: &Row| {
             a.soft == b.soft
+                && a.tag == b.tag
                 && a.len == b.len
                 && a.idx[..usize::from(a.len)] == b.idx[..usize::from(b.len)]
         };

@@ -341,10 +341,12 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
 fn riccati_and_clarabel_agree_in_closed_loop() {
     for with_uav in [true, false] {
         let mut cfg = paper_config();
+        cfg.mpc.solver_tolerance = 1e-10;
+        cfg.mpc.solver_max_iterations = 200;
         cfg.mpc.solver = config::QpSolver::Riccati;
-        let mut ric = TeamMpc::new_tight(&cfg, with_uav).expect("riccati");
+        let mut ric = TeamMpc::new(&cfg, with_uav).expect("riccati");
         cfg.mpc.solver = config::QpSolver::Clarabel;
-        let mut cla = TeamMpc::new_tight(&cfg, with_uav).expect("clarabel");
+        let mut cla = TeamMpc::new(&cfg, with_uav).expect("clarabel");
         let uav = with_uav.then_some([-4.5, 0.5, 2.3]);
         let mut plant = LinearPlant::new(&cfg, with_uav, [-1.0, 0.3], uav);
         let reference = moving_reference(ric.stage_times());
