@@ -166,6 +166,11 @@ impl RowDecl {
         }
     }
 
+    #[cfg(test)]
+    pub(crate) fn new_for_test(name: RowName, vars: &[Var]) -> Self {
+        RowDecl::new(name, vars, Slack::Bound)
+    }
+
     pub fn vars(&self) -> &[Var] {
         &self.vars[..self.len]
     }

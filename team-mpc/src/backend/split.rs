@@ -476,3 +476,73 @@ fn check_split(groups: &[Group], free: &[usize], (a, b): &Pattern) -> Result<(),
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::horizon::Horizon;
+    use crate::model::{Dims, ModelParams};
+    use crate::qp::{for_config, stage_rows, RowName};
+
+    fn qp_for(model: config::PredictionModel, with_uav: bool) -> TickQp {
+        let mut cfg = config::Config::default();
+        cfg.mpc.model = model;
+        let params = ModelParams::from_config(&cfg);
+        for_config(&cfg, Dims::new(with_uav), &params, &Horizon::new(&cfg.mpc))
+    }
+
+    fn limits() -> Limits {
+        Limits::from_config(&config::Config::default().mpc)
+    }
+
+    /// Every declared row lands in exactly one part, once.
+    #[test]
+    fn each_declared_row_is_held_by_one_part() {
+        use config::PredictionModel::{Paper, TautTether};
+        for (model, uav) in [
+            (Paper, true),
+            (Paper, false),
+            (TautTether, true),
+            (TautTether, false),
+        ] {
+            let qp = qp_for(model, uav);
+            let declared: usize = (0..qp.horizon()).map(|k| stage_rows(&qp, k).len()).sum();
+            let split = SplitQp::new(&qp, &limits()).expect("the split sets up");
+            assert_eq!(split.parts.len(), if uav { 2 } else { 1 });
+            let decls = declare(&qp).expect("declared");
+            let groups = if uav {
+                vec![(&PLANE_STATES_SWAY[..], &PLANE_INPUTS[..]), ALT]
+            } else {
+                vec![(&TOW_STATES_SWAY[..], &TOW_INPUTS[..])]
+            };
+            let placed = place_rows(&decls, &groups).expect("placed");
+            let held: usize = placed.iter().flatten().map(Vec::len).sum();
+            assert_eq!(held, declared, "{model:?} uav {uav}");
+        }
+    }
+
+    /// The boat's tension row is on its sway, which the paper's model leaves
+    /// free: declaring it there is refused at set-up, not mis-solved.
+    #[test]
+    fn a_row_no_part_holds_is_a_setup_error() {
+        let mut qp = qp_for(config::PredictionModel::Paper, true);
+        qp.tether_rows = true;
+        let err = SplitQp::new(&qp, &limits()).expect_err("refused");
+        assert!(err.contains("TensionUsv"), "{err}");
+    }
+
+    /// A row on a state no part holds (the UAV's, usv-only), or mixing an
+    /// input with a state (different OCP stages), has no owner.
+    #[test]
+    fn rows_a_part_cannot_hold_are_refused() {
+        let groups = vec![(&TOW_STATES[..], &TOW_INPUTS[..])];
+        let off = RowDecl::new_for_test(RowName::AltitudeHigh, &[Var::State(ix::ZU)]);
+        let err = owner(&off, &groups).expect_err("no owner");
+        assert!(err.contains("no one part"), "{err}");
+        let mixed = RowDecl::new_for_test(RowName::TurnLeft, &[Var::Input(0), Var::State(ix::PSI)]);
+        let err = owner(&mixed, &groups).expect_err("mixed");
+        assert!(err.contains("mixes"), "{err}");
+        let fine = RowDecl::new_for_test(RowName::TurnLeft, &[Var::State(ix::PSI)]);
+        assert_eq!(owner(&fine, &groups), Ok(0));
+    }
+}
