@@ -242,41 +242,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
                 .join("; ")
         )
     })?;
-    // The taut-tether model (the default) on its own closed loop, ours only.
-    let mut cfg_tether = cfg.clone();
-    cfg_tether.mpc.model = PredictionModel::TautTether;
-    cfg_tether.mpc.solver = QpSolver::Riccati;
-    let tether_recorded = record(&cfg_tether, a.ticks)?;
-    let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
-    // Its accuracy: each tick's QP solved again to 1e-10 (a separate replay:
-    // the second solve is not timed above).
-    let tight = Limits {
-        tolerance: 1e-10,
-        max_iterations: 200,
-        ..Limits::from_config(&cfg_tether.mpc)
-    };
-    let mut reference: Option<SplitQp> = None;
-    let (mut worst, mut unsolved) = ((0.0_f64, 0.0_f64), 0_u32);
-    let mut check = |mpc: &TeamMpc| -> anyhow::Result<()> {
-        let r = match &mut reference {
-            Some(r) => r,
-            None => reference.insert(SplitQp::new(mpc.qp(), &tight).map_err(anyhow::Error::msg)?),
-        };
-        if r.solve(mpc.qp()).status != SolveStatus::Solved {
-            unsolved += 1;
-        }
-        let (mut x, mut u) = ([0.0; 16], [0.0; 5]);
-        r.stage(0, &mut x, &mut u);
-        let d = first_input_diff(mpc.first_input(), &u);
-        worst = (worst.0.max(d.0), worst.1.max(d.1));
-        Ok(())
-    };
-    replay(&cfg_tether, &tether_recorded, &mut check)?;
-    let tether_diff = serde_json::json!({
-        "against": "ours at 1e-10, each tick's same QP",
-        "thrust_n": worst.0, "uav_acceleration_m_s2": worst.1,
-        "reference_not_solved": unsolved,
-    });
+    let (riccati_taut_tether, tether_diff) = taut_tether(&cfg, a.ticks)?;
     // The solver comparison: the paper's model, which both solvers take.
     cfg.mpc.model = PredictionModel::Paper;
     cfg.mpc.weights = config::StateWeights::paper();
@@ -435,4 +401,43 @@ fn run_osqp(
         o.remove("first_inputs");
     }
     Ok((report, firsts))
+}
+
+/// The taut-tether model (the default) on its own closed loop, ours only:
+/// timing, and each tick's first input against the same QP solved to 1e-10
+/// (a separate replay: the second solve is not timed).
+fn taut_tether(cfg: &Config, ticks: usize) -> anyhow::Result<(Ours, serde_json::Value)> {
+    let mut cfg_tether = cfg.clone();
+    cfg_tether.mpc.model = PredictionModel::TautTether;
+    cfg_tether.mpc.solver = QpSolver::Riccati;
+    let tether_recorded = record(&cfg_tether, ticks)?;
+    let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
+    let tight = Limits {
+        tolerance: 1e-10,
+        max_iterations: 200,
+        ..Limits::from_config(&cfg_tether.mpc)
+    };
+    let mut reference: Option<SplitQp> = None;
+    let (mut worst, mut unsolved) = ((0.0_f64, 0.0_f64), 0_u32);
+    let mut check = |mpc: &TeamMpc| -> anyhow::Result<()> {
+        let r = match &mut reference {
+            Some(r) => r,
+            None => reference.insert(SplitQp::new(mpc.qp(), &tight).map_err(anyhow::Error::msg)?),
+        };
+        if r.solve(mpc.qp()).status != SolveStatus::Solved {
+            unsolved += 1;
+        }
+        let (mut x, mut u) = ([0.0; 16], [0.0; 5]);
+        r.stage(0, &mut x, &mut u);
+        let d = first_input_diff(mpc.first_input(), &u);
+        worst = (worst.0.max(d.0), worst.1.max(d.1));
+        Ok(())
+    };
+    replay(&cfg_tether, &tether_recorded, &mut check)?;
+    let tether_diff = serde_json::json!({
+        "against": "ours at 1e-10, each tick's same QP",
+        "thrust_n": worst.0, "uav_acceleration_m_s2": worst.1,
+        "reference_not_solved": unsolved,
+    });
+    Ok((riccati_taut_tether, tether_diff))
 }

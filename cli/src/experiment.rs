@@ -233,26 +233,54 @@ fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(m), Some(var.sqrt()))
 }
 
+/// One run to make: experiment, mission, mode, seed.
+type Job = (&'static str, Mission, Mode, u64);
+/// A finished run: its job, the experiment it counts for (the circle comes
+/// from the hit's job), its summary.
+type Done = (usize, &'static str, anyhow::Result<Summary>);
+
 pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     let a = match cmd {
         ExperimentCommand::Paper(a) => a,
         ExperimentCommand::Faults(f) => return run_faults(cfg, f),
     };
     let wall = std::time::Instant::now();
-    let mut jobs: Vec<(&'static str, Mission, Mode, u64)> = Vec::new();
+    let jobs = paper_jobs(a.runs);
+    let results = run_jobs(cfg, &jobs, a);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let failed = write_runs(&a.out, &results)?;
+    let report = Report {
+        state: if a.ideal_state { "ideal" } else { "estimated" },
+        rows: paper_rows(&jobs, &results),
+        random_runs: a.runs,
+        failed_runs: failed,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    if !write_report(&a.out, "report.json", &report, a.json)? {
+        print_report(&report);
+    }
+    Ok(())
+}
+
+/// The paper's line, hit (with its undisturbed twin, the circle) and
+/// `runs` random missions, each in both modes with the same seed (the same
+/// gusts and noise).
+fn paper_jobs(runs: usize) -> Vec<Job> {
+    let mut jobs = Vec::new();
     for mode in [Mode::Team, Mode::UsvOnly] {
-        // The same seed for both modes of a mission: the same gusts and noise.
         jobs.push(("line", Mission::paper_line(), mode, 0));
-        // Its undisturbed twin is the circle (same mission, mode and seed).
         jobs.push(("disturbance", circle_hit(), mode, 0));
-        for k in 0..a.runs {
+        for k in 0..runs {
             let seed = 1000 + k as u64;
             jobs.push(("random", random_mission(seed), mode, seed));
         }
     }
+    jobs
+}
+
+/// The jobs on `a.jobs` threads, in job order.
+fn run_jobs(cfg: &Config, jobs: &[Job], a: &PaperArgs) -> Vec<Done> {
     let next = AtomicUsize::new(0);
-    // (job, experiment, summary): the circle comes from the hit's job.
-    type Done = (usize, &'static str, anyhow::Result<Summary>);
     let results: Mutex<Vec<Done>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..a.jobs.max(1) {
@@ -282,110 +310,14 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     });
     let mut results = results.into_inner().unwrap_or_default();
     results.sort_by_key(|(i, _, _)| *i);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    results
+}
+
+/// One JSON line per run into `runs.jsonl`; the failed runs are logged and counted.
+fn write_runs(out: &std::path::Path, results: &[Done]) -> anyhow::Result<usize> {
     let mut lines = String::new();
     let mut failed = 0;
-    // One experiment's runs of a mode, or (`None`) all of them.
-    let runs = |exp: Option<&str>, mode: Mode, f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
-        results
-            .iter()
-            .filter(|(i, e, _)| exp.is_none_or(|x| *e == x) && jobs[*i].2 == mode)
-            .filter_map(|(_, _, r)| r.as_ref().ok().and_then(f))
-            .collect()
-    };
-    let by = |exp: &str, mode, f| runs(Some(exp), mode, f);
-    let by_all = |mode, f| runs(None, mode, f);
-    let slack = |s: &Summary| Some(s.slack_fraction);
-    let slack_after = |s: &Summary| s.slack_fraction_after_approach;
-    let astern = |s: &Summary| Some(s.usv_astern_fraction);
-    let mean = |s: &Summary| Some(s.mean_distance_m);
-    let approach = |s: &Summary| s.approach_time_s;
-    let recovery = |s: &Summary| s.recovery_time_s;
-    let ours = |experiment, metric, t: Vec<f64>, u: Vec<f64>| {
-        let (tm, tsd) = mean_sd(&t);
-        let (um, usd) = mean_sd(&u);
-        Row {
-            experiment,
-            metric,
-            team: tm,
-            usv_only: um,
-            ratio: tm.zip(um).map(|(t, u)| u / t),
-            team_sd: if t.len() > 1 { tsd } else { None },
-            usv_only_sd: if u.len() > 1 { usd } else { None },
-            paper_team: None,
-            paper_usv_only: None,
-            paper_ratio: None,
-        }
-    };
-    let row = |experiment, metric, t: Vec<f64>, u: Vec<f64>, pt: f64, pu: f64| {
-        let mut r = ours(experiment, metric, t, u);
-        r.paper_team = Some(pt);
-        r.paper_usv_only = Some(pu);
-        r.paper_ratio = Some(pu / pt);
-        r
-    };
-    let rows = vec![
-        row(
-            "line",
-            "mean distance (m)",
-            by("line", Mode::Team, mean),
-            by("line", Mode::UsvOnly, mean),
-            0.08,
-            0.09,
-        ),
-        row(
-            "circle",
-            "mean distance (m)",
-            by("circle", Mode::Team, mean),
-            by("circle", Mode::UsvOnly, mean),
-            0.32,
-            1.15,
-        ),
-        row(
-            "circle",
-            "approach time (s)",
-            by("circle", Mode::Team, approach),
-            by("circle", Mode::UsvOnly, approach),
-            1.0,
-            2.0,
-        ),
-        row(
-            "disturbance",
-            "recovery time (s)",
-            by("disturbance", Mode::Team, recovery),
-            by("disturbance", Mode::UsvOnly, recovery),
-            3.3,
-            13.0,
-        ),
-        row(
-            "random",
-            "mean of run means (m)",
-            by("random", Mode::Team, mean),
-            by("random", Mode::UsvOnly, mean),
-            0.51,
-            0.83,
-        ),
-        // The other goals, over every run of the mode (no paper figure).
-        ours(
-            "all runs",
-            "tether slack (fraction)",
-            by_all(Mode::Team, slack),
-            by_all(Mode::UsvOnly, slack),
-        ),
-        ours(
-            "all runs",
-            "slack after approach",
-            by_all(Mode::Team, slack_after),
-            by_all(Mode::UsvOnly, slack_after),
-        ),
-        ours(
-            "all runs",
-            "boat astern (fraction)",
-            by_all(Mode::Team, astern),
-            by_all(Mode::UsvOnly, astern),
-        ),
-    ];
-    for (i, e, r) in &results {
+    for (i, e, r) in results {
         match r {
             Ok(s) => {
                 lines.push_str(&serde_json::to_string(
@@ -399,17 +331,109 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             }
         }
     }
-    std::fs::write(a.out.join("runs.jsonl"), lines)?;
-    let report = Report {
-        state: if a.ideal_state { "ideal" } else { "estimated" },
-        rows,
-        random_runs: a.runs,
-        failed_runs: failed,
-        wall_s: wall.elapsed().as_secs_f64(),
-    };
-    if write_report(&a.out, "report.json", &report, a.json)? {
-        return Ok(());
+    std::fs::write(out.join("runs.jsonl"), lines)?;
+    Ok(failed)
+}
+
+/// A row of our figures: mean and spread per mode, and their ratio.
+fn our_row(experiment: &'static str, metric: &'static str, t: &[f64], u: &[f64]) -> Row {
+    let (tm, tsd) = mean_sd(t);
+    let (um, usd) = mean_sd(u);
+    Row {
+        experiment,
+        metric,
+        team: tm,
+        usv_only: um,
+        ratio: tm.zip(um).map(|(t, u)| u / t),
+        team_sd: if t.len() > 1 { tsd } else { None },
+        usv_only_sd: if u.len() > 1 { usd } else { None },
+        paper_team: None,
+        paper_usv_only: None,
+        paper_ratio: None,
     }
+}
+
+/// The paper's table (Table I: team, usv-only) beside ours, then the other goals.
+fn paper_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
+    type Metric = fn(&Summary) -> Option<f64>;
+    // One experiment's runs of a mode, or (`None`) all of them.
+    let runs = |exp: Option<&str>, mode: Mode, f: Metric| -> Vec<f64> {
+        results
+            .iter()
+            .filter(|(i, e, _)| exp.is_none_or(|x| *e == x) && jobs[*i].2 == mode)
+            .filter_map(|(_, _, r)| r.as_ref().ok().and_then(f))
+            .collect()
+    };
+    let paper: [(&str, &str, Metric, f64, f64); 5] = [
+        (
+            "line",
+            "mean distance (m)",
+            |s| Some(s.mean_distance_m),
+            0.08,
+            0.09,
+        ),
+        (
+            "circle",
+            "mean distance (m)",
+            |s| Some(s.mean_distance_m),
+            0.32,
+            1.15,
+        ),
+        (
+            "circle",
+            "approach time (s)",
+            |s| s.approach_time_s,
+            1.0,
+            2.0,
+        ),
+        (
+            "disturbance",
+            "recovery time (s)",
+            |s| s.recovery_time_s,
+            3.3,
+            13.0,
+        ),
+        (
+            "random",
+            "mean of run means (m)",
+            |s| Some(s.mean_distance_m),
+            0.51,
+            0.83,
+        ),
+    ];
+    let mut rows: Vec<Row> = paper
+        .iter()
+        .map(|&(exp, metric, f, pt, pu)| {
+            let mut r = our_row(
+                exp,
+                metric,
+                &runs(Some(exp), Mode::Team, f),
+                &runs(Some(exp), Mode::UsvOnly, f),
+            );
+            r.paper_team = Some(pt);
+            r.paper_usv_only = Some(pu);
+            r.paper_ratio = Some(pu / pt);
+            r
+        })
+        .collect();
+    // The other goals, over every run of the mode (no paper figure).
+    let all: [(&str, Metric); 3] = [
+        ("tether slack (fraction)", |s| Some(s.slack_fraction)),
+        ("slack after approach", |s| s.slack_fraction_after_approach),
+        ("boat astern (fraction)", |s| Some(s.usv_astern_fraction)),
+    ];
+    for (metric, f) in all {
+        rows.push(our_row(
+            "all runs",
+            metric,
+            &runs(None, Mode::Team, f),
+            &runs(None, Mode::UsvOnly, f),
+        ));
+    }
+    rows
+}
+
+fn print_report(report: &Report) {
     let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.2}"));
     println!(
         "{:<12} {:<24} {:>8} {:>9} {:>6} | {:>10} {:>10} {:>6}",
@@ -432,6 +456,5 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             f(r.paper_ratio)
         );
     }
-    println!("{} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.random_runs, failed, report.wall_s);
-    Ok(())
+    println!("{} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.random_runs, report.failed_runs, report.wall_s);
 }
