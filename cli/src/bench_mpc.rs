@@ -72,9 +72,10 @@ fn team_state(w: &World) -> TeamState {
     }
 }
 
-/// A crude closed loop on ground truth (the mission loop of issue 4 is not
-/// built yet): the MPC's first thrust straight to the thrusters, its first
-/// UAV waypoint as the setpoint. It only has to produce realistic QPs.
+/// A plain closed loop on ground truth (not the mission loop: no USV
+/// controller, no estimators): the MPC's first thrust straight to the
+/// thrusters, its first UAV waypoint as the setpoint. It only has to produce
+/// realistic QPs, the same in every run.
 fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<ReferencePoint>)>> {
     let start = circle(0.0);
     let init = InitialState::towing(cfg, start.position, 0.0, 2.3, 0.05);

@@ -1,4 +1,5 @@
-//! The scripted open-loop tow: real physics, no controller of ours yet.
+//! The scripted open-loop tow: the simulated physics with no controller (a
+//! check of the world on its own).
 //! The boat runs at constant thrust; the UAV is streamed setpoints that keep
 //! it on its tether circle behind and to the left of the object, just taut.
 

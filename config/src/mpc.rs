@@ -46,18 +46,14 @@ pub struct StateWeights {
     pub uav_position: f64,
     /// UAV altitude (reference: the middle of its band).
     pub uav_altitude: f64,
-    /// UAV velocity. 10 chosen by measurement on estimated state (seeds 0-3):
-    /// against 5, circle 0.261-0.276 m for 0.268-0.275, line 0.096-0.119 m
-    /// for 0.105-0.133, random missions 0.219 m for 0.227.
+    /// UAV velocity (10: closer on every mission than 5; docs/tuning.md).
     pub uav_velocity: f64,
 }
 
 impl Default for StateWeights {
-    /// Tuned for the taut-tether model on estimated state (seed 0, line,
-    /// circle, the hit; see README): the object's weight well above the
-    /// rest, a firm heading. Heading 100, not 40: at 40 the boat settled
-    /// into towing stern-first after a gust (seed-3 circle, 5 of 63 runs
-    /// of `experiment paper`); 70 and 150 still did on the seed-3 circle.
+    /// Tuned for the taut-tether model: the object's weight well above the
+    /// rest, a heading firm enough that the boat never tows stern-first
+    /// (docs/tuning.md).
     fn default() -> Self {
         StateWeights {
             object_position: 400.0,
@@ -108,12 +104,10 @@ impl StateWeights {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct UsvOnlyConfig {
-    /// The paper's: measured, the taut-tether model made the boat alone
-    /// unstable on the hit (the object 20 m off) and on some lines.
+    /// The paper's: the taut-tether model made the boat alone unstable (docs/tuning.md).
     pub model: PredictionModel,
-    /// Measured on the circle with the paper's model: 3 m gave 0.89 m mean
-    /// distance against 1.80 m at 8 m (2 m: 0.82 m with 6 % slack; 1.5 m
-    /// went unstable).
+    /// Shorter than the team's: the boat alone must close its own offset
+    /// (docs/tuning.md).
     pub los_lookahead_m: f64,
     pub weights: StateWeights,
 }
@@ -140,8 +134,8 @@ pub struct MpcConfig {
     pub dt_s: f64,
     /// How many stages are `dt_s` long; the rest are `coarse_dt_s` long (the
     /// MRS tracker uses 0.1 s then 0.2 s). Equal to `horizon` gives the
-    /// paper's uniform horizon. Chosen by measurement: 10 x 0.1 s + 15 x 0.2 s
-    /// covers the 4 s of a uniform 40-step horizon with 25 stages.
+    /// paper's uniform horizon. 10 x 0.1 s + 15 x 0.2 s covers a uniform
+    /// 40-stage horizon's 4 s with 25 stages (docs/tuning.md).
     pub fine_steps: usize,
     pub coarse_dt_s: f64,
     /// UAV double integrator: x' = a1 u, u' = b1 a. Source: the paper's
@@ -170,9 +164,8 @@ pub struct MpcConfig {
     pub usv_only: UsvOnlyConfig,
     /// Couple a robot's acceleration to the object only while its tether is
     /// taut (ramping to nothing at 0.5 m slack); false is the paper's model,
-    /// always coupled. Measured on the circle with the 1 kN hit: the team's
-    /// mean distance went from 8.8 m to 4.3 m, the boat alone recovered in
-    /// 39 s instead of 53 s; no change on the undisturbed circle.
+    /// always coupled. On: a slack line no longer plans a pull it cannot
+    /// give (docs/tuning.md).
     pub slack_aware_coupling: bool,
     /// The taut-tether model (`model = "taut-tether"`): the tethers' axial
     /// stiffness and damping as the MPC sees them, N/m and N/(m/s). Far
@@ -186,11 +179,7 @@ pub struct MpcConfig {
     pub tether_uav_nominal_tension_n: f64,
     /// The taut-tether model plans each line to keep at least this tension
     /// (a soft row per stage: a slack line steers nothing), N: the boat's,
-    /// then the UAV's. Chosen by measurement (`experiment paper`, 60 random
-    /// runs): the UAV's at 3 N (was 1) cut the slack after the approach from
-    /// 5.4 % to 3.8 % of the time (random mean 0.101 -> 0.106 m, sd 0.118 ->
-    /// 0.098); 5 N, no better, drifted the seed-3 circle to 0.114 m. The
-    /// boat's at 3 N put that circle into towing stern-first.
+    /// then the UAV's (values from `experiment paper`: docs/tuning.md).
     pub tether_min_tension_n: f64,
     pub tether_uav_min_tension_n: f64,
     /// ...and bounds the boat's heading change within the horizon, rad (a
@@ -211,38 +200,27 @@ pub struct MpcConfig {
     pub no_lift_fraction: f64,
     /// The velocity bounds (UAV speed, USV surge and yaw rate) apply at every
     /// this many stages and at the last: each bounded stage widens the KKT
-    /// system the solver factors. 1 bounds every stage. Chosen by
-    /// measurement: 4 cut the solve time by 40 %.
+    /// system the solver factors. 1 bounds every stage (4: docs/tuning.md).
     pub state_bounds_every: usize,
     /// USV surge bounds, m/s.
     pub usv_min_surge_m_s: f64,
     pub usv_max_surge_m_s: f64,
     /// USV yaw rate bound, rad/s.
     pub usv_max_yaw_rate_rad_s: f64,
-    /// Exact-penalty weights of the slack on soft state constraints. Chosen
-    /// by measurement: a large quadratic weight (100) doubled the solver's
-    /// iterations; the linear weight keeps the penalty exact. 1000 (was
-    /// 300): with the taut-tether model the team came back from a 10 s UAV
-    /// link loss (1.0 m 20 s after, against 8.5 m: the turn rows held);
-    /// the boat alone unchanged.
+    /// Exact-penalty weights of the slack on soft state constraints: the
+    /// linear weight keeps the penalty exact, a small quadratic one keeps
+    /// the solver quick (docs/tuning.md).
     pub slack_l1: f64,
     pub slack_l2: f64,
-    /// Solver tolerance (gap and feasibility). Chosen by measurement (`bench
-    /// mpc`, the taut-tether model): at 1e-4 the first thrust stays within
-    /// 2.4 N of a 1e-10 solve and the UAV's acceleration within 0.004
-    /// m/s^2, for 10 % less time in the mission loop; the circle with the
-    /// hit, seeds 0-3, recovered in 16.1 s (mean) against 17.1 s at 1e-5.
-    /// The paper's model needs 1e-5 (at 1e-4: 18 N off; `configs/paper.toml`).
+    /// Solver tolerance (gap and feasibility): the loosest that keeps the
+    /// first input near a tight solve's; the paper's model needs 1e-5
+    /// (`configs/paper.toml`; docs/tuning.md).
     pub solver_tolerance: f64,
     pub solver_max_iterations: u32,
     /// Warm start: how far from zero the previous solution's row variables
-    /// start the next solve. Chosen by measurement in the mission loop (the
-    /// main job): 0.03 takes 6.75 iterations a tick on the taut-tether model
-    /// (mean; 18 at most) where 0.3 takes 8.0 (16) and 0.01 6.7 (21); the
-    /// paper's model does better with 0.3 (`bench mpc`: 4.9 against 6.3).
+    /// start the next solve (fewest iterations: docs/tuning.md).
     pub solver_warm_floor: f64,
-    /// Chosen by measurement (`tether-team bench mpc`): the Riccati solver
-    /// is several times faster on the same QPs, to the same first input.
+    /// Which solver (ours is several times faster than clarabel: `bench mpc`).
     pub solver: QpSolver,
 }
 

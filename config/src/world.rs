@@ -325,10 +325,8 @@ impl SensorsConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SimConfig {
     /// Physics step, s (fixed-step RK4). Must divide 10 ms so that the 100 Hz
-    /// controllers see whole steps. Chosen by measurement: with the default
-    /// tethers (stiffest mode ~180 rad/s) 5 ms stays within 3.5 cm of a 10x
-    /// finer step through a 1 kN hit, and runs ~6,000x real time; 2.5 ms
-    /// gives 0.8 cm at about half the speed.
+    /// controllers see whole steps. 5 ms resolves the stiffest tether mode
+    /// (~180 rad/s) to centimetres (docs/tuning.md).
     pub physics_step_s: f64,
     /// Seed of every random process (gusts, sensor noise, dropouts).
     pub seed: u64,

@@ -8,12 +8,10 @@ use crate::cv::{CvFilter, Update};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObjectEstimatorConfig {
     /// Acceleration noise with position-only fixes, m^2/s^3: low, the
-    /// object is heavy and towed smoothly (measured through ROS, usv-only,
-    /// line: 0.01 -> 0.008 m mean distance, 0.05 -> 0.22 m).
+    /// object is heavy and towed smoothly (docs/tuning.md).
     pub accel_noise_position_only_m2_s3: f64,
     /// With a measured velocity: higher, so that the gate passes the
-    /// object's real jerks (in-process, team, circle: 0.01 -> 0.56 m,
-    /// 0.1-1.0 -> 0.28 m).
+    /// object's real jerks (docs/tuning.md).
     pub accel_noise_with_velocity_m2_s3: f64,
     /// The fix std when a fix carries no covariance, m.
     pub default_std_m: f64,

@@ -55,11 +55,7 @@ impl Default for UsvEstimatorConfig {
             course_min_speed_m_s: 0.3,
             imu_frozen_after: 20,
             // On: the taut-tether MPC needs the boat's speed without the
-            // constant-velocity filter's lag (measured, line, team, seed 0:
-            // lines slack 75 % of the time without, 1.5 % with; a snatch
-            // cycle the lag sustains). With the paper's model it changed
-            // little (boat alone: line 0.063 -> 0.056 m, circle 0.86 ->
-            // 0.89 m, hit recovery 43 -> 37 s).
+            // constant-velocity filter's lag (docs/tuning.md).
             imu_accel_noise_m2_s3: 0.003,
         }
     }

@@ -1,4 +1,4 @@
-//! Faults a mission file can schedule (issue 7): what breaks, when, for how
+//! Faults a mission file can schedule: what breaks, when, for how
 //! long. Who injects them (the simulator) and who responds (the loop and the
 //! estimators) live elsewhere; this is the vocabulary.
 

@@ -151,7 +151,7 @@ pub fn run_fault(
     ))
 }
 
-/// Every fault of issue 7 on one mission, at `at_s`: (fault, variant).
+/// Every fault kind on one mission, at `at_s`: (fault, variant).
 pub fn fault_suite(at_s: f64) -> Vec<(Fault, String)> {
     use mission::{ImuFailure, Side};
     let f = |kind, duration_s| Fault {

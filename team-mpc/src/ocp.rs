@@ -13,9 +13,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-/// Extra room of every row at the start. Chosen by measurement on the
-/// closed-loop QPs (`tether-team bench mpc`): 10 gave 7 iterations (median)
-/// where 1 gave 9.
+/// Extra room of every row at the start (fewest iterations: docs/tuning.md).
 const START_ROOM: f64 = 10.0;
 
 /// Largest number of entries in one inequality row.

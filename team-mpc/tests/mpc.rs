@@ -1,4 +1,4 @@
-//! Behaviour of the MPC on its own linear model (issue 3's required tests).
+//! Behaviour of the MPC on its own linear model.
 
 use config::Config;
 use hal::{EnuPoint, EnuVector, TeamState, UavKinematics, UsvState};

@@ -1,5 +1,5 @@
-//! The simulated loop on estimated state and under a field team's faults
-//! (issue 7). Seeded; they assert behaviour, not timing. Run in release.
+//! The simulated loop on estimated state and under a field team's faults.
+//! Seeded; they assert behaviour, not timing. Run in release.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use config::Config;

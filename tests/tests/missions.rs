@@ -1,4 +1,4 @@
-//! Closed-loop missions on the simulated team (issue 4). Seeded; they
+//! Closed-loop missions on the simulated team. Seeded; they
 //! assert behaviour, not timing. Run in release (see scripts/test-all).
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 

@@ -1,4 +1,4 @@
-//! Acceptance of the simulated world (issue 2): each test asserts a physical
+//! Acceptance of the simulated world: each test asserts a physical
 //! property that a wrong model would break.
 
 use config::Config;
