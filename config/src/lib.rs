@@ -46,14 +46,28 @@ pub struct Config {
     pub uav_link: UavLinkConfig,
 }
 
+/// A file that could not be read, named as given.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: cannot read: {source}")]
+pub struct ReadError {
+    pub file: String,
+    pub source: std::io::Error,
+}
+
+/// A text file's name (for errors) and its text.
+pub fn read_text(path: &Path) -> Result<(String, String), ReadError> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((file, text)),
+        Err(source) => Err(ReadError { file, source }),
+    }
+}
+
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] ReadError),
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}: invalid configuration:\n{}", list(.problems))]
@@ -74,11 +88,7 @@ fn list(problems: &[FieldProblem]) -> String {
 impl Config {
     /// Reads and validates a TOML file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let (file, text) = read_text(path)?;
         Self::from_toml_str(&text, &file)
     }
 

@@ -55,11 +55,8 @@ pub struct Environment {
 
 #[derive(Debug, thiserror::Error)]
 pub enum MissionError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] config::ReadError),
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}, line {line}: `{key}` {problem}")]
@@ -379,11 +376,7 @@ impl Ctx<'_> {
 
 impl Mission {
     pub fn load(path: &FsPath) -> Result<Mission, MissionError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| MissionError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let (file, text) = config::read_text(path)?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

@@ -280,15 +280,16 @@ pub fn stage_rows(qp: &TickQp, k: usize) -> Vec<RowDecl> {
         v.push(RowDecl::new(InputHigh(j), &[Input(j)], Slack::Hard));
         v.push(RowDecl::new(InputLow(j), &[Input(j)], Slack::Hard));
     }
+    // The UAV's offset from the object in the plane: the band's and its line's rows.
+    let offset = [
+        State(ix::PO),
+        State(ix::PO + 1),
+        State(ix::XU),
+        State(ix::YU),
+    ];
     if uav {
-        let on = [
-            State(ix::PO),
-            State(ix::PO + 1),
-            State(ix::XU),
-            State(ix::YU),
-        ];
-        v.push(RowDecl::new(BandOuter, &on, Slack::Band));
-        v.push(RowDecl::new(BandInner, &on, Slack::Band));
+        v.push(RowDecl::new(BandOuter, &offset, Slack::Band));
+        v.push(RowDecl::new(BandInner, &offset, Slack::Band));
         v.push(RowDecl::new(AltitudeHigh, &[State(ix::ZU)], Slack::Bound));
         v.push(RowDecl::new(AltitudeLow, &[State(ix::ZU)], Slack::Bound));
     }
@@ -304,23 +305,16 @@ pub fn stage_rows(qp: &TickQp, k: usize) -> Vec<RowDecl> {
         }
     }
     if qp.tether_rows {
-        let boat = [State(ix::PO), State(ix::PO + 1)];
-        let boat = [
-            boat[0],
-            boat[1],
+        let stern = [
+            State(ix::PO),
+            State(ix::PO + 1),
             State(ix::XB),
             State(ix::YB),
             State(ix::PSI),
         ];
-        v.push(RowDecl::new(TensionUsv, &boat, Slack::Bound));
+        v.push(RowDecl::new(TensionUsv, &stern, Slack::Bound));
         if uav {
-            let on = [
-                State(ix::PO),
-                State(ix::PO + 1),
-                State(ix::XU),
-                State(ix::YU),
-            ];
-            v.push(RowDecl::new(TensionUav, &on, Slack::Bound));
+            v.push(RowDecl::new(TensionUav, &offset, Slack::Bound));
         }
         v.push(RowDecl::new(TurnLeft, &[State(ix::PSI)], Slack::Bound));
         v.push(RowDecl::new(TurnRight, &[State(ix::PSI)], Slack::Bound));
@@ -414,24 +408,25 @@ fn pattern_of(m: &nalgebra::DMatrix<f64>) -> Vec<(usize, usize)> {
 /// Stage weights (Q diagonal per state, R and rate weights per input).
 fn weights(cfg: &config::Config, dims: Dims) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let w = &cfg.mpc.weights;
+    let boat: [(&[usize], f64); 6] = [
+        (&[ix::PO, ix::PO + 1], w.object_position),
+        (&[ix::VO, ix::VO + 1], w.object_velocity),
+        (&[ix::XB, ix::YB], w.usv_position),
+        (&[ix::PSI], w.usv_heading),
+        (&[ix::UB, ix::VB], w.usv_velocity),
+        (&[ix::RB], w.usv_yaw_rate),
+    ];
+    let uav: [(&[usize], f64); 3] = [
+        (&[ix::XU, ix::YU], w.uav_position),
+        (&[ix::UU, ix::VU, ix::WU], w.uav_velocity),
+        (&[ix::ZU], w.uav_altitude),
+    ];
     let mut q = vec![0.0; dims.nx];
-    q[ix::PO] = w.object_position;
-    q[ix::PO + 1] = w.object_position;
-    q[ix::VO] = w.object_velocity;
-    q[ix::VO + 1] = w.object_velocity;
-    q[ix::XB] = w.usv_position;
-    q[ix::YB] = w.usv_position;
-    q[ix::PSI] = w.usv_heading;
-    q[ix::UB] = w.usv_velocity;
-    q[ix::VB] = w.usv_velocity;
-    q[ix::RB] = w.usv_yaw_rate;
-    if dims.with_uav {
-        q[ix::XU] = w.uav_position;
-        q[ix::YU] = w.uav_position;
-        q[ix::UU] = w.uav_velocity;
-        q[ix::VU] = w.uav_velocity;
-        q[ix::ZU] = w.uav_altitude;
-        q[ix::WU] = w.uav_velocity;
+    let with_uav: &[(&[usize], f64)] = if dims.with_uav { &uav } else { &[] };
+    for &(states, weight) in boat.iter().chain(with_uav) {
+        for &i in states {
+            q[i] = weight;
+        }
     }
     let mut r = vec![cfg.mpc.weight_thrust; dims.nu];
     let mut d = vec![cfg.mpc.weight_thrust_rate; dims.nu];
