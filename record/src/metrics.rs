@@ -257,6 +257,60 @@ mod tests {
         }
     }
 
+    /// The summary is a function of the samples: 10 s of a run that closes
+    /// from 1 m to 0.2 m, the boat astern for 1 s, the UAV's line slack for 2 s.
+    #[test]
+    fn the_summary_is_the_samples_figures() {
+        let v: Vec<Sample> = (0..=100)
+            .map(|k| {
+                let t = f64::from(k) * 0.1;
+                let mut x = s(t, if t < 1.0 { 1.0 } else { 0.2 });
+                x.usv_tension_n = 50.0;
+                x.uav = Some([0.0, 0.0, 3.0 - t * 0.1]);
+                x.uav_tension_n = if (4.0..6.0).contains(&t) { 0.0 } else { 5.0 };
+                x.usv_surge_m_s = if (7.0..8.0).contains(&t) { -0.5 } else { 1.0 };
+                x.mpc_solve_us = 100.0 + f64::from(k);
+                x.mpc_iterations = 4;
+                x.fallback = k == 50;
+                x
+            })
+            .collect();
+        let info = SummaryInfo {
+            mission: "m".into(),
+            mode: "team".into(),
+            seed: 3,
+            state: "ideal".into(),
+            degraded_to_usv_only: false,
+            stops: 0,
+            faults_injected: 1,
+            object_estimate_rms_m: None,
+            usv_estimate_rms_m: None,
+            nan_detected: false,
+            wall_s: 0.5,
+            uav_link: None,
+        };
+        let sum = Summary::from_samples(&v, info);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        assert!(close(sum.duration_s, 10.0));
+        assert!(close(
+            sum.mean_distance_m,
+            (10.0 * 1.0 + 91.0 * 0.2) / 101.0
+        ));
+        assert!(close(sum.max_distance_m, 1.0));
+        assert!(close(sum.approach_time_s.expect("settles"), 1.0));
+        assert!(
+            close(sum.slack_fraction, 20.0 / 101.0),
+            "{}",
+            sum.slack_fraction
+        );
+        assert!(close(sum.usv_astern_fraction, 10.0 / 101.0));
+        assert!(close(sum.uav_min_altitude_m.expect("uav"), 2.0));
+        assert_eq!(sum.fallbacks, 1);
+        assert!(close(sum.mpc_iterations_mean, 4.0));
+        assert!(close(sum.real_time_factor, 20.0));
+        assert_eq!((sum.seed, sum.faults_injected), (3, 1));
+    }
+
     #[test]
     fn approach_needs_five_seconds_under_half_a_metre() {
         let mut v: Vec<Sample> = (0..200)
