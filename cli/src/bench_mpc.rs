@@ -1,6 +1,8 @@
-//! `bench mpc`: one fixed sequence of QPs from a closed-loop run, replayed
-//! through our solver path and exported for OSQP (PyPI `osqp`), both compared
-//! with a tight clarabel solve of the identical problems.
+//! `bench mpc`: for each prediction model, one fixed sequence of QPs from a
+//! closed-loop run, replayed through our solver path. Every tick's QP, the
+//! one our MPC built, is also solved by clarabel (at the MPC's settings,
+//! timed; and at 1e-10, the reference, its status checked) and exported for
+//! the PyPI peers (OSQP, HPIPM through CasADi, PIQP: `scripts/qp_peers.py`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -8,14 +10,16 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use config::{Config, PredictionModel, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use hal::{TeamState, UavKinematics};
 use serde::Serialize;
 use sim_backend::{InitialState, Presence, Sim, World};
-use team_mpc::backend::split::SplitQp;
-use team_mpc::backend::{Limits, QpBackend, SolveStatus};
+use team_mpc::backend::clarabel::ClarabelQp;
+use team_mpc::backend::{Limits, QpBackend};
 use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
@@ -28,15 +32,12 @@ pub struct MpcBenchArgs {
     /// Control ticks (10 Hz) recorded from the closed-loop run.
     #[arg(long, default_value_t = 600)]
     ticks: usize,
-    /// Python with the `osqp` package (default: .venv-bench/bin/python, made by scripts/bench-setup).
+    /// Python with the peers (default: .venv-bench/bin/python, made by scripts/bench-setup).
     #[arg(long)]
     python: Option<PathBuf>,
-    /// Skip OSQP (ours only).
-    #[arg(long)]
-    no_osqp: bool,
-    /// Skip the tight reference solves (no first-input comparison).
-    #[arg(long)]
-    no_tight: bool,
+    /// Skip the PyPI peers (ours and clarabel only).
+    #[arg(long, alias = "no-osqp")]
+    no_peers: bool,
     /// Where the exported QPs go.
     #[arg(long, default_value = "target/bench-mpc")]
     dir: PathBuf,
@@ -199,41 +200,108 @@ fn replay(
     ))
 }
 
+/// A peer's figures on the same QPs, beside ours.
+#[derive(Debug, Serialize)]
+struct Peer {
+    median_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    iterations_median: u32,
+    iterations_max: u32,
+    statuses: serde_json::Map<String, serde_json::Value>,
+    first_input_diff: Diff,
+    median_over_riccati: f64,
+    p99_over_riccati: f64,
+    settings: String,
+}
+
+/// Largest first-input difference from the 1e-10 reference over the ticks.
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+struct Diff {
+    thrust_n: f64,
+    uav_acceleration_m_s2: f64,
+    /// The tick where the thrust differs most.
+    worst_tick: usize,
+}
+
+impl Diff {
+    fn over(firsts: &[Vec<f64>], reference: &[Vec<f64>]) -> Diff {
+        let mut d = Diff::default();
+        for (k, (o, t)) in firsts.iter().zip(reference).enumerate() {
+            let (thrust, acc) = first_input_diff(o, t);
+            if thrust > d.thrust_n || !thrust.is_finite() {
+                d.thrust_n = thrust;
+                d.worst_tick = k;
+            }
+            d.uav_acceleration_m_s2 = d.uav_acceleration_m_s2.max(acc);
+        }
+        d
+    }
+}
+
+/// One prediction model's run: ours, and the peers on the same QPs.
+#[derive(Debug, Serialize)]
+struct ModelReport {
+    variables: usize,
+    constraints: usize,
+    riccati: Ours,
+    first_input_diff: Diff,
+    /// Ticks whose 1e-10 reference did not report Solved (compared anyway).
+    reference_not_solved: u32,
+    peers: serde_json::Map<String, serde_json::Value>,
+}
+
 #[derive(Debug, Serialize)]
 struct Report {
     horizon: usize,
     qps: usize,
-    variables: serde_json::Value,
-    constraints: serde_json::Value,
-    /// The solvers compared on the paper's model (clarabel has no
-    /// taut-tether rows)...
-    riccati: Ours,
-    clarabel: Ours,
-    clarabel_over_riccati_median: f64,
-    /// ...and ours on the default taut-tether model, its own closed loop.
-    riccati_taut_tether: Ours,
-    taut_tether_over_paper_median: f64,
-    taut_tether_max_first_input_diff: serde_json::Value,
-    osqp: Option<serde_json::Value>,
+    against: &'static str,
+    paper: ModelReport,
+    taut_tether: ModelReport,
+    /// The headline figures of both models, as in each model's report.
+    riccati: serde_json::Value,
+    riccati_taut_tether: serde_json::Value,
     max_first_input_diff: serde_json::Value,
+    peers: serde_json::Value,
 }
 
 fn first_input_diff(a: &[f64], b: &[f64]) -> (f64, f64) {
+    if a.len() != b.len() {
+        return (f64::INFINITY, f64::INFINITY);
+    }
     let mut t: f64 = 0.0;
     let mut acc: f64 = 0.0;
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let d = (x - y).abs();
         if i < 2 {
-            t = t.max((x - y).abs() * THRUST_UNIT_N);
+            t = t.max(if d.is_nan() {
+                f64::INFINITY
+            } else {
+                d * THRUST_UNIT_N
+            });
         } else {
-            acc = acc.max((x - y).abs());
+            acc = acc.max(if d.is_nan() { f64::INFINITY } else { d });
         }
     }
     (t, acc)
 }
 
+/// The paper's model with the weights tuned for it (`configs/paper.toml`).
+fn paper_config(cfg: &Config) -> Config {
+    let mut c = cfg.clone();
+    c.mpc.model = PredictionModel::Paper;
+    c.mpc.weights = config::StateWeights::paper();
+    c.mpc.los_lookahead_m = 8.0;
+    c.mpc.tether_band_m = 0.3;
+    c.mpc.solver_warm_floor = 0.3;
+    c
+}
+
 pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
     let mut cfg = cfg.clone();
     cfg.mpc.horizon = a.horizon;
+    cfg.mpc.solver = QpSolver::Riccati;
+    cfg.mpc.model = PredictionModel::TautTether;
     cfg.validate().map_err(|p| {
         anyhow::anyhow!(
             "{}",
@@ -243,100 +311,210 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
                 .join("; ")
         )
     })?;
-    let (riccati_taut_tether, tether_diff) = taut_tether(&cfg, a.ticks)?;
-    // The solver comparison: the paper's model, which both solvers take.
-    cfg.mpc.model = PredictionModel::Paper;
-    cfg.mpc.weights = config::StateWeights::paper();
-    cfg.mpc.los_lookahead_m = 8.0;
-    cfg.mpc.tether_band_m = 0.3;
-    cfg.mpc.solver_warm_floor = 0.3;
-    cfg.mpc.solver_tolerance = 1e-5;
-    let recorded = record(&cfg, a.ticks)?;
-    std::fs::create_dir_all(&a.dir)?;
-
-    // Replay through both solvers: the same calls, in the same order, each
-    // from a fresh MPC, one after the other in this run.
-    let mut cfg_clarabel = cfg.clone();
-    cfg_clarabel.mpc.solver = QpSolver::Clarabel;
-    let mut cfg_riccati = cfg.clone();
-    cfg_riccati.mpc.solver = QpSolver::Riccati;
-    let mut tight_first = Vec::with_capacity(recorded.len());
-    let mut qp_file = std::io::BufWriter::new(std::fs::File::create(a.dir.join("qps.f64"))?);
-    let mut header = None;
-    let mut export = |mpc: &TeamMpc| -> anyhow::Result<()> {
-        let snap = mpc.snapshot().context("the clarabel MPC gives its QP")?;
-        let (off, len) = snap.first_input;
-        if a.no_tight {
-            tight_first.push(mpc.first_input().to_vec());
-        } else {
-            tight_first.push(
-                tight_solve(&snap)?
-                    .get(off..off + len)
-                    .map(<[f64]>::to_vec)
-                    .unwrap_or_default(),
-            );
+    let paper = model_run(&paper_config(&cfg), a, "paper")?;
+    let taut_tether = model_run(&cfg, a, "taut_tether")?;
+    let mut peers = serde_json::Map::new();
+    for (model, r) in [("paper", &paper), ("taut_tether", &taut_tether)] {
+        for (name, p) in &r.peers {
+            let e = peers
+                .entry(name.clone())
+                .or_insert_with(|| serde_json::json!({}));
+            e[model] = p.clone();
         }
-        if header.is_none() {
-            header = Some(serde_json::json!({
-                "n": snap.n, "m": snap.b.len(), "m_eq": snap.m_eq,
-                "first_input": [off, len],
-                "P": {"indptr": snap.p.colptr, "indices": snap.p.rowval, "data": snap.p.nzval},
-                "A": {"indptr": snap.a.colptr, "indices": snap.a.rowval},
-                "a_nnz": snap.a.nzval.len(),
-            }));
-        }
-        for v in snap.a.nzval.iter().chain(&snap.q).chain(&snap.b) {
-            qp_file.write_all(&v.to_le_bytes())?;
-        }
-        Ok(())
-    };
-    let (clarabel, clarabel_first) = replay(&cfg_clarabel, &recorded, &mut export)?;
-    qp_file.flush()?;
-    let (riccati, riccati_first) = replay(&cfg_riccati, &recorded, &mut |_| Ok(()))?;
-    let header = header.context("no QP recorded")?;
-    let (n_vars, n_rows) = (header["n"].clone(), header["m"].clone());
-    std::fs::write(a.dir.join("header.json"), serde_json::to_vec(&header)?)?;
-
-    let worst = |firsts: &[Vec<f64>]| {
-        let mut d = (0.0_f64, 0.0_f64);
-        for (o, t) in firsts.iter().zip(&tight_first) {
-            let x = first_input_diff(o, t);
-            d = (d.0.max(x.0), d.1.max(x.1));
-        }
-        serde_json::json!({"thrust_n": d.0, "uav_acceleration_m_s2": d.1})
-    };
-    let mut osqp = None;
-    let mut d_osqp = None;
-    if !a.no_osqp {
-        let (report, firsts) = run_osqp(&a.dir, a.python.as_deref(), recorded.len())?;
-        d_osqp = Some(worst(&firsts));
-        osqp = Some(report);
     }
     let report = Report {
         horizon: a.horizon,
-        qps: recorded.len(),
-        variables: n_vars,
-        constraints: n_rows,
-        clarabel_over_riccati_median: clarabel.median_us / riccati.median_us,
-        taut_tether_over_paper_median: riccati_taut_tether.median_us / riccati.median_us,
-        riccati_taut_tether,
-        taut_tether_max_first_input_diff: tether_diff,
-        riccati,
-        clarabel,
-        osqp,
+        qps: a.ticks,
+        against:
+            "clarabel at 1e-10 with iterative refinement, on each tick's QP as our MPC built it",
+        riccati: serde_json::to_value(&paper.riccati)?,
+        riccati_taut_tether: serde_json::to_value(&taut_tether.riccati)?,
         max_first_input_diff: serde_json::json!({
-            "against": "clarabel 1e-10 with iterative refinement, same QPs",
-            "riccati": worst(&riccati_first),
-            "clarabel": worst(&clarabel_first),
-            "osqp": d_osqp,
+            "riccati": paper.first_input_diff,
+            "riccati_taut_tether": taut_tether.first_input_diff,
+            "reference_not_solved": paper.reference_not_solved + taut_tether.reference_not_solved,
         }),
+        peers: serde_json::Value::Object(peers),
+        paper,
+        taut_tether,
     };
     let _ = a.json;
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }
 
-fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<Vec<f64>> {
+/// One model: record its closed loop, replay it through ours with every
+/// tick's QP also solved by clarabel and exported, then the PyPI peers.
+fn model_run(cfg: &Config, a: &MpcBenchArgs, name: &str) -> anyhow::Result<ModelReport> {
+    let recorded = record(cfg, a.ticks)?;
+    let dir = a.dir.join(name);
+    std::fs::create_dir_all(&dir)?;
+    // Clarabel at the tolerance that brings its first input within 1 N.
+    let clarabel = Limits {
+        tolerance: 1e-8,
+        ..Limits::from_config(&cfg.mpc)
+    };
+    let mut side = SideSolves::new(&dir, clarabel)?;
+    let (riccati, firsts) = replay(cfg, &recorded, &mut |mpc| side.tick(mpc))?;
+    let (variables, constraints) = side.finish(&dir)?;
+    let reference = std::mem::take(&mut side.reference);
+    let mut peers = serde_json::Map::new();
+    let clarabel = peer_report(side.clarabel_json(), &riccati, &reference)?;
+    peers.insert("clarabel".into(), clarabel);
+    if !a.no_peers {
+        let out = run_peers(&dir, a.python.as_deref(), recorded.len())?;
+        for (peer, v) in out {
+            peers.insert(peer, peer_report(v, &riccati, &reference)?);
+        }
+    }
+    Ok(ModelReport {
+        variables,
+        constraints,
+        first_input_diff: Diff::over(&firsts, &reference),
+        reference_not_solved: side.not_solved,
+        riccati,
+        peers,
+    })
+}
+
+/// Clarabel on our MPC's QP each tick: at the MPC's settings (timed, set up
+/// once and updated in place) and at 1e-10 (the reference); the QP exported.
+struct SideSolves {
+    limits: Limits,
+    clarabel: Option<ClarabelQp>,
+    qp_file: std::io::BufWriter<std::fs::File>,
+    header: Option<serde_json::Value>,
+    reference: Vec<Vec<f64>>,
+    not_solved: u32,
+    firsts: Vec<Vec<f64>>,
+    times: Vec<f64>,
+    iterations: Vec<u32>,
+    statuses: serde_json::Map<String, serde_json::Value>,
+}
+
+impl SideSolves {
+    fn new(dir: &Path, limits: Limits) -> anyhow::Result<Self> {
+        Ok(SideSolves {
+            limits,
+            clarabel: None,
+            qp_file: std::io::BufWriter::new(std::fs::File::create(dir.join("qps.f64"))?),
+            header: None,
+            reference: Vec::new(),
+            not_solved: 0,
+            firsts: Vec::new(),
+            times: Vec::new(),
+            iterations: Vec::new(),
+            statuses: serde_json::Map::new(),
+        })
+    }
+
+    fn tick(&mut self, mpc: &TeamMpc) -> anyhow::Result<()> {
+        let c = match &mut self.clarabel {
+            Some(c) => c,
+            None => self
+                .clarabel
+                .insert(ClarabelQp::new(mpc.qp(), &self.limits).map_err(anyhow::Error::msg)?),
+        };
+        let t = Instant::now();
+        let solve = c.solve(mpc.qp());
+        self.times.push(t.elapsed().as_secs_f64() * 1e6);
+        self.iterations.push(solve.iterations);
+        let n = self.statuses.entry(solve.status.name()).or_insert(0.into());
+        *n = (n.as_u64().unwrap_or(0) + 1).into();
+        let (mut x, mut u) = ([0.0; 16], vec![0.0; mpc.first_input().len()]);
+        c.stage(0, &mut x, &mut u);
+        self.firsts.push(u);
+        let snap = c.sparse();
+        let (first, solved) = tight_solve(&snap)?;
+        self.not_solved += u32::from(!solved);
+        let (off, len) = snap.first_input;
+        self.reference.push(
+            first
+                .get(off..off + len)
+                .map(<[f64]>::to_vec)
+                .unwrap_or_default(),
+        );
+        if self.header.is_none() {
+            self.header = Some(serde_json::json!({
+                "n": snap.n, "m": snap.b.len(), "m_eq": snap.m_eq,
+                "first_input": [off, len],
+                "nx": snap.nx, "nu": snap.nu, "stage_start": snap.stage_start,
+                "P": {"indptr": snap.p.colptr, "indices": snap.p.rowval, "data": snap.p.nzval},
+                "A": {"indptr": snap.a.colptr, "indices": snap.a.rowval},
+                "a_nnz": snap.a.nzval.len(),
+            }));
+        }
+        for v in snap.a.nzval.iter().chain(&snap.q).chain(&snap.b) {
+            self.qp_file.write_all(&v.to_le_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// Writes the header; returns (variables, constraints).
+    fn finish(&mut self, dir: &Path) -> anyhow::Result<(usize, usize)> {
+        self.qp_file.flush()?;
+        let header = self.header.take().context("no QP recorded")?;
+        std::fs::write(dir.join("header.json"), serde_json::to_vec(&header)?)?;
+        let size = |k: &str| {
+            header[k]
+                .as_u64()
+                .and_then(|v| usize::try_from(v).ok())
+                .unwrap_or(0)
+        };
+        Ok((size("n"), size("m")))
+    }
+
+    /// Clarabel's figures in the peers' shape.
+    fn clarabel_json(&mut self) -> serde_json::Value {
+        let t = timing(std::mem::take(&mut self.times));
+        self.iterations.sort_unstable();
+        let it = &self.iterations;
+        serde_json::json!({
+            "median_us": t.median_us, "p99_us": t.p99_us, "max_us": t.max_us,
+            "iterations_median": it.get(it.len() / 2).copied().unwrap_or(0),
+            "iterations_max": it.last().copied().unwrap_or(0),
+            "statuses": std::mem::take(&mut self.statuses),
+            "settings": format!("tolerance {:e}, set up once, updated in place (no warm start in clarabel)", self.limits.tolerance),
+            "first_inputs": std::mem::take(&mut self.firsts),
+        })
+    }
+}
+
+/// A peer's raw figures (with its `first_inputs`) into [`Peer`].
+fn peer_report(
+    mut v: serde_json::Value,
+    ours: &Ours,
+    reference: &[Vec<f64>],
+) -> anyhow::Result<serde_json::Value> {
+    let firsts: Vec<Vec<f64>> =
+        serde_json::from_value(v["first_inputs"].take()).context("a peer's first inputs")?;
+    let f = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let count = |k: &str| {
+        v[k].as_u64()
+            .and_then(|x| u32::try_from(x).ok())
+            .unwrap_or(0)
+    };
+    let peer = Peer {
+        median_us: f("median_us"),
+        p99_us: f("p99_us"),
+        max_us: f("max_us"),
+        iterations_median: count("iterations_median"),
+        iterations_max: count("iterations_max"),
+        statuses: v["statuses"].as_object().cloned().unwrap_or_default(),
+        first_input_diff: Diff::over(&firsts, reference),
+        median_over_riccati: f("median_us") / ours.median_us,
+        p99_over_riccati: f("p99_us") / ours.p99_us,
+        settings: v["settings"].as_str().unwrap_or_default().to_string(),
+    };
+    let mut out = serde_json::to_value(peer)?;
+    if let Some(version) = v.get("version") {
+        out["version"] = version.clone();
+    }
+    Ok(out)
+}
+
+/// The 1e-10 reference: (solution, whether clarabel reported Solved).
+fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<(Vec<f64>, bool)> {
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(300)
@@ -354,24 +532,26 @@ fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<Vec<f64>> {
     let mut solver = DefaultSolver::new(&s.p, &s.q, &s.a, &s.b, &cones, settings)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     solver.solve();
-    Ok(solver.solution.x.clone())
+    let solved = solver.solution.status == SolverStatus::Solved;
+    Ok((solver.solution.x.clone(), solved))
 }
 
-fn run_osqp(
+/// The PyPI peers on the exported QPs: name -> raw figures.
+fn run_peers(
     dir: &Path,
     python: Option<&Path>,
     count: usize,
-) -> anyhow::Result<(serde_json::Value, Vec<Vec<f64>>)> {
+) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
     let py = python
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from(".venv-bench/bin/python"));
     if !py.exists() {
         bail!(
-            "{} not found: run scripts/bench-setup (a venv with PyPI's osqp), or pass --python, or --no-osqp",
+            "{} not found: run scripts/bench-setup (a venv with PyPI's osqp, casadi, piqp), or pass --python, or --no-peers",
             py.display()
         );
     }
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/osqp_replay.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/qp_peers.py");
     let out = std::process::Command::new(&py)
         .arg(&script)
         .arg(dir)
@@ -380,65 +560,12 @@ fn run_osqp(
         .with_context(|| format!("running {}", script.display()))?;
     if !out.status.success() {
         bail!(
-            "osqp replay failed: {}",
+            "peer replay failed: {}",
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
-    let firsts = v["first_inputs"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|r| {
-                    r.as_array()
-                        .map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect())
-                        .unwrap_or_default()
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let mut report = v;
-    if let Some(o) = report.as_object_mut() {
-        o.remove("first_inputs");
+    match serde_json::from_slice(&out.stdout)? {
+        serde_json::Value::Object(m) => Ok(m),
+        _ => bail!("peer replay: not a JSON object"),
     }
-    Ok((report, firsts))
-}
-
-/// The taut-tether model (the default) on its own closed loop, ours only:
-/// timing, and each tick's first input against the same QP solved to 1e-10
-/// (a separate replay: the second solve is not timed).
-fn taut_tether(cfg: &Config, ticks: usize) -> anyhow::Result<(Ours, serde_json::Value)> {
-    let mut cfg_tether = cfg.clone();
-    cfg_tether.mpc.model = PredictionModel::TautTether;
-    cfg_tether.mpc.solver = QpSolver::Riccati;
-    let tether_recorded = record(&cfg_tether, ticks)?;
-    let (riccati_taut_tether, _) = replay(&cfg_tether, &tether_recorded, &mut |_| Ok(()))?;
-    let tight = Limits {
-        tolerance: 1e-10,
-        max_iterations: 200,
-        ..Limits::from_config(&cfg_tether.mpc)
-    };
-    let mut reference: Option<SplitQp> = None;
-    let (mut worst, mut unsolved) = ((0.0_f64, 0.0_f64), 0_u32);
-    let mut check = |mpc: &TeamMpc| -> anyhow::Result<()> {
-        let r = match &mut reference {
-            Some(r) => r,
-            None => reference.insert(SplitQp::new(mpc.qp(), &tight).map_err(anyhow::Error::msg)?),
-        };
-        if r.solve(mpc.qp()).status != SolveStatus::Solved {
-            unsolved += 1;
-        }
-        let (mut x, mut u) = ([0.0; 16], [0.0; 5]);
-        r.stage(0, &mut x, &mut u);
-        let d = first_input_diff(mpc.first_input(), &u);
-        worst = (worst.0.max(d.0), worst.1.max(d.1));
-        Ok(())
-    };
-    replay(&cfg_tether, &tether_recorded, &mut check)?;
-    let tether_diff = serde_json::json!({
-        "against": "ours at 1e-10, each tick's same QP",
-        "thrust_n": worst.0, "uav_acceleration_m_s2": worst.1,
-        "reference_not_solved": unsolved,
-    });
-    Ok((riccati_taut_tether, tether_diff))
 }

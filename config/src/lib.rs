@@ -217,14 +217,14 @@ mod tests {
     }
 
     #[test]
-    fn the_taut_tether_model_with_clarabel_is_refused() {
-        let text = "[mpc]\nmodel = \"taut-tether\"\nsolver = \"clarabel\"\n";
-        let msg = Config::from_toml_str(text, "x.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("mpc.model"), "{msg}");
-        assert!(msg.contains("riccati"), "{msg}");
-        let ok = "[mpc]\nmodel = \"taut-tether\"\n";
-        assert!(Config::from_toml_str(ok, "x.toml").is_ok());
+    fn either_model_takes_either_solver() {
+        for model in ["paper", "taut-tether"] {
+            for solver in ["riccati", "clarabel"] {
+                let text = format!("[mpc]\nmodel = \"{model}\"\nsolver = \"{solver}\"\n");
+                assert!(Config::from_toml_str(&text, "x.toml").is_ok(), "{text}");
+            }
+        }
+        let bad = "[mpc]\nsolver = \"osqp\"\n";
+        assert!(Config::from_toml_str(bad, "x.toml").is_err());
     }
 }

@@ -322,12 +322,6 @@ impl MpcConfig {
         c.section("usv_only", |c| {
             let u = &self.usv_only;
             c.between("los_lookahead_m", u.los_lookahead_m, 0.0, 100.0);
-            c.require(
-                !(u.model == PredictionModel::TautTether && self.solver == QpSolver::Clarabel),
-                "model",
-                0.0,
-                "\"paper\" with solver = \"clarabel\"",
-            );
             c.section("weights", |c| u.weights.check(c));
         });
         c.between(
@@ -359,12 +353,6 @@ impl MpcConfig {
             self.tether_uav_min_tension_n,
             0.0,
             1000.0,
-        );
-        c.require(
-            !(self.model == PredictionModel::TautTether && self.solver == QpSolver::Clarabel),
-            "model",
-            0.0,
-            "\"paper\" with solver = \"clarabel\" (the taut-tether model's tension rows are built for the riccati solver)",
         );
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);

@@ -150,6 +150,29 @@ impl<const NX: usize, const NU: usize> OcpQp<NX, NU> {
     }
 }
 
+/// How far an iterate is from optimal.
+#[derive(Debug, Clone, Copy)]
+struct Residuals {
+    /// Mean complementarity (the centring target).
+    mu: f64,
+    /// Largest complementarity: a mean over hundreds of idle rows would
+    /// hide the few active ones, where the first input is decided.
+    comp_max: f64,
+    /// Largest row residual relative to its row's scale `1 + |h|`: per
+    /// row, so an inactive row's placeholder bound does not loosen the rest.
+    primal: f64,
+    dual: f64,
+}
+
+impl Residuals {
+    fn finite(&self) -> bool {
+        self.mu.is_finite() && self.primal.is_finite() && self.dual.is_finite()
+    }
+    fn met(&self, tol: f64, tol_dual: f64) -> bool {
+        self.comp_max <= tol && self.primal <= tol && self.dual <= tol_dual
+    }
+}
+
 /// Per-row interior-point variables, in stage order.
 #[derive(Debug, Clone, Default)]
 struct RowVars {
@@ -395,19 +418,21 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         }
         self.initialise(qp);
         let tol = self.settings.tolerance;
-        // Residuals are judged relative to the data's size: rounding keeps
-        // them above an absolute 1e-10 on large gradients.
-        let (tol_p, tol_d) = tolerances(qp, tol);
+        // Each row's residual is judged against its own bound (see
+        // `residuals`); the dual one against the cost's size: rounding keeps
+        // it above an absolute 1e-10 on large gradients.
+        let tol_d = dual_tolerance(qp, tol);
         let m = self.pairs();
         for it in 0..self.settings.max_iterations {
             self.iterations = it;
-            let (mu, res_p, res_d) = self.residuals(qp);
-            if !(mu.is_finite() && res_p.is_finite() && res_d.is_finite()) {
+            let res = self.residuals(qp);
+            if !res.finite() {
                 return OcpStatus::NumericalError;
             }
-            if mu <= tol && res_p <= tol_p && res_d <= tol_d {
+            if res.met(tol, tol_d) {
                 return OcpStatus::Solved;
             }
+            let mu = res.mu;
             if !self.factor(qp) {
                 return OcpStatus::NumericalError;
             }
@@ -443,8 +468,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             self.take_step(alpha);
         }
         self.iterations = self.settings.max_iterations;
-        let (mu, res_p, res_d) = self.residuals(qp);
-        if mu <= tol && res_p <= tol_p && res_d <= tol_d {
+        if self.residuals(qp).met(tol, tol_d) {
             OcpStatus::Solved
         } else {
             OcpStatus::MaxIterations
@@ -538,12 +562,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         row.dot(self.dx[k].as_slice(), u)
     }
 
-    /// Row residuals and gradients at the iterate; returns (mean
-    /// complementarity, largest primal residual, largest dual residual).
-    fn residuals(&mut self, qp: &OcpQp<NX, NU>) -> (f64, f64, f64) {
+    /// Row residuals and gradients at the iterate.
+    fn residuals(&mut self, qp: &OcpQp<NX, NU>) -> Residuals {
         let (l1, l2) = (self.settings.slack_l1, self.settings.slack_l2);
         let n = self.n;
         let mut comp = 0.0;
+        let mut comp_max: f64 = 0.0;
         let mut res_p: f64 = 0.0;
         let mut res_d: f64 = 0.0;
         for k in 0..=n {
@@ -566,9 +590,11 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 self.gz[i] = gz;
                 let (t, lam) = (self.v.t[i], self.v.lam[i]);
                 comp += t * lam;
+                comp_max = comp_max.max(t * lam);
                 if row.soft {
                     let (s, mu) = (self.v.s[i], self.v.mu[i]);
                     comp += s * mu;
+                    comp_max = comp_max.max(s * mu);
                     self.rp[i] = gz + t - row.h - s;
                     self.rs[i] = l2 * s + l1 - lam - mu;
                     res_d = res_d.max(self.rs[i].abs());
@@ -576,7 +602,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                     self.rp[i] = gz + t - row.h;
                     self.rs[i] = 0.0;
                 }
-                res_p = res_p.max(self.rp[i].abs());
+                res_p = res_p.max(self.rp[i].abs() / (1.0 + row.h.abs()));
                 let gu = self.gu.get_mut(k).map_or(&mut [][..], |g| g.as_mut_slice());
                 row.add_to(self.gx[k].as_mut_slice(), gu, lam);
             }
@@ -608,7 +634,12 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
                 nu_next = nu;
             }
         }
-        (comp / self.pairs(), res_p, res_d)
+        Residuals {
+            mu: comp / self.pairs(),
+            comp_max,
+            primal: res_p,
+            dual: res_d,
+        }
     }
 
     /// Row weights and the Riccati factorisation of the Newton matrix.
@@ -938,21 +969,15 @@ fn check_shape<const NX: usize, const NU: usize>(
     Ok(())
 }
 
-/// (primal, dual) tolerances: `tol` times one plus the largest bound, and
-/// one plus the largest cost term.
-fn tolerances<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>, tol: f64) -> (f64, f64) {
+/// The dual tolerance: `tol` times one plus the largest cost term.
+fn dual_tolerance<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>, tol: f64) -> f64 {
     let amax = |v: &[f64]| v.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
-    let h = qp
-        .rows
-        .iter()
-        .flatten()
-        .fold(0.0_f64, |a, r| a.max(r.h.abs()));
     let g =
         qp.q.iter()
             .map(|v| amax(v.as_slice()))
             .chain(qp.r.iter().map(|v| amax(v.as_slice())))
             .fold(0.0_f64, f64::max);
-    (tol * (1.0 + h), tol * (1.0 + g))
+    tol * (1.0 + g)
 }
 
 fn data_finite<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>) -> bool {
@@ -1271,6 +1296,40 @@ mod tests {
         assert!(s.set_warm_source(&qp, &vec![n; n]).is_err());
         let other = bounded_input(n);
         assert!(s.set_warm_source(&other, &vec![1; n]).is_err());
+    }
+
+    /// A line gone slack leaves its row open (`h` = 1e3, as the MPC's
+    /// placeholder): the active input bound must still be met to the
+    /// tolerance, and the answer be the one without the open row.
+    #[test]
+    fn an_open_row_does_not_loosen_the_active_rows() {
+        let n = 15;
+        let mut loose = settings();
+        loose.tolerance = 1e-4;
+        let with_open = |open: bool| {
+            let mut qp = bounded_input(n);
+            for k in 0..n {
+                qp.rows[k][0].h = 0.05;
+                qp.q[k] = SVector::<f64, 2>::new(-50.0, 0.0);
+                if open {
+                    qp.rows[k + 1].push(Row::new(&[(0, 1.0), (1, 1.0)], 1e3, true));
+                }
+            }
+            qp
+        };
+        let qp = with_open(true);
+        let mut s = OcpSolver::new(&qp, loose).unwrap();
+        s.warm = false;
+        assert_eq!(s.solve(&qp), OcpStatus::Solved);
+        let reference = with_open(false);
+        let mut r = OcpSolver::new(&reference, settings()).unwrap();
+        assert_eq!(r.solve(&reference), OcpStatus::Solved);
+        for k in 0..n {
+            let over = s.u[k][0] - 0.05;
+            assert!(over <= 1e-4 * 1.05, "stage {k}: bound exceeded by {over}");
+            let d = (s.u[k][0] - r.u[k][0]).abs();
+            assert!(d < 1e-3, "stage {k}: {} vs {}", s.u[k][0], r.u[k][0]);
+        }
     }
 
     #[test]

@@ -3,6 +3,10 @@
 use config::Config;
 use hal::{EnuPoint, EnuVector, TeamState, UavKinematics, UsvState};
 use nalgebra::DVector;
+use team_mpc::backend::clarabel::ClarabelQp;
+use team_mpc::backend::split::SplitQp;
+use team_mpc::backend::{Limits, QpBackend, SolveStatus};
+use team_mpc::qp::{stage_rows, Slack, TickQp, Var};
 use team_mpc::{
     continuous, discretise, ix, Dims, ModelParams, MpcError, MpcStatus, ReferencePoint, TeamMpc,
     THRUST_UNIT_N,
@@ -334,48 +338,156 @@ fn solver_failure_falls_back_to_the_shifted_plan_then_safe() {
     assert_eq!(mpc.stats().safe_fallbacks, 1);
 }
 
-/// The Riccati solver and clarabel solve the same QP (up to the soft rows'
-/// slacks, unused here): in closed loop on the linear plant, tick by tick,
-/// both solved tight, their first inputs agree.
+/// Our MPC at its shipped settings in closed loop on the linear plant, on
+/// the paper's model and the default taut-tether one: every tick's QP, as
+/// it built it, also solved by clarabel to 1e-10; the first inputs agree.
+/// (Two MPCs side by side would not do: each linearises around its own
+/// last plan, and a line's row opening a tick apart makes two problems.)
 #[test]
 fn riccati_and_clarabel_agree_in_closed_loop() {
-    for with_uav in [true, false] {
-        let mut cfg = paper_config();
-        cfg.mpc.solver_tolerance = 1e-10;
-        cfg.mpc.solver_max_iterations = 200;
-        cfg.mpc.solver = config::QpSolver::Riccati;
-        let mut ric = TeamMpc::new(&cfg, with_uav).expect("riccati");
-        cfg.mpc.solver = config::QpSolver::Clarabel;
-        let mut cla = TeamMpc::new(&cfg, with_uav).expect("clarabel");
-        let uav = with_uav.then_some([-4.5, 0.5, 2.3]);
-        let mut plant = LinearPlant::new(&cfg, with_uav, [-1.0, 0.3], uav);
-        let reference = moving_reference(ric.stage_times());
-        let (mut worst_n, mut worst_acc) = (0.0_f64, 0.0_f64);
-        for _ in 0..150 {
-            let s = plant.state();
-            let a = ric.solve(&s, &reference).expect("riccati solve").clone();
-            let b = cla.solve(&s, &reference).expect("clarabel solve");
-            assert_eq!(a.status, MpcStatus::Solved, "{}", a.solver_status);
-            assert!(matches!(
-                b.status,
-                MpcStatus::Solved | MpcStatus::AlmostSolved
-            ));
-            worst_n = worst_n
-                .max((a.thrust.port_n - b.thrust.port_n).abs())
-                .max((a.thrust.starboard_n - b.thrust.starboard_n).abs());
-            worst_acc = worst_acc.max((a.uav_acceleration - b.uav_acceleration).norm());
-            plant.step([a.thrust.port_n, a.thrust.starboard_n], a.uav_acceleration);
+    for (model, cfg) in [
+        ("paper", paper_config()),
+        ("taut-tether", Config::default()),
+    ] {
+        for with_uav in [true, false] {
+            let mut mpc = TeamMpc::new(&cfg, with_uav).expect("riccati");
+            let tight = Limits {
+                tolerance: 1e-10,
+                max_iterations: 200,
+                ..Limits::from_config(&cfg.mpc)
+            };
+            let mut reference_qp: Option<ClarabelQp> = None;
+            let uav = with_uav.then_some([-4.5, 0.5, 2.3]);
+            let mut plant = LinearPlant::new(&cfg, with_uav, [-1.0, 0.3], uav);
+            let reference = moving_reference(mpc.stage_times());
+            let (mut worst_n, mut worst_acc) = (0.0_f64, 0.0_f64);
+            let (mut x, mut u) = ([0.0; 16], [0.0; 5]);
+            for tick in 0..150 {
+                let a = mpc
+                    .solve(&plant.state(), &reference)
+                    .expect("solve")
+                    .clone();
+                assert_eq!(
+                    a.status,
+                    MpcStatus::Solved,
+                    "{model} {tick}: {}",
+                    a.solver_status
+                );
+                let qp = mpc.qp();
+                let r = match &mut reference_qp {
+                    Some(r) => r,
+                    None => reference_qp.insert(ClarabelQp::new(qp, &tight).expect("clarabel")),
+                };
+                assert_eq!(r.solve(qp).status, SolveStatus::Solved, "{model} {tick}");
+                r.stage(0, &mut x, &mut u);
+                for (j, (ours, theirs)) in mpc.first_input().iter().zip(&u).enumerate() {
+                    let d = (ours - theirs).abs();
+                    if j < 2 {
+                        worst_n = worst_n.max(d * THRUST_UNIT_N);
+                    } else {
+                        worst_acc = worst_acc.max(d);
+                    }
+                }
+                plant.step([a.thrust.port_n, a.thrust.starboard_n], a.uav_acceleration);
+            }
+            let at = format!("{model}, with_uav {with_uav}");
+            assert!(worst_n < 1.0, "{at}: thrust differs by {worst_n} N");
+            assert!(
+                worst_acc < 0.01,
+                "{at}: UAV acceleration differs by {worst_acc}"
+            );
+            let p = plant.state().object_position;
+            assert!(p.x.is_finite() && p.y.is_finite());
         }
-        assert!(
-            worst_n < 5.0,
-            "with_uav {with_uav}: thrust differs by {worst_n} N"
+    }
+}
+
+/// The largest amount by which any declared row of `qp` exceeds its bound
+/// plus its class's slack in `solver`'s answer, and that largest slack.
+fn worst_row(qp: &TickQp, solver: &dyn QpBackend) -> (f64, f64) {
+    let d = qp.dims();
+    let (mut x, mut u) = (vec![0.0; d.nx], vec![0.0; d.nu]);
+    let (mut worst, mut slack_max) = (f64::MIN, 0.0_f64);
+    for k in 0..qp.horizon() {
+        let slack = solver.stage(k, &mut x, &mut u);
+        slack_max = slack_max.max(slack[0]).max(slack[1]);
+        for row in stage_rows(qp, k) {
+            let (c, h) = row.value(qp, k);
+            let g: f64 = row
+                .vars()
+                .iter()
+                .zip(c)
+                .map(|(v, c)| match *v {
+                    Var::State(i) => c * x[i],
+                    Var::Input(j) => c * u[j],
+                })
+                .sum();
+            let s = match row.slack {
+                Slack::Hard => 0.0,
+                Slack::Band => slack[0],
+                Slack::Bound => slack[1],
+            };
+            worst = worst.max(g - h - s);
+        }
+    }
+    (worst, slack_max)
+}
+
+/// The default model at a feasible start, its UAV line slack (its tension
+/// row open, as after a gust) and with the UAV far off its band: every
+/// declared row (input bounds, band, altitude, speeds, tensions, turn)
+/// holds up to its slack; slack only where the start is infeasible; and
+/// the first input is within 1 N of clarabel's 1e-10 answer to the same QP.
+#[test]
+fn the_default_model_holds_its_rows_and_matches_an_independent_solve() {
+    let cfg = Config::default();
+    let limits = Limits::from_config(&cfg.mpc);
+    let tight = Limits {
+        tolerance: 1e-10,
+        max_iterations: 200,
+        ..limits
+    };
+    let starts = [
+        ("feasible", [-4.5, 0.5, 2.3], Some(false)),
+        ("uav line slack", [-3.0, 0.5, 2.3], None),
+        ("uav far off", [-15.0, 3.0, 8.0], Some(true)),
+    ];
+    for (name, uav, infeasible) in starts {
+        let mut mpc = TeamMpc::new(&cfg, true).expect("mpc");
+        let plant = LinearPlant::new(&cfg, true, [0.0, 0.0], Some(uav));
+        let reference = moving_reference(mpc.stage_times());
+        let out = mpc.solve(&plant.state(), &reference).expect("solve");
+        assert_eq!(
+            out.status,
+            MpcStatus::Solved,
+            "{name}: {}",
+            out.solver_status
         );
+        let qp = mpc.qp();
+        if name == "uav line slack" {
+            assert!(!qp.tension_rows_active()[1], "{name}: UAV row open");
+        }
+        let mut ours = SplitQp::new(qp, &limits).expect("split");
+        assert_eq!(ours.solve(qp).status, SolveStatus::Solved, "{name}");
+        let mut reference_qp = ClarabelQp::new(qp, &tight).expect("clarabel");
+        assert_eq!(reference_qp.solve(qp).status, SolveStatus::Solved, "{name}");
+        let (over, slack) = worst_row(qp, &ours);
+        assert!(over < 1e-4, "{name}: a row exceeded by {over}");
+        if let Some(infeasible) = infeasible {
+            assert_eq!(slack > 0.5, infeasible, "{name}: slack {slack}");
+        }
+        let (ref_over, _) = worst_row(qp, &reference_qp);
         assert!(
-            worst_acc < 0.05,
-            "with_uav {with_uav}: UAV acceleration differs by {worst_acc}"
+            ref_over < 1e-6,
+            "{name}: the reference exceeds a row by {ref_over}"
         );
-        let p = plant.state().object_position;
-        assert!(p.x.is_finite() && p.y.is_finite());
+        let (mut x, mut a, mut b) = ([0.0; 16], [0.0; 5], [0.0; 5]);
+        ours.stage(0, &mut x, &mut a);
+        reference_qp.stage(0, &mut x, &mut b);
+        for j in 0..2 {
+            let d = (a[j] - b[j]).abs() * THRUST_UNIT_N;
+            assert!(d < 1.0, "{name}: thrust {j} differs by {d} N");
+        }
     }
 }
 

@@ -1,7 +1,8 @@
 //! clarabel on the whole sparse QP: variables `[u_k, x_{k+1}, s_k]` per
-//! stage (two slacks: the band's and the other soft rows'), the dynamics as
-//! equalities, then each stage's declared rows and its slacks' `s >= 0`.
-//! Set up once; every tick's values are written in place.
+//! stage (`s_k`: one slack per soft row, as [`super::split`] has them, so
+//! both solve the same QP), the dynamics as equalities, then each stage's
+//! declared rows and its slacks' `s >= 0`. Set up once; every tick's values
+//! are written in place.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -12,20 +13,18 @@ use super::{Limits, QpBackend, Solve, SolveStatus};
 use crate::qp::{declare, RowDecl, Slack, TickQp, Var};
 use crate::sparse::Assembler;
 
-/// Slack variables per stage.
-const NS: usize = 2;
-
 /// Where each variable and row lives.
 #[derive(Debug, Clone)]
 struct Layout {
     n: usize,
     nx: usize,
     nu: usize,
-    stage: usize,
+    /// First variable of each stage (and the count last).
+    start: Vec<usize>,
     vars: usize,
     eq_rows: usize,
     rows: usize,
-    /// Per stage: its declared rows, then its `NS` slack rows.
+    /// Per stage: its declared rows, then one `s >= 0` row per soft one.
     decls: Vec<Vec<RowDecl>>,
 }
 
@@ -33,28 +32,36 @@ impl Layout {
     fn new(qp: &TickQp) -> Result<Self, String> {
         let (n, nx, nu) = (qp.horizon(), qp.dims.nx, qp.dims.nu);
         let decls = declare(qp)?;
-        let ineq: usize = decls.iter().map(|d| d.len() + NS).sum();
-        let stage = nu + nx + NS;
+        let soft = |d: &[RowDecl]| d.iter().filter(|r| r.slack != Slack::Hard).count();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut at = 0;
+        for d in &decls {
+            start.push(at);
+            at += nu + nx + soft(d);
+        }
+        start.push(at);
+        let ineq: usize = decls.iter().map(|d| d.len() + soft(d)).sum();
         Ok(Layout {
             n,
             nx,
             nu,
-            stage,
-            vars: n * stage,
+            vars: at,
+            start,
             eq_rows: n * nx,
             rows: n * nx + ineq,
             decls,
         })
     }
     fn u(&self, k: usize) -> usize {
-        k * self.stage
+        self.start[k]
     }
     /// State x_{k+1}.
     fn x(&self, k: usize) -> usize {
-        k * self.stage + self.nu
+        self.start[k] + self.nu
     }
-    fn s(&self, k: usize) -> usize {
-        k * self.stage + self.nu + self.nx
+    /// Stage k's slack columns.
+    fn slacks(&self, k: usize) -> std::ops::Range<usize> {
+        self.start[k] + self.nu + self.nx..self.start[k + 1]
     }
     fn column(&self, k: usize, v: Var) -> usize {
         match v {
@@ -62,12 +69,16 @@ impl Layout {
             Var::State(i) => self.x(k) + i,
         }
     }
-    fn slack_column(&self, k: usize, s: Slack) -> Option<usize> {
-        match s {
-            Slack::Hard => None,
-            Slack::Band => Some(self.s(k)),
-            Slack::Bound => Some(self.s(k) + 1),
-        }
+    /// Each declared row of stage k with its slack's column, if soft.
+    fn rows_with_slacks(&self, k: usize) -> impl Iterator<Item = (&RowDecl, Option<usize>)> {
+        let mut next = self.slacks(k).start;
+        self.decls[k].iter().map(move |d| {
+            let s = (d.slack != Slack::Hard).then(|| {
+                next += 1;
+                next - 1
+            });
+            (d, s)
+        })
     }
 }
 
@@ -82,6 +93,11 @@ pub struct QpSnapshot {
     pub b: Vec<f64>,
     /// Offset of the first input in the variable vector, and its length.
     pub first_input: (usize, usize),
+    /// The stage structure: states and inputs per stage, and where each
+    /// stage's `[u_k, x_{k+1}, s_k]` starts (the count last).
+    pub nx: usize,
+    pub nu: usize,
+    pub stage_start: Vec<usize>,
 }
 
 pub struct ClarabelQp {
@@ -107,16 +123,18 @@ impl std::fmt::Debug for ClarabelQp {
 
 fn settings(limits: &Limits) -> Result<DefaultSettings<f64>, String> {
     let tol = limits.tolerance;
+    let tight = tol < 1e-7;
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(limits.max_iterations)
         .tol_gap_abs(tol)
         .tol_gap_rel(tol)
         .tol_feas(tol)
-        .tol_ktratio(1e-6)
+        // A reference solve (tight) needs the refinement; the control path not.
+        .tol_ktratio(if tight { 1e-8 } else { 1e-6 })
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .iterative_refinement_enable(false)
+        .iterative_refinement_enable(tight)
         .build()
         .map_err(|e| e.to_string())
 }
@@ -163,6 +181,9 @@ impl ClarabelQp {
             a,
             b: self.b.clone(),
             first_input: (self.lay.u(0), self.lay.nu),
+            nx: self.lay.nx,
+            nu: self.lay.nu,
+            stage_start: self.lay.start.clone(),
         }
     }
 
@@ -220,7 +241,14 @@ impl QpBackend for ClarabelQp {
         let z = &self.z;
         x[..lay.nx].copy_from_slice(&z[lay.x(k)..lay.x(k) + lay.nx]);
         u[..lay.nu].copy_from_slice(&z[lay.u(k)..lay.u(k) + lay.nu]);
-        [z[lay.s(k)], z[lay.s(k) + 1]]
+        let mut largest = [0.0_f64; 2];
+        for (d, col) in lay.rows_with_slacks(k) {
+            let class = usize::from(d.slack == Slack::Bound);
+            if let Some(c) = col {
+                largest[class] = largest[class].max(z[c]);
+            }
+        }
+        largest
     }
 
     fn snapshot(&self) -> Option<QpSnapshot> {
@@ -260,8 +288,7 @@ fn build_p(lay: &Layout, qp: &TickQp) -> CscMatrix<f64> {
             let c = lay.x(k) + i;
             asm.push(c, c, 2.0 * terminal * q[i]);
         }
-        for i in 0..NS {
-            let c = lay.s(k) + i;
+        for c in lay.slacks(k) {
             asm.push(c, c, 2.0 * qp.slack_l2);
         }
     }
@@ -275,8 +302,9 @@ fn fill_q(q: &mut [f64], lay: &Layout, qp: &TickQp) {
         for i in 0..lay.nx {
             q[lay.x(k) + i] = -2.0 * terminal * qp.q_diag[i] * qp.reference[k * lay.nx + i];
         }
-        q[lay.s(k)] = qp.slack_l1;
-        q[lay.s(k) + 1] = qp.slack_l1;
+        for c in lay.slacks(k) {
+            q[c] = qp.slack_l1;
+        }
     }
     for j in 0..lay.nu {
         q[lay.u(0) + j] = -2.0 * qp.w_diag[j] * qp.last_input[j];
@@ -303,19 +331,19 @@ fn fill_a(asm: &mut Assembler, lay: &Layout, qp: &TickQp) {
         }
         row += nx;
     }
-    for (k, decls) in lay.decls.iter().enumerate() {
-        for d in decls {
+    for k in 0..lay.n {
+        for (d, slack) in lay.rows_with_slacks(k) {
             let (c, _) = d.value(qp, k);
             for (e, &v) in d.vars().iter().enumerate() {
                 asm.push(row, lay.column(k, v), c[e]);
             }
-            if let Some(s) = lay.slack_column(k, d.slack) {
+            if let Some(s) = slack {
                 asm.push(row, s, -1.0);
             }
             row += 1;
         }
-        for i in 0..NS {
-            asm.push(row, lay.s(k) + i, -1.0);
+        for s in lay.slacks(k) {
+            asm.push(row, s, -1.0);
             row += 1;
         }
     }
@@ -339,6 +367,6 @@ fn fill_b(b: &mut [f64], lay: &Layout, qp: &TickQp) {
             b[row] = d.value(qp, k).1;
             row += 1;
         }
-        row += NS;
+        row += lay.slacks(k).len();
     }
 }
