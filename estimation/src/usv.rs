@@ -13,6 +13,7 @@
 //! - IMU stale, NaN or frozen (identical readings): heading from the GNSS
 //!   course over ground while the boat makes way, yaw rate taken as zero.
 
+use hal::frame::wrap_angle;
 use hal::UsvState;
 use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, Timestamp};
 
@@ -96,9 +97,55 @@ struct DeadReckoning {
     var0: f64,
 }
 
+/// The course over ground from the GNSS filter, low-passed, so that losing
+/// the IMU neither steps the heading nor leaves it to the raw course: at
+/// 1 m/s the course is noisy and lags the hull by seconds when the tow
+/// holds it, and a heading loop closed on it turns the boat hard. Without
+/// the IMU the heading is the last good one moved by how much the smoothed
+/// course has turned since, and the yaw rate is the course's rate.
+#[derive(Debug, Clone, Copy, Default)]
+struct Course {
+    last: Option<(Timestamp, f64)>,
+    rate_rad_s: f64,
+    /// The last good IMU heading and the smoothed course then.
+    anchor: Option<(f64, f64)>,
+}
+
+/// Time constant of the course's and its rate's low-pass, s.
+const COURSE_SMOOTHING_S: f64 = 1.0;
+
+impl Course {
+    fn update(&mut self, t: Timestamp, course: f64, heading: Option<f64>) {
+        let smooth = match self.last {
+            Some((t0, c0)) => {
+                let dt = t.saturating_since(t0).as_secs_f64();
+                let k = (dt / COURSE_SMOOTHING_S).min(1.0);
+                let step = k * wrap_angle(course - c0);
+                if dt > 0.0 {
+                    self.rate_rad_s += k * (step / dt - self.rate_rad_s);
+                }
+                wrap_angle(c0 + step)
+            }
+            None => course,
+        };
+        self.last = Some((t, smooth));
+        if let Some(h) = heading {
+            self.anchor = Some((h, smooth));
+        }
+    }
+
+    /// The heading without the IMU, if there was a good one to start from.
+    fn heading(&self) -> Option<f64> {
+        let (h, c0) = self.anchor?;
+        let (_, c) = self.last?;
+        Some(wrap_angle(h + wrap_angle(c - c0)))
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct UsvEstimator {
     cfg: UsvEstimatorConfig,
+    course: Course,
     datum: Option<LocalDatum>,
     filter: CvFilter,
     yaw_rad: f64,
@@ -121,6 +168,7 @@ impl UsvEstimator {
     pub fn new(cfg: UsvEstimatorConfig, datum: Option<LocalDatum>) -> Self {
         UsvEstimator {
             filter: CvFilter::new(cfg.accel_noise_m2_s3, 1.0),
+            course: Course::default(),
             cfg,
             datum,
             yaw_rad: 0.0,
@@ -185,7 +233,10 @@ impl UsvEstimator {
             );
         }
         match self.filter.update(fix.stamp, [p.x, p.y], cov) {
-            Update::Accepted | Update::Reset => Some(p),
+            Update::Accepted | Update::Reset => {
+                self.track_course(fix.stamp);
+                Some(p)
+            }
             Update::Rejected | Update::Invalid => {
                 self.refused += 1;
                 None
@@ -276,6 +327,23 @@ impl UsvEstimator {
         }
     }
 
+    /// After each fix: the course, and the drift while the IMU is good.
+    fn track_course(&mut self, t: Timestamp) {
+        let Some((_, v, _)) = self.filter.at(t) else {
+            return;
+        };
+        if v[0].hypot(v[1]) < self.cfg.course_min_speed_m_s {
+            self.course = Course::default();
+            return;
+        }
+        let imu_ok = self
+            .imu_stamp
+            .is_some_and(|i| t.saturating_since(i).as_secs_f64() <= self.cfg.imu_timeout_s);
+        // Not from a reading that has started to repeat: it may be frozen.
+        let heading = (imu_ok && self.repeats == 0).then_some(self.yaw_rad);
+        self.course.update(t, v[1].atan2(v[0]), heading);
+    }
+
     fn dead_reckoned(&self, dr: &DeadReckoning, now: Timestamp) -> ([f64; 2], f64) {
         let dt = now.saturating_since(dr.t).as_secs_f64();
         let v = rotate(self.yaw_rad, dr.body_v);
@@ -322,7 +390,8 @@ impl UsvEstimator {
         } else if source == UsvSource::Nominal && v[0].hypot(v[1]) >= self.cfg.course_min_speed_m_s
         {
             source = UsvSource::CourseHeading;
-            (v[1].atan2(v[0]), 0.0)
+            let yaw = self.course.heading().unwrap_or_else(|| v[1].atan2(v[0]));
+            (yaw, self.course.rate_rad_s)
         } else {
             return Err(NotReady::StaleImu { age_s: imu_age });
         };
@@ -409,6 +478,45 @@ mod tests {
         e
     }
 
+    /// A boat crabbing 0.2 rad off its course (a tow on a turn) loses its
+    /// IMU: the heading does not step to the course, and follows the
+    /// course's turn afterwards.
+    #[test]
+    fn losing_the_imu_does_not_step_the_heading_to_the_course() {
+        let mut e = UsvEstimator::new(UsvEstimatorConfig::default(), Some(datum()));
+        let course = |t: f64| 0.05 * t;
+        let pos = |t: f64| [20.0 * course(t).sin(), 20.0 - 20.0 * course(t).cos()];
+        for k in 0..=1000 {
+            let t = f64::from(k) * 0.01;
+            if k % 10 == 0 {
+                let [x, y] = pos(t);
+                e.gnss(&fix(t, x, y));
+            }
+            let wobble = 1e-6 * f64::from(k % 7);
+            e.imu(&imu(t, course(t) + 0.2 + wobble, 0.05));
+        }
+        // The IMU goes silent; the course keeps turning at 0.05 rad/s.
+        for k in 1..=30 {
+            let t = 10.0 + f64::from(k) * 0.1;
+            let [x, y] = pos(t);
+            e.gnss(&fix(t, x, y));
+        }
+        assert_eq!(e.source(ts(13.0)), Ok(UsvSource::CourseHeading));
+        let s = e.state(ts(13.0)).expect("course heading");
+        let want = course(13.0) + 0.2;
+        assert!(
+            (s.yaw_rad - want).abs() < 0.06,
+            "heading {} (the course is {}, the hull {want})",
+            s.yaw_rad,
+            course(13.0)
+        );
+        assert!(
+            (s.yaw_rate_rad_s - 0.05).abs() < 0.03,
+            "{}",
+            s.yaw_rate_rad_s
+        );
+    }
+
     #[test]
     fn gnss_silence_is_bridged_by_dead_reckoning_then_declared_stale() {
         let mut e = cruising();
@@ -492,7 +600,7 @@ mod tests {
         let s = e.state(ts(10.5)).expect("course heading");
         assert!(
             s.yaw_rad.abs() < 0.05,
-            "course east, not the frozen 0.3 rad: {s:?}"
+            "the last live heading (east), not the frozen 0.3 rad: {s:?}"
         );
         // NaN the same way; and when too slow for a course, no state.
         let mut e = UsvEstimator::new(UsvEstimatorConfig::default(), Some(datum()));
