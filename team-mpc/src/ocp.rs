@@ -376,18 +376,19 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     /// row counts are checked, and a mismatch is a `NumericalError`).
     pub fn solve(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
         self.iterations = 0;
-        self.status = self.run(qp);
+        self.status = run_for_cpu(self, qp);
         if self.status != OcpStatus::Solved && self.warm && self.has_prev {
             // A warm start far from the new answer: once more from cold.
             let used = self.iterations;
             self.has_prev = false;
-            self.status = self.run(qp);
+            self.status = run_for_cpu(self, qp);
             self.iterations += used;
         }
         self.has_prev = self.status == OcpStatus::Solved;
         self.status
     }
 
+    #[inline(always)]
     fn run(&mut self, qp: &OcpQp<NX, NU>) -> OcpStatus {
         // The shape must be the one the workspace was sized for.
         let mut shape = std::mem::take(&mut self.shape_buf);
@@ -478,6 +479,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     /// The start: cold (inputs zero, rows with room), or warm from the last
     /// solution (its inputs one stage on, its row variables kept off the
     /// boundary by the settings' `warm_floor`).
+    #[inline(always)]
     fn initialise(&mut self, qp: &OcpQp<NX, NU>) {
         let theta = self.settings.warm_floor;
         let warm = self.warm && self.has_prev;
@@ -563,6 +565,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Row residuals and gradients at the iterate.
+    #[inline(always)]
     fn residuals(&mut self, qp: &OcpQp<NX, NU>) -> Residuals {
         let (l1, l2) = (self.settings.slack_l1, self.settings.slack_l2);
         let n = self.n;
@@ -643,6 +646,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Row weights and the Riccati factorisation of the Newton matrix.
+    #[inline(always)]
     fn factor(&mut self, qp: &OcpQp<NX, NU>) -> bool {
         let l2 = self.settings.slack_l2;
         let n = self.n;
@@ -745,6 +749,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Adds the rows' `g_x g_x' / w` of stage k to `h`.
+    #[inline(always)]
     fn add_rows_xx(&self, qp: &OcpQp<NX, NU>, k: usize, h: &mut SMatrix<f64, NX, NX>) {
         for (j, row) in qp.rows[k].iter().enumerate() {
             let wi = 1.0 / self.w[self.row_start[k] + j];
@@ -764,6 +769,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Adds the rows' input and cross terms of stage k.
+    #[inline(always)]
     fn add_rows_u(
         &self,
         qp: &OcpQp<NX, NU>,
@@ -792,6 +798,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// The Newton direction for the current `rt`, `rm` (factor first).
+    #[inline(always)]
     fn direction(&mut self, qp: &OcpQp<NX, NU>) {
         let l2 = self.settings.slack_l2;
         let n = self.n;
@@ -876,6 +883,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     }
 
     /// Largest step (at most `cap`) keeping the row variables positive.
+    #[inline(always)]
     fn step_length(&self, cap: f64) -> f64 {
         // A hard row's slack direction is zero: it never limits.
         let limit = |a: f64, v: &[f64], d: &[f64]| {
@@ -889,6 +897,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         limit(a, &self.v.mu, &self.d.mu)
     }
 
+    #[inline(always)]
     fn take_step(&mut self, alpha: f64) {
         for k in 0..=self.n {
             self.x[k] += alpha * self.dx[k];
@@ -914,6 +923,17 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     pub fn max_slack(&self) -> f64 {
         self.v.s.iter().copied().fold(0.0, f64::max)
     }
+}
+
+/// One solve, compiled also for AVX2 with FMA and chosen at run time where
+/// the CPU has them: the kernels are small fixed-size products, and the
+/// build itself targets any x86-64.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn run_for_cpu<const NX: usize, const NU: usize>(
+    solver: &mut OcpSolver<NX, NU>,
+    qp: &OcpQp<NX, NU>,
+) -> OcpStatus {
+    solver.run(qp)
 }
 
 /// Checks sizes and row indices; `row_start` gets where each stage's rows
