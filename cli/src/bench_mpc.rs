@@ -17,7 +17,7 @@ use config::{Config, PredictionModel, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use hal::{TeamState, UavKinematics};
 use serde::Serialize;
-use sim_backend::{InitialState, Presence, Sim, World};
+use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::backend::clarabel::ClarabelQp;
 use team_mpc::backend::{Limits, QpBackend};
 use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
@@ -76,7 +76,8 @@ fn team_state(w: &World) -> TeamState {
 /// A plain closed loop on ground truth (not the mission loop: no USV
 /// controller, no estimators): the MPC's first thrust straight to the
 /// thrusters, its first UAV waypoint as the setpoint. It only has to produce
-/// realistic QPs, the same in every run.
+/// realistic QPs, the same in every run; halfway, the paper's hit (1 kN for
+/// 0.5 s, from the right) throws the object so that lines go slack.
 fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<ReferencePoint>)>> {
     let start = circle(0.0);
     let init = InitialState::towing(cfg, start.position, 0.0, 2.3, 0.05);
@@ -96,6 +97,9 @@ fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<Refe
     let mut out = Vec::with_capacity(ticks);
     for k in 0..ticks {
         let t = k as f64 * dt;
+        if k == ticks / 2 {
+            hit(&sim, t);
+        }
         let state = team_state(&sim.world());
         let reference: Vec<ReferencePoint> =
             mpc.stage_times().iter().map(|&s| circle(t + s)).collect();
@@ -118,6 +122,18 @@ fn record(cfg: &Config, ticks: usize) -> anyhow::Result<Vec<(TeamState, Vec<Refe
         out.push((state, reference));
     }
     Ok(out)
+}
+
+/// The paper's disturbance on the object, outwards on the circle at `t`.
+fn hit(sim: &Sim, t: f64) {
+    let a = -std::f64::consts::FRAC_PI_2 + t / 20.0;
+    let now = sim.world().time();
+    let half_s = std::time::Duration::from_millis(500);
+    sim.world().add_object_force_pulse(ForcePulse {
+        start: now,
+        end: now.saturating_add(half_s),
+        force_n: EnuVector::new(1000.0 * a.cos(), 1000.0 * a.sin(), 0.0),
+    });
 }
 
 #[derive(Debug, Serialize)]
@@ -248,6 +264,8 @@ struct ModelReport {
     first_input_diff: Diff,
     /// Ticks whose 1e-10 reference did not report Solved (compared anyway).
     reference_not_solved: u32,
+    /// Ticks with a line's tension row open (slack: the placeholder bound).
+    ticks_with_a_line_open: u32,
     peers: serde_json::Map<String, serde_json::Value>,
 }
 
@@ -372,6 +390,7 @@ fn model_run(cfg: &Config, a: &MpcBenchArgs, name: &str) -> anyhow::Result<Model
         constraints,
         first_input_diff: Diff::over(&firsts, &reference),
         reference_not_solved: side.not_solved,
+        ticks_with_a_line_open: side.line_open,
         riccati,
         peers,
     })
@@ -386,6 +405,7 @@ struct SideSolves {
     header: Option<serde_json::Value>,
     reference: Vec<Vec<f64>>,
     not_solved: u32,
+    line_open: u32,
     firsts: Vec<Vec<f64>>,
     times: Vec<f64>,
     iterations: Vec<u32>,
@@ -401,6 +421,7 @@ impl SideSolves {
             header: None,
             reference: Vec::new(),
             not_solved: 0,
+            line_open: 0,
             firsts: Vec::new(),
             times: Vec::new(),
             iterations: Vec::new(),
@@ -415,6 +436,13 @@ impl SideSolves {
                 .clarabel
                 .insert(ClarabelQp::new(mpc.qp(), &self.limits).map_err(anyhow::Error::msg)?),
         };
+        if mpc
+            .qp()
+            .tension_rows_active()
+            .is_some_and(|a| a.contains(&false))
+        {
+            self.line_open += 1;
+        }
         let t = Instant::now();
         let solve = c.solve(mpc.qp());
         self.times.push(t.elapsed().as_secs_f64() * 1e6);

@@ -72,10 +72,12 @@ impl TickQp {
         self.dims
     }
 
-    /// Whether each line's tension row (boat, UAV) binds this tick; an
-    /// open one holds the placeholder bound.
-    pub fn tension_rows_active(&self) -> [bool; 2] {
-        [self.tension[0].is_some(), self.tension[1].is_some()]
+    /// Whether each line's tension row (boat, UAV) binds this tick (an
+    /// open one holds the placeholder bound); `None` on a model without
+    /// them.
+    pub fn tension_rows_active(&self) -> Option<[bool; 2]> {
+        self.tether_rows
+            .then(|| [self.tension[0].is_some(), self.tension[1].is_some()])
     }
 
     pub(crate) fn model(&self, k: usize) -> &DiscreteModel {

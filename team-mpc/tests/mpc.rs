@@ -465,7 +465,8 @@ fn the_default_model_holds_its_rows_and_matches_an_independent_solve() {
         );
         let qp = mpc.qp();
         if name == "uav line slack" {
-            assert!(!qp.tension_rows_active()[1], "{name}: UAV row open");
+            let active = qp.tension_rows_active().expect("tension rows");
+            assert!(!active[1], "{name}: UAV row open");
         }
         let mut ours = SplitQp::new(qp, &limits).expect("split");
         assert_eq!(ours.solve(qp).status, SolveStatus::Solved, "{name}");
