@@ -212,10 +212,12 @@ pub struct MpcConfig {
     /// the solver quick (docs/tuning.md).
     pub slack_l1: f64,
     pub slack_l2: f64,
-    /// Solver tolerance (gap and feasibility): the loosest that keeps the
-    /// first input near a tight solve's; the paper's model needs 1e-5
-    /// (`configs/paper.toml`; docs/tuning.md).
+    /// Solver tolerance, on every row at its own scale and on every
+    /// complementarity pair: the loosest that keeps the first input within
+    /// 1 N of a tight solve's (docs/tuning.md).
     pub solver_tolerance: f64,
+    /// Interior-point iterations per solve: the paper's hit at an 80-stage
+    /// horizon takes 96, at 25 stages 49 (docs/tuning.md).
     pub solver_max_iterations: u32,
     /// Warm start: how far from zero the previous solution's row variables
     /// start the next solve (fewest iterations: docs/tuning.md).
@@ -262,7 +264,7 @@ impl Default for MpcConfig {
             slack_l1: 1000.0,
             slack_l2: 1.0,
             solver_tolerance: 1e-4,
-            solver_max_iterations: 50,
+            solver_max_iterations: 100,
             solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,
         }
