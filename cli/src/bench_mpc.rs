@@ -1,7 +1,7 @@
 //! `bench mpc`: for each prediction model, one fixed sequence of QPs from a
 //! closed-loop run, replayed through our solver path. Every tick's QP, the
-//! one our MPC built, is also solved by clarabel (at the MPC's settings,
-//! timed; and at 1e-10, the reference, its status checked) and exported for
+//! one our MPC built, is also solved by clarabel (at 1e-8, timed; and at
+//! 1e-10, the reference, its status checked) and exported for
 //! the PyPI peers (OSQP, HPIPM through CasADi, PIQP: `scripts/qp_peers.py`).
 
 use std::io::Write;
@@ -10,16 +10,13 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use config::{Config, PredictionModel, QpSolver};
 use hal::{EnuPoint, EnuVector, ThrustCommand, Uav, UavSetpoint, UsvThrusters};
 use hal::{TeamState, UavKinematics};
 use serde::Serialize;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::backend::clarabel::ClarabelQp;
-use team_mpc::backend::{Limits, QpBackend};
+use team_mpc::backend::{Limits, QpBackend, SolveStatus};
 use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
@@ -396,11 +393,13 @@ fn model_run(cfg: &Config, a: &MpcBenchArgs, name: &str) -> anyhow::Result<Model
     })
 }
 
-/// Clarabel on our MPC's QP each tick: at the MPC's settings (timed, set up
-/// once and updated in place) and at 1e-10 (the reference); the QP exported.
+/// Clarabel on our MPC's QP each tick, both set up once and updated in place:
+/// at 1e-8 (timed) and at 1e-10 (the reference); the QP exported.
 struct SideSolves {
     limits: Limits,
     clarabel: Option<ClarabelQp>,
+    /// The same back-end at 1e-10 (its reference settings refine).
+    tight: Option<ClarabelQp>,
     qp_file: std::io::BufWriter<std::fs::File>,
     header: Option<serde_json::Value>,
     reference: Vec<Vec<f64>>,
@@ -417,6 +416,7 @@ impl SideSolves {
         Ok(SideSolves {
             limits,
             clarabel: None,
+            tight: None,
             qp_file: std::io::BufWriter::new(std::fs::File::create(dir.join("qps.f64"))?),
             header: None,
             reference: Vec::new(),
@@ -449,19 +449,26 @@ impl SideSolves {
         self.iterations.push(solve.iterations);
         let n = self.statuses.entry(solve.status.name()).or_insert(0.into());
         *n = (n.as_u64().unwrap_or(0) + 1).into();
-        let (mut x, mut u) = ([0.0; 16], vec![0.0; mpc.first_input().len()]);
+        let mut x = [0.0; 16];
+        let mut u = vec![0.0; mpc.first_input().len()];
         c.stage(0, &mut x, &mut u);
-        self.firsts.push(u);
+        self.firsts.push(u.clone());
         let snap = c.sparse();
-        let (first, solved) = tight_solve(&snap)?;
-        self.not_solved += u32::from(!solved);
+        let tight_limits = Limits {
+            tolerance: 1e-10,
+            max_iterations: 300,
+            ..self.limits
+        };
+        let r = match &mut self.tight {
+            Some(r) => r,
+            None => self
+                .tight
+                .insert(ClarabelQp::new(mpc.qp(), &tight_limits).map_err(anyhow::Error::msg)?),
+        };
+        self.not_solved += u32::from(r.solve(mpc.qp()).status != SolveStatus::Solved);
+        r.stage(0, &mut x, &mut u);
+        self.reference.push(u);
         let (off, len) = snap.first_input;
-        self.reference.push(
-            first
-                .get(off..off + len)
-                .map(<[f64]>::to_vec)
-                .unwrap_or_default(),
-        );
         if self.header.is_none() {
             self.header = Some(serde_json::json!({
                 "n": snap.n, "m": snap.b.len(), "m_eq": snap.m_eq,
@@ -539,29 +546,6 @@ fn peer_report(
         out["version"] = version.clone();
     }
     Ok(out)
-}
-
-/// The 1e-10 reference: (solution, whether clarabel reported Solved).
-fn tight_solve(s: &team_mpc::QpSnapshot) -> anyhow::Result<(Vec<f64>, bool)> {
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(300)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
-        .tol_ktratio(1e-8)
-        .iterative_refinement_enable(true)
-        .build()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let cones = [
-        SupportedConeT::ZeroConeT(s.m_eq),
-        SupportedConeT::NonnegativeConeT(s.b.len() - s.m_eq),
-    ];
-    let mut solver = DefaultSolver::new(&s.p, &s.q, &s.a, &s.b, &cones, settings)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    solver.solve();
-    let solved = solver.solution.status == SolverStatus::Solved;
-    Ok((solver.solution.x.clone(), solved))
 }
 
 /// The PyPI peers on the exported QPs: name -> raw figures.
