@@ -13,10 +13,18 @@ use rand::{Rng, SeedableRng};
 use runner::{run_mission, RunOptions, Summary};
 use serde::Serialize;
 
+use crate::sim::{ModeArg, WorldArg};
+
 #[derive(Debug, Subcommand)]
 pub enum ExperimentCommand {
     /// Line, circle, circle with a 1 kN hit, and random missions; both modes.
     Paper(PaperArgs),
+    /// `paper` in the field world (`--world field`): waves, wind, current,
+    /// model error, sensor errors, the UAV's GNSS estimate, off-path starts.
+    Field(PaperArgs),
+    /// The paper's circle with each field factor alone, at both ends of its
+    /// range: what the controller is sensitive to.
+    Sensitivity(SensitivityArgs),
     /// Every fault of a field team on the paper's circle (team mode).
     Faults(FaultsArgs),
 }
@@ -151,9 +159,13 @@ pub struct PaperArgs {
     /// Random missions of 3 to 6 lines and arcs.
     #[arg(long, default_value_t = 60)]
     runs: usize,
-    /// Where summaries go (one JSON line per run).
-    #[arg(long, default_value = "out/experiment")]
-    out: PathBuf,
+    /// Where summaries go (one JSON line per run); out/experiment (paper)
+    /// or out/experiment-field (field) when absent.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The world (`experiment field` is `paper --world field`).
+    #[arg(long, value_enum)]
+    world: Option<WorldArg>,
     /// Parallel runs.
     #[arg(long, default_value_t = 2)]
     jobs: usize,
@@ -217,6 +229,7 @@ struct Row {
 #[derive(Debug, Serialize)]
 struct Report {
     state: &'static str,
+    world: String,
     rows: Vec<Row>,
     random_runs: usize,
     failed_runs: usize,
@@ -240,23 +253,36 @@ type Job = (&'static str, Mission, Mode, u64);
 type Done = (usize, &'static str, anyhow::Result<Summary>);
 
 pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
-    let a = match cmd {
-        ExperimentCommand::Paper(a) => a,
+    let (a, world) = match cmd {
+        ExperimentCommand::Paper(a) => (a, a.world.unwrap_or_default()),
+        ExperimentCommand::Field(a) => {
+            if a.world == Some(WorldArg::Nominal) {
+                anyhow::bail!("experiment field is the field world: say experiment paper");
+            }
+            (a, WorldArg::Field)
+        }
+        ExperimentCommand::Sensitivity(s) => return run_sensitivity(cfg, s),
         ExperimentCommand::Faults(f) => return run_faults(cfg, f),
     };
     let wall = std::time::Instant::now();
+    let out = a.out.clone().unwrap_or_else(|| match world {
+        WorldArg::Nominal => PathBuf::from("out/experiment"),
+        WorldArg::Field => PathBuf::from("out/experiment-field"),
+    });
+    let world = runner::WorldKind::from(world);
     let jobs = paper_jobs(a.runs);
-    let results = run_jobs(cfg, &jobs, a);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let failed = write_runs(&a.out, &results)?;
+    let results = run_jobs(cfg, &jobs, a, world);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let failed = write_runs(&out, &results)?;
     let report = Report {
         state: if a.ideal_state { "ideal" } else { "estimated" },
+        world: world.name(),
         rows: paper_rows(&jobs, &results),
         random_runs: a.runs,
         failed_runs: failed,
         wall_s: wall.elapsed().as_secs_f64(),
     };
-    if !write_report(&a.out, "report.json", &report, a.json)? {
+    if !write_report(&out, "report.json", &report, a.json)? {
         print_report(&report);
     }
     Ok(())
@@ -279,7 +305,7 @@ fn paper_jobs(runs: usize) -> Vec<Job> {
 }
 
 /// The jobs on `a.jobs` threads, in job order.
-fn run_jobs(cfg: &Config, jobs: &[Job], a: &PaperArgs) -> Vec<Done> {
+fn run_jobs(cfg: &Config, jobs: &[Job], a: &PaperArgs, world: runner::WorldKind) -> Vec<Done> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Done>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
@@ -291,6 +317,7 @@ fn run_jobs(cfg: &Config, jobs: &[Job], a: &PaperArgs) -> Vec<Done> {
                 };
                 let mut o = RunOptions::new(*mode, *seed);
                 o.ideal_state = a.ideal_state;
+                o.world = world;
                 let mut done: Vec<Done> = Vec::new();
                 match run_mission(cfg, m, &o) {
                     Ok(r) => {
@@ -430,6 +457,12 @@ fn paper_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
             &runs(None, Mode::UsvOnly, f),
         ));
     }
+    // The lowest the UAV came over every run (the boat alone has none).
+    let lowest = runs(None, Mode::Team, |s| s.uav_min_altitude_m);
+    let mut r = our_row("all runs", "UAV lowest (m)", &lowest, &[]);
+    r.team = lowest.iter().copied().reduce(f64::min);
+    r.team_sd = None;
+    rows.push(r);
     rows
 }
 
@@ -456,5 +489,141 @@ fn print_report(report: &Report) {
             f(r.paper_ratio)
         );
     }
-    println!("{} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.random_runs, report.failed_runs, report.wall_s);
+    println!("{} world, {} state; {} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.world, report.state, report.random_runs, report.failed_runs, report.wall_s);
+}
+
+#[derive(Debug, Args)]
+pub struct SensitivityArgs {
+    #[arg(long, value_enum, default_value_t = ModeArg::Team)]
+    mode: ModeArg,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Parallel runs.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    #[arg(long)]
+    json: bool,
+    #[arg(long, default_value = "out/sensitivity")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Serialize)]
+struct SensitivityRow {
+    factor: String,
+    /// The circle's mean distance with the factor at the low and high end
+    /// of its range (a direction factor: towards south and north), m.
+    low_m: Option<f64>,
+    high_m: Option<f64>,
+    /// The larger change from the nominal world's figure, m.
+    worst_change_m: Option<f64>,
+    /// Slack after the approach and the UAV's lowest, at the worse end.
+    slack_after_approach: Option<f64>,
+    uav_lowest_m: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct SensitivityReport {
+    mode: String,
+    seed: u64,
+    nominal_m: Option<f64>,
+    rows: Vec<SensitivityRow>,
+    wall_s: f64,
+}
+
+/// The circle in the nominal world, then with each field factor alone at
+/// both ends.
+fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
+    use sim_backend::field::FACTORS;
+    let wall = std::time::Instant::now();
+    let mut worlds = vec![runner::WorldKind::Nominal];
+    for (i, f) in FACTORS.iter().enumerate() {
+        for sign in [-1.0, 1.0] {
+            let u0 = if f.directional { 0.5 * sign } else { sign };
+            worlds.push(runner::WorldKind::Only {
+                factor: i,
+                u: [u0, sign, sign],
+            });
+        }
+    }
+    let mission = Mission::paper_circle();
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, Option<Summary>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(world) = worlds.get(i) else {
+                    break;
+                };
+                let mut o = RunOptions::new(a.mode.into(), a.seed);
+                o.world = *world;
+                let r = run_mission(cfg, &mission, &o)
+                    .map_err(|e| tracing::error!(world = world.name(), error = %e, "run failed"))
+                    .ok()
+                    .map(|r| r.summary);
+                if let Ok(mut g) = results.lock() {
+                    g.push((i, r));
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    let summary = |i: usize| results.get(i).and_then(|(_, s)| s.as_ref());
+    let nominal = summary(0).map(|s| s.mean_distance_m);
+    let rows = FACTORS
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let (lo, hi) = (summary(1 + 2 * k), summary(2 + 2 * k));
+            let m = |s: Option<&Summary>| s.map(|s| s.mean_distance_m);
+            let change = |s: Option<&Summary>| m(s).zip(nominal).map(|(x, n)| x - n);
+            let worse = match (change(lo), change(hi)) {
+                (Some(l), Some(h)) if l.abs() > h.abs() => lo,
+                _ => hi,
+            };
+            SensitivityRow {
+                factor: f.name.into(),
+                low_m: m(lo),
+                high_m: m(hi),
+                worst_change_m: change(worse),
+                slack_after_approach: worse.and_then(|s| s.slack_fraction_after_approach),
+                uav_lowest_m: worse.and_then(|s| s.uav_min_altitude_m),
+            }
+        })
+        .collect();
+    let report = SensitivityReport {
+        mode: Mode::from(a.mode).name().into(),
+        seed: a.seed,
+        nominal_m: nominal,
+        rows,
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    if write_report(&a.out, "sensitivity.json", &report, a.json)? {
+        return Ok(());
+    }
+    let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.3}"));
+    println!(
+        "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8}",
+        "factor (circle)", "low m", "high m", "change m", "slack", "UAV lo m"
+    );
+    for r in &report.rows {
+        println!(
+            "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8}",
+            r.factor,
+            f(r.low_m),
+            f(r.high_m),
+            f(r.worst_change_m),
+            f(r.slack_after_approach),
+            f(r.uav_lowest_m)
+        );
+    }
+    println!(
+        "nominal world {} m; {} mode, seed {}; {:.0} s wall",
+        f(report.nominal_m),
+        report.mode,
+        report.seed,
+        report.wall_s
+    );
+    Ok(())
 }

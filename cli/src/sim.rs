@@ -20,6 +20,27 @@ pub enum ModeArg {
     UsvOnly,
 }
 
+/// Which world the runs meet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Default)]
+pub enum WorldArg {
+    /// Calm, and equal to the controller's model: the paper's setting.
+    #[default]
+    Nominal,
+    /// Waves, wind, current, model error, sensor latency and biases, the
+    /// UAV's GNSS estimate and an off-path start, drawn per seed from the
+    /// configuration's `[field]`.
+    Field,
+}
+
+impl From<WorldArg> for runner::WorldKind {
+    fn from(w: WorldArg) -> Self {
+        match w {
+            WorldArg::Nominal => runner::WorldKind::Nominal,
+            WorldArg::Field => runner::WorldKind::Field,
+        }
+    }
+}
+
 impl From<ModeArg> for Mode {
     fn from(m: ModeArg) -> Mode {
         match m {
@@ -65,6 +86,12 @@ pub struct SimArgs {
     /// on the simulated GNSS, IMU and tracker (for comparison).
     #[arg(long)]
     pub ideal_state: bool,
+    #[arg(long, value_enum, default_value_t = WorldArg::Nominal)]
+    pub world: WorldArg,
+    /// Instead of `--world`: the nominal world with one field factor alone
+    /// at the top of its range (its name as `experiment sensitivity` lists it).
+    #[arg(long, conflicts_with = "world")]
+    pub only: Option<String>,
 }
 
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
@@ -82,6 +109,18 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     let mut opts = RunOptions::new(a.mode.into(), a.seed);
     opts.log_path = Some(out.join("run.mcap"));
     opts.ideal_state = a.ideal_state;
+    opts.world = a.world.into();
+    if let Some(name) = &a.only {
+        let factors = sim_backend::field::FACTORS;
+        let Some(factor) = factors.iter().position(|f| f.name == name.as_str()) else {
+            let names: Vec<_> = factors.iter().map(|f| f.name).collect();
+            anyhow::bail!("no field factor {name:?}; there are {names:?}");
+        };
+        opts.world = runner::WorldKind::Only {
+            factor,
+            u: [1.0; 3],
+        };
+    }
     // A progress bar on a terminal; none with --json or when piped.
     let bar = (!a.json && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(1000);
@@ -136,8 +175,8 @@ fn opt(v: Option<f64>, unit: &str) -> String {
 fn print_summary(r: &RunResult, out: &Path) {
     let s = &r.summary;
     println!(
-        "{} ({}), {:.1} s simulated, {:.0}x real time",
-        s.mission, s.mode, s.duration_s, s.real_time_factor
+        "{} ({}), {} world, {:.1} s simulated, {:.0}x real time",
+        s.mission, s.mode, s.world, s.duration_s, s.real_time_factor
     );
     println!(
         "  distance to reference   mean {:.3} m, max {:.3} m",

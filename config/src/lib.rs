@@ -7,6 +7,7 @@
 //! what is allowed.
 
 mod check;
+mod field;
 mod link;
 mod mpc;
 mod thrust_curve;
@@ -18,6 +19,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
+pub use field::{FieldConfig, ModelErrorConfig, SensorErrorConfig, StartConfig};
 pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig};
 pub use thrust_curve::{Logistic, ThrustCurve};
@@ -27,7 +29,7 @@ pub use vehicles::{
 };
 pub use world::{
     DatumConfig, EnvironmentConfig, GnssConfig, ImuConfig, PhysicsConfig, SensorsConfig, SimConfig,
-    TrackerConfig, UavEstimateConfig,
+    TrackerConfig, UavEstimateConfig, WaveConfig, WaveSpectrum,
 };
 
 /// The whole configuration. Every section and field may be left out.
@@ -44,6 +46,8 @@ pub struct Config {
     pub sim: SimConfig,
     pub mpc: MpcConfig,
     pub uav_link: UavLinkConfig,
+    /// The field world (`--world field`): the simulator's alone.
+    pub field: FieldConfig,
 }
 
 /// A file that could not be read, named as given.
@@ -129,6 +133,7 @@ impl Config {
         c.section("sim", |c| self.sim.check(c));
         c.section("mpc", |c| self.mpc.check(c));
         c.section("uav_link", |c| self.uav_link.check(c));
+        c.section("field", |c| self.field.check(c));
         if c.problems.is_empty() {
             Ok(())
         } else {

@@ -167,6 +167,15 @@ pub struct MpcConfig {
     /// always coupled. On: a slack line no longer plans a pull it cannot
     /// give (docs/tuning.md).
     pub slack_aware_coupling: bool,
+    /// Offset-free MPC on the boat: time constant of its disturbance
+    /// estimate (the wind, the waves' drift, the current, a weak thruster),
+    /// s; 0 turns it off. Slower than the waves' periods (3-5 s) so it
+    /// learns their mean push, not their swell.
+    pub disturbance_time_constant_s: f64,
+    /// Its limits: surge and sway, m/s^2 (0.3 is 54 N on the 180 kg hull),
+    /// and yaw, rad/s^2.
+    pub disturbance_max_m_s2: f64,
+    pub disturbance_max_yaw_rad_s2: f64,
     /// The taut-tether model (`model = "taut-tether"`): the tethers' axial
     /// stiffness and damping as the MPC sees them, N/m and N/(m/s). Far
     /// softer than the lines (a stiff line makes the prediction hinge on
@@ -195,6 +204,9 @@ pub struct MpcConfig {
     pub uav_max_speed_m_s: f64,
     /// Lowest UAV altitude, m (the team's floor is 1 m).
     pub uav_min_altitude_m: f64,
+    /// The UAV's hard floor above the water, m: a planned setpoint under it
+    /// is raised to it (the MPC's altitude bound is soft).
+    pub uav_floor_m: f64,
     /// No-lift margin: the UAV tether's vertical pull is kept below this
     /// fraction of the object's weight (see `team-mpc` docs).
     pub no_lift_fraction: f64,
@@ -246,6 +258,9 @@ impl Default for MpcConfig {
             los_lookahead_m: 3.0,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
+            disturbance_time_constant_s: 5.0,
+            disturbance_max_m_s2: 0.3,
+            disturbance_max_yaw_rad_s2: 0.1,
             tether_axial_stiffness_n_m: 750.0,
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
@@ -256,6 +271,7 @@ impl Default for MpcConfig {
             uav_max_acceleration_m_s2: 4.0,
             uav_max_speed_m_s: 5.0,
             uav_min_altitude_m: 1.5,
+            uav_floor_m: 1.0,
             no_lift_fraction: 0.8,
             state_bounds_every: 4,
             usv_min_surge_m_s: -0.5,
@@ -327,6 +343,19 @@ impl MpcConfig {
             c.section("weights", |c| u.weights.check(c));
         });
         c.between(
+            "disturbance_time_constant_s",
+            self.disturbance_time_constant_s,
+            0.0,
+            600.0,
+        );
+        c.between("disturbance_max_m_s2", self.disturbance_max_m_s2, 0.0, 5.0);
+        c.between(
+            "disturbance_max_yaw_rad_s2",
+            self.disturbance_max_yaw_rad_s2,
+            0.0,
+            5.0,
+        );
+        c.between(
             "tether_axial_stiffness_n_m",
             self.tether_axial_stiffness_n_m,
             1.0,
@@ -360,6 +389,12 @@ impl MpcConfig {
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);
         c.positive("uav_max_speed_m_s", self.uav_max_speed_m_s);
         c.between("uav_min_altitude_m", self.uav_min_altitude_m, 0.5, 50.0);
+        c.between(
+            "uav_floor_m",
+            self.uav_floor_m,
+            0.0,
+            self.uav_min_altitude_m,
+        );
         c.between("no_lift_fraction", self.no_lift_fraction, 0.05, 1.0);
         c.require(
             self.usv_min_surge_m_s.is_finite()

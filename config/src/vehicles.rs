@@ -29,6 +29,9 @@ pub struct ObjectConfig {
     /// Extra heave damping, N/(m/s) (wave radiation). *Assumed*: gives a
     /// damping ratio near 0.3 for the heave oscillation.
     pub heave_damping_n_s_m: f64,
+    /// Air drag coefficient on the frontal area above the water. Source:
+    /// the sphere's, as `drag_coefficient`.
+    pub air_drag_coefficient: f64,
 }
 
 impl Default for ObjectConfig {
@@ -40,6 +43,7 @@ impl Default for ObjectConfig {
             linear_drag_n_s_m: 25.0,
             drag_coefficient: 0.47,
             heave_damping_n_s_m: 60.0,
+            air_drag_coefficient: 0.47,
         }
     }
 }
@@ -121,6 +125,7 @@ impl ObjectConfig {
         c.non_negative("linear_drag_n_s_m", self.linear_drag_n_s_m);
         c.between("drag_coefficient", self.drag_coefficient, 0.0, 3.0);
         c.non_negative("heave_damping_n_s_m", self.heave_damping_n_s_m);
+        c.between("air_drag_coefficient", self.air_drag_coefficient, 0.0, 3.0);
     }
 }
 
@@ -169,6 +174,10 @@ pub struct UsvConfig {
     /// Wind force coefficients (surge, sway, yaw): F = c v|v| on the relative
     /// wind. Source: VRX wind plugin, (0.5, 0.5, 0.33).
     pub wind_coefficients: [f64; 3],
+    /// Overall length and beam, m (what the waves' drift force meets).
+    /// Source: the WAM-V 16's 4.88 m x 2.44 m (VRX's hull 4.9 m).
+    pub hull_length_m: f64,
+    pub beam_m: f64,
 }
 
 impl Default for UsvConfig {
@@ -192,6 +201,8 @@ impl Default for UsvConfig {
             tether_attach_x_m: -2.45,
             tether_attach_z_m: 0.2,
             wind_coefficients: [0.5, 0.5, 0.33],
+            hull_length_m: 4.88,
+            beam_m: 2.44,
         }
     }
 }
@@ -297,6 +308,8 @@ impl UsvConfig {
         {
             c.non_negative(name, self.wind_coefficients[i]);
         }
+        c.between("hull_length_m", self.hull_length_m, 0.1, 100.0);
+        c.between("beam_m", self.beam_m, 0.1, 50.0);
     }
 }
 

@@ -51,6 +51,76 @@ pub struct EnvironmentConfig {
     pub gust_std_m_s: f64,
     /// Correlation time of the gusts, s. Source: VRX wind plugin time constant, 2 s.
     pub gust_time_constant_s: f64,
+    /// Waves; none by default (significant height 0).
+    pub waves: WaveConfig,
+}
+
+/// Which standard wave spectrum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaveSpectrum {
+    /// Pierson-Moskowitz: a fully developed sea (JONSWAP with gamma 1).
+    PiersonMoskowitz,
+    /// JONSWAP: a fetch-limited sea, its peak sharpened by `peak_enhancement`.
+    Jonswap,
+}
+
+/// A long-crested-ish irregular sea: linear (Airy) deep-water waves summed
+/// from components of a standard spectrum with random phases, as VRX's
+/// wavefield sums Gerstner components of a Pierson-Moskowitz spectrum from
+/// its gain, period and direction (`WavefieldModelProperties`). Spectrum
+/// forms from DNV-RP-C205 (2019) section 3.5.5 (JONSWAP in terms of Hs and
+/// Tp, sigma 0.07 / 0.09).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WaveConfig {
+    /// Significant height Hs = 4 sqrt(m0), m; 0: no waves.
+    pub significant_height_m: f64,
+    /// Peak period Tp, s.
+    pub peak_period_s: f64,
+    /// Direction the waves travel towards, rad ENU (from east, anticlockwise).
+    pub direction_rad: f64,
+    pub spectrum: WaveSpectrum,
+    /// JONSWAP's gamma. Source: DNV-RP-C205, 3.3 for the mean JONSWAP sea.
+    pub peak_enhancement: f64,
+    /// Half-width of the spread of the components' directions, rad
+    /// (short-crested sea). *Assumed*: 30 degrees.
+    pub spread_rad: f64,
+    /// Number of components summed. 40 keeps the record from repeating
+    /// for the length of a mission (random frequencies within each band).
+    pub components: usize,
+    /// The boat's mean (second-order) drift force: rho g Hs^2 / 16 times
+    /// the hull's length across the waves times this reflection
+    /// coefficient R^2 (Faltinsen 1990, ch. 5, wall-sided body). *Assumed*
+    /// 0.05: waves of 10-30 m pass a 0.5 m-wide twin hull mostly unreflected.
+    pub drift_coefficient: f64,
+}
+
+impl Default for WaveConfig {
+    fn default() -> Self {
+        WaveConfig {
+            significant_height_m: 0.0,
+            peak_period_s: 3.5,
+            direction_rad: 0.0,
+            spectrum: WaveSpectrum::Jonswap,
+            peak_enhancement: 3.3,
+            spread_rad: 30f64.to_radians(),
+            components: 40,
+            drift_coefficient: 0.05,
+        }
+    }
+}
+
+impl WaveConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        c.between("significant_height_m", self.significant_height_m, 0.0, 5.0);
+        c.between("peak_period_s", self.peak_period_s, 1.0, 25.0);
+        c.between("direction_rad", self.direction_rad, -10.0, 10.0);
+        c.between("peak_enhancement", self.peak_enhancement, 1.0, 10.0);
+        c.between("spread_rad", self.spread_rad, 0.0, 1.6);
+        c.between("components", self.components as f64, 1.0, 500.0);
+        c.between("drift_coefficient", self.drift_coefficient, 0.0, 1.0);
+    }
 }
 
 impl Default for EnvironmentConfig {
@@ -60,6 +130,7 @@ impl Default for EnvironmentConfig {
             wind_m_s: [0.0, 0.0],
             gust_std_m_s: 0.0,
             gust_time_constant_s: 2.0,
+            waves: WaveConfig::default(),
         }
     }
 }
@@ -77,6 +148,7 @@ impl EnvironmentConfig {
             0.01,
             600.0,
         );
+        c.section("waves", |c| self.waves.check(c));
     }
 }
 
@@ -113,6 +185,13 @@ pub struct GnssConfig {
     /// Chance that a fix is lost, per fix.
     pub dropout_probability: f64,
     pub datum: DatumConfig,
+    /// The antenna's position on the hull, m, body (forward, left) from the
+    /// boat's reference point; the estimator takes it out of each fix.
+    pub antenna_m: [f64; 2],
+    /// Age of the position a fix reports when it is stamped, s (a driver
+    /// stamping on arrival, as nmea_navsat_driver does). The simulated
+    /// receiver's; the estimator does not know it.
+    pub latency_s: f64,
 }
 
 impl Default for GnssConfig {
@@ -123,6 +202,8 @@ impl Default for GnssConfig {
             vertical_std_m: 0.5,
             dropout_probability: 0.0,
             datum: DatumConfig::default(),
+            antenna_m: [0.0, 0.0],
+            latency_s: 0.0,
         }
     }
 }
@@ -139,6 +220,11 @@ pub struct ImuConfig {
     /// Orientation noise per axis, rad (an AHRS with a compass). *Assumed*.
     pub orientation_std_rad: f64,
     pub dropout_probability: f64,
+    /// Constant error of the yaw rate, rad/s, and of the heading, rad (a
+    /// compass's residual deviation): the simulated sensor's, unknown to the
+    /// estimator.
+    pub gyro_bias_rad_s: f64,
+    pub heading_bias_rad: f64,
 }
 
 impl Default for ImuConfig {
@@ -149,6 +235,8 @@ impl Default for ImuConfig {
             accel_std_m_s2: 0.02,
             orientation_std_rad: 0.01,
             dropout_probability: 0.0,
+            gyro_bias_rad_s: 0.0,
+            heading_bias_rad: 0.0,
         }
     }
 }
@@ -165,6 +253,8 @@ pub struct TrackerConfig {
     /// GNSS receiver on the object reports Doppler velocity to ~0.05 m/s.
     pub velocity_std_m_s: f64,
     pub dropout_probability: f64,
+    /// Age of what a fix reports when it is stamped, s (as the GNSS's).
+    pub latency_s: f64,
 }
 
 impl Default for TrackerConfig {
@@ -174,6 +264,7 @@ impl Default for TrackerConfig {
             position_std_m: 0.05,
             velocity_std_m_s: 0.05,
             dropout_probability: 0.0,
+            latency_s: 0.0,
         }
     }
 }
@@ -255,6 +346,27 @@ impl UavEstimateConfig {
     }
 }
 
+impl UavEstimateConfig {
+    pub(crate) fn check(&self, c: &mut Checker) {
+        let u = self;
+        c.between("rate_hz", u.rate_hz, 1.0, 1000.0);
+        c.between("delay_s", u.delay_s, 0.0, 1.0);
+        for v in u.position_noise_std_m {
+            c.between("position_noise_std_m", v, 0.0, 10.0);
+        }
+        for v in u.position_bias_std_m {
+            c.between("position_bias_std_m", v, 0.0, 10.0);
+        }
+        c.between("bias_time_constant_s", u.bias_time_constant_s, 0.1, 1e5);
+        c.between(
+            "velocity_noise_std_m_s",
+            u.velocity_noise_std_m_s,
+            0.0,
+            10.0,
+        );
+    }
+}
+
 impl Default for UavEstimateConfig {
     fn default() -> Self {
         UavEstimateConfig::rtk()
@@ -278,6 +390,9 @@ impl SensorsConfig {
             c.non_negative("horizontal_std_m", g.horizontal_std_m);
             c.non_negative("vertical_std_m", g.vertical_std_m);
             c.between("dropout_probability", g.dropout_probability, 0.0, 1.0);
+            c.between("antenna_m[0]", g.antenna_m[0], -20.0, 20.0);
+            c.between("antenna_m[1]", g.antenna_m[1], -20.0, 20.0);
+            c.between("latency_s", g.latency_s, 0.0, 1.0);
             c.section("datum", |c| {
                 c.between("latitude_deg", g.datum.latitude_deg, -89.0, 89.0);
                 c.between("longitude_deg", g.datum.longitude_deg, -180.0, 180.0);
@@ -291,6 +406,8 @@ impl SensorsConfig {
             c.non_negative("accel_std_m_s2", i.accel_std_m_s2);
             c.non_negative("orientation_std_rad", i.orientation_std_rad);
             c.between("dropout_probability", i.dropout_probability, 0.0, 1.0);
+            c.between("gyro_bias_rad_s", i.gyro_bias_rad_s, -1.0, 1.0);
+            c.between("heading_bias_rad", i.heading_bias_rad, -1.0, 1.0);
         });
         c.section("tracker", |c| {
             let t = &self.tracker;
@@ -298,25 +415,9 @@ impl SensorsConfig {
             c.non_negative("position_std_m", t.position_std_m);
             c.non_negative("velocity_std_m_s", t.velocity_std_m_s);
             c.between("dropout_probability", t.dropout_probability, 0.0, 1.0);
+            c.between("latency_s", t.latency_s, 0.0, 1.0);
         });
-        c.section("uav_estimate", |c| {
-            let u = &self.uav_estimate;
-            c.between("rate_hz", u.rate_hz, 1.0, 1000.0);
-            c.between("delay_s", u.delay_s, 0.0, 1.0);
-            for v in u.position_noise_std_m {
-                c.between("position_noise_std_m", v, 0.0, 10.0);
-            }
-            for v in u.position_bias_std_m {
-                c.between("position_bias_std_m", v, 0.0, 10.0);
-            }
-            c.between("bias_time_constant_s", u.bias_time_constant_s, 0.1, 1e5);
-            c.between(
-                "velocity_noise_std_m_s",
-                u.velocity_noise_std_m_s,
-                0.0,
-                10.0,
-            );
-        });
+        c.section("uav_estimate", |c| self.uav_estimate.check(c));
     }
 }
 
@@ -330,6 +431,10 @@ pub struct SimConfig {
     pub physics_step_s: f64,
     /// Seed of every random process (gusts, sensor noise, dropouts).
     pub seed: u64,
+    /// What each thruster delivers as a fraction of its curve (port,
+    /// starboard): a fouled or worn propeller. The world's alone; the
+    /// controller inverts the nominal curve.
+    pub thrust_gain: [f64; 2],
 }
 
 impl Default for SimConfig {
@@ -337,6 +442,7 @@ impl Default for SimConfig {
         SimConfig {
             physics_step_s: 0.005,
             seed: 0,
+            thrust_gain: [1.0, 1.0],
         }
     }
 }
@@ -344,6 +450,8 @@ impl Default for SimConfig {
 impl SimConfig {
     pub(crate) fn check(&self, c: &mut Checker) {
         c.between("physics_step_s", self.physics_step_s, 1e-5, 0.01);
+        c.between("thrust_gain[0]", self.thrust_gain[0], 0.0, 2.0);
+        c.between("thrust_gain[1]", self.thrust_gain[1], 0.0, 2.0);
         let per_10ms = 0.01 / self.physics_step_s;
         c.require(
             (per_10ms - per_10ms.round()).abs() < 1e-9,

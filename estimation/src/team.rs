@@ -31,6 +31,7 @@ impl TeamEstimatorConfig {
         TeamEstimatorConfig {
             usv: UsvEstimatorConfig {
                 default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m.max(0.01),
+                antenna_m: cfg.sensors.gnss.antenna_m,
                 ..UsvEstimatorConfig::default()
             },
             object: ObjectEstimatorConfig {

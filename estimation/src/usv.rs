@@ -43,6 +43,9 @@ pub struct UsvEstimatorConfig {
     /// with this noise, m^2/s^3, for what it misses; 0 predicts at constant
     /// velocity with `accel_noise_m2_s3` instead.
     pub imu_accel_noise_m2_s3: f64,
+    /// Where the GNSS antenna sits on the hull, m, body (forward, left):
+    /// taken out of each fix with the heading of the moment.
+    pub antenna_m: [f64; 2],
 }
 
 impl Default for UsvEstimatorConfig {
@@ -58,6 +61,7 @@ impl Default for UsvEstimatorConfig {
             // On: the taut-tether MPC needs the boat's speed without the
             // constant-velocity filter's lag (docs/tuning.md).
             imu_accel_noise_m2_s3: 0.003,
+            antenna_m: [0.0, 0.0],
         }
     }
 }
@@ -211,7 +215,9 @@ impl UsvEstimator {
                 origin: fix.position,
             }
         });
-        let p = datum.to_enu(&fix.position)?;
+        let antenna = datum.to_enu(&fix.position)?;
+        let arm = rotate(self.yaw_rad, self.cfg.antenna_m);
+        let p = EnuPoint::new(antenna.x - arm[0], antenna.y - arm[1], antenna.z);
         let c = &fix.covariance_enu_m2;
         let known = c[0] > 0.0 && c[4] > 0.0 && c.iter().all(|v| v.is_finite());
         let cov = if known {
@@ -463,6 +469,28 @@ mod tests {
             linear_acceleration_m_s2: [0.0, 0.0, 9.81],
             linear_acceleration_covariance: [0.0; 9],
         }
+    }
+
+    #[test]
+    fn the_antennas_lever_arm_is_taken_out_of_each_fix() {
+        let cfg = UsvEstimatorConfig {
+            antenna_m: [1.0, 0.5],
+            ..UsvEstimatorConfig::default()
+        };
+        let mut e = UsvEstimator::new(cfg, Some(datum()));
+        // The boat still at (3, 4) heading north: the antenna 1 m north and
+        // 0.5 m west of it.
+        let north = std::f64::consts::FRAC_PI_2;
+        for k in 0..=300 {
+            let t = f64::from(k) * 0.01;
+            e.imu(&imu(t, north + 1e-6 * f64::from(k % 7), 0.0));
+            if k % 10 == 0 {
+                e.gnss(&fix(t, 2.5, 5.0));
+            }
+        }
+        let st = e.state(ts(3.0)).expect("a state");
+        assert!((st.position.x - 3.0).abs() < 1e-3, "{:?}", st.position);
+        assert!((st.position.y - 4.0).abs() < 1e-3, "{:?}", st.position);
     }
 
     /// 1 m/s east for 10 s: GNSS at 10 Hz, IMU at 100 Hz with tiny jitter.

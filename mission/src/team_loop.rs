@@ -121,6 +121,8 @@ pub struct Commander {
     mpc: TeamMpc,
     reference: Reference,
     plan: Option<(Timestamp, MpcOutput)>,
+    /// The last setpoint sent was held at the UAV's floor.
+    uav_at_floor: bool,
     start: Option<Timestamp>,
     next_mpc: Timestamp,
     /// The MPC's period (`mpc.dt_s`), ns.
@@ -185,6 +187,7 @@ impl Commander {
             mpc,
             reference,
             plan: None,
+            uav_at_floor: false,
             start: None,
             next_mpc: Timestamp::ZERO,
             mpc_period_ns: Timestamp::from_secs_f64(cfg.mpc.dt_s).as_nanos(),
@@ -433,7 +436,7 @@ impl Commander {
         });
         let sp = match phase {
             UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
-            UavPhase::Offboard => self.uav_setpoint_now(now),
+            UavPhase::Offboard => self.uav_setpoint_now(now).map(|sp| self.above_floor(sp)),
             UavPhase::Gone => None,
         };
         let mut sent = None;
@@ -500,6 +503,35 @@ impl Commander {
                 false
             }
         }
+    }
+
+    /// The setpoint raised to the UAV's floor when the plan goes under it:
+    /// the MPC's altitude bound is soft, the water is not.
+    fn above_floor(&mut self, mut sp: UavSetpoint) -> UavSetpoint {
+        let floor = self.cfg.mpc.uav_floor_m;
+        let under = sp.position.z < floor;
+        if under != self.uav_at_floor {
+            self.uav_at_floor = under;
+            if under {
+                tracing::warn!(
+                    planned_z = sp.position.z,
+                    floor,
+                    "UAV setpoint under the floor: held at it"
+                );
+            } else {
+                tracing::info!("UAV setpoint back above the floor");
+            }
+        }
+        if under {
+            sp.position.z = floor;
+            sp.velocity = sp
+                .velocity
+                .map(|v| hal::EnuVector::new(v.x, v.y, v.z.max(0.0)));
+            sp.acceleration = sp
+                .acceleration
+                .map(|a| hal::EnuVector::new(a.x, a.y, a.z.max(0.0)));
+        }
+        sp
     }
 
     /// The plan's UAV point for now: position, velocity and acceleration.

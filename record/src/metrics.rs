@@ -64,6 +64,9 @@ pub struct Summary {
     pub faults_injected: u64,
     /// "estimated" (the estimators on the simulated sensors) or "ideal".
     pub state: String,
+    /// The world the run met: "nominal", "field", one field factor, or
+    /// "real" on the boat.
+    pub world: String,
     /// RMS of estimate minus truth at the control ticks, m (estimated only).
     pub object_estimate_rms_m: Option<f64>,
     pub usv_estimate_rms_m: Option<f64>,
@@ -106,6 +109,7 @@ pub struct SummaryInfo {
     pub seed: u64,
     /// "estimated", "ideal" or "field".
     pub state: String,
+    pub world: String,
     pub degraded_to_usv_only: bool,
     pub stops: u64,
     pub faults_injected: u64,
@@ -162,6 +166,7 @@ impl Summary {
             stops: info.stops,
             faults_injected: info.faults_injected,
             state: info.state,
+            world: info.world,
             object_estimate_rms_m: info.object_estimate_rms_m,
             usv_estimate_rms_m: info.usv_estimate_rms_m,
             nan_detected: info.nan_detected,
@@ -280,6 +285,7 @@ mod tests {
             mode: "team".into(),
             seed: 3,
             state: "ideal".into(),
+            world: "nominal".into(),
             degraded_to_usv_only: false,
             stops: 0,
             faults_injected: 1,

@@ -8,6 +8,7 @@ mod fault_trial;
 mod faults;
 mod mission_run;
 mod run;
+mod world;
 
 pub use fault_trial::{expected_response, fault_suite, run_fault, FaultReport};
 pub use faults::{FaultChange, FaultInjector};
@@ -17,3 +18,4 @@ pub use run::{
     build_sim, run_mission, run_mission_with_uav, schedule_disturbances, team_state, truth_sample,
     RunError, RunOptions, RunResult,
 };
+pub use world::WorldKind;

@@ -118,13 +118,18 @@ impl<'m, U: Uav> MissionRun<'m, U> {
         external_uav: bool,
     ) -> Result<Self, RunError> {
         let wall = hal::Stopwatch::start();
-        // Ground truth for all: the UAV's own estimate too.
-        let mut cfg = cfg.clone();
+        let (cfg, reference, sim) = build_sim(
+            cfg,
+            mission,
+            world_mode,
+            opts.seed,
+            opts.disturbances,
+            &opts.world,
+        )?;
         if opts.ideal_state {
-            cfg.sensors.uav_estimate = config::UavEstimateConfig::exact();
+            // Ground truth for all: the UAV's own estimate too.
+            sim.world().make_uav_estimate_exact();
         }
-        let (cfg, reference, sim) =
-            build_sim(&cfg, mission, world_mode, opts.seed, opts.disturbances)?;
         let mut team = TeamLoop::new(&cfg, opts.mode, reference.clone())?;
         let clock = sim.clock();
         // Mission time is sim time: faults and disturbances are scheduled on it.
@@ -172,7 +177,7 @@ impl<'m, U: Uav> MissionRun<'m, U> {
         })
     }
 
-    /// The configuration the world runs (the mission's environment in it).
+    /// The controller's configuration (the world's is the world's own).
     pub fn config(&self) -> &Config {
         &self.cfg
     }
@@ -487,6 +492,7 @@ impl<'m, U: Uav> MissionRun<'m, U> {
                 "estimated"
             }
             .into(),
+            world: self.opts.world.name(),
             degraded_to_usv_only: count(|e| {
                 matches!(e, RunEvent::Loop(Event::DegradedToUsvOnly(_)))
             }) > 0,

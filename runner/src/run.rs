@@ -9,6 +9,7 @@ use mission::{Direction, Mission, Mode, Reference};
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 
 use crate::mission_run::{MissionRun, RunEvent, Step, START_TIMEOUT_S};
+use crate::world::WorldKind;
 use record::{recovery_time_s, Sample, Summary};
 
 /// Called with the fraction of the mission done, about once a simulated second.
@@ -29,6 +30,8 @@ pub struct RunOptions {
     pub realtime: bool,
     /// Control on ground truth instead of the estimators (for comparison).
     pub ideal_state: bool,
+    /// The world the run meets.
+    pub world: WorldKind,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -40,6 +43,7 @@ impl std::fmt::Debug for RunOptions {
             .field("disturbances", &self.disturbances)
             .field("recovery", &self.recovery)
             .field("ideal_state", &self.ideal_state)
+            .field("world", &self.world)
             .finish_non_exhaustive()
     }
 }
@@ -55,6 +59,7 @@ impl RunOptions {
             recovery: true,
             realtime: false,
             ideal_state: false,
+            world: WorldKind::Nominal,
         }
     }
 }
@@ -125,24 +130,29 @@ pub fn run_mission(
     Ok(result)
 }
 
-/// The simulated world for a mission: the mission's environment applied to
-/// the config, vehicles in a towing posture at the start, the mission's
-/// disturbances scheduled (when asked). Returns the config used, the
-/// object's reference and the world.
+/// The simulated world for a mission: `world` drawn for `seed` from the
+/// controller's `cfg`, the mission's environment applied to it, the
+/// vehicles at rest in a towing posture at the start (off the path when the
+/// world says so), the mission's disturbances scheduled (when asked).
+/// Returns the controller's config, the object's reference and the world;
+/// the world's own config is `sim.world().config()`.
 pub fn build_sim(
     cfg: &Config,
     mission: &Mission,
     mode: Mode,
     seed: u64,
     disturbances: bool,
+    world: &WorldKind,
 ) -> Result<(Config, Reference, Sim), RunError> {
     let mut cfg = cfg.clone();
     cfg.sim.seed = seed;
+    let drawn = world.draw(&cfg, seed);
+    let mut wcfg = drawn.cfg;
     if let Some(env) = mission.environment {
-        cfg.environment.current_m_s = env.current_m_s;
-        cfg.environment.wind_m_s = env.wind_m_s;
+        wcfg.environment.current_m_s = env.current_m_s;
+        wcfg.environment.wind_m_s = env.wind_m_s;
         if let Some(g) = env.gust_std_m_s {
-            cfg.environment.gust_std_m_s = g;
+            wcfg.environment.gust_std_m_s = g;
         }
     }
     let reference = Reference {
@@ -150,23 +160,31 @@ pub fn build_sim(
         speed_m_s: mission.speed_m_s,
     };
     let r0 = reference.at(0.0);
-    let object = mission
-        .object_start
-        .map_or(r0.position, |o| EnuPoint::new(o[0], o[1], 0.0));
-    let heading = mission.usv_heading_rad.unwrap_or(r0.heading_rad);
+    let off = drawn.start.unwrap_or_default();
+    let object = mission.object_start.map_or(
+        EnuPoint::new(
+            r0.position.x + off.object_m[0],
+            r0.position.y + off.object_m[1],
+            0.0,
+        ),
+        |o| EnuPoint::new(o[0], o[1], 0.0),
+    );
+    let heading = mission
+        .usv_heading_rad
+        .unwrap_or(r0.heading_rad + off.heading_rad);
     let (lo, hi) = team_mpc::altitude_band(&cfg);
     // The UAV starts in the middle of its band above this. Not the rest
     // height (0.1647 m here, against 0.165): that 0.3 mm turns two of
     // `experiment faults`' survived faults (thruster, gust) into failures,
     // a fragility the fault suite should be judged over seeds for.
     let object_z = cfg.object.radius_m * 0.66;
-    let init = InitialState::towing(&cfg, object, heading, object_z + 0.5 * (lo + hi), 0.05);
+    let init = InitialState::towing(&wcfg, object, heading, object_z + 0.5 * (lo + hi), 0.05);
     let presence = Presence {
         object: true,
         usv: true,
         uav: mode == Mode::Team,
     };
-    let sim = Sim::new(World::new(&cfg, presence, &init)?);
+    let sim = Sim::new(World::new(&wcfg, presence, &init)?);
     if disturbances {
         schedule_disturbances(&mut sim.world(), mission, &reference, 0.0);
     }

@@ -10,21 +10,24 @@
 
 mod devices;
 mod environment;
+pub mod field;
 mod object;
 mod sensors;
 mod tether;
 mod uav;
 mod uav_estimate;
 mod usv;
+mod waves;
 mod world;
 
 pub use devices::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker, SimUav};
-pub use object::ObjectModel;
+pub use object::{ObjectModel, Surroundings};
 pub use sensors::{ImuFault, SensorId};
 pub use tether::{tether_force, TetherForce};
 pub use uav::Target;
 pub use uav_estimate::UavEstimate;
 pub use usv::{UsvLoads, UsvModel, UsvPose};
+pub use waves::{spectral_density, WaterAt, Waves};
 pub use world::{ForcePulse, InitialState, Presence, Tensions, Thruster, World, UAV_BATTERY_LOW};
 
 use hal::ErrorKind;

@@ -3,6 +3,25 @@
 use config::{ObjectConfig, PhysicsConfig};
 use std::f64::consts::PI;
 
+/// What the sphere floats in: the water's velocity (current and orbital
+/// motion), the surface's height there, and the wind, ENU.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Surroundings {
+    pub water_m_s: [f64; 3],
+    pub surface_m: f64,
+    pub wind_m_s: [f64; 2],
+}
+
+impl Surroundings {
+    /// Calm water moving at `current`, no wind.
+    pub fn current(current: [f64; 2]) -> Self {
+        Surroundings {
+            water_m_s: [current[0], current[1], 0.0],
+            ..Surroundings::default()
+        }
+    }
+}
+
 /// The sphere in the world: its laws are `config::ObjectConfig`'s.
 #[derive(Debug, Clone)]
 pub struct ObjectModel {
@@ -16,6 +35,7 @@ pub struct ObjectModel {
     physics: PhysicsConfig,
     volume_m3: f64,
     rho: f64,
+    rho_air: f64,
     g: f64,
     quad_drag_half_rho_cd: f64,
 }
@@ -30,6 +50,7 @@ impl ObjectModel {
             physics: p.clone(),
             volume_m3: o.volume_m3(),
             rho: p.water_density_kg_m3,
+            rho_air: p.air_density_kg_m3,
             g: p.gravity_m_s2,
             quad_drag_half_rho_cd: 0.5 * p.water_density_kg_m3 * o.drag_coefficient,
         }
@@ -45,13 +66,14 @@ impl ObjectModel {
         (self.radius_m - z_centre).clamp(0.0, 2.0 * self.radius_m)
     }
 
-    /// Gravity, buoyancy and water forces on the sphere, N (ENU), for centre
-    /// height `z`, velocity `v` and the water's horizontal velocity `current`.
-    pub fn forces(&self, z: f64, v: [f64; 3], current: [f64; 2]) -> [f64; 3] {
-        let h = self.draft_m(z);
+    /// Gravity, buoyancy, water and air forces on the sphere, N (ENU), for
+    /// centre height `z` and velocity `v` in its surroundings `s`.
+    pub fn forces(&self, z: f64, v: [f64; 3], s: &Surroundings) -> [f64; 3] {
+        let h = self.draft_m(z - s.surface_m);
         let sub = self.cfg.cap_volume_m3(h);
         let frac = sub / self.volume_m3;
-        let vr = [v[0] - current[0], v[1] - current[1], v[2]];
+        let w = s.water_m_s;
+        let vr = [v[0] - w[0], v[1] - w[1], v[2] - w[2]];
         let (frontal, waterplane) = self.cfg.areas_m2(h);
         let speed_h = (vr[0] * vr[0] + vr[1] * vr[1]).sqrt();
         let kq_h = self.quad_drag_half_rho_cd * frontal * speed_h;
@@ -62,11 +84,21 @@ impl ObjectModel {
         } else {
             0.0
         };
+        let air = self.air_drag(h, v, s.wind_m_s);
         [
-            -(kl + kq_h) * vr[0],
-            -(kl + kq_h) * vr[1],
+            -(kl + kq_h) * vr[0] + air[0],
+            -(kl + kq_h) * vr[1] + air[1],
             -(kl + kq_v + heave) * vr[2] + self.rho * self.g * sub - self.mass_kg * self.g,
         ]
+    }
+
+    /// The wind's drag on the part above the water (draft `h`), N.
+    fn air_drag(&self, h: f64, v: [f64; 3], wind: [f64; 2]) -> [f64; 2] {
+        let r = self.radius_m;
+        let above = PI * r * r - self.cfg.areas_m2(h).0;
+        let wr = [wind[0] - v[0], wind[1] - v[1]];
+        let k = 0.5 * self.rho_air * self.cfg.air_drag_coefficient * above * wr[0].hypot(wr[1]);
+        [k * wr[0], k * wr[1]]
     }
 
     /// Potential energy of gravity and buoyancy for centre height `z`, J
@@ -97,7 +129,7 @@ mod tests {
         assert!((h - 0.085).abs() < 0.002, "{h}");
         // At that draft the vertical force vanishes.
         let z = m.radius_m - h;
-        assert!(m.forces(z, [0.0; 3], [0.0; 2])[2].abs() < 1e-6);
+        assert!(m.forces(z, [0.0; 3], &Surroundings::default())[2].abs() < 1e-6);
     }
 
     #[test]
@@ -106,7 +138,7 @@ mod tests {
         for z in [-0.4, -0.1, 0.0, 0.1, 0.2, 0.3] {
             let dz = 1e-6;
             let f = -(m.potential_j(z + dz) - m.potential_j(z - dz)) / (2.0 * dz);
-            let direct = m.forces(z, [0.0; 3], [0.0; 2])[2];
+            let direct = m.forces(z, [0.0; 3], &Surroundings::default())[2];
             assert!((f - direct).abs() < 1e-4, "z {z}: {f} vs {direct}");
         }
     }
@@ -115,10 +147,34 @@ mod tests {
     fn drag_opposes_motion_relative_to_the_water() {
         let m = ObjectModel::new(&ObjectConfig::default(), &PhysicsConfig::default());
         let z = m.radius_m - m.rest_draft_m();
-        let f = m.forces(z, [1.0, 0.0, 0.0], [0.0; 2]);
+        let f = m.forces(z, [1.0, 0.0, 0.0], &Surroundings::default());
         assert!(f[0] < 0.0);
         // Moving with the current: no horizontal drag.
-        let f = m.forces(z, [0.5, 0.2, 0.0], [0.5, 0.2]);
+        let drifting = Surroundings {
+            wind_m_s: [0.5, 0.2],
+            ..Surroundings::current([0.5, 0.2])
+        };
+        let f = m.forces(z, [0.5, 0.2, 0.0], &drifting);
         assert!(f[0].abs() < 1e-12 && f[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_sphere_rides_the_surface_and_the_wind_pushes_it() {
+        let m = ObjectModel::new(&ObjectConfig::default(), &PhysicsConfig::default());
+        let z = m.radius_m - m.rest_draft_m();
+        // A crest 0.2 m high under the sphere: the same draft 0.2 m higher.
+        let crest = Surroundings {
+            surface_m: 0.2,
+            ..Surroundings::default()
+        };
+        assert!(m.forces(z + 0.2, [0.0; 3], &crest)[2].abs() < 1e-6);
+        assert!(m.forces(z, [0.0; 3], &crest)[2] > 100.0);
+        let windy = Surroundings {
+            wind_m_s: [5.0, 0.0],
+            ..Surroundings::default()
+        };
+        let f = m.forces(z, [0.0; 3], &windy);
+        // 0.5 * 1.225 * 0.47 * ~0.16 m^2 * 25: about 1.1 N downwind.
+        assert!(f[0] > 0.8 && f[0] < 1.5 && f[1].abs() < 1e-12, "{f:?}");
     }
 }

@@ -21,6 +21,26 @@ pub(crate) struct Truth {
     pub object_velocity: hal::EnuVector,
 }
 
+/// What a late sensor reports: the truth as it was.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Past {
+    pub t_ns: u64,
+    pub usv: UsvPose,
+    pub object: EnuPoint,
+    pub object_velocity: hal::EnuVector,
+}
+
+impl Past {
+    pub fn of(t: &Truth) -> Self {
+        Past {
+            t_ns: t.t_ns,
+            usv: t.usv,
+            object: t.object,
+            object_velocity: t.object_velocity,
+        }
+    }
+}
+
 /// Readings not yet taken are kept up to this many; older ones are dropped.
 const QUEUE: usize = 64;
 
@@ -103,6 +123,9 @@ pub(crate) struct Sensors {
     datum: geodesy::LocalDatum,
     imu_fault: Option<ImuFault>,
     last_imu: Option<ImuSample>,
+    /// The truth of the last `keep_ns`, for the sensors with a latency.
+    past: VecDeque<Past>,
+    keep_ns: u64,
 }
 
 fn diag(a: f64, b: f64, c: f64) -> [f64; 9] {
@@ -125,7 +148,42 @@ impl Sensors {
             datum: geodesy::LocalDatum::from_config(&s.gnss.datum),
             imu_fault: None,
             last_imu: None,
+            past: VecDeque::new(),
+            keep_ns: Timestamp::from_secs_f64(s.gnss.latency_s.max(s.tracker.latency_s)).as_nanos(),
         }
+    }
+
+    /// Whether the world must hand every step's truth to [`Sensors::remember`].
+    pub fn keeps_history(&self) -> bool {
+        self.keep_ns > 0
+    }
+
+    pub fn remember(&mut self, p: Past) {
+        while self
+            .past
+            .front()
+            .is_some_and(|f| p.t_ns.saturating_sub(f.t_ns) > self.keep_ns + 50_000_000)
+        {
+            self.past.pop_front();
+        }
+        self.past.push_back(p);
+    }
+
+    /// The truth `latency_s` before `now` (the oldest kept, early on).
+    fn as_it_was(&self, now: &Truth, latency_s: f64) -> Past {
+        if latency_s <= 0.0 {
+            return Past::of(now);
+        }
+        let then = now
+            .t_ns
+            .saturating_sub(Timestamp::from_secs_f64(latency_s).as_nanos());
+        self.past
+            .iter()
+            .rev()
+            .find(|p| p.t_ns <= then)
+            .or(self.past.front())
+            .copied()
+            .unwrap_or_else(|| Past::of(now))
     }
 
     pub fn set_imu_fault(&mut self, fault: Option<ImuFault>) {
@@ -140,8 +198,12 @@ impl Sensors {
         let stamp = Timestamp::from_nanos(truth.t_ns);
         if self.gnss.tick(truth.t_ns) {
             let g = &self.cfg.gnss;
-            let e = truth.usv.x_m + self.gnss.normal(g.horizontal_std_m);
-            let n = truth.usv.y_m + self.gnss.normal(g.horizontal_std_m);
+            let then = self.as_it_was(truth, g.latency_s).usv;
+            // The antenna, not the boat's reference point, is what is measured.
+            let (sy, cy) = then.yaw_rad.sin_cos();
+            let [ax, ay] = g.antenna_m;
+            let e = then.x_m + cy * ax - sy * ay + self.gnss.normal(g.horizontal_std_m);
+            let n = then.y_m + sy * ax + cy * ay + self.gnss.normal(g.horizontal_std_m);
             let u = self.gnss.normal(g.vertical_std_m);
             let position = self.datum.to_geodetic(EnuPoint::new(e, n, u));
             let h2 = g.horizontal_std_m * g.horizontal_std_m;
@@ -157,13 +219,13 @@ impl Sensors {
             let so = c.orientation_std_rad;
             let roll = self.imu.normal(so);
             let pitch = self.imu.normal(so);
-            let yaw = truth.usv.yaw_rad + self.imu.normal(so);
+            let yaw = truth.usv.yaw_rad + c.heading_bias_rad + self.imu.normal(so);
             let sg = c.gyro_std_rad_s;
             let sa = c.accel_std_m_s2;
             let w = [
                 self.imu.normal(sg),
                 self.imu.normal(sg),
-                truth.usv.r_rad_s + self.imu.normal(sg),
+                truth.usv.r_rad_s + c.gyro_bias_rad_s + self.imu.normal(sg),
             ];
             let f = truth.usv_specific_force;
             let a = [
@@ -205,15 +267,16 @@ impl Sensors {
             self.imu.push(sample);
         }
         if self.tracker.tick(truth.t_ns) {
+            let then = self.as_it_was(truth, self.cfg.tracker.latency_s);
             let s = self.cfg.tracker.position_std_m;
             let p = EnuPoint::new(
-                truth.object.x + self.tracker.normal(s),
-                truth.object.y + self.tracker.normal(s),
-                truth.object.z + self.tracker.normal(s),
+                then.object.x + self.tracker.normal(s),
+                then.object.y + self.tracker.normal(s),
+                then.object.z + self.tracker.normal(s),
             );
             let sv = self.cfg.tracker.velocity_std_m_s;
             let velocity = (sv > 0.0).then(|| {
-                let v = truth.object_velocity;
+                let v = then.object_velocity;
                 hal::EnuVector::new(
                     v.x + self.tracker.normal(sv),
                     v.y + self.tracker.normal(sv),

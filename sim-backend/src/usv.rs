@@ -38,6 +38,11 @@ pub struct UsvLoads {
     pub current_world: [f64; 2],
     /// Wind, m/s, world.
     pub wind_world: [f64; 2],
+    /// The waves' orbital acceleration, m/s^2, world: the Froude-Krylov
+    /// and added-mass force (M a) of the long-wave limit.
+    pub water_accel_world: [f64; 2],
+    /// Any other force on the hull's centre, N, world (the waves' mean drift).
+    pub force_world: [f64; 2],
 }
 
 impl UsvModel {
@@ -113,6 +118,11 @@ impl UsvModel {
         x += ft[0];
         y += ft[1];
         n += c.tether_attach_x_m * ft[1];
+
+        let aw = to_body(loads.water_accel_world);
+        let fw = to_body(loads.force_world);
+        x += self.m11 * aw[0] + fw[0];
+        y += self.m22 * aw[1] + fw[1];
 
         let w = to_body(loads.wind_world);
         let wr = [w[0] - s.u_m_s, w[1] - s.v_m_s];

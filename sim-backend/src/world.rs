@@ -6,12 +6,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::environment::Environment;
-use crate::object::ObjectModel;
+use crate::object::{ObjectModel, Surroundings};
 use crate::sensors::{Sensors, Truth};
 use crate::tether::{tether_energy_j, tether_force, TetherForce};
 use crate::uav::{uav_acceleration, Px4Like, Target};
 use crate::uav_estimate::{UavEstimate, UavEstimator};
 use crate::usv::{UsvLoads, UsvModel, UsvPose};
+use crate::waves::{WaterAt, Waves};
 use crate::SimError;
 
 /// Which bodies take part. Tethers act only between bodies that are present.
@@ -107,7 +108,8 @@ fn put_usv(x: &mut X, s: &UsvPose) {
     x[USV..USV + 6].copy_from_slice(&[s.x_m, s.y_m, s.yaw_rad, s.u_m_s, s.v_m_s, s.r_rad_s]);
 }
 
-/// Inputs held constant over one physics step.
+/// Inputs held constant over one physics step (the water's motion too,
+/// taken where the bodies are at the step's start: it changes over seconds).
 #[derive(Debug, Clone, Copy)]
 struct Held {
     port_n: f64,
@@ -116,6 +118,10 @@ struct Held {
     wind: [f64; 2],
     current: [f64; 2],
     uav_demand_n: [f64; 3],
+    object_water: WaterAt,
+    usv_water: WaterAt,
+    /// The waves' mean drift force on the hull, N, world.
+    usv_drift_n: [f64; 2],
 }
 
 /// The two thrusters as VRX drives them: a normalised command, a curve, a time-out.
@@ -143,6 +149,7 @@ pub struct World {
     object: ObjectModel,
     usv: UsvModel,
     env: Environment,
+    waves: Option<Waves>,
     x: X,
     t_ns: u64,
     /// `t_ns` for the clocks handed out, readable while the world is borrowed.
@@ -231,6 +238,12 @@ impl World {
             object,
             usv,
             env,
+            waves: Waves::new(
+                &cfg.environment.waves,
+                cfg.physics.gravity_m_s2,
+                cfg.physics.water_density_kg_m3,
+                rng_for(cfg.sim.seed, 6),
+            ),
             x,
             t_ns: 0,
             clock: std::rc::Rc::default(),
@@ -329,6 +342,18 @@ impl World {
             };
         }
         self.uav_estimator.latest()
+    }
+
+    /// From now on the UAV's estimate is the truth (control on ground truth).
+    pub fn make_uav_estimate_exact(&mut self) {
+        let exact = config::UavEstimateConfig::exact();
+        self.uav_estimator = UavEstimator::new(
+            &exact,
+            rng_for(self.cfg.sim.seed, 5),
+            v3(&self.x, UAV_P),
+            v3(&self.x, UAV_V),
+        );
+        self.cfg.sensors.uav_estimate = exact;
     }
 
     /// Estimates made so far; a new one each `1 / rate_hz`.
@@ -610,14 +635,7 @@ impl World {
                 object_force_n[2] += p.force_n.z;
             }
         }
-        let held = Held {
-            port_n,
-            starboard_n,
-            object_force_n,
-            wind: self.wind_m_s(),
-            current: self.env.current_m_s,
-            uav_demand_n: self.fc.demand_n,
-        };
+        let held = self.held(port_n, starboard_n, object_force_n);
         let h = self.dt;
         let x0 = self.x;
         let k1 = self.derivative(&x0, &held);
@@ -637,6 +655,51 @@ impl World {
             self.uav_bookkeeping(h);
         }
         self.sample_sensors();
+    }
+
+    /// This step's inputs, with the water where the bodies are now.
+    fn held(&self, port_n: f64, starboard_n: f64, object_force_n: [f64; 3]) -> Held {
+        let t = self.time().as_secs_f64();
+        let (object_water, usv_water) = match &self.waves {
+            Some(w) => (
+                w.at(self.x[OBJ_P], self.x[OBJ_P + 1], t),
+                w.at(self.x[USV], self.x[USV + 1], t),
+            ),
+            None => (WaterAt::default(), WaterAt::default()),
+        };
+        Held {
+            port_n,
+            starboard_n,
+            object_force_n,
+            wind: self.wind_m_s(),
+            current: self.env.current_m_s,
+            uav_demand_n: self.fc.demand_n,
+            object_water,
+            usv_water,
+            usv_drift_n: self.drift_force_n(),
+        }
+    }
+
+    /// The waves' mean drift on the hull: per metre of hull across the
+    /// waves, along their direction.
+    fn drift_force_n(&self) -> [f64; 2] {
+        let Some(w) = &self.waves else {
+            return [0.0; 2];
+        };
+        let (ws, wc) = w.direction;
+        let (ys, yc) = self.x[USV + 2].sin_cos();
+        // sin and cos of the angle between the waves and the hull.
+        let across = (ws * yc - wc * ys).abs() * self.cfg.usv.hull_length_m
+            + (wc * yc + ws * ys).abs() * self.cfg.usv.beam_m;
+        let f = w.drift_n_per_m * across;
+        [f * wc, f * ws]
+    }
+
+    /// The surface's height above the mean at (x, y) now, m.
+    pub fn wave_elevation_m(&self, x: f64, y: f64) -> f64 {
+        self.waves
+            .as_ref()
+            .map_or(0.0, |w| w.at(x, y, self.time().as_secs_f64()).elevation_m)
     }
 
     /// The UAV's estimate and battery after a step of `h` s.
@@ -678,12 +741,17 @@ impl World {
             return (0.0, 0.0);
         }
         let f = &self.faults;
+        let gain = self.cfg.sim.thrust_gain;
         (
-            if f.port_failed { 0.0 } else { th.port_n },
+            if f.port_failed {
+                0.0
+            } else {
+                gain[0] * th.port_n
+            },
             if f.starboard_failed {
                 0.0
             } else {
-                th.starboard_n
+                gain[1] * th.starboard_n
             },
         )
     }
@@ -747,24 +815,42 @@ impl World {
         let t = self.tether_forces_with(x, yaw_sc);
         if self.presence.object {
             let v = v3(x, OBJ_V);
-            let f = self.object.forces(x[OBJ_P + 2], v, held.current);
+            let w = &held.object_water;
+            let around = Surroundings {
+                water_m_s: [
+                    held.current[0] + w.velocity_m_s[0],
+                    held.current[1] + w.velocity_m_s[1],
+                    w.velocity_m_s[2],
+                ],
+                surface_m: w.elevation_m,
+                wind_m_s: held.wind,
+            };
+            let f = self.object.forces(x[OBJ_P + 2], v, &around);
             let m = self.object.inertia_kg;
+            // Froude-Krylov and added mass in the long-wave limit: (m + A) a_w.
+            let a = w.acceleration_m_s2;
             put3(&mut d, OBJ_P, v);
             put3(
                 &mut d,
                 OBJ_V,
                 [
-                    (f[0] + t.usv.on_a[0] + t.uav.on_a[0] + held.object_force_n[0]) / m,
-                    (f[1] + t.usv.on_a[1] + t.uav.on_a[1] + held.object_force_n[1]) / m,
+                    (f[0] + t.usv.on_a[0] + t.uav.on_a[0] + held.object_force_n[0]) / m + a[0],
+                    (f[1] + t.usv.on_a[1] + t.uav.on_a[1] + held.object_force_n[1]) / m + a[1],
                     (f[2] + t.usv.on_a[2] + t.uav.on_a[2] + held.object_force_n[2]) / m,
                 ],
             );
         }
         if self.presence.usv {
+            let w = &held.usv_water;
             let loads = UsvLoads {
                 tether_world: [-t.usv.on_a[0], -t.usv.on_a[1]],
-                current_world: held.current,
+                current_world: [
+                    held.current[0] + w.velocity_m_s[0],
+                    held.current[1] + w.velocity_m_s[1],
+                ],
                 wind_world: held.wind,
+                water_accel_world: [w.acceleration_m_s2[0], w.acceleration_m_s2[1]],
+                force_world: held.usv_drift_n,
             };
             let ds =
                 self.usv
@@ -805,14 +891,8 @@ impl World {
 
     /// Body-frame specific force of the boat (what its accelerometer reads), m/s^2.
     pub(crate) fn usv_specific_force(&self) -> [f64; 3] {
-        let held = Held {
-            port_n: self.thrust_now().0,
-            starboard_n: self.thrust_now().1,
-            object_force_n: [0.0; 3],
-            wind: self.wind_m_s(),
-            current: self.env.current_m_s,
-            uav_demand_n: self.fc.demand_n,
-        };
+        let (port_n, starboard_n) = self.thrust_now();
+        let held = self.held(port_n, starboard_n, [0.0; 3]);
         let d = self.derivative(&self.x, &held);
         let s = self.usv_pose();
         [
@@ -823,17 +903,28 @@ impl World {
     }
 
     fn sample_sensors(&mut self) {
-        if !self.sensors.any_due(self.t_ns) {
+        let due = self.sensors.any_due(self.t_ns);
+        if !due && !self.sensors.keeps_history() {
             return;
         }
         let truth = Truth {
             t_ns: self.t_ns,
             usv: self.usv_pose(),
-            usv_specific_force: self.usv_specific_force(),
+            // Costs a derivative: only when a reading is made.
+            usv_specific_force: if due {
+                self.usv_specific_force()
+            } else {
+                [0.0; 3]
+            },
             object: self.object_position(),
             object_velocity: self.object_velocity(),
         };
-        self.sensors.sample(&truth);
+        if self.sensors.keeps_history() {
+            self.sensors.remember(crate::sensors::Past::of(&truth));
+        }
+        if due {
+            self.sensors.sample(&truth);
+        }
     }
 }
 

@@ -120,8 +120,15 @@ fn mission() -> Result<Mission, NodeError> {
 fn run() -> Result<(), NodeError> {
     let p = Params::load()?;
     let watch = MasterWatch::start();
-    let (cfg, reference, sim) = runner::build_sim(&p.cfg, &p.mission, p.mode, p.seed, false)
-        .map_err(|e| NodeError::Other(e.to_string()))?;
+    let (cfg, reference, sim) = runner::build_sim(
+        &p.cfg,
+        &p.mission,
+        p.mode,
+        p.seed,
+        false,
+        &runner::WorldKind::Nominal,
+    )
+    .map_err(|e| NodeError::Other(e.to_string()))?;
     let datum = LocalDatum::from_config(&cfg.sensors.gnss.datum);
     let origin = datum.origin;
     // Everyone else agrees on the simulated world's datum.
@@ -396,6 +403,7 @@ impl SimNode {
             mode: self.p.mode.name().into(),
             seed: self.p.seed,
             state: "truth".into(),
+            world: "nominal".into(),
             faults_injected: self
                 .events
                 .iter()

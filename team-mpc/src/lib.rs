@@ -22,6 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod backend;
+mod disturbance;
 mod fallback;
 mod frame;
 mod horizon;

@@ -9,6 +9,7 @@ use hal::{EnuVector, TeamState, ThrustCommand};
 use crate::backend::clarabel::{ClarabelQp, QpSnapshot};
 use crate::backend::split::SplitQp;
 use crate::backend::{Limits, QpBackend, SolveStatus};
+use crate::disturbance::BoatDisturbance;
 use crate::fallback::{empty_output, safe_output, PlanMemory};
 use crate::frame::Frame;
 use crate::horizon::Horizon;
@@ -45,6 +46,7 @@ pub struct TeamMpc {
     alt_band: (f64, f64),
     /// The object's drag secant: N/(m/s), plus N/(m/s) per m/s of speed.
     object_drag: (f64, f64),
+    disturbance: BoatDisturbance,
 }
 
 impl std::fmt::Debug for TeamMpc {
@@ -106,6 +108,7 @@ impl TeamMpc {
             stats: MpcStats::default(),
             alt_band: tethers::altitude_band(cfg),
             object_drag: cfg.object.drag_at_rest(&cfg.physics),
+            disturbance: BoatDisturbance::new(&cfg.mpc),
             horizon,
         })
     }
@@ -142,6 +145,11 @@ impl TeamMpc {
 
     /// The QP of the latest tick in clarabel's sparse form (allocates; not
     /// for the control path). `None` unless the MPC runs clarabel.
+    /// The boat's disturbance the MPC has learnt: surge, sway (m/s^2), yaw (rad/s^2).
+    pub fn boat_disturbance(&self) -> [f64; 3] {
+        self.disturbance.accel()
+    }
+
     pub fn snapshot(&self) -> Option<QpSnapshot> {
         self.backend.snapshot()
     }
@@ -160,6 +168,7 @@ impl TeamMpc {
         }
         self.stats.ticks += 1;
         let frame = Frame::new(state.object_position, state.usv.yaw_rad);
+        self.disturbance.update(state);
         self.write_qp(state, reference, &frame);
         let started = hal::Stopwatch::start();
         let solve = self.backend.solve(&self.qp);
@@ -171,6 +180,7 @@ impl TeamMpc {
                 solve.iterations,
                 "MPC: no usable solution, falling back"
             );
+            self.disturbance.forget();
             let out = self.fallback(state);
             out.solver_status = solve.status.name();
             out.iterations = solve.iterations;
@@ -219,8 +229,10 @@ impl TeamMpc {
             tethers::linearise(&self.cfg, self.object_drag, st, f, &mut self.params);
         }
         let m = &self.cfg.mpc;
-        let (fine, coarse) =
+        let (mut fine, mut coarse) =
             discrete_pair(&self.params, self.dims, nu, self.horizon.dt, m.coarse_dt_s);
+        self.disturbance.apply(&mut fine, self.horizon.dt);
+        self.disturbance.apply(&mut coarse, m.coarse_dt_s);
         self.qp.models = [fine, coarse];
         let shaping = reference::Shaping {
             cfg: &self.cfg,
@@ -311,6 +323,7 @@ impl TeamMpc {
             max_slack = max_slack.max(s[0]).max(s[1]);
         }
         self.applied.copy_from_slice(&self.sol.u[0][..self.dims.nu]);
+        self.disturbance.remember(&self.sol.x[0]);
         out.thrust = out.usv_trajectory[0].thrust;
         out.uav_acceleration = out
             .uav_trajectory

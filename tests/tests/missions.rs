@@ -255,3 +255,39 @@ fn the_boat_does_not_tow_stern_first() {
         100.0 * old.usv_astern_fraction
     );
 }
+
+#[test]
+fn the_field_world_is_the_worlds_alone() {
+    let cfg = Config::default();
+    let m = Mission::paper_circle();
+    let field = runner::WorldKind::Field;
+    let (ctrl, reference, sim) =
+        runner::build_sim(&cfg, &m, Mode::Team, 7, false, &field).expect("world");
+    // The controller keeps the nominal configuration, whatever was drawn.
+    let mut nominal = cfg.clone();
+    nominal.sim.seed = 7;
+    assert_eq!(ctrl, nominal);
+    let w = sim.world();
+    let wc = w.config();
+    assert_ne!(wc.usv.mass_kg, cfg.usv.mass_kg);
+    assert_ne!(wc.sim.thrust_gain, cfg.sim.thrust_gain);
+    assert!(wc.environment.waves.significant_height_m > 0.0);
+    assert!(wc.sensors.gnss.latency_s >= 0.1);
+    assert_eq!(wc.sensors.uav_estimate, cfg.field.uav_estimate);
+    // And the run starts off its path.
+    let off = w
+        .object_position()
+        .horizontal_distance(reference.at(0.0).position);
+    assert!((2.0..=4.01).contains(&off), "{off} m off the path");
+}
+
+#[test]
+fn a_field_run_completes_and_says_which_world() {
+    let mut o = RunOptions::new(Mode::Team, 3);
+    o.world = runner::WorldKind::Field;
+    let r = run_mission(&Config::default(), &Mission::paper_line(), &o).expect("run");
+    let s = &r.summary;
+    assert_eq!(s.world, "field");
+    assert!(!s.nan_detected && s.mean_distance_m.is_finite());
+    assert!(s.approach_time_s.is_none_or(|t| t > 0.0));
+}

@@ -3,7 +3,7 @@
 
 use config::Config;
 use hal::{EnuPoint, EnuVector, Timestamp, Uav, UavSetpoint};
-use sim_backend::{ForcePulse, InitialState, Presence, Sim, UsvPose};
+use sim_backend::{ForcePulse, InitialState, Presence, Sim, UsvPose, World};
 use tests::{at_origin, world};
 
 const USV_ONLY: Presence = Presence {
@@ -288,4 +288,56 @@ fn default_step_converges_through_a_1kn_hit() {
         worst < 0.05,
         "default step differs from a 10x finer one by {worst} m"
     );
+}
+
+/// The field world's sea on the towing pair, no thrust: (the boat's and the
+/// object's kinetic energy, the object's heave and the line's tension) each step.
+fn adrift_in_waves(seconds: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, World) {
+    let mut cfg = Config::default();
+    cfg.environment.waves = cfg.field.waves.clone();
+    cfg.environment.waves.direction_rad = 0.7;
+    let init = InitialState::towing(&cfg, EnuPoint::new(0.0, 0.0, 0.0), 0.0, 3.0, 0.3);
+    let pres = Presence {
+        object: true,
+        usv: true,
+        uav: false,
+    };
+    let mut w = world(&cfg, pres, &init);
+    let z0 = w.object_position().z;
+    let (mut ke, mut heave, mut tension) = (Vec::new(), Vec::new(), Vec::new());
+    while w.time() < Timestamp::from_secs_f64(seconds) {
+        w.step();
+        let m = w.object_model().inertia_kg;
+        let e_obj = 0.5 * m * w.object_velocity().norm().powi(2);
+        let e_usv = 0.5 * cfg.usv.mass_kg * w.usv_velocity().norm().powi(2);
+        ke.push(e_obj + e_usv);
+        heave.push(w.object_position().z - z0);
+        tension.push(w.tensions().usv.tension_n);
+    }
+    (ke, heave, tension, w)
+}
+
+#[test]
+fn the_sea_moves_the_bodies_as_much_as_the_water_and_no_more() {
+    let (ke, heave, tension, w) = adrift_in_waves(300.0);
+    assert!(ke.iter().all(|e| e.is_finite()));
+    // Energy stays bounded: the last minute holds no more than the first
+    // minutes' peak (damping takes out what the waves put in).
+    let n = ke.len();
+    let early = ke[n / 10..n / 2].iter().copied().fold(0.0, f64::max);
+    let late = ke[n - n / 5..].iter().copied().fold(0.0, f64::max);
+    assert!(
+        late < 2.0 * early,
+        "kinetic energy grew: {early} J then {late} J"
+    );
+    // The object heaves with the surface: Hs 0.4 m means a heave std near
+    // 0.1 m (the sphere follows waves this long), not more.
+    let mean = heave.iter().sum::<f64>() / n as f64;
+    let sd = (heave.iter().map(|h| (h - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    assert!((0.06..0.13).contains(&sd), "heave std {sd} m");
+    // The boat drifts with the mean drift force, slowly: under 0.5 m/s.
+    let v = w.usv_velocity().horizontal_norm();
+    assert!(v < 0.5, "boat adrift at {v} m/s");
+    let peak = tension.iter().copied().fold(0.0, f64::max);
+    assert!(peak < 2000.0, "the line snapped taut at {peak} N");
 }

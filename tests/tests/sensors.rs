@@ -82,3 +82,71 @@ fn thrusters_refuse_out_of_range_and_nan() {
         "{p} {s}"
     );
 }
+
+/// The boat cruising east at full thrust for 8 s with `cfg`'s sensors; the
+/// last fix and IMU sample, the world's pose and time.
+#[allow(clippy::expect_used)]
+fn cruise(cfg: &Config) -> (hal::GnssFix, hal::ImuSample, sim_backend::UsvPose, f64) {
+    let sim = Sim::new(world(cfg, Presence::ALL, &at_origin()));
+    let (mut gnss, mut imu) = (sim.gnss(), sim.imu());
+    let (mut fix, mut sample) = (None, None);
+    for _ in 0..80 {
+        sim.world().set_thruster_commands(1.0, 1.0);
+        sim.world().run_for(0.1);
+        while let Some(f) = gnss.poll_fix().expect("gnss") {
+            fix = Some(f);
+        }
+        while let Some(s) = imu.poll_sample().expect("imu") {
+            sample = Some(s);
+        }
+    }
+    let w = sim.world();
+    let t = w.time().as_secs_f64();
+    (
+        fix.expect("a fix"),
+        sample.expect("a sample"),
+        w.usv_pose(),
+        t,
+    )
+}
+
+#[test]
+fn late_fixes_a_lever_arm_and_biases_are_what_the_sensors_report() {
+    let mut cfg = Config::default();
+    cfg.sensors.gnss.horizontal_std_m = 0.0;
+    cfg.sensors.gnss.vertical_std_m = 0.0;
+    cfg.sensors.imu.orientation_std_rad = 0.0;
+    cfg.sensors.imu.gyro_std_rad_s = 0.0;
+    let (fix, _, pose, _) = cruise(&cfg);
+    let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum);
+    let at = |f: &hal::GnssFix| datum.to_enu(&f.position).expect("near the datum");
+    let on_time = at(&fix);
+    // Stamped at arrival, 150 ms late: the fix lags the boat by its speed
+    // times the latency, along its track.
+    let mut late = cfg.clone();
+    late.sensors.gnss.latency_s = 0.15;
+    let (fix_late, _, _, _) = cruise(&late);
+    let lag = on_time.x - at(&fix_late).x;
+    assert!(
+        (lag - 0.15 * pose.u_m_s).abs() < 0.05,
+        "lag {lag} m at {} m/s",
+        pose.u_m_s
+    );
+    assert_eq!(fix_late.stamp, fix.stamp);
+    // An antenna 1 m forward and 0.5 m to port of the reference point.
+    let mut arm = cfg.clone();
+    arm.sensors.gnss.antenna_m = [1.0, 0.5];
+    let (fix_arm, _, _, _) = cruise(&arm);
+    let d = at(&fix_arm);
+    assert!((d.x - on_time.x - 1.0).abs() < 1e-3 && (d.y - on_time.y - 0.5).abs() < 1e-3);
+    // A heading and a gyro bias show up as such.
+    let mut biased = cfg.clone();
+    biased.sensors.imu.heading_bias_rad = 0.02;
+    biased.sensors.imu.gyro_bias_rad_s = 0.001;
+    let (_, s, _, _) = cruise(&biased);
+    let (_, s0, _, _) = cruise(&cfg);
+    let dyaw = s.orientation.yaw_rad() - s0.orientation.yaw_rad();
+    assert!((dyaw - 0.02).abs() < 1e-9, "{dyaw}");
+    let dr = s.angular_velocity_rad_s[2] - s0.angular_velocity_rad_s[2];
+    assert!((dr - 0.001).abs() < 1e-12, "{dr}");
+}

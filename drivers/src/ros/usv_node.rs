@@ -94,6 +94,7 @@ impl Settings {
             imu_frozen_after: frozen.round() as u32,
             imu_timeout_s: node::param_f64("~imu_timeout", e.imu_timeout_s, 0.02, 10.0)?,
             default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m,
+            antenna_m: cfg.sensors.gnss.antenna_m,
             ..e
         };
         Ok(Settings {

@@ -151,6 +151,7 @@ impl FieldRecord {
             mode: self.mode.name().into(),
             seed: 0,
             state: "field".into(),
+            world: "real".into(),
             degraded_to_usv_only: self.degraded,
             stops: self.stops,
             faults_injected: 0,
