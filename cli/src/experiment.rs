@@ -519,6 +519,7 @@ struct SensitivityRow {
     /// Slack after the approach and the UAV's lowest, at the worse end.
     slack_after_approach: Option<f64>,
     uav_lowest_m: Option<f64>,
+    astern: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -589,6 +590,7 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
                 worst_change_m: change(worse),
                 slack_after_approach: worse.and_then(|s| s.slack_fraction_after_approach),
                 uav_lowest_m: worse.and_then(|s| s.uav_min_altitude_m),
+                astern: worse.map(|s| s.usv_astern_fraction),
             }
         })
         .collect();
@@ -604,18 +606,19 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
     }
     let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.3}"));
     println!(
-        "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8}",
-        "factor (circle)", "low m", "high m", "change m", "slack", "UAV lo m"
+        "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}",
+        "factor (circle)", "low m", "high m", "change m", "slack", "UAV lo m", "astern"
     );
     for r in &report.rows {
         println!(
-            "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8}",
+            "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}",
             r.factor,
             f(r.low_m),
             f(r.high_m),
             f(r.worst_change_m),
             f(r.slack_after_approach),
-            f(r.uav_lowest_m)
+            f(r.uav_lowest_m),
+            f(r.astern)
         );
     }
     println!(

@@ -769,4 +769,33 @@ mod tests {
         assert!(due(&mut next, ms(500), 50_000_000));
         assert_eq!(next, ms(550), "no burst after a stall");
     }
+
+    #[test]
+    fn a_setpoint_under_the_floor_is_held_at_it() {
+        let cfg = Config::default();
+        let reference = Reference {
+            path: crate::Mission::paper_line().path,
+            speed_m_s: 1.0,
+        };
+        let mut c = Commander::new(&cfg, Mode::Team, reference).unwrap();
+        let down = UavSetpoint {
+            position: hal::EnuPoint::new(1.0, 2.0, 0.4),
+            velocity: Some(hal::EnuVector::new(0.5, 0.0, -1.0)),
+            acceleration: Some(hal::EnuVector::new(0.0, 0.2, -2.0)),
+            yaw_rad: None,
+        };
+        let sp = c.above_floor(down);
+        assert_eq!(
+            sp.position,
+            hal::EnuPoint::new(1.0, 2.0, cfg.mpc.uav_floor_m)
+        );
+        assert_eq!(sp.velocity, Some(hal::EnuVector::new(0.5, 0.0, 0.0)));
+        assert_eq!(sp.acceleration, Some(hal::EnuVector::new(0.0, 0.2, 0.0)));
+        // Above it, untouched.
+        let up = UavSetpoint {
+            position: hal::EnuPoint::new(1.0, 2.0, 2.5),
+            ..down
+        };
+        assert_eq!(c.above_floor(up), up);
+    }
 }

@@ -65,6 +65,10 @@ pub(crate) fn fill(
     };
     let mut boat_tangent = tangent;
     let mut prev_heading: Option<f64> = None;
+    // The heading error, continuous along the horizon from the first
+    // stage's: wrapped stage by stage it could jump by 2 pi between two
+    // stages near +-pi, a turn the linear model would take literally.
+    let mut psi = 0.0;
     for k in 0..at.steps.len() {
         let r = reference[k.min(reference.len() - 1)];
         let speed = r.velocity.horizontal_norm();
@@ -81,6 +85,10 @@ pub(crate) fn fill(
         }
         let heading = boat_tangent[1].atan2(boat_tangent[0]);
         let yaw_rate = prev_heading.map_or(0.0, |h| wrap_angle(heading - h) / at.steps[k]);
+        psi = match prev_heading {
+            None => wrap_angle(heading - f.yaw),
+            Some(h) => psi + wrap_angle(heading - h),
+        };
         prev_heading = Some(heading);
         let base = k * nx;
         let x = &mut out[base..base + nx];
@@ -100,7 +108,7 @@ pub(crate) fn fill(
         ));
         x[ix::XB] = pb[0];
         x[ix::YB] = pb[1];
-        x[ix::PSI] = wrap_angle(heading - f.yaw);
+        x[ix::PSI] = psi;
         x[ix::UB] = speed;
         x[ix::VB] = 0.0;
         x[ix::RB] = if k == 0 { 0.0 } else { yaw_rate };
