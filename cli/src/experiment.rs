@@ -570,9 +570,29 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
     });
     let mut results = results.into_inner().unwrap_or_default();
     results.sort_by_key(|(i, _)| *i);
+    let report = SensitivityReport {
+        mode: Mode::from(a.mode).name().into(),
+        seed: a.seed,
+        nominal_m: results
+            .first()
+            .and_then(|(_, s)| s.as_ref())
+            .map(|s| s.mean_distance_m),
+        rows: sensitivity_rows(&results),
+        wall_s: wall.elapsed().as_secs_f64(),
+    };
+    if !write_report(&a.out, "sensitivity.json", &report, a.json)? {
+        print_sensitivity(&report);
+    }
+    Ok(())
+}
+
+/// One row per factor from the runs in `sensitivity`'s order: the nominal
+/// world, then each factor at its low and high end.
+fn sensitivity_rows(results: &[(usize, Option<Summary>)]) -> Vec<SensitivityRow> {
+    use sim_backend::field::FACTORS;
     let summary = |i: usize| results.get(i).and_then(|(_, s)| s.as_ref());
     let nominal = summary(0).map(|s| s.mean_distance_m);
-    let rows = FACTORS
+    FACTORS
         .iter()
         .enumerate()
         .map(|(k, f)| {
@@ -593,17 +613,10 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
                 astern: worse.map(|s| s.usv_astern_fraction),
             }
         })
-        .collect();
-    let report = SensitivityReport {
-        mode: Mode::from(a.mode).name().into(),
-        seed: a.seed,
-        nominal_m: nominal,
-        rows,
-        wall_s: wall.elapsed().as_secs_f64(),
-    };
-    if write_report(&a.out, "sensitivity.json", &report, a.json)? {
-        return Ok(());
-    }
+        .collect()
+}
+
+fn print_sensitivity(report: &SensitivityReport) {
     let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.3}"));
     println!(
         "{:<22} {:>8} {:>8} {:>9} {:>8} {:>8} {:>8}",
@@ -628,5 +641,4 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
         report.seed,
         report.wall_s
     );
-    Ok(())
 }

@@ -169,8 +169,9 @@ pub struct MpcConfig {
     pub slack_aware_coupling: bool,
     /// Offset-free MPC on the boat: time constant of its disturbance
     /// estimate (the wind, the waves' drift, the current, a weak thruster),
-    /// s; 0 turns it off. Slower than the waves' periods (3-5 s) so it
-    /// learns their mean push, not their swell.
+    /// s; 0 turns it off (the default: at 5 s it halves the field world's
+    /// waves' harm but loses the IMU-NaN fault and raises the nominal
+    /// circle's slack; `configs/disturbance-observer.toml`, docs/tuning.md).
     pub disturbance_time_constant_s: f64,
     /// Its limits: surge and sway, m/s^2 (0.3 is 54 N on the 180 kg hull),
     /// and yaw, rad/s^2.
@@ -258,7 +259,7 @@ impl Default for MpcConfig {
             los_lookahead_m: 3.0,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
-            disturbance_time_constant_s: 5.0,
+            disturbance_time_constant_s: 0.0,
             disturbance_max_m_s2: 0.3,
             disturbance_max_yaw_rad_s2: 0.1,
             tether_axial_stiffness_n_m: 750.0,

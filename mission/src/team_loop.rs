@@ -510,9 +510,15 @@ impl Commander {
     fn above_floor(&mut self, mut sp: UavSetpoint) -> UavSetpoint {
         let floor = self.cfg.mpc.uav_floor_m;
         let under = sp.position.z < floor;
-        if under != self.uav_at_floor {
-            self.uav_at_floor = under;
-            if under {
+        // Logged once per spell: the plan leaves it only 0.2 m above.
+        let spell = if self.uav_at_floor {
+            sp.position.z < floor + FLOOR_HYSTERESIS_M
+        } else {
+            under
+        };
+        if spell != self.uav_at_floor {
+            self.uav_at_floor = spell;
+            if spell {
                 tracing::warn!(
                     planned_z = sp.position.z,
                     floor,
@@ -569,6 +575,9 @@ impl Commander {
         })
     }
 }
+
+/// How far above the UAV's floor a plan must come to end a spell at it, m.
+const FLOOR_HYSTERESIS_M: f64 = 0.2;
 
 /// The USV reference controller on a plan: the 100 Hz half of the loop.
 #[derive(Debug, Clone)]
