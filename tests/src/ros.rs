@@ -71,11 +71,26 @@ pub struct Master {
 }
 
 impl Master {
+    /// A roscore on a free port; a port lost to a race with another test
+    /// (roscore then exits) is given up for a fresh one, three times at most.
     pub fn start() -> Master {
+        for _ in 0..2 {
+            if let Some(m) = Master::try_start_on(free_port()) {
+                return m;
+            }
+        }
         Master::start_on(free_port())
     }
 
     pub fn start_on(port: u16) -> Master {
+        match Master::try_start_on(port) {
+            Some(m) => m,
+            None => panic!("roscore on port {port} did not come up"),
+        }
+    }
+
+    /// Waits up to 60 s (a loaded 2-core machine), or until roscore exits.
+    fn try_start_on(port: u16) -> Option<Master> {
         let dir = tempfile::tempdir().unwrap();
         let log = std::fs::File::create(dir.path().join("roscore.log")).unwrap();
         let child = command_on(port, dir.path(), "roscore")
@@ -84,17 +99,31 @@ impl Master {
             .stderr(log)
             .spawn()
             .expect("roscore starts");
-        let m = Master { port, dir, child };
-        let up = m.wait_for(Duration::from_secs(30), || {
-            m.command("rosparam")
+        let mut m = Master { port, dir, child };
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(60) {
+            let answers = m
+                .command("rosparam")
                 .args(["get", "/rosdistro"])
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())
                 .status()
-                .is_ok_and(|s| s.success())
-        });
-        assert!(up, "roscore on port {port} did not come up");
-        m
+                .is_ok_and(|s| s.success());
+            if answers {
+                return Some(m);
+            }
+            if m.child.try_wait().ok().flatten().is_some() {
+                let text = std::fs::read_to_string(m.dir.path().join("roscore.log"));
+                eprintln!(
+                    "roscore on port {port} exited: {}",
+                    text.unwrap_or_default()
+                );
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        eprintln!("roscore on port {port} did not answer in 60 s");
+        None
     }
 
     pub fn command(&self, prog: &str) -> Command {
