@@ -298,6 +298,22 @@ impl MpcConfig {
         m
     }
 
+    fn check_disturbance(&self, c: &mut Checker) {
+        c.between(
+            "disturbance_time_constant_s",
+            self.disturbance_time_constant_s,
+            0.0,
+            600.0,
+        );
+        c.between("disturbance_max_m_s2", self.disturbance_max_m_s2, 0.0, 5.0);
+        c.between(
+            "disturbance_max_yaw_rad_s2",
+            self.disturbance_max_yaw_rad_s2,
+            0.0,
+            5.0,
+        );
+    }
+
     pub(crate) fn check(&self, c: &mut Checker) {
         c.require(
             (2..=400).contains(&self.horizon),
@@ -343,19 +359,7 @@ impl MpcConfig {
             c.between("los_lookahead_m", u.los_lookahead_m, 0.0, 100.0);
             c.section("weights", |c| u.weights.check(c));
         });
-        c.between(
-            "disturbance_time_constant_s",
-            self.disturbance_time_constant_s,
-            0.0,
-            600.0,
-        );
-        c.between("disturbance_max_m_s2", self.disturbance_max_m_s2, 0.0, 5.0);
-        c.between(
-            "disturbance_max_yaw_rad_s2",
-            self.disturbance_max_yaw_rad_s2,
-            0.0,
-            5.0,
-        );
+        self.check_disturbance(c);
         c.between(
             "tether_axial_stiffness_n_m",
             self.tether_axial_stiffness_n_m,
