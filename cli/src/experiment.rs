@@ -2,8 +2,6 @@
 //! team, both modes, with the paper's figures beside ours.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
@@ -70,34 +68,21 @@ fn run_faults(cfg: &Config, a: &FaultsArgs) -> anyhow::Result<()> {
     let base = run_mission(cfg, &mission, &RunOptions::new(Mode::Team, a.seed))?;
     let base_mean = base.summary.mean_distance_m;
     let suite = runner::fault_suite(a.at);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, anyhow::Result<runner::FaultReport>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..a.jobs.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some((fault, variant)) = suite.get(i) else {
-                    break;
-                };
-                let r = runner::run_fault(
-                    cfg,
-                    &mission,
-                    *fault,
-                    variant.clone(),
-                    Mode::Team,
-                    a.seed,
-                    base_mean,
-                )
-                .map(|(rep, _)| rep)
-                .map_err(anyhow::Error::new);
-                if let Ok(mut g) = results.lock() {
-                    g.push((i, r));
-                }
-            });
-        }
+    let indexed: Vec<(usize, &_)> = suite.iter().enumerate().collect();
+    let results = crate::parallel::map(&indexed, a.jobs, |&(i, (fault, variant))| {
+        let r = runner::run_fault(
+            cfg,
+            &mission,
+            *fault,
+            variant.clone(),
+            Mode::Team,
+            a.seed,
+            base_mean,
+        )
+        .map(|(rep, _)| rep)
+        .map_err(anyhow::Error::new);
+        (i, r)
     });
-    let mut results = results.into_inner().unwrap_or_default();
-    results.sort_by_key(|(i, _)| *i);
     let mut reports = Vec::new();
     for (i, r) in results {
         match r {
@@ -175,6 +160,10 @@ pub struct PaperArgs {
     #[arg(long)]
     ideal_state: bool,
 }
+
+/// The experiments' random missions (the test set) are of seeds from here;
+/// `tune` trains on others (`tune::TRAIN_SEED_BASE`).
+pub const TEST_SEED_BASE: u64 = 1000;
 
 /// A random mission as the paper's statistical evaluation: 3 to 6 segments,
 /// arcs of radius 10-30 m, lines of 10-40 m.
@@ -297,7 +286,7 @@ fn paper_jobs(runs: usize) -> Vec<Job> {
         jobs.push(("line", Mission::paper_line(), mode, 0));
         jobs.push(("disturbance", circle_hit(), mode, 0));
         for k in 0..runs {
-            let seed = 1000 + k as u64;
+            let seed = TEST_SEED_BASE + k as u64;
             jobs.push(("random", random_mission(seed), mode, seed));
         }
     }
@@ -306,38 +295,25 @@ fn paper_jobs(runs: usize) -> Vec<Job> {
 
 /// The jobs on `a.jobs` threads, in job order.
 fn run_jobs(cfg: &Config, jobs: &[Job], a: &PaperArgs, world: runner::WorldKind) -> Vec<Done> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Done>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..a.jobs.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some((exp, m, mode, seed)) = jobs.get(i) else {
-                    break;
-                };
-                let mut o = RunOptions::new(*mode, *seed);
-                o.ideal_state = a.ideal_state;
-                o.world = world;
-                let mut done: Vec<Done> = Vec::new();
-                match run_mission(cfg, m, &o) {
-                    Ok(r) => {
-                        if let Some(mut twin) = r.undisturbed {
-                            twin.mission = Mission::paper_circle().name;
-                            done.push((i, "circle", Ok(*twin)));
-                        }
-                        done.push((i, exp, Ok(r.summary)));
-                    }
-                    Err(e) => done.push((i, exp, Err(anyhow::Error::new(e)))),
+    let indexed: Vec<(usize, &Job)> = jobs.iter().enumerate().collect();
+    let per_job = crate::parallel::map(&indexed, a.jobs, |&(i, (exp, m, mode, seed))| {
+        let mut o = RunOptions::new(*mode, *seed);
+        o.ideal_state = a.ideal_state;
+        o.world = world;
+        let mut done: Vec<Done> = Vec::new();
+        match run_mission(cfg, m, &o) {
+            Ok(r) => {
+                if let Some(mut twin) = r.undisturbed {
+                    twin.mission = Mission::paper_circle().name;
+                    done.push((i, "circle", Ok(*twin)));
                 }
-                if let Ok(mut g) = results.lock() {
-                    g.extend(done);
-                }
-            });
+                done.push((i, exp, Ok(r.summary)));
+            }
+            Err(e) => done.push((i, exp, Err(anyhow::Error::new(e)))),
         }
+        done
     });
-    let mut results = results.into_inner().unwrap_or_default();
-    results.sort_by_key(|(i, _, _)| *i);
-    results
+    per_job.into_iter().flatten().collect()
 }
 
 /// One JSON line per run into `runs.jsonl`; the failed runs are logged and counted.
@@ -547,29 +523,16 @@ fn run_sensitivity(cfg: &Config, a: &SensitivityArgs) -> anyhow::Result<()> {
         }
     }
     let mission = Mission::paper_circle();
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Option<Summary>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..a.jobs.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(world) = worlds.get(i) else {
-                    break;
-                };
-                let mut o = RunOptions::new(a.mode.into(), a.seed);
-                o.world = *world;
-                let r = run_mission(cfg, &mission, &o)
-                    .map_err(|e| tracing::error!(world = world.name(), error = %e, "run failed"))
-                    .ok()
-                    .map(|r| r.summary);
-                if let Ok(mut g) = results.lock() {
-                    g.push((i, r));
-                }
-            });
-        }
+    let indexed: Vec<(usize, &runner::WorldKind)> = worlds.iter().enumerate().collect();
+    let results = crate::parallel::map(&indexed, a.jobs, |&(i, world)| {
+        let mut o = RunOptions::new(a.mode.into(), a.seed);
+        o.world = *world;
+        let r = run_mission(cfg, &mission, &o)
+            .map_err(|e| tracing::error!(world = world.name(), error = %e, "run failed"))
+            .ok()
+            .map(|r| r.summary);
+        (i, r)
     });
-    let mut results = results.into_inner().unwrap_or_default();
-    results.sort_by_key(|(i, _)| *i);
     let report = SensitivityReport {
         mode: Mode::from(a.mode).name().into(),
         seed: a.seed,

@@ -10,10 +10,12 @@ mod bench_link;
 mod bench_mpc;
 mod bench_ros;
 mod experiment;
+mod parallel;
 mod plot;
 mod sim;
 mod sim_px4;
 mod tow;
+mod tune;
 
 use std::path::PathBuf;
 
@@ -55,6 +57,9 @@ enum Command {
     Bench(bench::BenchCommand),
     /// The simulated PX4 (on its tether) behind a MAVLink 2 endpoint, alone.
     SimPx4(sim_px4::SimPx4Args),
+    /// Tune a mode's MPC weights and look-ahead on training missions
+    /// (Nelder-Mead), then score them on held-out test missions.
+    Tune(tune::TuneArgs),
 }
 
 #[derive(Debug, Args)]
@@ -109,5 +114,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(b) => bench::run(&cfg, &b),
         Command::Experiment(e) => experiment::run(&cfg, &e),
         Command::SimPx4(a) => sim_px4::run(&cfg, &a),
+        Command::Tune(a) => tune::run(&cfg, &a),
     }
 }
