@@ -9,6 +9,7 @@ pub mod fault;
 pub mod file;
 pub mod path;
 pub mod team_loop;
+pub mod uav_yield;
 pub mod usv_control;
 pub mod vessel;
 

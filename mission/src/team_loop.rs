@@ -45,6 +45,11 @@ pub enum Event {
     Stopped(String),
     /// A state again after a stop: the mission goes on.
     Resumed,
+    /// The UAV's line dragged it: it gives way (towards the object, up)
+    /// instead of tracking the plan (`uav_yield`).
+    UavYielded(String),
+    /// The line calm again: the UAV back on the plan.
+    UavYieldEnded,
     Finished,
 }
 
@@ -123,6 +128,7 @@ pub struct Commander {
     plan: Option<(Timestamp, MpcOutput)>,
     /// The last setpoint sent was held at the UAV's floor.
     uav_at_floor: bool,
+    uav_yield: crate::uav_yield::UavYield,
     start: Option<Timestamp>,
     next_mpc: Timestamp,
     /// The MPC's period (`mpc.dt_s`), ns.
@@ -180,7 +186,11 @@ pub enum LoopError {
 impl Commander {
     pub fn new(cfg: &Config, mode: Mode, reference: Reference) -> Result<Commander, LoopError> {
         let mpc = TeamMpc::new(cfg, mode == Mode::Team)?;
+        let band = mpc.altitude_band_m();
         Ok(Commander {
+            uav_yield: crate::uav_yield::UavYield::new(
+                crate::uav_yield::YieldSettings::from_config(cfg, band),
+            ),
             cfg: cfg.clone(),
             mode,
             refs: Vec::with_capacity(mpc.horizon()),
@@ -436,7 +446,10 @@ impl Commander {
         });
         let sp = match phase {
             UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
-            UavPhase::Offboard => self.uav_setpoint_now(now).map(|sp| self.above_floor(sp)),
+            UavPhase::Offboard => self
+                .uav_setpoint_now(now)
+                .map(|sp| self.give_way(now, sp, st, events))
+                .map(|sp| self.above_floor(sp)),
             UavPhase::Gone => None,
         };
         let mut sent = None;
@@ -503,6 +516,34 @@ impl Commander {
                 false
             }
         }
+    }
+
+    /// The plan's setpoint, or the yield's while the line drags the UAV;
+    /// each start and end logged and recorded.
+    fn give_way(
+        &mut self,
+        now: Timestamp,
+        sp: UavSetpoint,
+        st: &TeamState,
+        events: &mut Vec<Event>,
+    ) -> UavSetpoint {
+        use crate::uav_yield::YieldChange;
+        let (sp, change) = self.uav_yield.apply(now, sp, st);
+        match change {
+            Some(YieldChange::Started(cause)) => {
+                tracing::warn!(
+                    ?cause,
+                    "UAV dragged by its line: giving way towards the object, up"
+                );
+                events.push(Event::UavYielded(format!("{cause:?}")));
+            }
+            Some(YieldChange::Ended { lasted_s }) => {
+                tracing::info!(lasted_s, "UAV's line calm: back on the plan");
+                events.push(Event::UavYieldEnded);
+            }
+            None => {}
+        }
+        sp
     }
 
     /// The setpoint raised to the UAV's floor when the plan goes under it:
