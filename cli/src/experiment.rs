@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use config::Config;
-use mission::{Direction, Disturbance, Mission, Mode, Piece};
-use rand::{Rng, SeedableRng};
+use mission::{Mission, Mode};
+use runner::missions::{circle_hit, random_mission, TEST_SEED_BASE};
 use runner::{run_mission, RunOptions, Summary};
 use serde::Serialize;
 
@@ -159,45 +159,6 @@ pub struct PaperArgs {
     /// Control on ground truth instead of the estimators.
     #[arg(long)]
     ideal_state: bool,
-}
-
-/// The experiments' random missions (the test set) are of seeds from here;
-/// `tune` trains on others (`tune::TRAIN_SEED_BASE`).
-pub const TEST_SEED_BASE: u64 = 1000;
-
-/// A random mission as the paper's statistical evaluation: 3 to 6 segments,
-/// arcs of radius 10-30 m, lines of 10-40 m.
-pub fn random_mission(seed: u64) -> Mission {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let n = rng.random_range(3..=6);
-    let pieces: Vec<Piece> = (0..n)
-        .map(|_| {
-            if rng.random_bool(0.5) {
-                Piece::Line {
-                    length_m: rng.random_range(10.0..=40.0),
-                }
-            } else {
-                let angle: f64 = rng.random_range(45.0_f64..=180.0).to_radians();
-                Piece::Arc {
-                    radius_m: rng.random_range(10.0..=30.0),
-                    angle_rad: if rng.random_bool(0.5) { angle } else { -angle },
-                }
-            }
-        })
-        .collect();
-    Mission::from_pieces(&format!("random-{seed}"), [0.0, 0.0], 0.0, 1.0, &pieces)
-}
-
-fn circle_hit() -> Mission {
-    let mut m = Mission::paper_circle();
-    m.name = "paper-circle-hit".into();
-    m.disturbances.push(Disturbance {
-        at_s: 40.0,
-        force_n: 1000.0,
-        duration_s: 0.5,
-        direction: Direction::Left,
-    });
-    m
 }
 
 #[derive(Debug, Serialize)]

@@ -97,7 +97,7 @@ pub struct SimArgs {
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     let mission = match (&a.mission, a.random_mission) {
         (Some(p), _) => Mission::load(p)?,
-        (None, Some(seed)) => crate::experiment::random_mission(seed),
+        (None, Some(seed)) => runner::missions::random_mission(seed),
         (None, None) => Mission::paper_circle(),
     };
     let out = if a.out.as_os_str().is_empty() {

@@ -19,12 +19,8 @@ use mission::Mode;
 use runner::{run_mission, RunOptions, Summary};
 use serde::{Deserialize, Serialize};
 
-use crate::experiment::{random_mission, TEST_SEED_BASE};
 use crate::sim::{ModeArg, WorldArg};
-
-/// Training missions (and their worlds) are random missions from this seed;
-/// the experiments' test missions start at [`TEST_SEED_BASE`].
-pub const TRAIN_SEED_BASE: u64 = 2000;
+use runner::missions::{random_mission, TEST_SEED_BASE, TRAIN_SEED_BASE};
 
 /// A failed run scores this, m (as a run that lost the object).
 const FAILED_M: f64 = 50.0;

@@ -7,6 +7,7 @@
 mod fault_trial;
 mod faults;
 mod mission_run;
+pub mod missions;
 mod run;
 mod world;
 

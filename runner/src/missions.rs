@@ -1,0 +1,48 @@
+//! The experiments' missions, in one place for the CLI and the tests: the
+//! paper's hit and the random missions, split by seed into a test set (the
+//! reported tables) and a training set (the tuner's), disjoint.
+
+use mission::{Direction, Disturbance, Mission, Piece};
+use rand::{Rng, SeedableRng};
+
+/// The experiments' random missions (the test set) are of seeds from here.
+pub const TEST_SEED_BASE: u64 = 1000;
+/// The tuner's training missions are of seeds from here; fewer than 1000
+/// test missions never meet them.
+pub const TRAIN_SEED_BASE: u64 = 2000;
+
+/// A random mission as the paper's statistical evaluation: 3 to 6 segments,
+/// arcs of radius 10-30 m, lines of 10-40 m.
+pub fn random_mission(seed: u64) -> Mission {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let n = rng.random_range(3..=6);
+    let pieces: Vec<Piece> = (0..n)
+        .map(|_| {
+            if rng.random_bool(0.5) {
+                Piece::Line {
+                    length_m: rng.random_range(10.0..=40.0),
+                }
+            } else {
+                let angle: f64 = rng.random_range(45.0_f64..=180.0).to_radians();
+                Piece::Arc {
+                    radius_m: rng.random_range(10.0..=30.0),
+                    angle_rad: if rng.random_bool(0.5) { angle } else { -angle },
+                }
+            }
+        })
+        .collect();
+    Mission::from_pieces(&format!("random-{seed}"), [0.0, 0.0], 0.0, 1.0, &pieces)
+}
+
+/// The paper's circle with its 1 kN, 0.5 s hit from the left at 40 s.
+pub fn circle_hit() -> Mission {
+    let mut m = Mission::paper_circle();
+    m.name = "paper-circle-hit".into();
+    m.disturbances.push(Disturbance {
+        at_s: 40.0,
+        force_n: 1000.0,
+        duration_s: 0.5,
+        direction: Direction::Left,
+    });
+    m
+}
