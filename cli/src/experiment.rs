@@ -380,6 +380,16 @@ fn paper_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
             r
         })
         .collect();
+    // Recovery to a fixed level (the paper's team on its circle), beside
+    // the paper's own definition.
+    rows.push(our_row(
+        "disturbance",
+        "recovery to 0.32 m (s)",
+        &runs(Some("disturbance"), Mode::Team, |s| s.recovery_to_level_s),
+        &runs(Some("disturbance"), Mode::UsvOnly, |s| {
+            s.recovery_to_level_s
+        }),
+    ));
     // The other goals, over every run of the mode (no paper figure).
     let all: [(&str, Metric); 3] = [
         ("tether slack (fraction)", |s| Some(s.slack_fraction)),

@@ -16,6 +16,19 @@ pub enum PredictionModel {
     TautTether,
 }
 
+/// Where the boat's station (its reference) is, against the object's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoatStation {
+    /// On the path, a boat-to-object distance further along it: on an arc,
+    /// a chord inside the tow's geometry.
+    PathAhead,
+    /// A boat-to-object distance along the object's reference heading: the
+    /// steady tow's geometry, outside the path on an arc (radius
+    /// `sqrt(R^2 + l^2)`), the boat heading along its own track.
+    Tangent,
+}
+
 /// Which QP solver the MPC uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -110,6 +123,7 @@ pub struct UsvOnlyConfig {
     /// (docs/tuning.md).
     pub los_lookahead_m: f64,
     pub weights: StateWeights,
+    pub station: BoatStation,
 }
 
 impl Default for UsvOnlyConfig {
@@ -118,6 +132,7 @@ impl Default for UsvOnlyConfig {
             model: PredictionModel::Paper,
             los_lookahead_m: 3.0,
             weights: StateWeights::paper(),
+            station: BoatStation::PathAhead,
         }
     }
 }
@@ -159,8 +174,10 @@ pub struct MpcConfig {
     /// Line-of-sight look-ahead for the robots' reference heading, m (0: the
     /// path's tangent, as the paper). *Assumed*, tuned with the weights.
     pub los_lookahead_m: f64,
-    /// What the boat towing alone uses instead of `model`, `weights` and
-    /// `los_lookahead_m` (the MPC built without the UAV).
+    /// Where the boat's reference is (docs/tuning.md).
+    pub station: BoatStation,
+    /// What the boat towing alone uses instead of `model`, `weights`,
+    /// `los_lookahead_m` and `station` (the MPC built without the UAV).
     pub usv_only: UsvOnlyConfig,
     /// Couple a robot's acceleration to the object only while its tether is
     /// taut (ramping to nothing at 0.5 m slack); false is the paper's model,
@@ -257,6 +274,7 @@ impl Default for MpcConfig {
             weight_uav_jerk: 20.0,
             terminal_factor: 10.0,
             los_lookahead_m: 3.0,
+            station: BoatStation::PathAhead,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
             disturbance_time_constant_s: 0.0,
@@ -295,6 +313,7 @@ impl MpcConfig {
         m.model = self.usv_only.model;
         m.los_lookahead_m = self.usv_only.los_lookahead_m;
         m.weights = self.usv_only.weights.clone();
+        m.station = self.usv_only.station;
         m
     }
 

@@ -4,7 +4,7 @@
 //! nodes joined by the USV plan. Call `tick` every 10 ms with the injected
 //! clock's time; nothing here sleeps or panics.
 
-use config::Config;
+use config::{BoatStation, Config};
 use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
 use hal::{TeamState, UavKinematics};
 use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
@@ -486,16 +486,16 @@ impl Commander {
     /// The MPC on the reference sampled at its stages; `true` if it ran.
     fn run_mpc(&mut self, now: Timestamp, t: f64, st: &TeamState, events: &mut Vec<Event>) -> bool {
         self.refs.clear();
-        // The boat's place: a boat-to-object distance further along the path.
-        let lead_s = (self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m)
-            / self.reference.speed_m_s.max(1e-3);
+        let station = match self.mode {
+            Mode::Team => self.cfg.mpc.station,
+            Mode::UsvOnly => self.cfg.mpc.usv_only.station,
+        };
         for &dt in self.mpc.stage_times() {
             let r = self.reference.at(t + dt);
-            let a = self.reference.at_extended(t + dt + lead_s);
             self.refs.push(ReferencePoint {
                 position: r.position,
                 velocity: r.velocity,
-                ahead: Some((a.position, a.velocity)),
+                ahead: Some(self.boat_station(station, t + dt)),
             });
         }
         match self.mpc.solve(st, &self.refs) {
@@ -544,6 +544,32 @@ impl Commander {
             None => {}
         }
         sp
+    }
+
+    /// The boat's place and velocity at mission time `t`.
+    fn boat_station(&self, station: BoatStation, t: f64) -> (hal::EnuPoint, hal::EnuVector) {
+        let l = self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m;
+        let v = self.reference.speed_m_s.max(1e-3);
+        match station {
+            BoatStation::PathAhead => {
+                let a = self.reference.at_extended(t + l / v);
+                (a.position, a.velocity)
+            }
+            BoatStation::Tangent => {
+                let at = |t: f64| {
+                    let r = self.reference.at_extended(t);
+                    let (s, c) = r.heading_rad.sin_cos();
+                    r.position + hal::EnuVector::new(l * c, l * s, 0.0)
+                };
+                // Its velocity by central difference: on an arc the station
+                // runs a wider circle, a little faster and turned out.
+                let h = 0.05;
+                let p = at(t);
+                let d = at(t + h) - at((t - h).max(0.0));
+                let span = t + h - (t - h).max(0.0);
+                (p, d * (1.0 / span))
+            }
+        }
     }
 
     /// The setpoint raised to the UAV's floor when the plan goes under it:
@@ -818,6 +844,31 @@ mod tests {
         assert!(due(&mut next, ms(50), 50_000_000));
         assert!(due(&mut next, ms(500), 50_000_000));
         assert_eq!(next, ms(550), "no burst after a stall");
+    }
+
+    #[test]
+    fn the_tangent_station_runs_the_tows_wider_circle() {
+        let cfg = Config::default();
+        let reference = Reference {
+            path: crate::Mission::paper_circle().path,
+            speed_m_s: 1.0,
+        };
+        let c = Commander::new(&cfg, Mode::UsvOnly, reference.clone()).unwrap();
+        let l = cfg.tethers.usv.length_m - cfg.usv.tether_attach_x_m;
+        let centre = hal::EnuPoint::new(0.0, 0.0, 0.0);
+        let r = 20.0_f64;
+        for t in [10.0, 40.0, 90.0] {
+            let (p, v) = c.boat_station(BoatStation::Tangent, t);
+            let radius = p.horizontal_distance(centre);
+            assert!((radius - r.hypot(l)).abs() < 1e-6, "{radius}");
+            // Its velocity: along its own circle, faster by its radius.
+            let radial = (p - centre) * (1.0 / radius);
+            assert!(v.dot(radial).abs() < 1e-3, "{v:?}");
+            assert!((v.horizontal_norm() - r.hypot(l) / r).abs() < 1e-3, "{v:?}");
+            // The path's own point is on the circle, a chord inside.
+            let (a, _) = c.boat_station(BoatStation::PathAhead, t);
+            assert!((a.horizontal_distance(centre) - r).abs() < 1e-6);
+        }
     }
 
     #[test]

@@ -42,6 +42,9 @@ pub struct Summary {
     pub max_distance_m: f64,
     pub approach_time_s: Option<f64>,
     pub recovery_time_s: Option<f64>,
+    /// From the hit until within [`RECOVERY_LEVEL_M`] for 2 s (a fixed
+    /// level, where the paper's definition moves with the undisturbed run).
+    pub recovery_to_level_s: Option<f64>,
     /// Fraction of ticks with a tether in use carrying no tension.
     pub slack_fraction: f64,
     /// The same from the approach time on (`None` without an approach):
@@ -154,6 +157,7 @@ impl Summary {
             max_distance_m: max,
             approach_time_s: approach,
             recovery_time_s: None,
+            recovery_to_level_s: None,
             slack_fraction: slack_fraction(samples, f64::NEG_INFINITY),
             slack_fraction_after_approach: approach.map(|t| slack_fraction(samples, t)),
             usv_astern_fraction: astern_fraction(samples),
@@ -208,6 +212,9 @@ pub fn astern_fraction(samples: &[Sample]) -> f64 {
 pub fn approach_time_s(samples: &[Sample]) -> Option<f64> {
     settle_time(samples, 0.0, 0.5, 5.0)
 }
+
+/// The fixed recovery level, m: the paper's own team on its circle.
+pub const RECOVERY_LEVEL_M: f64 = 0.32;
 
 /// From `start_s` until the distance is at most `level_m` and stays there for 2 s.
 pub fn recovery_time_s(samples: &[Sample], start_s: f64, level_m: f64) -> Option<f64> {

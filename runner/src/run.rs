@@ -112,6 +112,10 @@ pub fn run_mission(
     opts: &RunOptions,
 ) -> Result<RunResult, RunError> {
     let mut result = run_once(cfg, mission, opts)?;
+    if let Some(first) = mission.disturbances.first().filter(|_| opts.disturbances) {
+        result.summary.recovery_to_level_s =
+            recovery_time_s(&result.samples, first.at_s, record::RECOVERY_LEVEL_M);
+    }
     if opts.disturbances && opts.recovery {
         if let Some(first) = mission.disturbances.first() {
             let twin_opts = RunOptions {
