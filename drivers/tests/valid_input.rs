@@ -36,8 +36,10 @@ fn vector(range: f64) -> impl Strategy<Value = EnuVector> {
     (num(range), num(range), num(range)).prop_map(|(x, y, z)| EnuVector::new(x, y, z))
 }
 
+/// Headings short of +-pi, where the wrap would flip the sign.
 fn yaw() -> impl Strategy<Value = f64> {
-    -3.14..3.14
+    let a = std::f64::consts::PI - 1e-3;
+    -a..a
 }
 
 proptest! {
