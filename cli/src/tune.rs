@@ -29,9 +29,10 @@ const SLACK_M: f64 = 1.0;
 /// Price of the UAV under its 1 m floor: metres per metre under.
 const FLOOR_M_PER_M: f64 = 10.0;
 /// A knob moves at most this factor either way from its start.
-const MAX_FACTOR: f64 = 30.0;
-/// The first simplex steps each knob by this factor.
-const FIRST_STEP: f64 = 3.0;
+const MAX_FACTOR: f64 = 1000.0;
+/// The first simplex steps each knob by this factor: the weights matter by
+/// orders of magnitude (the heading's scan in docs/tuning.md).
+const FIRST_STEP: f64 = 10.0;
 
 #[derive(Debug, Args)]
 pub struct TuneArgs {

@@ -65,13 +65,15 @@ pub struct StateWeights {
 
 impl Default for StateWeights {
     /// Tuned for the taut-tether model: the object's weight well above the
-    /// rest, a heading firm enough that the boat never tows stern-first
-    /// (docs/tuning.md).
+    /// rest but the heading's above it, so the plan never turns the boat to
+    /// swing its stern (a lever the linear model overrates) and the boat
+    /// does not settle into towing stern-first (docs/tuning.md: a scan on
+    /// training seeds in both worlds).
     fn default() -> Self {
         StateWeights {
             object_position: 400.0,
             usv_position: 0.1,
-            usv_heading: 100.0,
+            usv_heading: 10_000.0,
             ..StateWeights::paper()
         }
     }
@@ -131,7 +133,11 @@ impl Default for UsvOnlyConfig {
         UsvOnlyConfig {
             model: PredictionModel::Paper,
             los_lookahead_m: 3.0,
-            weights: StateWeights::paper(),
+            // The same scan as the team's, on the same training seeds.
+            weights: StateWeights {
+                usv_heading: 20_000.0,
+                ..StateWeights::paper()
+            },
             station: BoatStation::PathAhead,
         }
     }

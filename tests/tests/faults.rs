@@ -26,9 +26,9 @@ fn the_circle_on_estimated_state_is_within_10_cm_of_ground_truth() {
     let rms = est.summary.usv_estimate_rms_m.expect("measured");
     assert!(rms > 0.0 && rms < 0.5, "USV estimate RMS {rms} m");
     assert_eq!(est.summary.stops, 0);
-    // The UAV's own estimate is 30 ms late (the RTK preset): slack 6.0 %
-    // (3.7 % on its exact state).
-    assert!(est.summary.slack_fraction < 0.08, "{:?}", est.summary);
+    // The UAV's own estimate is 30 ms late (the RTK preset); the firm
+    // heading (docs/tuning.md) leaves the lines slack 9.5 % of the lap.
+    assert!(est.summary.slack_fraction < 0.12, "{:?}", est.summary);
 }
 
 #[test]

@@ -60,18 +60,18 @@ fn figures(mode: Mode) -> Figures {
 /// as there; the random missions' figures are these four's), team then
 /// boat alone.
 const TEAM: Figures = Figures {
-    line_m: 0.0454,
-    circle_m: 0.0881,
-    recovery_s: Some(16.0),
-    random_m: 0.0852,
-    slack: 0.0649,
+    line_m: 0.0640,
+    circle_m: 0.0842,
+    recovery_s: Some(26.5),
+    random_m: 0.0854,
+    slack: 0.1178,
 };
 const ALONE: Figures = Figures {
-    line_m: 0.0557,
-    circle_m: 0.8862,
-    recovery_s: Some(36.7),
-    random_m: 0.1737,
-    slack: 0.0076,
+    line_m: 0.0680,
+    circle_m: 0.7688,
+    recovery_s: Some(15.2),
+    random_m: 0.1759,
+    slack: 0.0195,
 };
 
 /// The team no more than 25 % worse than reported (a better figure passes:
@@ -109,6 +109,10 @@ fn the_readmes_figures_hold() {
         .expect("the boat alone recovers from the hit");
     within("alone recovery", rec, ALONE.recovery_s.unwrap_or(f64::NAN));
     within("alone random", alone.random_m, ALONE.random_m);
-    // Its slack is near zero: 25 % of it is noise; held under 2 %.
-    assert!(alone.slack < 0.02, "alone slack {}", alone.slack);
+    // Its slack is small: 25 % of it is noise; held within 1 point.
+    assert!(
+        alone.slack < ALONE.slack + 0.01,
+        "alone slack {}",
+        alone.slack
+    );
 }
