@@ -61,10 +61,12 @@ pub struct TuneArgs {
     pub state: Option<PathBuf>,
 }
 
-/// One knob: its name and where it lives in the mode's settings.
+/// One knob: its name, where it lives in the mode's settings, and the
+/// most the configuration allows it.
 struct Knob {
     name: &'static str,
     at: fn(&mut Config, Mode) -> &mut f64,
+    max: f64,
 }
 
 fn weights(cfg: &mut Config, mode: Mode) -> &mut StateWeights {
@@ -81,22 +83,27 @@ fn knobs(mode: Mode) -> Vec<Knob> {
         Knob {
             name: "object_velocity",
             at: |c, m| &mut weights(c, m).object_velocity,
+            max: f64::INFINITY,
         },
         Knob {
             name: "usv_position",
             at: |c, m| &mut weights(c, m).usv_position,
+            max: f64::INFINITY,
         },
         Knob {
             name: "usv_heading",
             at: |c, m| &mut weights(c, m).usv_heading,
+            max: f64::INFINITY,
         },
         Knob {
             name: "usv_velocity",
             at: |c, m| &mut weights(c, m).usv_velocity,
+            max: f64::INFINITY,
         },
         Knob {
             name: "usv_yaw_rate",
             at: |c, m| &mut weights(c, m).usv_yaw_rate,
+            max: f64::INFINITY,
         },
         Knob {
             name: "los_lookahead_m",
@@ -104,6 +111,7 @@ fn knobs(mode: Mode) -> Vec<Knob> {
                 Mode::Team => &mut c.mpc.los_lookahead_m,
                 Mode::UsvOnly => &mut c.mpc.usv_only.los_lookahead_m,
             },
+            max: config::MAX_LOS_LOOKAHEAD_M,
         },
     ];
     if mode == Mode::Team {
@@ -111,14 +119,17 @@ fn knobs(mode: Mode) -> Vec<Knob> {
             Knob {
                 name: "uav_position",
                 at: |c, m| &mut weights(c, m).uav_position,
+                max: f64::INFINITY,
             },
             Knob {
                 name: "uav_altitude",
                 at: |c, m| &mut weights(c, m).uav_altitude,
+                max: f64::INFINITY,
             },
             Knob {
                 name: "uav_velocity",
                 at: |c, m| &mut weights(c, m).uav_velocity,
+                max: f64::INFINITY,
             },
         ]);
     }
@@ -131,7 +142,7 @@ fn apply(base: &Config, mode: Mode, x: &[f64]) -> Config {
     let lim = MAX_FACTOR.ln();
     for (k, xi) in knobs(mode).iter().zip(x) {
         let v = (k.at)(&mut cfg, mode);
-        *v *= xi.clamp(-lim, lim).exp();
+        *v = (*v * xi.clamp(-lim, lim).exp()).min(k.max);
     }
     cfg
 }
@@ -178,6 +189,13 @@ struct Objective<'a> {
 
 impl Objective<'_> {
     fn score(&self, cfg: &Config) -> f64 {
+        if let Err(problems) = cfg.validate() {
+            tracing::warn!(
+                ?problems,
+                "a tuned point the configuration refuses: scored as failed"
+            );
+            return FAILED_M;
+        }
         let runs = crate::parallel::map(&self.seeds, self.jobs, |&seed| {
             let mut o = RunOptions::new(self.mode, seed);
             o.world = self.world;
@@ -471,10 +489,12 @@ mod tests {
         assert_eq!(u.mpc.weights, base.mpc.weights);
         let l = u.mpc.usv_only.los_lookahead_m / base.mpc.usv_only.los_lookahead_m;
         assert!((l - 1.0_f64.exp()).abs() < 1e-12);
-        // Clamped to the range, and the result still a valid configuration.
+        // Clamped to the range and to what the configuration allows: the
+        // result still valid.
         let far = apply(&base, Mode::Team, &vec![50.0; team.len()]);
         let f = far.mpc.weights.usv_heading / base.mpc.weights.usv_heading;
         assert!((f - MAX_FACTOR).abs() < 1e-9, "{f}");
+        assert_eq!(far.mpc.los_lookahead_m, config::MAX_LOS_LOOKAHEAD_M);
         assert_eq!(far.validate(), Ok(()));
     }
 

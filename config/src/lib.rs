@@ -21,7 +21,10 @@ use serde::{Deserialize, Serialize};
 pub use check::{Checker, FieldProblem};
 pub use field::{FieldConfig, ModelErrorConfig, SensorErrorConfig, StartConfig};
 pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
-pub use mpc::{BoatStation, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig};
+pub use mpc::{
+    BoatStation, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
+    MAX_LOS_LOOKAHEAD_M,
+};
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
     HullDamping, ObjectConfig, TetherConfig, TethersConfig, UavConfig, UavControllerConfig,

@@ -16,6 +16,9 @@ pub enum PredictionModel {
     TautTether,
 }
 
+/// The longest line-of-sight look-ahead a configuration may set, m.
+pub const MAX_LOS_LOOKAHEAD_M: f64 = 100.0;
+
 /// Where the boat's station (its reference) is, against the object's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -378,10 +381,20 @@ impl MpcConfig {
         c.non_negative("weight_thrust_rate", self.weight_thrust_rate);
         c.non_negative("weight_uav_jerk", self.weight_uav_jerk);
         c.non_negative("terminal_factor", self.terminal_factor);
-        c.between("los_lookahead_m", self.los_lookahead_m, 0.0, 100.0);
+        c.between(
+            "los_lookahead_m",
+            self.los_lookahead_m,
+            0.0,
+            MAX_LOS_LOOKAHEAD_M,
+        );
         c.section("usv_only", |c| {
             let u = &self.usv_only;
-            c.between("los_lookahead_m", u.los_lookahead_m, 0.0, 100.0);
+            c.between(
+                "los_lookahead_m",
+                u.los_lookahead_m,
+                0.0,
+                MAX_LOS_LOOKAHEAD_M,
+            );
             c.section("weights", |c| u.weights.check(c));
         });
         self.check_disturbance(c);
