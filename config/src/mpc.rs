@@ -326,6 +326,40 @@ impl MpcConfig {
         m
     }
 
+    /// The taut-tether model's line settings.
+    fn check_tethers(&self, c: &mut Checker) {
+        c.between(
+            "tether_axial_stiffness_n_m",
+            self.tether_axial_stiffness_n_m,
+            1.0,
+            1e6,
+        );
+        c.between(
+            "tether_axial_damping_n_s_m",
+            self.tether_axial_damping_n_s_m,
+            0.0,
+            1e5,
+        );
+        c.between(
+            "tether_uav_nominal_tension_n",
+            self.tether_uav_nominal_tension_n,
+            0.0,
+            1000.0,
+        );
+        c.between(
+            "tether_min_tension_n",
+            self.tether_min_tension_n,
+            0.0,
+            1000.0,
+        );
+        c.between(
+            "tether_uav_min_tension_n",
+            self.tether_uav_min_tension_n,
+            0.0,
+            1000.0,
+        );
+    }
+
     fn check_disturbance(&self, c: &mut Checker) {
         c.between(
             "disturbance_time_constant_s",
@@ -398,36 +432,7 @@ impl MpcConfig {
             c.section("weights", |c| u.weights.check(c));
         });
         self.check_disturbance(c);
-        c.between(
-            "tether_axial_stiffness_n_m",
-            self.tether_axial_stiffness_n_m,
-            1.0,
-            1e6,
-        );
-        c.between(
-            "tether_axial_damping_n_s_m",
-            self.tether_axial_damping_n_s_m,
-            0.0,
-            1e5,
-        );
-        c.between(
-            "tether_uav_nominal_tension_n",
-            self.tether_uav_nominal_tension_n,
-            0.0,
-            1000.0,
-        );
-        c.between(
-            "tether_min_tension_n",
-            self.tether_min_tension_n,
-            0.0,
-            1000.0,
-        );
-        c.between(
-            "tether_uav_min_tension_n",
-            self.tether_uav_min_tension_n,
-            0.0,
-            1000.0,
-        );
+        self.check_tethers(c);
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);
         c.positive("uav_max_speed_m_s", self.uav_max_speed_m_s);
