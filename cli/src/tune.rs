@@ -1,5 +1,6 @@
 //! `tether-team tune`: Nelder-Mead (argmin) over one mode's hand-set
-//! control knobs (its MPC weights and line-of-sight look-ahead) on training
+//! control knobs (its MPC weights, line-of-sight look-ahead and, for the
+//! team's taut-tether model, its tension floors) on training
 //! missions disjoint from the ones `experiment` reports, then the best and
 //! the start both scored on held-out test missions.
 //!
@@ -130,6 +131,18 @@ fn knobs(mode: Mode) -> Vec<Knob> {
                 name: "uav_velocity",
                 at: |c, m| &mut weights(c, m).uav_velocity,
                 max: f64::INFINITY,
+            },
+            // The taut-tether model's tension floors (the boat alone's
+            // model has no tension to keep).
+            Knob {
+                name: "tether_min_tension_n",
+                at: |c, _| &mut c.mpc.tether_min_tension_n,
+                max: config::MAX_TENSION_FLOOR_N,
+            },
+            Knob {
+                name: "tether_uav_min_tension_n",
+                at: |c, _| &mut c.mpc.tether_uav_min_tension_n,
+                max: config::MAX_TENSION_FLOOR_N,
             },
         ]);
     }
@@ -487,6 +500,7 @@ mod tests {
         assert!(alone.len() < team.len());
         let u = apply(&base, Mode::UsvOnly, &vec![1.0; alone.len()]);
         assert_eq!(u.mpc.weights, base.mpc.weights);
+        assert_eq!(u.mpc.tether_min_tension_n, base.mpc.tether_min_tension_n);
         let l = u.mpc.usv_only.los_lookahead_m / base.mpc.usv_only.los_lookahead_m;
         assert!((l - 1.0_f64.exp()).abs() < 1e-12);
         // Clamped to the range and to what the configuration allows: the
@@ -495,6 +509,10 @@ mod tests {
         let f = far.mpc.weights.usv_heading / base.mpc.weights.usv_heading;
         assert!((f - MAX_FACTOR).abs() < 1e-9, "{f}");
         assert_eq!(far.mpc.los_lookahead_m, config::MAX_LOS_LOOKAHEAD_M);
+        assert_eq!(
+            far.mpc.tether_uav_min_tension_n,
+            config::MAX_TENSION_FLOOR_N
+        );
         assert_eq!(far.validate(), Ok(()));
     }
 

@@ -23,7 +23,7 @@ pub use field::{FieldConfig, ModelErrorConfig, SensorErrorConfig, StartConfig};
 pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{
     BoatStation, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
-    MAX_LOS_LOOKAHEAD_M,
+    MAX_LOS_LOOKAHEAD_M, MAX_TENSION_FLOOR_N,
 };
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{

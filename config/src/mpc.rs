@@ -19,6 +19,9 @@ pub enum PredictionModel {
 /// The longest line-of-sight look-ahead a configuration may set, m.
 pub const MAX_LOS_LOOKAHEAD_M: f64 = 100.0;
 
+/// The largest tension floor a configuration may plan a line to keep, N.
+pub const MAX_TENSION_FLOOR_N: f64 = 1000.0;
+
 /// Where the boat's station (its reference) is, against the object's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -350,13 +353,13 @@ impl MpcConfig {
             "tether_min_tension_n",
             self.tether_min_tension_n,
             0.0,
-            1000.0,
+            MAX_TENSION_FLOOR_N,
         );
         c.between(
             "tether_uav_min_tension_n",
             self.tether_uav_min_tension_n,
             0.0,
-            1000.0,
+            MAX_TENSION_FLOOR_N,
         );
     }
 
