@@ -185,6 +185,10 @@ impl<'m, U: Uav> MissionRun<'m, U> {
     /// One 10 ms tick.
     pub fn step(&mut self) -> Result<Step, RunError> {
         let now = self.dev.clock.now();
+        // Every line logged in the tick carries the simulated time (at
+        // error level: on whatever the filter lets through).
+        let t_cs = now.as_nanos() / 10_000_000;
+        let _tick = tracing::error_span!("sim", t_s = t_cs as f64 / 100.0).entered();
         let mut events = self.apply_faults(now);
         self.read_sensors()?;
         let truth = team_state(&self.sim.world());
