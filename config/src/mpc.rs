@@ -70,17 +70,22 @@ pub struct StateWeights {
 }
 
 impl Default for StateWeights {
-    /// Tuned for the taut-tether model: the object's weight well above the
-    /// rest but the heading's above it, so the plan never turns the boat to
-    /// swing its stern (a lever the linear model overrates) and the boat
-    /// does not settle into towing stern-first (docs/tuning.md: a scan on
-    /// training seeds in both worlds).
+    /// The team's, for the taut-tether model: `tether-team tune` in the
+    /// field world (docs/tuning.md), to 3 significant figures. The object's
+    /// weight well above the rest but the heading's above it, so the plan
+    /// never turns the boat to swing its stern (a lever the linear model
+    /// overrates) and the boat does not settle into towing stern-first.
     fn default() -> Self {
         StateWeights {
             object_position: 400.0,
-            usv_position: 0.1,
-            usv_heading: 10_000.0,
-            ..StateWeights::paper()
+            object_velocity: 18.6,
+            usv_position: 0.0813,
+            usv_heading: 27_400.0,
+            usv_velocity: 2.53,
+            usv_yaw_rate: 7.58,
+            uav_position: 3.63,
+            uav_altitude: 0.795,
+            uav_velocity: 7.12,
         }
     }
 }
@@ -138,10 +143,15 @@ impl Default for UsvOnlyConfig {
     fn default() -> Self {
         UsvOnlyConfig {
             model: PredictionModel::Paper,
-            los_lookahead_m: 3.0,
-            // The same scan as the team's, on the same training seeds.
+            // `tether-team tune --mode usv-only` (docs/tuning.md), to 3
+            // significant figures.
+            los_lookahead_m: 0.776,
             weights: StateWeights {
-                usv_heading: 20_000.0,
+                object_velocity: 14.2,
+                usv_position: 16.4,
+                usv_heading: 1860.0,
+                usv_velocity: 1.02,
+                usv_yaw_rate: 26.9,
                 ..StateWeights::paper()
             },
             station: BoatStation::PathAhead,
@@ -184,7 +194,7 @@ pub struct MpcConfig {
     /// Terminal weight as a multiple of the stage weight.
     pub terminal_factor: f64,
     /// Line-of-sight look-ahead for the robots' reference heading, m (0: the
-    /// path's tangent, as the paper). *Assumed*, tuned with the weights.
+    /// path's tangent, as the paper). Tuned with the weights.
     pub los_lookahead_m: f64,
     /// Where the boat's reference is (docs/tuning.md).
     pub station: BoatStation,
@@ -218,7 +228,7 @@ pub struct MpcConfig {
     pub tether_uav_nominal_tension_n: f64,
     /// The taut-tether model plans each line to keep at least this tension
     /// (a soft row per stage: a slack line steers nothing), N: the boat's,
-    /// then the UAV's (values from `experiment paper`: docs/tuning.md).
+    /// then the UAV's (tuned with the weights: docs/tuning.md).
     pub tether_min_tension_n: f64,
     pub tether_uav_min_tension_n: f64,
     /// ...and bounds the boat's heading change within the horizon, rad (a
@@ -285,7 +295,8 @@ impl Default for MpcConfig {
             weight_thrust_rate: 0.5,
             weight_uav_jerk: 20.0,
             terminal_factor: 10.0,
-            los_lookahead_m: 3.0,
+            // `tether-team tune` (docs/tuning.md), as the weights.
+            los_lookahead_m: 3.90,
             station: BoatStation::PathAhead,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
@@ -295,8 +306,9 @@ impl Default for MpcConfig {
             tether_axial_stiffness_n_m: 750.0,
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
-            tether_min_tension_n: 1.0,
-            tether_uav_min_tension_n: 3.0,
+            // `tether-team tune` (docs/tuning.md).
+            tether_min_tension_n: 0.480,
+            tether_uav_min_tension_n: 1.92,
             tether_max_turn_rad: 0.6,
             tether_band_m: 0.1,
             uav_max_acceleration_m_s2: 4.0,

@@ -1,14 +1,14 @@
 //! The README's headline figures, guarded: a reduced `experiment paper`
-//! (the paper's line, circle and hit as the table has them, and the first
-//! test-seed random missions) in the nominal world, each figure held within
-//! about 25 % of what the README reports, so a regression fails CI.
-//! The runs are the experiment's own (same missions, seeds and options).
+//! and `experiment field` (the paper's line, circle and hit as the tables
+//! have them, and the first test-seed random missions), each figure held
+//! within about 25 % of what the README reports, so a regression fails CI.
+//! The runs are the experiments' own (same missions, seeds and options).
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
 use config::Config;
 use mission::{Mission, Mode};
 use runner::missions::{circle_hit, random_mission, TEST_SEED_BASE};
-use runner::{run_mission, RunOptions, Summary};
+use runner::{run_mission, RunOptions, Summary, WorldKind};
 
 /// The first random missions of the test set (the table has 60).
 const RANDOM: u64 = 4;
@@ -21,13 +21,29 @@ struct Figures {
     slack: f64,
 }
 
-fn run(m: &Mission, mode: Mode, seed: u64) -> runner::RunResult {
-    run_mission(&Config::default(), m, &RunOptions::new(mode, seed)).expect("run")
+/// The configuration each table is measured with: the shipped defaults
+/// (tuned in the field world) there, the same tuner's nominal-world output
+/// in the nominal world (docs/tuning.md).
+fn config(world: WorldKind) -> Config {
+    match world {
+        WorldKind::Field | WorldKind::Only { .. } => Config::default(),
+        WorldKind::Nominal => {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/nominal-tuned.toml");
+            let text = std::fs::read_to_string(path).expect("configs/nominal-tuned.toml");
+            Config::from_toml_str(&text, path).expect("valid")
+        }
+    }
 }
 
-fn figures(mode: Mode) -> Figures {
-    let line = run(&Mission::paper_line(), mode, 0).summary;
-    let hit = run(&circle_hit(), mode, 0);
+fn run(m: &Mission, mode: Mode, seed: u64, world: WorldKind) -> runner::RunResult {
+    let mut o = RunOptions::new(mode, seed);
+    o.world = world;
+    run_mission(&config(world), m, &o).expect("run")
+}
+
+fn figures(mode: Mode, world: WorldKind) -> Figures {
+    let line = run(&Mission::paper_line(), mode, 0, world).summary;
+    let hit = run(&circle_hit(), mode, 0, world);
     let circle: Summary = *hit.undisturbed.expect("the hit's undisturbed twin");
     let random: Vec<Summary> = (0..RANDOM)
         .map(|k| {
@@ -35,6 +51,7 @@ fn figures(mode: Mode) -> Figures {
                 &random_mission(TEST_SEED_BASE + k),
                 mode,
                 TEST_SEED_BASE + k,
+                world,
             )
             .summary
         })
@@ -50,28 +67,43 @@ fn figures(mode: Mode) -> Figures {
         slack,
     };
     eprintln!(
-        "{mode:?}: line {:.4} m, circle {:.4} m, recovery {:?} s, random {:.4} m, slack {:.4}",
+        "{mode:?}, {world:?}: line {:.4} m, circle {:.4} m, recovery {:?} s, random {:.4} m, slack {:.4}",
         f.line_m, f.circle_m, f.recovery_s, f.random_m, f.slack
     );
     f
 }
 
-/// What the README's table reports for these runs (line, circle, recovery
-/// as there; the random missions' figures are these four's), team then
-/// boat alone.
+/// What the README's nominal table reports for these runs (with
+/// `configs/nominal-tuned.toml`; line, circle, recovery as there; the
+/// random missions' figures are these four's), team then boat alone.
 const TEAM: Figures = Figures {
-    line_m: 0.0640,
-    circle_m: 0.0842,
-    recovery_s: Some(26.5),
-    random_m: 0.0854,
-    slack: 0.1178,
+    line_m: 0.0499,
+    circle_m: 0.0805,
+    recovery_s: Some(19.2),
+    random_m: 0.0603,
+    slack: 0.0089,
 };
 const ALONE: Figures = Figures {
-    line_m: 0.0680,
-    circle_m: 0.7688,
-    recovery_s: Some(15.2),
-    random_m: 0.1759,
-    slack: 0.0195,
+    line_m: 0.0861,
+    circle_m: 0.5173,
+    recovery_s: Some(21.5),
+    random_m: 0.1488,
+    slack: 0.0214,
+};
+/// The same runs in the field world (`experiment field`'s table).
+const FIELD_TEAM: Figures = Figures {
+    line_m: 1.8656,
+    circle_m: 1.3748,
+    recovery_s: Some(9.8),
+    random_m: 2.7842,
+    slack: 0.4222,
+};
+const FIELD_ALONE: Figures = Figures {
+    line_m: 4.1435,
+    circle_m: 2.9112,
+    recovery_s: Some(6.4),
+    random_m: 4.6427,
+    slack: 0.5854,
 };
 
 /// The team no more than 25 % worse than reported (a better figure passes:
@@ -94,25 +126,33 @@ fn within(name: &str, got: f64, reported: f64) {
 
 #[test]
 fn the_readmes_figures_hold() {
-    let team = figures(Mode::Team);
-    at_most("team line", team.line_m, TEAM.line_m);
-    at_most("team circle", team.circle_m, TEAM.circle_m);
+    check(WorldKind::Nominal, &TEAM, &ALONE);
+}
+
+#[test]
+fn the_readmes_field_figures_hold() {
+    check(WorldKind::Field, &FIELD_TEAM, &FIELD_ALONE);
+}
+
+fn check(world: WorldKind, reported_team: &Figures, reported_alone: &Figures) {
+    let team = figures(Mode::Team, world);
+    at_most("team line", team.line_m, reported_team.line_m);
+    at_most("team circle", team.circle_m, reported_team.circle_m);
     let rec = team.recovery_s.expect("the team recovers from the hit");
-    at_most("team recovery", rec, TEAM.recovery_s.unwrap_or(f64::NAN));
-    at_most("team random", team.random_m, TEAM.random_m);
-    at_most("team slack", team.slack, TEAM.slack);
-    let alone = figures(Mode::UsvOnly);
-    within("alone line", alone.line_m, ALONE.line_m);
-    within("alone circle", alone.circle_m, ALONE.circle_m);
+    let reported = reported_team.recovery_s.unwrap_or(f64::NAN);
+    at_most("team recovery", rec, reported);
+    at_most("team random", team.random_m, reported_team.random_m);
+    at_most("team slack", team.slack, reported_team.slack);
+    let alone = figures(Mode::UsvOnly, world);
+    within("alone line", alone.line_m, reported_alone.line_m);
+    within("alone circle", alone.circle_m, reported_alone.circle_m);
     let rec = alone
         .recovery_s
         .expect("the boat alone recovers from the hit");
-    within("alone recovery", rec, ALONE.recovery_s.unwrap_or(f64::NAN));
-    within("alone random", alone.random_m, ALONE.random_m);
-    // Its slack is small: 25 % of it is noise; held within 1 point.
-    assert!(
-        alone.slack < ALONE.slack + 0.01,
-        "alone slack {}",
-        alone.slack
-    );
+    let reported = reported_alone.recovery_s.unwrap_or(f64::NAN);
+    within("alone recovery", rec, reported);
+    within("alone random", alone.random_m, reported_alone.random_m);
+    // A small slack is mostly noise: held within 25 % or 1 point.
+    let bound = (1.25 * reported_alone.slack).max(reported_alone.slack + 0.01);
+    assert!(alone.slack < bound, "alone slack {}", alone.slack);
 }

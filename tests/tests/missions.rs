@@ -8,9 +8,13 @@ use record::Topic;
 use runner::{run_mission, RunOptions};
 
 fn run(mission: &Mission, mode: Mode) -> runner::RunResult {
+    run_with(&Config::default(), mission, mode)
+}
+
+fn run_with(cfg: &Config, mission: &Mission, mode: Mode) -> runner::RunResult {
     let mut o = RunOptions::new(mode, 1);
     o.recovery = false;
-    run_mission(&Config::default(), mission, &o).expect("run")
+    run_mission(cfg, mission, &o).expect("run")
 }
 
 #[test]
@@ -37,11 +41,14 @@ fn team_beats_usv_only_on_the_papers_circle() {
     assert!(team.summary.duration_s > 125.0);
 }
 
+/// In the calm world, on the calm world's tuning (the shipped boat alone's,
+/// tuned in the field world, leaves it 0.70 m behind here: docs/tuning.md).
 #[test]
 fn the_line_is_tracked_within_15_cm() {
     let m = Mission::paper_line();
+    let cfg = load_config("nominal-tuned.toml");
     for mode in [Mode::Team, Mode::UsvOnly] {
-        let r = run(&m, mode);
+        let r = run_with(&cfg, &m, mode);
         assert!(
             r.summary.mean_distance_m < 0.15,
             "{mode:?}: {}",
