@@ -108,8 +108,8 @@ impl StateWeights {
         }
     }
 
-    /// The weights tuned for the paper's model (the boat towing alone uses
-    /// them by default; they were the team's before the taut-tether model).
+    /// The weights hand-tuned for the paper's model (the team's before the
+    /// taut-tether model; the boat alone's tuner started from them).
     pub fn paper() -> Self {
         StateWeights {
             object_position: 40.0,
