@@ -113,6 +113,9 @@ fn paper_config() -> Config {
     // tether band tuned for it).
     cfg.mpc.model = config::PredictionModel::Paper;
     cfg.mpc.weights = config::StateWeights::paper();
+    // The boat alone's too: its shipped weights are tuned for the field
+    // world and leave a calm world's object 0.3 m off (docs/tuning.md).
+    cfg.mpc.usv_only.weights = config::StateWeights::paper();
     cfg.mpc.los_lookahead_m = 8.0;
     cfg.mpc.tether_band_m = 0.3;
     cfg
