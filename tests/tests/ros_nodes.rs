@@ -201,18 +201,23 @@ fn waits_for_the_master_then_connects() {
     assert!(ok, "node never registered: {}", node.stderr());
 }
 
-/// The whole system through ROS topics alone: sim.launch on a short arc.
+/// The whole system through ROS topics alone: sim.launch on a short arc,
+/// the boat alone (the launch's default) in the calm world, on the calm
+/// world's tuning (the shipped one, the field world's, leaves the boat
+/// alone's object behind in calm water: docs/tuning.md).
 #[test]
 fn sim_launch_follows_a_short_arc() {
     let m = Master::start();
     let pkg = Package::install();
     let mission = common::repo_root().join("missions/short-arc.toml");
+    let config = common::repo_root().join("configs/nominal-tuned.toml");
     let mut launch = pkg
         .command(&m, "roslaunch")
         .args([
             "tether_team",
             "sim.launch",
             &format!("mission:={}", mission.display()),
+            &format!("config:={}", config.display()),
         ])
         .stdout(std::process::Stdio::null())
         .spawn()
