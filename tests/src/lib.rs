@@ -19,6 +19,17 @@ pub fn world(cfg: &Config, presence: Presence, init: &InitialState) -> World {
     }
 }
 
+/// One of the repository's `configs/` files, read and validated.
+pub fn repo_config(name: &str) -> Config {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../configs")
+        .join(name);
+    match Config::load(&path) {
+        Ok(c) => c,
+        Err(e) => panic!("{}: {e}", path.display()),
+    }
+}
+
 /// Bodies at the origin, the boat heading east.
 pub fn at_origin() -> InitialState {
     InitialState {

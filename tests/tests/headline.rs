@@ -27,34 +27,22 @@ struct Figures {
 fn config(world: WorldKind) -> Config {
     match world {
         WorldKind::Field | WorldKind::Only { .. } => Config::default(),
-        WorldKind::Nominal => {
-            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/nominal-tuned.toml");
-            let text = std::fs::read_to_string(path).expect("configs/nominal-tuned.toml");
-            Config::from_toml_str(&text, path).expect("valid")
-        }
+        WorldKind::Nominal => tests::repo_config("nominal-tuned.toml"),
     }
 }
 
-fn run(m: &Mission, mode: Mode, seed: u64, world: WorldKind) -> runner::RunResult {
-    let mut o = RunOptions::new(mode, seed);
-    o.world = world;
-    run_mission(&config(world), m, &o).expect("run")
-}
-
 fn figures(mode: Mode, world: WorldKind) -> Figures {
-    let line = run(&Mission::paper_line(), mode, 0, world).summary;
-    let hit = run(&circle_hit(), mode, 0, world);
+    let cfg = config(world);
+    let run = |m: &Mission, seed: u64| {
+        let mut o = RunOptions::new(mode, seed);
+        o.world = world;
+        run_mission(&cfg, m, &o).expect("run")
+    };
+    let line = run(&Mission::paper_line(), 0).summary;
+    let hit = run(&circle_hit(), 0);
     let circle: Summary = *hit.undisturbed.expect("the hit's undisturbed twin");
     let random: Vec<Summary> = (0..RANDOM)
-        .map(|k| {
-            run(
-                &random_mission(TEST_SEED_BASE + k),
-                mode,
-                TEST_SEED_BASE + k,
-                world,
-            )
-            .summary
-        })
+        .map(|k| run(&random_mission(TEST_SEED_BASE + k), TEST_SEED_BASE + k).summary)
         .collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let random_m = mean(&random.iter().map(|s| s.mean_distance_m).collect::<Vec<_>>());

@@ -46,7 +46,7 @@ fn team_beats_usv_only_on_the_papers_circle() {
 #[test]
 fn the_line_is_tracked_within_15_cm() {
     let m = Mission::paper_line();
-    let cfg = load_config("nominal-tuned.toml");
+    let cfg = tests::repo_config("nominal-tuned.toml");
     for mode in [Mode::Team, Mode::UsvOnly] {
         let r = run_with(&cfg, &m, mode);
         assert!(
@@ -146,12 +146,6 @@ fn mcap_log_reopens_and_holds_every_channel() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn load_config(name: &str) -> Config {
-    let path = format!("{}/../configs/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).expect("config file");
-    Config::from_toml_str(&text, &path).expect("valid")
-}
-
 fn circle_hit() -> Mission {
     Mission::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -219,7 +213,7 @@ fn the_taut_tether_model_recovers_where_the_papers_does_not() {
     let tether = run_mission(&Config::default(), &hit, &o)
         .expect("run")
         .summary;
-    let paper = run_mission(&load_config("paper.toml"), &hit, &o)
+    let paper = run_mission(&tests::repo_config("paper.toml"), &hit, &o)
         .expect("run")
         .summary;
     let t = tether
