@@ -123,6 +123,14 @@ pub struct UavLinkConfig {
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits); empty:
     /// unsigned.
     pub key_file: String,
+    /// The stream rates asked of the vehicle (MAV_CMD_SET_MESSAGE_INTERVAL)
+    /// when it is first heard, Hz. PX4's defaults are 30 (position) and
+    /// 100 (attitude) on an onboard link but 1 and 15 in normal mode, a
+    /// telemetry radio's usual setting (mavlink_main.cpp,
+    /// `streams_mode_normal`): 1 Hz would trip `position_timeout_s`. 20 and
+    /// 5 Hz with the 20 Hz setpoints use about half of a 57600-baud radio.
+    pub position_rate_hz: f64,
+    pub attitude_rate_hz: f64,
 }
 
 impl Default for UavLinkConfig {
@@ -142,6 +150,8 @@ impl Default for UavLinkConfig {
             on_release: ReleaseAction::Nothing,
             origin: Vec::new(),
             key_file: String::new(),
+            position_rate_hz: 20.0,
+            attitude_rate_hz: 5.0,
         }
     }
 }
@@ -171,6 +181,14 @@ impl UavLinkConfig {
             "0..=10",
         );
         c.between("battery_min_fraction", self.battery_min_fraction, 0.0, 1.0);
+        c.between("attitude_rate_hz", self.attitude_rate_hz, 0.1, 250.0);
+        // Three positions at least within the position time-out.
+        c.between(
+            "position_rate_hz",
+            self.position_rate_hz,
+            3.0 / self.position_timeout_s.max(0.05),
+            250.0,
+        );
         match self.origin.as_slice() {
             [] => {}
             [lat, lon] | [lat, lon, _] => {

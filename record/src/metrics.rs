@@ -102,6 +102,9 @@ pub struct UavLinkSummary {
     pub offboard_s: f64,
     /// Where PX4's local origin was taken from.
     pub origin: String,
+    /// Bytes on the link each way over the run.
+    pub bytes_sent: u64,
+    pub bytes_received: u64,
 }
 
 /// What a summary needs besides the samples.

@@ -1,6 +1,12 @@
 //! The ROS tests' harness: a private roscore per test, the nodes (release
 //! binaries, built by `scripts/test-all` before the tests) as child
 //! processes, rospy peers on Debian's /usr/bin/python3.
+//!
+//! Hermetic: every ROS process gets its own `ROS_HOME` and `ROS_LOG_DIR`
+//! in a temporary directory (two roscores creating `~/.ros` at once race in
+//! roslaunch's `makedirs`), its own ports, and is ended by the pid this
+//! harness started or read from its own launch's log, never by a name
+//! (`scripts/hermetic` checks both around the whole suite).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -31,14 +37,16 @@ fn require(prog: &str) {
     );
 }
 
-/// A command with the loopback ROS environment of `port`.
-pub fn command_on(port: u16, log_dir: &Path, prog: &str) -> Command {
+/// A command with the loopback ROS environment of `port`, writing its
+/// ROS files (logs, roslaunch's pid files) under `dir` only.
+pub fn command_on(port: u16, dir: &Path, prog: &str) -> Command {
     require(prog);
     let mut c = Command::new(prog);
     c.env("ROS_MASTER_URI", format!("http://127.0.0.1:{port}"))
         .env("ROS_IP", "127.0.0.1")
         .env("ROS_HOSTNAME", "127.0.0.1")
-        .env("ROS_LOG_DIR", log_dir)
+        .env("ROS_HOME", dir)
+        .env("ROS_LOG_DIR", dir.join("log"))
         .env_remove("ROS_NAMESPACE");
     c
 }
@@ -282,6 +290,14 @@ impl Node {
     }
 }
 
+/// The parent of `pid`, from /proc (the field after the command's name,
+/// which may itself hold spaces and parentheses).
+fn parent_pid(pid: u32) -> Option<u32> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let after = stat.rsplit_once(')')?.1;
+    after.split_whitespace().nth(1)?.parse().ok()
+}
+
 fn zombie(pid: u32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
         .map(|s| s.split_whitespace().nth(2) == Some("Z"))
@@ -380,6 +396,8 @@ impl Launch {
         let f = std::fs::File::create(&log).unwrap();
         let child = pkg
             .command(m, "roslaunch")
+            .env("ROS_HOME", dir.path())
+            .env("ROS_LOG_DIR", dir.path().join("log"))
             .args(["tether_team", file])
             .args(args)
             .stdout(f.try_clone().unwrap())
@@ -395,6 +413,32 @@ impl Launch {
 
     pub fn log(&self) -> String {
         std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// The pid of the node `name` this launch started last, as its log
+    /// says (`process[name-N]: started with pid [PID]`), checked to be a
+    /// child of this launch's roslaunch.
+    pub fn node_pid(&self, name: &str) -> Option<u32> {
+        let launch = self.child.as_ref()?.id();
+        let pid = self
+            .log()
+            .lines()
+            .filter(|l| l.contains(&format!("process[{name}-")))
+            .filter_map(|l| l.split("started with pid [").nth(1))
+            .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok())
+            .next_back()?;
+        (parent_pid(pid) == Some(launch)).then_some(pid)
+    }
+
+    /// SIGKILL to the node `name` of this launch (found by `node_pid`).
+    pub fn kill_node(&self, name: &str) -> bool {
+        let Some(pid) = self.node_pid(name) else {
+            return false;
+        };
+        Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status()
+            .is_ok_and(|s| s.success())
     }
 
     /// Waits for the launch to end by itself; panics after `timeout`.

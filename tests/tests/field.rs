@@ -169,11 +169,11 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
     assert!(up, "no OFFBOARD:\n{}", l.log());
     std::thread::sleep(Duration::from_secs(5));
     let killed_at = wall_s();
-    let pkill = std::process::Command::new("pkill")
-        .args(["-KILL", "-f", "tether_team/bin/usv_node"])
-        .status()
-        .unwrap();
-    assert!(pkill.success(), "no usv_node to kill");
+    assert!(
+        l.kill_node("usv_node"),
+        "no usv_node of this launch to kill:\n{}",
+        l.log()
+    );
     let status = l.wait(MISSION_TIMEOUT);
     assert!(status.success(), "{status}:\n{}", l.log());
     let truth = read_json(&out.path().join("truth.json"));
@@ -360,8 +360,10 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
 }
 
 /// The deployment recipe: the vessel and the shore in two network
-/// namespaces joined by a veth pair, ROS across it, MAVLink over a socat
-/// pty pair as a radio would carry it.
+/// namespaces joined by a veth pair, ROS across it, MAVLink over a
+/// 57600-baud radio (a pty pair at the radio's byte rate), the vehicle in
+/// PX4's normal mode: the team flies on the stream rates the commander
+/// asks for, within the radio's budget.
 #[test]
 fn two_hosts_in_network_namespaces_with_a_serial_radio() {
     let pkg = Package::install();
@@ -396,5 +398,23 @@ fn two_hosts_in_network_namespaces_with_a_serial_radio() {
     assert!(
         truth["summary"]["mean_distance_m"].as_f64().unwrap() < 0.2,
         "{truth}"
+    );
+    assert_eq!(s["degraded_to_usv_only"], false, "{s}");
+    // The radio's own count: what the commander asked for fits a
+    // 57600-baud radio with room to spare, and nothing was dropped.
+    let radio = read_json(&out.path().join("radio.json"));
+    eprintln!("radio: {radio}");
+    for way in ["a_to_b", "b_to_a"] {
+        let d = &radio[way];
+        assert_eq!(d["dropped"], 0, "{way}: {radio}");
+        assert!(d["mean_use"].as_f64().unwrap() < 0.6, "{way}: {radio}");
+        assert!(d["peak_use"].as_f64().unwrap() < 0.9, "{way}: {radio}");
+    }
+    let link = &s["uav_link"];
+    let carried = radio["a_to_b"]["bytes"].as_u64().unwrap();
+    let heard = link["bytes_received"].as_u64().unwrap();
+    assert!(
+        heard <= carried && heard * 10 >= carried * 9,
+        "the commander heard {heard} of the radio's {carried} bytes"
     );
 }

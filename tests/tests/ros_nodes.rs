@@ -47,8 +47,11 @@ fn message_md5_sums_match_rosmsg() {
             msgs::trajectory_msgs::JointTrajectory::md5sum(),
         ),
     ];
+    // rospack keeps its cache in ROS_HOME: this test's own.
+    let home = tempfile::tempdir().unwrap();
     for (name, md5) in ours {
         let out = common::command("rosmsg")
+            .env("ROS_HOME", home.path())
             .args(["md5", name])
             .output()
             .expect("rosmsg runs");
@@ -60,6 +63,7 @@ fn message_md5_sums_match_rosmsg() {
         assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), md5, "{name}");
     }
     let out = common::command("rossrv")
+        .env("ROS_HOME", home.path())
         .args(["md5", "std_srvs/Trigger"])
         .output()
         .expect("rossrv runs");

@@ -164,6 +164,9 @@ pub struct LinkStats {
     pub foreign_messages: u64,
     /// Time the vehicle reported OFFBOARD, s (up to its latest heartbeat).
     pub offboard_s: f64,
+    /// Bytes on the link each way (frames sent; bytes read, junk too).
+    pub bytes_sent: u64,
+    pub bytes_received: u64,
 }
 
 #[derive(Debug, Default)]
@@ -240,6 +243,7 @@ impl MavlinkUav {
             }),
             seq: 0,
             arm_requested: false,
+            streams_due: false,
             clock: clock.clone(),
         };
         let thread = std::thread::Builder::new()
@@ -403,6 +407,8 @@ struct Io {
     seq: u8,
     /// OFFBOARD was accepted and arming is configured: arm next.
     arm_requested: bool,
+    /// The flight controller was just found: ask for our stream rates.
+    streams_due: bool,
     clock: SharedClock,
 }
 
@@ -427,8 +433,10 @@ impl Io {
         let bytes = encode(h, m, self.signing.as_ref());
         match t.send(&bytes).await {
             Ok(()) => {
+                let mut g = lock(&self.shared);
+                g.stats.bytes_sent += bytes.len() as u64;
                 if wire::is_setpoint(m) {
-                    lock(&self.shared).stats.setpoints_sent += 1;
+                    g.stats.setpoints_sent += 1;
                 }
             }
             Err(LinkError::NoPeer) => lock(&self.shared).stats.send_errors += 1,
@@ -470,6 +478,7 @@ impl Io {
                 r = t.recv(&mut buf) => match r {
                     Ok((n, from, from_peer)) => {
                         let bytes = buf.get(..n).unwrap_or(&[]);
+                        lock(&self.shared).stats.bytes_received += bytes.len() as u64;
                         if let (Some(addr), false) = (from, from_peer) {
                             if !self.lock_to(&mut t, addr, bytes) {
                                 continue;
@@ -559,6 +568,7 @@ impl Io {
         let sys = u8::try_from(h.system_id).unwrap_or(0);
         if g.vehicle.target.is_none() && is_fc {
             g.vehicle.target = Some((sys, h.component_id));
+            self.streams_due = true;
             tracing::info!(
                 system = sys,
                 component = h.component_id,
@@ -716,6 +726,23 @@ impl Io {
         };
         if std::mem::take(&mut self.arm_requested) {
             push(Command::Arm);
+        }
+        if std::mem::take(&mut self.streams_due) {
+            let l = &self.cfg.link;
+            tracing::info!(
+                position_hz = l.position_rate_hz,
+                attitude_hz = l.attitude_rate_hz,
+                "asking the flight controller for its stream rates"
+            );
+            for (id, hz) in [
+                (wire::MSG_LOCAL_POSITION_NED, l.position_rate_hz),
+                (wire::MSG_ATTITUDE, l.attitude_rate_hz),
+            ] {
+                push(Command::MessageInterval {
+                    id,
+                    interval_us: wire::interval_us(hz),
+                });
+            }
         }
         let mut g = lock(&self.shared);
         let v = &mut g.vehicle;

@@ -131,11 +131,26 @@ pub enum Command {
     ReturnToLaunch,
     /// MAV_CMD_REQUEST_MESSAGE for a message id.
     RequestMessage(u32),
+    /// MAV_CMD_SET_MESSAGE_INTERVAL: a message id streamed every
+    /// `interval_us` (-1: off, 0: the vehicle's default).
+    MessageInterval {
+        id: u32,
+        interval_us: i32,
+    },
 }
 
 /// Message ids the driver asks for.
 pub const MSG_GPS_GLOBAL_ORIGIN: u32 = 49;
 pub const MSG_HOME_POSITION: u32 = 242;
+pub const MSG_LOCAL_POSITION_NED: u32 = 32;
+pub const MSG_ATTITUDE: u32 = 30;
+
+/// SET_MESSAGE_INTERVAL's interval for a rate, µs (at least 1 µs).
+pub fn interval_us(rate_hz: f64) -> i32 {
+    #[allow(clippy::cast_possible_truncation)]
+    let us = (1e6 / rate_hz).round().clamp(1.0, f64::from(i32::MAX)) as i32;
+    us
+}
 
 impl Command {
     pub fn offboard() -> Command {
@@ -160,6 +175,7 @@ impl Command {
             Command::Land => MavCmd::MAV_CMD_NAV_LAND,
             Command::ReturnToLaunch => MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
             Command::RequestMessage(_) => MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            Command::MessageInterval { .. } => MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
         }
     }
 
@@ -178,6 +194,9 @@ impl Command {
             Command::Arm => [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             Command::Land | Command::ReturnToLaunch => [0.0; 7],
             Command::RequestMessage(id) => [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            Command::MessageInterval { id, interval_us } => {
+                [id as f32, interval_us as f32, 0.0, 0.0, 0.0, 0.0, 0.0]
+            }
         }
     }
 

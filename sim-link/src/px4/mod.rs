@@ -3,8 +3,9 @@
 //! the commander as PX4 does.
 //!
 //! - HEARTBEAT with PX4's custom modes at 1 Hz; SYS_STATUS (the battery
-//!   draining with the thrust) and EXTENDED_SYS_STATE at 2 Hz;
-//!   LOCAL_POSITION_NED and ATTITUDE at the estimate's rate (50 Hz);
+//!   draining with the thrust), EXTENDED_SYS_STATE, LOCAL_POSITION_NED
+//!   (the latest estimate, made at 50 Hz) and ATTITUDE at the MAVLink
+//!   mode's rates, changed by MAV_CMD_SET_MESSAGE_INTERVAL (`streams`);
 //!   GPS_GLOBAL_ORIGIN and HOME_POSITION every 5 s and on request.
 //! - OFFBOARD only after more than 1 s of setpoints at more than 2 Hz
 //!   (COMMAND_ACK TEMPORARILY_REJECTED otherwise); setpoints silent for
@@ -18,6 +19,7 @@
 //! so a command that drives this vehicle drives PX4 SITL unchanged.
 
 mod io;
+pub mod streams;
 pub mod wire;
 
 use std::time::{Instant, SystemTime};
@@ -31,6 +33,7 @@ use serde::Serialize;
 use sim_backend::World;
 
 use io::{Endpoint, Inbound, Outbound};
+use streams::{MavlinkMode, Stream, Streams};
 
 /// PX4 SITL's vehicle-side port for the offboard link.
 pub const SITL_VEHICLE_BIND: &str = "0.0.0.0:14580";
@@ -58,6 +61,9 @@ pub struct VehicleConfig {
     /// and a second vehicle's heartbeat and positions on the same link.
     pub junk_hz: f64,
     pub second_vehicle: bool,
+    /// The link's MAVLink mode: onboard on UDP (PX4 SITL's offboard
+    /// port), normal on a serial radio (TELEM1's MAV_0_MODE default).
+    pub mavlink_mode: MavlinkMode,
 }
 
 impl VehicleConfig {
@@ -65,7 +71,12 @@ impl VehicleConfig {
     /// 14580 when the URL is `udpout`.
     pub fn new(url: LinkUrl, datum: GeodeticPosition) -> Self {
         let bind = matches!(url, LinkUrl::UdpOut(_)).then(|| SITL_VEHICLE_BIND.to_owned());
+        let mavlink_mode = match url {
+            LinkUrl::Serial { .. } => MavlinkMode::Normal,
+            _ => MavlinkMode::Onboard,
+        };
         VehicleConfig {
+            mavlink_mode,
             url,
             bind,
             system_id: 1,
@@ -154,7 +165,7 @@ pub struct SimPx4 {
     other_mode: u32,
     mode: UavMode,
     next_heartbeat_ns: u64,
-    next_status_ns: u64,
+    streams: Streams,
     next_origin_ns: u64,
     next_junk_ns: u64,
     estimates_sent: u64,
@@ -211,7 +222,7 @@ impl SimPx4 {
             other_mode: px4::custom_mode(px4::MAIN_POSCTL, 0),
             mode: world.uav_mode(),
             next_heartbeat_ns: 0,
-            next_status_ns: 0,
+            streams: Streams::new(cfg.mavlink_mode),
             next_origin_ns: 0,
             next_junk_ns: 0,
             estimates_sent: world.uav_estimates_made(),
@@ -372,6 +383,13 @@ impl SimPx4 {
                 w.uav_hold_as(UavMode::Other);
                 MavResult::MAV_RESULT_ACCEPTED
             }
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                if self.streams.set_interval(c.param1, c.param2) {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
             MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_GPS_GLOBAL_ORIGIN => {
                 self.send(wire::gps_global_origin(&self.origin_geo));
                 MavResult::MAV_RESULT_ACCEPTED
@@ -433,9 +451,10 @@ impl SimPx4 {
                 );
             }
         }
-        if now >= self.next_status_ns {
-            self.next_status_ns = now + 500_000_000;
+        if self.streams.due(Stream::SysStatus, now) {
             self.send(wire::sys_status(w.uav_battery_fraction()));
+        }
+        if self.streams.due(Stream::ExtendedSysState, now) {
             self.send(wire::extended_sys_state(w.uav_landed()));
         }
         if now >= self.next_origin_ns {
@@ -443,11 +462,16 @@ impl SimPx4 {
             self.send(wire::gps_global_origin(&self.origin_geo));
             self.send(wire::home_position(&self.origin_geo));
         }
-        if w.uav_estimates_made() != self.estimates_sent {
+        if self.streams.due(Stream::Attitude, now) {
+            self.send(wire::attitude(now, w.uav_attitude_rad()));
+        }
+        // The latest estimate, once: PX4 sends a stream only when its
+        // topic has been updated.
+        let fresh = w.uav_estimates_made() != self.estimates_sent;
+        if fresh && self.streams.due(Stream::LocalPositionNed, now) {
             self.estimates_sent = w.uav_estimates_made();
             let e = w.uav_estimate();
             self.send(wire::local_position(&e, &self.origin));
-            self.send(wire::attitude(now, w.uav_attitude_rad()));
             self.report.positions_sent += 1;
             if self.cfg.second_vehicle && self.report.positions_sent.is_multiple_of(5) {
                 let mut far = e;

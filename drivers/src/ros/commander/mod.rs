@@ -373,6 +373,8 @@ fn link_summary(u: &MavlinkUav, origin: &str) -> record::UavLinkSummary {
         foreign: s.stray_datagrams + s.foreign_messages,
         offboard_s: s.offboard_s,
         origin: origin.to_owned(),
+        bytes_sent: s.bytes_sent,
+        bytes_received: s.bytes_received,
     }
 }
 
