@@ -248,7 +248,7 @@ impl SimNode {
         let t0 = Instant::now();
         let mut next = t0 + STEP;
         let mut last_truth = Timestamp::ZERO;
-        while rosrust::is_ok() {
+        while node::running() {
             if let Some(why) = watch.restarted() {
                 return Err(NodeError::MasterRestarted(why));
             }

@@ -8,6 +8,7 @@
 //! harness started or read from its own launch's log, never by a name
 //! (`scripts/hermetic` checks both around the whole suite).
 
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -56,6 +57,15 @@ pub fn command(prog: &str) -> Command {
     Command::new(prog)
 }
 
+/// Spawns `c` as the leader of a process group of its own, so that what it
+/// starts (roscore's rosmaster, roslaunch's nodes) can be ended with it.
+fn spawn_group(c: &mut Command) -> std::io::Result<Child> {
+    c.process_group(0).spawn()
+}
+
+/// SIGINT to a group leader started by `spawn_group`, `grace` to exit, then
+/// SIGKILL to whatever of its group is left: nothing it started outlives
+/// the test, and nothing else is touched.
 fn interrupt(c: &mut Child, grace: Duration) {
     let _ = Command::new("kill")
         .args(["-INT", &c.id().to_string()])
@@ -63,11 +73,14 @@ fn interrupt(c: &mut Child, grace: Duration) {
     let t = Instant::now();
     while t.elapsed() < grace {
         if let Ok(Some(_)) = c.try_wait() {
-            return;
+            break;
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    let _ = c.kill();
+    let _ = Command::new("kill")
+        .args(["-KILL", "--", &format!("-{}", c.id())])
+        .stderr(Stdio::null())
+        .status();
     let _ = c.wait();
 }
 
@@ -101,12 +114,13 @@ impl Master {
     fn try_start_on(port: u16) -> Option<Master> {
         let dir = tempfile::tempdir().unwrap();
         let log = std::fs::File::create(dir.path().join("roscore.log")).unwrap();
-        let child = command_on(port, dir.path(), "roscore")
-            .args(["-p", &port.to_string()])
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .spawn()
-            .expect("roscore starts");
+        let child = spawn_group(
+            command_on(port, dir.path(), "roscore")
+                .args(["-p", &port.to_string()])
+                .stdout(log.try_clone().unwrap())
+                .stderr(log),
+        )
+        .expect("roscore starts");
         let mut m = Master { port, dir, child };
         let t = Instant::now();
         while t.elapsed() < Duration::from_secs(60) {
@@ -233,12 +247,13 @@ impl Node {
     pub fn spawn_on_port(port: u16, name: &str, args: &[&str]) -> Node {
         let dir = tempfile::tempdir().unwrap();
         let stderr_path = dir.path().join("stderr.log");
-        let child = command_on(port, dir.path(), bin(name).to_str().unwrap())
-            .args(args)
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&stderr_path).unwrap())
-            .spawn()
-            .unwrap();
+        let child = spawn_group(
+            command_on(port, dir.path(), bin(name).to_str().unwrap())
+                .args(args)
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(&stderr_path).unwrap()),
+        )
+        .unwrap();
         Node {
             child: Some(child),
             stderr_path,
@@ -386,7 +401,7 @@ impl Node {
 pub struct Launch {
     child: Option<Child>,
     log: PathBuf,
-    _dir: tempfile::TempDir,
+    dir: tempfile::TempDir,
 }
 
 impl Launch {
@@ -394,20 +409,20 @@ impl Launch {
         let dir = tempfile::tempdir().unwrap();
         let log = dir.path().join("launch.log");
         let f = std::fs::File::create(&log).unwrap();
-        let child = pkg
-            .command(m, "roslaunch")
-            .env("ROS_HOME", dir.path())
-            .env("ROS_LOG_DIR", dir.path().join("log"))
-            .args(["tether_team", file])
-            .args(args)
-            .stdout(f.try_clone().unwrap())
-            .stderr(f)
-            .spawn()
-            .unwrap();
+        let child = spawn_group(
+            pkg.command(m, "roslaunch")
+                .env("ROS_HOME", dir.path())
+                .env("ROS_LOG_DIR", dir.path().join("log"))
+                .args(["tether_team", file])
+                .args(args)
+                .stdout(f.try_clone().unwrap())
+                .stderr(f),
+        )
+        .unwrap();
         Launch {
             child: Some(child),
             log,
-            _dir: dir,
+            dir,
         }
     }
 
@@ -421,13 +436,38 @@ impl Launch {
     pub fn node_pid(&self, name: &str) -> Option<u32> {
         let launch = self.child.as_ref()?.id();
         let pid = self
-            .log()
-            .lines()
-            .filter(|l| l.contains(&format!("process[{name}-")))
-            .filter_map(|l| l.split("started with pid [").nth(1))
-            .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok())
+            .started(&format!("process[{name}-"))
+            .into_iter()
             .next_back()?;
         (parent_pid(pid) == Some(launch)).then_some(pid)
+    }
+
+    /// The pids of the log's lines holding `what` that say "started with
+    /// pid [PID]", in order.
+    fn started(&self, what: &str) -> Vec<u32> {
+        self.log()
+            .lines()
+            .filter(|l| l.contains(what))
+            .filter_map(|l| l.split("started with pid [").nth(1))
+            .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok())
+            .collect()
+    }
+
+    /// SIGKILL to every node this launch started that is still running.
+    /// roslaunch puts each node in a session of its own, so the group kill
+    /// does not reach them, and a roslaunch killed before it stopped them
+    /// (its master gone, say) leaves them behind. A pid counts as ours only
+    /// while its environment still names this launch's ROS_HOME.
+    fn end_nodes(&self) {
+        let home = format!("ROS_HOME={}", self.dir.path().display());
+        for pid in self.started("process[") {
+            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+            if env.split(|b| *b == 0).any(|v| v == home.as_bytes()) {
+                let _ = Command::new("kill")
+                    .args(["-KILL", &pid.to_string()])
+                    .status();
+            }
+        }
     }
 
     /// SIGKILL to the node `name` of this launch (found by `node_pid`).
@@ -447,6 +487,12 @@ impl Launch {
         let t = Instant::now();
         while t.elapsed() < timeout {
             if let Ok(Some(s)) = c.try_wait() {
+                // Anything of its group still there (a node that ignored
+                // roslaunch's shutdown) goes with it.
+                let _ = Command::new("kill")
+                    .args(["-KILL", "--", &format!("-{}", c.id())])
+                    .stderr(Stdio::null())
+                    .status();
                 self.child = None;
                 return s;
             }
@@ -461,6 +507,7 @@ impl Drop for Launch {
         if let Some(mut c) = self.child.take() {
             interrupt(&mut c, Duration::from_secs(10));
         }
+        self.end_nodes();
     }
 }
 

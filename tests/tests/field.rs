@@ -395,6 +395,11 @@ fn two_hosts_in_network_namespaces_with_a_serial_radio() {
     );
     assert!(s["uav_link"]["offboard_s"].as_f64().unwrap() > 30.0, "{s}");
     let truth = read_json(&out.path().join("truth.json"));
+    let radio = read_json(&out.path().join("radio.json"));
+    eprintln!(
+        "mean {:.3} m; radio: {radio}; link: {}",
+        truth["summary"]["mean_distance_m"], s["uav_link"]
+    );
     assert!(
         truth["summary"]["mean_distance_m"].as_f64().unwrap() < 0.2,
         "{truth}"
@@ -402,8 +407,6 @@ fn two_hosts_in_network_namespaces_with_a_serial_radio() {
     assert_eq!(s["degraded_to_usv_only"], false, "{s}");
     // The radio's own count: what the commander asked for fits a
     // 57600-baud radio with room to spare, and nothing was dropped.
-    let radio = read_json(&out.path().join("radio.json"));
-    eprintln!("radio: {radio}");
     for way in ["a_to_b", "b_to_a"] {
         let d = &radio[way];
         assert_eq!(d["dropped"], 0, "{way}: {radio}");

@@ -39,6 +39,21 @@ fn ros_up() -> bool {
     ROS_UP.load(std::sync::atomic::Ordering::Acquire)
 }
 
+/// Set by SIGINT or SIGTERM. rosrust's own handler is not used: it
+/// unregisters from the master inside the handler, which blocks for good
+/// when the master is gone, and the node then never stops.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether the node should go on: no SIGINT or SIGTERM yet, and rosrust up.
+pub fn running() -> bool {
+    !STOP.load(std::sync::atomic::Ordering::Acquire) && rosrust::is_ok()
+}
+
+fn catch_stop_signals() -> Result<(), NodeError> {
+    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Release))
+        .map_err(|e| NodeError::Ros(format!("cannot catch SIGINT/SIGTERM: {e}")))
+}
+
 /// Sets up tracing to stderr (RUST_LOG, default info) and, once the node is
 /// up, to /rosout for warnings and errors.
 pub fn init_tracing() {
@@ -152,9 +167,15 @@ pub fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 pub fn init(default_name: &str) -> Result<(), NodeError> {
     let master =
         std::env::var("ROS_MASTER_URI").unwrap_or_else(|_| "http://localhost:11311/".into());
+    catch_stop_signals()?;
     let mut attempt: u32 = 0;
     loop {
-        match rosrust::try_init(default_name) {
+        if STOP.load(std::sync::atomic::Ordering::Acquire) {
+            return Err(NodeError::Ros(format!(
+                "stopped while waiting for the ROS master at {master}"
+            )));
+        }
+        match rosrust::try_init_with_options(default_name, false) {
             Ok(()) => {
                 ROS_UP.store(true, std::sync::atomic::Ordering::Release);
                 if attempt > 0 {
@@ -351,7 +372,7 @@ fn knows(state: &rosrust::api::SystemState, me: &str) -> bool {
 
 fn watch_master(me: &str, lost: &std::sync::Mutex<Option<String>>) {
     let mut unreachable_since: Option<std::time::Instant> = None;
-    while rosrust::is_ok() {
+    while running() {
         std::thread::sleep(MASTER_POLL);
         match rosrust::state() {
             Ok(s) if knows(&s, me) => {

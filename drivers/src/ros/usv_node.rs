@@ -278,7 +278,7 @@ impl UsvNode {
     fn run(mut self) -> Result<(), NodeError> {
         tracing::info!(rate_hz = self.s.rate_hz, world_frame = %self.s.world_frame, "usv_node running; thrust 0 until a reference arrives");
         let mut result = Ok(());
-        while rosrust::is_ok() {
+        while node::running() {
             if let Some(why) = self.watch.restarted() {
                 result = Err(NodeError::MasterRestarted(why));
                 break;

@@ -110,7 +110,7 @@ impl CommanderNode {
             super::topics::START_SERVICE
         );
         let rate = rosrust::rate(100.0);
-        while rosrust::is_ok() {
+        while node::running() {
             rate.sleep();
             if let Some(why) = self.watch.restarted() {
                 self.end(RosClock.now(), "the ROS master restarted");

@@ -29,7 +29,7 @@ fn wait_for<T>(timeout_s: f64, mut f: impl FnMut() -> Option<T>) -> Option<T> {
         if let Some(v) = f() {
             return Some(v);
         }
-        if t0.elapsed().as_secs_f64() > timeout_s || !rosrust::is_ok() {
+        if t0.elapsed().as_secs_f64() > timeout_s || !node::running() {
             return None;
         }
         std::thread::sleep(Duration::from_millis(20));
