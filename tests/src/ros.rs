@@ -298,6 +298,15 @@ impl Node {
         std::fs::read_to_string(&self.stderr_path).unwrap_or_default()
     }
 
+    /// SIGINT to the node (a user's Ctrl-C; systemd sends SIGTERM).
+    pub fn interrupt(&self) {
+        if let Some(c) = &self.child {
+            let _ = Command::new("kill")
+                .args(["-INT", &c.id().to_string()])
+                .status();
+        }
+    }
+
     pub fn interrupt_and_wait(mut self) {
         if let Some(mut c) = self.child.take() {
             interrupt(&mut c, Duration::from_secs(5));

@@ -205,6 +205,23 @@ fn waits_for_the_master_then_connects() {
     assert!(ok, "node never registered: {}", node.stderr());
 }
 
+/// A node told to stop while its master is gone stops (it used to hang in
+/// rosrust's shutdown, forwarding the shutdown's own log to /rosout).
+#[test]
+fn a_node_stops_on_sigint_with_its_master_gone() {
+    let m = Master::start();
+    let node = Node::spawn(&m, "usv_node", &[]);
+    let up = m.wait_for(Duration::from_secs(20), || {
+        m.output("rosnode", &["list"]).contains("/usv_node")
+    });
+    assert!(up, "never registered: {}", node.stderr());
+    drop(m);
+    std::thread::sleep(Duration::from_secs(3));
+    node.interrupt();
+    let (status, said) = node.wait(Duration::from_secs(10));
+    assert!(status.success(), "{status}: {said}");
+}
+
 /// The whole system through ROS topics alone: sim.launch on a short arc,
 /// the boat alone (the launch's default) in the calm world, on the calm
 /// world's tuning (the shipped one, the field world's, leaves the boat

@@ -132,13 +132,32 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RosoutLayer {
 /// `rosrust::shutdown()` so the master forgets the node.
 pub fn run_node(name: &str, run: impl FnOnce() -> Result<(), NodeError>) -> Result<(), NodeError> {
     init_tracing();
+    raise_priority();
     init(name)?;
     let result = run();
     if let Err(e) = &result {
         tracing::error!("{name} stops: {e}");
     }
+    // From here on logs go to stderr only: rosrust's shutdown drops the
+    // /rosout publisher under its own lock and logs while doing so (with
+    // the master gone, an error); forwarding that to /rosout would take
+    // the same lock and hang the node for good.
+    ROS_UP.store(false, std::sync::atomic::Ordering::Release);
     rosrust::shutdown();
     result
+}
+
+/// The control loop before other work on the computer: the highest
+/// priority of the normal policy (nice -20), asked before rosrust starts
+/// its threads so that they inherit it (their message delivery feeds the
+/// loop). Needs root or CAP_SYS_NICE; refused, the node says so and keeps
+/// the normal priority.
+fn raise_priority() {
+    if let Err(e) =
+        thread_priority::set_current_thread_priority(thread_priority::ThreadPriority::Max)
+    {
+        tracing::warn!(error = ?e, "node keeps normal priority (needs CAP_SYS_NICE)");
+    }
 }
 
 /// The process exit code for a node's result (the error on stderr).
