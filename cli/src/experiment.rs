@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use config::Config;
 use mission::{Mission, Mode};
-use runner::missions::{circle_hit, random_mission, TEST_SEED_BASE};
+use runner::missions::{circle_hit, random_mission};
 use runner::{run_mission, RunOptions, Summary};
 use serde::Serialize;
 
@@ -209,7 +209,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
             if a.world == Some(WorldArg::Nominal) {
                 anyhow::bail!("experiment field is the field world: say experiment paper");
             }
-            (a, WorldArg::Field)
+            (a, a.world.unwrap_or(WorldArg::Field))
         }
         ExperimentCommand::Sensitivity(s) => return run_sensitivity(cfg, s),
         ExperimentCommand::Faults(f) => return run_faults(cfg, f),
@@ -218,9 +218,10 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| match world {
         WorldArg::Nominal => PathBuf::from("out/experiment"),
         WorldArg::Field => PathBuf::from("out/experiment-field"),
+        WorldArg::FieldRough => PathBuf::from("out/experiment-field-rough"),
     });
     let world = runner::WorldKind::from(world);
-    let jobs = paper_jobs(a.runs);
+    let jobs = paper_jobs(a.runs)?;
     let results = run_jobs(cfg, &jobs, a, world);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let failed = write_runs(&out, &results)?;
@@ -241,17 +242,17 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
 /// The paper's line, hit (with its undisturbed twin, the circle) and
 /// `runs` random missions, each in both modes with the same seed (the same
 /// gusts and noise).
-fn paper_jobs(runs: usize) -> Vec<Job> {
+fn paper_jobs(runs: usize) -> anyhow::Result<Vec<Job>> {
+    let seeds = runner::missions::test_seeds(runs)?;
     let mut jobs = Vec::new();
     for mode in [Mode::Team, Mode::UsvOnly] {
         jobs.push(("line", Mission::paper_line(), mode, 0));
         jobs.push(("disturbance", circle_hit(), mode, 0));
-        for k in 0..runs {
-            let seed = TEST_SEED_BASE + k as u64;
+        for seed in seeds.clone() {
             jobs.push(("random", random_mission(seed), mode, seed));
         }
     }
-    jobs
+    Ok(jobs)
 }
 
 /// The jobs on `a.jobs` threads, in job order.

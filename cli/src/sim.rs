@@ -27,9 +27,12 @@ pub enum WorldArg {
     #[default]
     Nominal,
     /// Waves, wind, current, model error, sensor latency and biases, the
-    /// UAV's GNSS estimate and an off-path start, drawn per seed from the
-    /// configuration's `[field]`.
+    /// UAV's estimate and an off-path start, drawn per seed from the
+    /// configuration's `[field]` (default: a harbour with RTK sensors).
     Field,
+    /// The same from the fixed open-water preset (sea state 2, plain
+    /// receivers, the UAV on standalone GNSS): the stress case.
+    FieldRough,
 }
 
 impl From<WorldArg> for runner::WorldKind {
@@ -37,6 +40,7 @@ impl From<WorldArg> for runner::WorldKind {
         match w {
             WorldArg::Nominal => runner::WorldKind::Nominal,
             WorldArg::Field => runner::WorldKind::Field,
+            WorldArg::FieldRough => runner::WorldKind::FieldRough,
         }
     }
 }

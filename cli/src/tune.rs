@@ -21,7 +21,9 @@ use runner::{run_mission, RunOptions, Summary};
 use serde::{Deserialize, Serialize};
 
 use crate::sim::{ModeArg, WorldArg};
-use runner::missions::{random_mission, TEST_SEED_BASE, TRAIN_SEED_BASE};
+use runner::missions::{
+    random_mission, test_seeds, training_seeds, TEST_SEED_BASE, TRAIN_SEED_BASE,
+};
 
 /// A failed run scores this, m (as a run that lost the object).
 const FAILED_M: f64 = 50.0;
@@ -373,6 +375,8 @@ fn first_simplex(n: usize) -> Vec<Vec<f64>> {
 
 pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
     let wall = std::time::Instant::now();
+    // Refused before any evaluation: held-out missions must stay held out.
+    let test_set = test_seeds(a.test_missions)?;
     let mode = Mode::from(a.mode);
     let world = runner::WorldKind::from(a.world);
     let state = a
@@ -398,9 +402,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
             base,
             mode,
             world,
-            seeds: (0..a.missions as u64)
-                .map(|k| TRAIN_SEED_BASE + k)
-                .collect(),
+            seeds: training_seeds(a.missions).collect(),
             jobs: a.jobs,
         },
         log: std::sync::Mutex::new(log),
@@ -426,9 +428,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
     let tuned = apply(base, mode, &best.x);
     write_config(&a.out, &tuned, a, &best)?;
     let test = Objective {
-        seeds: (0..a.test_missions as u64)
-            .map(|k| TEST_SEED_BASE + k)
-            .collect(),
+        seeds: test_set.collect(),
         ..search.objective
     };
     let mut probe = base.clone();

@@ -19,7 +19,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
-pub use field::{FieldConfig, ModelErrorConfig, SensorErrorConfig, StartConfig};
+pub use field::{
+    fetch_limited_sea, turbulence_intensity, FieldConfig, FieldSensorsConfig, ModelErrorConfig,
+    SensorErrorConfig, StartConfig,
+};
 pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{
     BoatStation, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
@@ -49,7 +52,9 @@ pub struct Config {
     pub sim: SimConfig,
     pub mpc: MpcConfig,
     pub uav_link: UavLinkConfig,
-    /// The field world (`--world field`): the simulator's alone.
+    /// The field world (`--world field`; default: a harbour,
+    /// `FieldConfig::harbour`): the simulator's alone. `--world
+    /// field-rough` is the fixed preset `FieldConfig::rough`.
     pub field: FieldConfig,
 }
 

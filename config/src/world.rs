@@ -298,6 +298,13 @@ pub struct UavEstimateConfig {
     pub bias_time_constant_s: f64,
     /// White noise per axis of the velocity, m/s.
     pub velocity_noise_std_m_s: f64,
+    /// 0: the height comes from GNSS (and baro) like the rest. Else a
+    /// downward rangefinder gives it, with this noise, m: the range to the
+    /// water under the UAV, waves and all, and none of the GNSS's vertical
+    /// bias. PX4 uses one so below EKF2_RNG_A_HMAX (5 m) when slow (range
+    /// aid, docs.px4.io "Terrain Following/Holding & Range Aid"), or always
+    /// with EKF2_HGT_REF = range.
+    pub rangefinder_std_m: f64,
 }
 
 impl UavEstimateConfig {
@@ -310,6 +317,18 @@ impl UavEstimateConfig {
             position_bias_std_m: [0.015, 0.03],
             bias_time_constant_s: 120.0,
             velocity_noise_std_m_s: 0.02,
+            rangefinder_std_m: 0.0,
+        }
+    }
+
+    /// RTK across, a downward rangefinder for the height: a lidar of the
+    /// Benewake TFmini Plus / LightWare class, centimetres of noise over a
+    /// rippled surface (*assumed* from their datasheets' +-5 cm at short
+    /// range, taken as 2 sigma).
+    pub fn rtk_rangefinder() -> Self {
+        UavEstimateConfig {
+            rangefinder_std_m: 0.025,
+            ..UavEstimateConfig::rtk()
         }
     }
 
@@ -322,6 +341,7 @@ impl UavEstimateConfig {
             position_bias_std_m: [0.3, 0.4],
             bias_time_constant_s: 60.0,
             velocity_noise_std_m_s: 0.05,
+            rangefinder_std_m: 0.0,
         }
     }
 
@@ -334,6 +354,7 @@ impl UavEstimateConfig {
             position_bias_std_m: [0.0; 2],
             bias_time_constant_s: 60.0,
             velocity_noise_std_m_s: 0.0,
+            rangefinder_std_m: 0.0,
         }
     }
 
@@ -343,6 +364,7 @@ impl UavEstimateConfig {
             && self.position_noise_std_m == [0.0; 2]
             && self.position_bias_std_m == [0.0; 2]
             && self.velocity_noise_std_m_s == 0.0
+            && self.rangefinder_std_m == 0.0
     }
 }
 
@@ -364,6 +386,7 @@ impl UavEstimateConfig {
             0.0,
             10.0,
         );
+        c.between("rangefinder_std_m", u.rangefinder_std_m, 0.0, 1.0);
     }
 }
 

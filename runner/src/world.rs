@@ -1,8 +1,10 @@
 //! Which world a run meets: the nominal one (the controller's own model,
-//! calm) or the field world drawn per seed (`sim_backend::field`), or the
-//! nominal one with a single field factor (the sensitivity table).
+//! calm), a field world drawn per seed (`sim_backend::field`: the
+//! configuration's `[field]`, a harbour by default, or the rough open-water
+//! preset), or the nominal one with a single field factor (the sensitivity
+//! table).
 
-use config::Config;
+use config::{Config, FieldConfig};
 use sim_backend::field::{self, FieldWorld, FACTORS};
 
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -10,9 +12,12 @@ pub enum WorldKind {
     /// Today's calm world, equal to the controller's model.
     #[default]
     Nominal,
-    /// Waves, wind, current, model error, sensor errors, the GNSS UAV
-    /// estimate and an off-path start, drawn per seed.
+    /// Waves, wind, current, model error, sensor errors, the UAV's
+    /// estimate and an off-path start, drawn per seed from `[field]`
+    /// (default: a harbour, `FieldConfig::harbour`).
     Field,
+    /// The same from `FieldConfig::rough`: open water, plain receivers.
+    FieldRough,
     /// The nominal world with one of `field::FACTORS` alone at `u`.
     Only { factor: usize, u: [f64; 3] },
 }
@@ -22,6 +27,7 @@ impl WorldKind {
         match self {
             WorldKind::Nominal => "nominal".into(),
             WorldKind::Field => "field".into(),
+            WorldKind::FieldRough => "field-rough".into(),
             WorldKind::Only { factor, u } => format!(
                 "{} at {:+.0}",
                 FACTORS.get(*factor).map_or("?", |f| f.name),
@@ -37,9 +43,10 @@ impl WorldKind {
                 cfg: cfg.clone(),
                 start: None,
             },
-            WorldKind::Field => field::field_world(cfg, seed),
+            WorldKind::Field => field::field_world(cfg, &cfg.field, seed),
+            WorldKind::FieldRough => field::field_world(cfg, &FieldConfig::rough(), seed),
             WorldKind::Only { factor, u } => match FACTORS.get(*factor) {
-                Some(f) => field::with_factor(cfg, f, *u),
+                Some(f) => field::with_factor(cfg, &cfg.field, f, *u),
                 None => FieldWorld {
                     cfg: cfg.clone(),
                     start: None,

@@ -219,6 +219,18 @@ pub const FACTORS: &[Factor] = &[
         apply: |w, f, _| w.cfg.sensors.uav_estimate = f.uav_estimate.clone(),
     },
     Factor {
+        name: "sensor noise",
+        stream: 19,
+        directional: false,
+        apply: |w, f, _| {
+            let (g, s) = (&mut w.cfg.sensors.gnss, &f.sensors);
+            [g.horizontal_std_m, g.vertical_std_m] = s.gnss_std_m;
+            let t = &mut w.cfg.sensors.tracker;
+            t.position_std_m = s.tracker_std_m;
+            t.velocity_std_m_s = s.tracker_velocity_std_m_s;
+        },
+    },
+    Factor {
         name: "off-path start",
         stream: 18,
         directional: true,
@@ -240,25 +252,30 @@ fn draw(seed: u64, stream: u64) -> [f64; 3] {
     [(); 3].map(|()| r.random_range(-1.0..=1.0))
 }
 
-/// The field world for `seed`: every factor drawn.
-pub fn field_world(nominal: &Config, seed: u64) -> FieldWorld {
+/// The field world `field` for `seed`: every factor drawn.
+pub fn field_world(nominal: &Config, field: &FieldConfig, seed: u64) -> FieldWorld {
     let mut w = FieldWorld {
         cfg: nominal.clone(),
         start: None,
     };
     for f in FACTORS {
-        (f.apply)(&mut w, &nominal.field, draw(seed, f.stream));
+        (f.apply)(&mut w, field, draw(seed, f.stream));
     }
     w
 }
 
-/// The nominal world with one factor alone at `u`.
-pub fn with_factor(nominal: &Config, factor: &Factor, u: [f64; 3]) -> FieldWorld {
+/// The nominal world with one factor of `field` alone at `u`.
+pub fn with_factor(
+    nominal: &Config,
+    field: &FieldConfig,
+    factor: &Factor,
+    u: [f64; 3],
+) -> FieldWorld {
     let mut w = FieldWorld {
         cfg: nominal.clone(),
         start: None,
     };
-    (factor.apply)(&mut w, &nominal.field, u);
+    (factor.apply)(&mut w, field, u);
     w
 }
 
@@ -269,8 +286,9 @@ mod tests {
     #[test]
     fn every_draw_is_a_valid_world_within_its_ranges() {
         let nominal = Config::default();
+        let rough = FieldConfig::rough();
         for seed in 0..200 {
-            let w = field_world(&nominal, seed);
+            let w = field_world(&nominal, &rough, seed);
             assert_eq!(w.cfg.validate(), Ok(()), "seed {seed}");
             let m = w.cfg.object.mass_kg / nominal.object.mass_kg;
             assert!((0.8..=1.2).contains(&m), "{m}");
@@ -289,8 +307,18 @@ mod tests {
             assert!((wind[1].atan2(wind[0]) - dir).sin().abs() < 1e-9);
         }
         // Seeds differ; the same seed draws the same world.
-        assert_ne!(field_world(&nominal, 1), field_world(&nominal, 2));
-        assert_eq!(field_world(&nominal, 3), field_world(&nominal, 3));
+        assert_ne!(
+            field_world(&nominal, &rough, 1),
+            field_world(&nominal, &rough, 2)
+        );
+        assert_eq!(
+            field_world(&nominal, &rough, 3),
+            field_world(&nominal, &rough, 3)
+        );
+        for seed in 0..50 {
+            let w = field_world(&nominal, &nominal.field, seed);
+            assert_eq!(w.cfg.validate(), Ok(()), "harbour, seed {seed}");
+        }
     }
 
     #[test]
@@ -300,7 +328,7 @@ mod tests {
             .iter()
             .find(|f| f.name == "boat mass")
             .expect("listed");
-        let w = with_factor(&nominal, mass, [1.0; 3]);
+        let w = with_factor(&nominal, &nominal.field, mass, [1.0; 3]);
         let mut back = w.cfg.clone();
         back.usv.mass_kg = nominal.usv.mass_kg;
         assert_eq!(back, nominal);

@@ -56,7 +56,7 @@ impl UavEstimator {
             },
             count: 0,
         };
-        e.latest = e.measure(0, p, v);
+        e.latest = e.measure(0, p, v, 0.0);
         e
     }
 
@@ -73,15 +73,21 @@ impl UavEstimator {
         std * n
     }
 
-    fn measure(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3]) -> UavEstimate {
+    /// The estimate of the truth (p, v); `surface_m` is the water's height
+    /// under the UAV, which a rangefinder measures against.
+    fn measure(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3], surface_m: f64) -> UavEstimate {
         let [nh, nv] = self.cfg.position_noise_std_m;
         let nvel = self.cfg.velocity_noise_std_m_s;
         let b = self.bias_m;
-        let position = EnuPoint::new(
-            p[0] + b[0] + self.normal(nh),
-            p[1] + b[1] + self.normal(nh),
-            p[2] + b[2] + self.normal(nv),
-        );
+        let x = p[0] + b[0] + self.normal(nh);
+        let y = p[1] + b[1] + self.normal(nh);
+        let rangefinder = self.cfg.rangefinder_std_m;
+        let z = if rangefinder > 0.0 {
+            p[2] - surface_m + self.normal(rangefinder)
+        } else {
+            p[2] + b[2] + self.normal(nv)
+        };
+        let position = EnuPoint::new(x, y, z);
         let velocity = EnuVector::new(
             v[0] + self.normal(nvel),
             v[1] + self.normal(nvel),
@@ -94,8 +100,15 @@ impl UavEstimator {
         }
     }
 
-    /// Records the truth at `t_ns` and, when due, makes a new estimate.
-    pub fn step(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3]) {
+    /// Records the truth at `t_ns` and, when due, makes a new estimate;
+    /// `surface` gives the water's height at (x, y) now.
+    pub fn step(
+        &mut self,
+        t_ns: u64,
+        p: [f64; 3],
+        v: [f64; 3],
+        surface: impl FnOnce(f64, f64) -> f64,
+    ) {
         if self.exact() {
             return;
         }
@@ -118,7 +131,12 @@ impl UavEstimator {
         let Some(&(t, p, v)) = self.history.front() else {
             return;
         };
-        self.latest = self.measure(t, p, v);
+        let surface_m = if self.cfg.rangefinder_std_m > 0.0 {
+            surface(p[0], p[1])
+        } else {
+            0.0
+        };
+        self.latest = self.measure(t, p, v, surface_m);
         self.count += 1;
     }
 
@@ -141,6 +159,15 @@ mod tests {
     use crate::world::rng_for;
 
     fn run(cfg: &UavEstimateConfig, secs: u64) -> Vec<(UavEstimate, [f64; 3])> {
+        run_over(cfg, secs, |_, _| 0.0)
+    }
+
+    /// Flies east at 1 m/s and 3 m over a surface of height `surface(x, t)`.
+    fn run_over(
+        cfg: &UavEstimateConfig,
+        secs: u64,
+        surface: impl Fn(f64, f64) -> f64,
+    ) -> Vec<(UavEstimate, [f64; 3])> {
         let mut e = UavEstimator::new(cfg, rng_for(7, 5), [0.0; 3], [1.0, 0.0, 0.0]);
         let mut out = Vec::new();
         let step = 5_000_000;
@@ -148,7 +175,7 @@ mod tests {
         for k in 1..=secs * 200 {
             let t = k * step;
             let p = [t as f64 * 1e-9, 0.0, 3.0];
-            e.step(t, p, [1.0, 0.0, 0.0]);
+            e.step(t, p, [1.0, 0.0, 0.0], |x, _| surface(x, t as f64 * 1e-9));
             if e.count != last {
                 last = e.count;
                 out.push((e.latest(), p));
@@ -178,6 +205,34 @@ mod tests {
                 "lag {lag_m} m at 1 m/s"
             );
         }
+    }
+
+    /// With a rangefinder the height is the range to the water under the
+    /// UAV: the waves' height is in it, the GNSS's vertical bias is not.
+    #[test]
+    fn a_rangefinder_height_follows_the_water_not_the_gnss_bias() {
+        let swell = |x: f64, t: f64| 0.1 * (2.0 * x - 3.0 * t).sin();
+        let cfg = UavEstimateConfig::rtk_rangefinder();
+        let out = run_over(&cfg, 60, swell);
+        let worst = out
+            .iter()
+            .skip(5)
+            .map(|(e, p)| {
+                // Measured where the UAV was at its stamp (x = t), over the
+                // water now (t = the UAV's x now).
+                (e.position.z - (p[2] - swell(e.stamp.as_secs_f64(), p[0]))).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 6.0 * cfg.rangefinder_std_m,
+            "height off the range to the water by {worst} m"
+        );
+        let plain = run_over(&UavEstimateConfig::gnss(), 60, swell);
+        let mean_z = plain.iter().map(|(e, _)| e.position.z).sum::<f64>() / plain.len() as f64;
+        assert!(
+            (mean_z - 3.0).abs() > 0.01,
+            "without a rangefinder the height carries the GNSS's bias: {mean_z}"
+        );
     }
 
     #[test]

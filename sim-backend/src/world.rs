@@ -705,7 +705,10 @@ impl World {
     /// The UAV's estimate and battery after a step of `h` s.
     fn uav_bookkeeping(&mut self, h: f64) {
         let (p, v) = (v3(&self.x, UAV_P), v3(&self.x, UAV_V));
-        self.uav_estimator.step(self.t_ns, p, v);
+        let (waves, t) = (&self.waves, self.t_ns as f64 * 1e-9);
+        self.uav_estimator.step(self.t_ns, p, v, |x, y| {
+            waves.as_ref().map_or(0.0, |w| w.at(x, y, t).elevation_m)
+        });
         let f = v3(&self.x, UAV_F);
         let u = &self.cfg.uav;
         let weight = u.mass_kg * self.cfg.physics.gravity_m_s2;

@@ -26,7 +26,7 @@ struct Figures {
 /// in the nominal world (docs/tuning.md).
 fn config(world: WorldKind) -> Config {
     match world {
-        WorldKind::Field | WorldKind::Only { .. } => Config::default(),
+        WorldKind::Field | WorldKind::FieldRough | WorldKind::Only { .. } => Config::default(),
         WorldKind::Nominal => tests::repo_config("nominal-tuned.toml"),
     }
 }
@@ -78,7 +78,9 @@ const ALONE: Figures = Figures {
     random_m: 0.1488,
     slack: 0.0214,
 };
-/// The same runs in the field world (`experiment field`'s table).
+/// The same runs in the rough field world (`experiment field --world
+/// field-rough`'s table: open water, plain receivers, the world the shipped
+/// defaults were tuned on).
 const FIELD_TEAM: Figures = Figures {
     line_m: 1.8656,
     circle_m: 1.3748,
@@ -92,6 +94,24 @@ const FIELD_ALONE: Figures = Figures {
     recovery_s: Some(6.4),
     random_m: 4.6427,
     slack: 0.5854,
+};
+
+/// The same runs in the field world's default harbour preset (`experiment
+/// field`'s table), measured with the shipped defaults before any tuning
+/// in this world.
+const HARBOUR_TEAM: Figures = Figures {
+    line_m: 3.9253,
+    circle_m: 2.0314,
+    recovery_s: Some(5.9),
+    random_m: 2.8891,
+    slack: 0.3170,
+};
+const HARBOUR_ALONE: Figures = Figures {
+    line_m: 4.0993,
+    circle_m: 3.5020,
+    recovery_s: Some(5.8),
+    random_m: 5.3239,
+    slack: 0.6658,
 };
 
 /// The team no more than 25 % worse than reported (a better figure passes:
@@ -119,7 +139,12 @@ fn the_readmes_figures_hold() {
 
 #[test]
 fn the_readmes_field_figures_hold() {
-    check(WorldKind::Field, &FIELD_TEAM, &FIELD_ALONE);
+    check(WorldKind::FieldRough, &FIELD_TEAM, &FIELD_ALONE);
+}
+
+#[test]
+fn the_readmes_harbour_figures_hold() {
+    check(WorldKind::Field, &HARBOUR_TEAM, &HARBOUR_ALONE);
 }
 
 fn check(world: WorldKind, reported_team: &Figures, reported_alone: &Figures) {

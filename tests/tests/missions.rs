@@ -281,8 +281,14 @@ fn the_field_world_is_the_worlds_alone() {
     assert_ne!(wc.usv.mass_kg, cfg.usv.mass_kg);
     assert_ne!(wc.sim.thrust_gain, cfg.sim.thrust_gain);
     assert!(wc.environment.waves.significant_height_m > 0.0);
-    assert!(wc.sensors.gnss.latency_s >= 0.1);
-    assert_eq!(wc.sensors.uav_estimate, cfg.field.uav_estimate);
+    let f = &cfg.field;
+    assert!(wc.sensors.gnss.latency_s >= f.sensor_error.latency_s[0]);
+    assert_eq!(wc.sensors.gnss.horizontal_std_m, f.sensors.gnss_std_m[0]);
+    assert_ne!(
+        wc.sensors.gnss.horizontal_std_m,
+        cfg.sensors.gnss.horizontal_std_m
+    );
+    assert_eq!(wc.sensors.uav_estimate, f.uav_estimate);
     // And the run starts off its path.
     let off = w
         .object_position()
