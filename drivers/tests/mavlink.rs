@@ -31,6 +31,14 @@ fn python() -> PathBuf {
     p
 }
 
+/// The venv's python with a HOME of its own: MAVProxy, MAVSDK and
+/// matplotlib write their caches there, never into the user's.
+fn python_in(home: &std::path::Path) -> Command {
+    let mut c = Command::new(python());
+    c.env("HOME", home);
+    c
+}
+
 fn free_udp_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()
@@ -39,11 +47,12 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
-struct Peer(Option<Child>);
+struct Peer(Option<Child>, tempfile::TempDir);
 
 impl Peer {
     fn start(url: &str, duration_s: f64, extra: &[&str]) -> Peer {
-        let child = Command::new(python())
+        let home = tempfile::tempdir().unwrap();
+        let child = python_in(home.path())
             .arg(repo().join("drivers/tests/peers/px4_vehicle.py"))
             .arg(url)
             .arg(duration_s.to_string())
@@ -52,7 +61,7 @@ impl Peer {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        Peer(Some(child))
+        Peer(Some(child), home)
     }
 
     fn result(mut self) -> serde_json::Value {
@@ -385,7 +394,7 @@ fn serial_over_a_socat_pty_pair() {
         .stderr(Stdio::null())
         .spawn()
         .expect("socat missing: run scripts/test-all, which installs it");
-    let mut socat = Peer(Some(socat));
+    let mut socat = Peer(Some(socat), tempfile::tempdir().unwrap());
     let t = Instant::now();
     while !(a.exists() && b.exists()) && t.elapsed() < Duration::from_secs(5) {
         std::thread::sleep(Duration::from_millis(50));
@@ -411,7 +420,7 @@ fn through_mavproxy_as_a_router() {
     let dir = tempfile::tempdir().unwrap();
     let mavproxy = repo().join(".venv-peers/bin/mavproxy.py");
     assert!(mavproxy.is_file(), "MAVProxy missing: run scripts/test-all");
-    let router = Command::new(python())
+    let router = python_in(dir.path())
         .arg(&mavproxy)
         .args([
             &format!("--master=udpout:127.0.0.1:{fc}"),
@@ -425,7 +434,7 @@ fn through_mavproxy_as_a_router() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let _router = Peer(Some(router));
+    let _router = Peer(Some(router), tempfile::tempdir().unwrap());
     let mut uav = MavlinkUav::connect(cfg(&format!("udpin:127.0.0.1:{us}"))).unwrap();
     wait_ready(&mut uav, Duration::from_secs(5));
     assert!(fly(&mut uav, 4.0).is_none());
@@ -460,14 +469,15 @@ fn over_tcp() {
 #[test]
 fn mavsdk_vehicle_side_as_a_second_peer() {
     let port = free_udp_port();
-    let child = Command::new(python())
+    let home = tempfile::tempdir().unwrap();
+    let child = python_in(home.path())
         .arg(repo().join("drivers/tests/peers/mavsdk_vehicle.py"))
         .args([&format!("udpin://127.0.0.1:{port}"), "7"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let peer = Peer(Some(child));
+    let peer = Peer(Some(child), home);
     std::thread::sleep(Duration::from_millis(1000));
     let mut c = cfg(&format!("udpout:127.0.0.1:{port}"));
     c.link.require_px4 = false;

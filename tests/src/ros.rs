@@ -77,11 +77,16 @@ fn interrupt(c: &mut Child, grace: Duration) {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+    kill_group(c.id());
+    let _ = c.wait();
+}
+
+/// SIGKILL to what is left of the process group `leader` led.
+fn kill_group(leader: u32) {
     let _ = Command::new("kill")
-        .args(["-KILL", "--", &format!("-{}", c.id())])
+        .args(["-KILL", "--", &format!("-{leader}")])
         .stderr(Stdio::null())
         .status();
-    let _ = c.wait();
 }
 
 #[derive(Debug)]
@@ -498,10 +503,7 @@ impl Launch {
             if let Ok(Some(s)) = c.try_wait() {
                 // Anything of its group still there (a node that ignored
                 // roslaunch's shutdown) goes with it.
-                let _ = Command::new("kill")
-                    .args(["-KILL", "--", &format!("-{}", c.id())])
-                    .stderr(Stdio::null())
-                    .status();
+                kill_group(c.id());
                 self.child = None;
                 return s;
             }
