@@ -47,7 +47,8 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
-struct Peer(Option<Child>, tempfile::TempDir);
+/// A peer process, and the HOME it writes into (kept as long as it runs).
+struct Peer(Option<Child>, #[allow(dead_code)] tempfile::TempDir);
 
 impl Peer {
     fn start(url: &str, duration_s: f64, extra: &[&str]) -> Peer {
