@@ -13,6 +13,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+/// One whole real-time system (world, vessel, commander) at a time in this
+/// test binary: two of them on a 2-core machine beside other work starve
+/// each other's control loops (setpoints late past PX4's 1 s failsafe,
+/// tracking off by 0.2 m), which says nothing of the system. Each test
+/// that runs one holds this for its length.
+pub fn real_time_slot() -> std::sync::MutexGuard<'static, ()> {
+    static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SLOT.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -177,6 +188,8 @@ impl Master {
 impl Drop for Master {
     fn drop(&mut self) {
         interrupt(&mut self.child, Duration::from_secs(5));
+        let log = std::fs::read_to_string(self.dir.path().join("roscore.log"));
+        end_started(&log.unwrap_or_default(), self.dir.path());
     }
 }
 
@@ -315,6 +328,27 @@ impl Node {
     pub fn interrupt_and_wait(mut self) {
         if let Some(mut c) = self.child.take() {
             interrupt(&mut c, Duration::from_secs(5));
+        }
+    }
+}
+
+/// SIGKILL to every process a roslaunch or roscore log says it "started
+/// with pid [PID]" that still runs with `ROS_HOME=home`: a roslaunch or
+/// roscore killed before it stopped them (under load, or with its master
+/// gone) leaves them behind, each in a session of its own. The
+/// environment check keeps a reused pid safe.
+fn end_started(log: &str, home: &Path) {
+    let home = format!("ROS_HOME={}", home.display());
+    let pids = log
+        .lines()
+        .filter_map(|l| l.split("started with pid [").nth(1))
+        .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok());
+    for pid in pids {
+        let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+        if env.split(|b| *b == 0).any(|v| v == home.as_bytes()) {
+            let _ = Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status();
         }
     }
 }
@@ -467,21 +501,11 @@ impl Launch {
             .collect()
     }
 
-    /// SIGKILL to every node this launch started that is still running.
-    /// roslaunch puts each node in a session of its own, so the group kill
-    /// does not reach them, and a roslaunch killed before it stopped them
-    /// (its master gone, say) leaves them behind. A pid counts as ours only
-    /// while its environment still names this launch's ROS_HOME.
+    /// SIGKILL to every node this launch started that is still running
+    /// (roslaunch puts each node in a session of its own, so the group kill
+    /// does not reach them).
     fn end_nodes(&self) {
-        let home = format!("ROS_HOME={}", self.dir.path().display());
-        for pid in self.started("process[") {
-            let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
-            if env.split(|b| *b == 0).any(|v| v == home.as_bytes()) {
-                let _ = Command::new("kill")
-                    .args(["-KILL", &pid.to_string()])
-                    .status();
-            }
-        }
+        end_started(&self.log(), self.dir.path());
     }
 
     /// SIGKILL to the node `name` of this launch (found by `node_pid`).

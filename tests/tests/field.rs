@@ -11,8 +11,8 @@ use std::time::Duration;
 
 use serde_json::Value;
 use tests::ros::{
-    free_udp_port, mcap_events, mcap_messages, read_json, repo_root, wall_s, Launch, Master, Node,
-    Package,
+    free_udp_port, mcap_events, mcap_messages, read_json, real_time_slot, repo_root, wall_s,
+    Launch, Master, Node, Package,
 };
 
 const MISSION_TIMEOUT: Duration = Duration::from_secs(150);
@@ -61,6 +61,7 @@ fn position(events: &[String], prefix: &str) -> Option<usize> {
 /// taut; the commander's summary has the link's figures.
 #[test]
 fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
+    let _slot = real_time_slot();
     let m = Master::start();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
@@ -116,6 +117,7 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
 /// then the team again, OFFBOARD asked for and given again; the mission ends.
 #[test]
 fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
+    let _slot = real_time_slot();
     let m = Master::start();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
@@ -158,6 +160,7 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
 /// hold and says why; roslaunch respawns the node and the mission goes on.
 #[test]
 fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
+    let _slot = real_time_slot();
     let m = Master::start();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
@@ -184,11 +187,12 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
         .find(|m| m["mode"] == "AUTO_LOITER" && m["wall_s"].as_f64().unwrap() > killed_at)
         .unwrap_or_else(|| panic!("no hold after the kill: {truth}"));
     let after = hold["wall_s"].as_f64().unwrap() - killed_at;
-    assert_eq!(hold["cause"], "MAV_CMD_DO_SET_MODE", "{hold}");
+    assert_eq!(hold["cause"], "MAV_CMD_DO_SET_MODE", "{hold}:\n{}", l.log());
     eprintln!("the UAV held {after:.3} s after the vessel died");
     assert!(
         after <= 0.5,
-        "the UAV held {after:.2} s after the vessel died"
+        "the UAV held {after:.2} s after the vessel died:\n{}",
+        l.log()
     );
     let events = mcap_events(&out.path().join("run.mcap"));
     let stop = position(&events, "Stopped(\"USV odometry").expect("a stop naming the vessel");
@@ -213,6 +217,7 @@ fn a_killed_vessel_node_holds_the_uav_and_the_mission_goes_on_after_respawn() {
 /// vessel's node against the new master; its thrust was 0 on the way out.
 #[test]
 fn a_restarted_roscore_makes_every_node_exit_and_be_respawned() {
+    let _slot = real_time_slot();
     let port = tests::ros::free_port();
     let m = Master::start_on(port);
     let pkg = Package::install();
@@ -307,6 +312,7 @@ fn a_wrong_uav_link_or_a_silent_vehicle_is_an_error_naming_the_parameter() {
 /// whole.
 #[test]
 fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
+    let _slot = real_time_slot();
     let m = Master::start();
     let out = tempfile::tempdir().unwrap();
     let port = free_udp_port();
@@ -366,6 +372,7 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
 /// asks for, within the radio's budget.
 #[test]
 fn two_hosts_in_network_namespaces_with_a_serial_radio() {
+    let _slot = real_time_slot();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
     let status = std::process::Command::new(repo_root().join("scripts/field-netns"))

@@ -228,6 +228,7 @@ fn a_node_stops_on_sigint_with_its_master_gone() {
 /// alone's object behind in calm water: docs/tuning.md).
 #[test]
 fn sim_launch_follows_a_short_arc() {
+    let _slot = common::real_time_slot();
     let m = Master::start();
     let pkg = Package::install();
     let mission = common::repo_root().join("missions/short-arc.toml");
