@@ -290,11 +290,12 @@ fn default_step_converges_through_a_1kn_hit() {
     );
 }
 
-/// The field world's sea on the towing pair, no thrust: (the boat's and the
-/// object's kinetic energy, the object's heave and the line's tension) each step.
+/// The rough field preset's sea (Hs 0.4 m, Tp 3.5 s: waves long against
+/// the sphere) on the towing pair, no thrust: (the boat's and the object's
+/// kinetic energy, the object's heave and the line's tension) each step.
 fn adrift_in_waves(seconds: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, World) {
     let mut cfg = Config::default();
-    cfg.environment.waves = cfg.field.waves.clone();
+    cfg.environment.waves = config::FieldConfig::rough().waves;
     cfg.environment.waves.direction_rad = 0.7;
     let init = InitialState::towing(&cfg, EnuPoint::new(0.0, 0.0, 0.0), 0.0, 3.0, 0.3);
     let pres = Presence {

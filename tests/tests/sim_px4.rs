@@ -67,7 +67,9 @@ fn offboard_rules_failsafe_type_mask_and_telemetry_are_px4s() {
     assert_eq!(hb["type"], 2, "MAV_TYPE_QUADROTOR: {p}");
     assert_eq!(hb["mode"], AUTO_LOITER, "holds until told: {p}");
     let rate = |k: &str| p["rates_hz"][k].as_f64().unwrap_or(0.0);
-    assert!(rate("LOCAL_POSITION_NED") >= 30.0, "{p}");
+    // PX4's onboard-link rates (30 and 100 Hz) over a 2 s window, a message
+    // either way at its edges.
+    assert!(rate("LOCAL_POSITION_NED") >= 29.0, "{p}");
     assert!(rate("ATTITUDE") >= 30.0 && rate("HEARTBEAT") >= 0.5, "{p}");
     assert!(
         rate("SYS_STATUS") > 0.0 && rate("EXTENDED_SYS_STATE") > 0.0,
