@@ -400,7 +400,12 @@ fn two_hosts_in_network_namespaces_with_a_serial_radio() {
             .starts_with("serial:"),
         "{s}"
     );
-    assert!(s["uav_link"]["offboard_s"].as_f64().unwrap() > 30.0, "{s}");
+    assert!(
+        s["uav_link"]["offboard_s"].as_f64().unwrap() > 30.0,
+        "{s}\n{}\n{}",
+        log("commander_node.log"),
+        log("sim_node.log")
+    );
     let truth = read_json(&out.path().join("truth.json"));
     let radio = read_json(&out.path().join("radio.json"));
     eprintln!(
