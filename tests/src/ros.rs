@@ -168,9 +168,28 @@ impl Master {
         command_on(self.port, self.dir.path(), prog)
     }
 
+    /// What a ROS tool printed, given at most 15 s (`rostopic echo -n 1`
+    /// on a topic nobody publishes never returns: a test waiting on it
+    /// hung for good); empty when it did not finish.
     pub fn output(&self, prog: &str, args: &[&str]) -> String {
-        let o = self.command(prog).args(args).output().unwrap();
-        String::from_utf8_lossy(&o.stdout).into_owned()
+        let out = tempfile::NamedTempFile::new().unwrap();
+        let mut child = spawn_group(
+            self.command(prog)
+                .args(args)
+                .stdout(out.reopen().unwrap())
+                .stderr(Stdio::null()),
+        )
+        .unwrap();
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(15) {
+            if let Ok(Some(_)) = child.try_wait() {
+                return std::fs::read_to_string(out.path()).unwrap_or_default();
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        kill_group(child.id());
+        let _ = child.wait();
+        String::new()
     }
 
     pub fn wait_for(&self, timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
