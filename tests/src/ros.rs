@@ -358,11 +358,7 @@ impl Node {
 /// environment check keeps a reused pid safe.
 fn end_started(log: &str, home: &Path) {
     let home = format!("ROS_HOME={}", home.display());
-    let pids = log
-        .lines()
-        .filter_map(|l| l.split("started with pid [").nth(1))
-        .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok());
-    for pid in pids {
+    for pid in pids_started(log, "") {
         let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
         if env.split(|b| *b == 0).any(|v| v == home.as_bytes()) {
             let _ = Command::new("kill")
@@ -370,6 +366,16 @@ fn end_started(log: &str, home: &Path) {
                 .status();
         }
     }
+}
+
+/// The pids of a roslaunch or roscore log's lines holding `what` that say
+/// "started with pid [PID]", in order.
+fn pids_started(log: &str, what: &str) -> Vec<u32> {
+    log.lines()
+        .filter(|l| l.contains(what))
+        .filter_map(|l| l.split("started with pid [").nth(1))
+        .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok())
+        .collect()
 }
 
 /// The parent of `pid`, from /proc (the field after the command's name,
@@ -512,12 +518,7 @@ impl Launch {
     /// The pids of the log's lines holding `what` that say "started with
     /// pid [PID]", in order.
     fn started(&self, what: &str) -> Vec<u32> {
-        self.log()
-            .lines()
-            .filter(|l| l.contains(what))
-            .filter_map(|l| l.split("started with pid [").nth(1))
-            .filter_map(|rest| rest.split(']').next()?.parse::<u32>().ok())
-            .collect()
+        pids_started(&self.log(), what)
     }
 
     /// SIGKILL to every node this launch started that is still running
