@@ -6,8 +6,15 @@
 //! velocity and acceleration where it floats; the world turns those into
 //! buoyancy, drag on the relative velocity and the Froude-Krylov force.
 //! Deep water (depth over half the longest wavelength, ~10 m here) is
-//! assumed; the boat takes the water's motion at its centre (the long-wave
-//! limit, which overstates the shortest components on a 4.9 m hull).
+//! assumed. The object (0.5 m across) takes the water's motion at its
+//! centre; the boat takes it averaged over its waterplane
+//! ([`Waves::over_hull`]): a wave shorter than the hull pushes one end
+//! while it pulls the other (Faltinsen, *Sea Loads on Ships and Offshore
+//! Structures*, 1990, ch. 3: the Froude-Krylov force is the pressure
+//! integrated over the hull). At the harbour's 1.3 s peak the waves are
+//! 2.8 m long against the 4.9 m hull; at the centre alone, a hull running at
+//! a component's phase speed saw its acceleration as a steady push and
+//! surfed at 2-3 m/s on 11 cm waves.
 
 use config::{WaveConfig, WaveSpectrum};
 use rand::Rng;
@@ -125,9 +132,39 @@ impl Waves {
 
     /// The water at (x, y) on the surface at time t.
     pub fn at(&self, x: f64, y: f64, t: f64) -> WaterAt {
+        self.filtered(x, y, t, |_| 1.0)
+    }
+
+    /// The water's motion averaged over a rectangle of `length_m` along
+    /// `yaw_rad` and `beam_m` across, centred at (x, y): each component
+    /// weighted by the rectangle's mean of a plane wave, sinc(k_l L / 2)
+    /// sinc(k_b B / 2).
+    pub fn over_hull(
+        &self,
+        x: f64,
+        y: f64,
+        t: f64,
+        yaw_rad: f64,
+        length_m: f64,
+        beam_m: f64,
+    ) -> WaterAt {
+        let (sy, cy) = yaw_rad.sin_cos();
+        self.filtered(x, y, t, |c| {
+            let along = c.kx * cy + c.ky * sy;
+            let across = -c.kx * sy + c.ky * cy;
+            sinc(0.5 * along * length_m) * sinc(0.5 * across * beam_m)
+        })
+    }
+
+    fn filtered(&self, x: f64, y: f64, t: f64, weight: impl Fn(&Component) -> f64) -> WaterAt {
         let mut w = WaterAt::default();
         for c in &self.components {
             let (s, co) = (c.kx * x + c.ky * y - c.omega * t + c.phase).sin_cos();
+            let f = weight(c);
+            if f == 0.0 {
+                continue;
+            }
+            let (s, co) = (f * s, f * co);
             let aw = c.amplitude_m * c.omega;
             let aw2 = aw * c.omega;
             w.elevation_m += c.amplitude_m * co;
@@ -140,6 +177,15 @@ impl Waves {
             w.acceleration_m_s2[2] -= aw2 * co;
         }
         w
+    }
+}
+
+/// sin(x) / x, 1 at 0.
+fn sinc(x: f64) -> f64 {
+    if x.abs() < 1e-6 {
+        1.0
+    } else {
+        x.sin() / x
     }
 }
 
@@ -168,6 +214,41 @@ mod tests {
         let eta = at.iter().map(|a| a.elevation_m).collect();
         let vz = at.iter().map(|a| a.velocity_m_s[2]).collect();
         (dt, eta, vz)
+    }
+
+    /// Over a 4.9 m hull a sea of 1 m waves averages out; a sea of 60 m
+    /// waves passes (its surface nearly whole; its acceleration, which the short
+    /// tail carries, in part).
+    #[test]
+    fn the_hull_averages_out_waves_shorter_than_itself() {
+        let mut short = sea(WaveSpectrum::Jonswap);
+        short.peak_period_s = 0.8; // 1 m long
+        short.spread_rad = 0.0;
+        let mut long = short.clone();
+        long.peak_period_s = 6.2; // 60 m long
+        let rms = |cfg: &WaveConfig, hull: bool, of: fn(&WaterAt) -> f64| {
+            let w = Waves::new(cfg, 9.81, 1000.0, rng_for(3, 6)).expect("a sea");
+            let a: Vec<f64> = (0..400)
+                .map(|i| {
+                    let t = f64::from(i) * 0.05;
+                    let at = if hull {
+                        w.over_hull(1.0, 2.0, t, 0.0, 4.9, 2.4)
+                    } else {
+                        w.at(1.0, 2.0, t)
+                    };
+                    of(&at)
+                })
+                .collect();
+            variance(&a).sqrt()
+        };
+        let acc = |w: &WaterAt| w.acceleration_m_s2[0];
+        let (s_point, s_hull) = (rms(&short, false, acc), rms(&short, true, acc));
+        assert!(s_hull < 0.2 * s_point, "{s_hull} {s_point}");
+        let eta = |w: &WaterAt| w.elevation_m;
+        let (l_point, l_hull) = (rms(&long, false, eta), rms(&long, true, eta));
+        assert!(l_hull > 0.85 * l_point, "{l_hull} {l_point}");
+        let (a_point, a_hull) = (rms(&long, false, acc), rms(&long, true, acc));
+        assert!(a_hull > 0.6 * a_point, "{a_hull} {a_point}");
     }
 
     fn variance(x: &[f64]) -> f64 {

@@ -720,7 +720,14 @@ impl World {
         let (object_water, usv_water) = match &self.waves {
             Some(w) => (
                 w.at(self.x[OBJ_P], self.x[OBJ_P + 1], t),
-                w.at(self.x[USV], self.x[USV + 1], t),
+                w.over_hull(
+                    self.x[USV],
+                    self.x[USV + 1],
+                    t,
+                    self.x[USV + 2],
+                    self.cfg.usv.hull_length_m,
+                    self.cfg.usv.beam_m,
+                ),
             ),
             None => (WaterAt::default(), WaterAt::default()),
         };
