@@ -96,6 +96,19 @@ pub struct SimArgs {
     /// at the top of its range (its name as `experiment sensitivity` lists it).
     #[arg(long, conflicts_with = "world")]
     pub only: Option<String>,
+    /// With `--world field`/`field-rough`: that world of `--seed` with one
+    /// factor left out (nominal there): what the factor costs in this draw.
+    #[arg(long, conflicts_with = "only")]
+    pub without: Option<String>,
+}
+
+/// A field factor's index by its name, or an error listing them.
+fn factor_named(name: &str) -> anyhow::Result<usize> {
+    let factors = sim_backend::field::FACTORS;
+    factors.iter().position(|f| f.name == name).ok_or_else(|| {
+        let names: Vec<_> = factors.iter().map(|f| f.name).collect();
+        anyhow::anyhow!("no field factor {name:?}; there are {names:?}")
+    })
 }
 
 pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
@@ -115,14 +128,20 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     opts.ideal_state = a.ideal_state;
     opts.world = a.world.into();
     if let Some(name) = &a.only {
-        let factors = sim_backend::field::FACTORS;
-        let Some(factor) = factors.iter().position(|f| f.name == name.as_str()) else {
-            let names: Vec<_> = factors.iter().map(|f| f.name).collect();
-            anyhow::bail!("no field factor {name:?}; there are {names:?}");
-        };
         opts.world = runner::WorldKind::Only {
-            factor,
+            factor: factor_named(name)?,
             u: [1.0; 3],
+        };
+    }
+    if let Some(name) = &a.without {
+        let rough = match a.world {
+            WorldArg::Field => false,
+            WorldArg::FieldRough => true,
+            WorldArg::Nominal => anyhow::bail!("--without needs --world field or field-rough"),
+        };
+        opts.world = runner::WorldKind::FieldWithout {
+            rough,
+            factor: factor_named(name)?,
         };
     }
     // A progress bar on a terminal; none with --json or when piped.

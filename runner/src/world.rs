@@ -20,6 +20,9 @@ pub enum WorldKind {
     FieldRough,
     /// The nominal world with one of `field::FACTORS` alone at `u`.
     Only { factor: usize, u: [f64; 3] },
+    /// The field world (the rough preset if `rough`) with one of
+    /// `field::FACTORS` left out.
+    FieldWithout { rough: bool, factor: usize },
 }
 
 impl WorldKind {
@@ -33,6 +36,11 @@ impl WorldKind {
                 FACTORS.get(*factor).map_or("?", |f| f.name),
                 u[0]
             ),
+            WorldKind::FieldWithout { rough, factor } => format!(
+                "{} without {}",
+                if *rough { "field-rough" } else { "field" },
+                FACTORS.get(*factor).map_or("?", |f| f.name)
+            ),
         }
     }
 
@@ -45,6 +53,11 @@ impl WorldKind {
             },
             WorldKind::Field => field::field_world(cfg, &cfg.field, seed),
             WorldKind::FieldRough => field::field_world(cfg, &FieldConfig::rough(), seed),
+            WorldKind::FieldWithout { rough, factor } => {
+                let rough_cfg = FieldConfig::rough();
+                let f = if *rough { &rough_cfg } else { &cfg.field };
+                field::field_world_without(cfg, f, seed, *factor)
+            }
             WorldKind::Only { factor, u } => match FACTORS.get(*factor) {
                 Some(f) => field::with_factor(cfg, &cfg.field, f, *u),
                 None => FieldWorld {

@@ -264,6 +264,24 @@ pub fn field_world(nominal: &Config, field: &FieldConfig, seed: u64) -> FieldWor
     w
 }
 
+/// The field world `field` for `seed` with `FACTORS[skip]` left nominal;
+/// the others drawn as [`field_world`] draws them.
+pub fn field_world_without(
+    nominal: &Config,
+    field: &FieldConfig,
+    seed: u64,
+    skip: usize,
+) -> FieldWorld {
+    let mut w = FieldWorld {
+        cfg: nominal.clone(),
+        start: None,
+    };
+    for (_, f) in FACTORS.iter().enumerate().filter(|(i, _)| *i != skip) {
+        (f.apply)(&mut w, field, draw(seed, f.stream));
+    }
+    w
+}
+
 /// The nominal world with one factor of `field` alone at `u`.
 pub fn with_factor(
     nominal: &Config,

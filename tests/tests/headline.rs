@@ -41,7 +41,10 @@ struct Failed(Vec<(String, String)>);
 /// in the nominal world (docs/tuning.md).
 fn config(world: WorldKind) -> Config {
     match world {
-        WorldKind::Field | WorldKind::FieldRough | WorldKind::Only { .. } => Config::default(),
+        WorldKind::Field
+        | WorldKind::FieldRough
+        | WorldKind::Only { .. }
+        | WorldKind::FieldWithout { .. } => Config::default(),
         WorldKind::Nominal => tests::repo_config("nominal-tuned.toml"),
     }
 }
