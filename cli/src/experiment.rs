@@ -11,6 +11,7 @@ use runner::missions::{circle_hit, random_mission};
 use runner::{run_mission, RunOptions, Summary};
 use serde::Serialize;
 
+use crate::faults::SeedSet;
 use crate::sim::{ModeArg, WorldArg};
 
 #[derive(Debug, Subcommand)]
@@ -69,6 +70,10 @@ pub struct PaperArgs {
     /// Control on ground truth instead of the estimators.
     #[arg(long)]
     ideal_state: bool,
+    /// The random missions' seeds: the test set for reports, the training
+    /// set to decide a change on.
+    #[arg(long, value_enum, default_value_t = SeedSet::Test)]
+    seed_set: SeedSet,
 }
 
 #[derive(Debug, Serialize)]
@@ -92,6 +97,8 @@ struct Report {
     world: String,
     rows: Vec<Row>,
     random_runs: usize,
+    /// "test" or "training".
+    seed_set: &'static str,
     /// Runs that ended early (a crash, an error), both modes.
     failed_runs: usize,
     wall_s: f64,
@@ -133,7 +140,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
         WorldArg::FieldRough => PathBuf::from("out/experiment-field-rough"),
     });
     let world = runner::WorldKind::from(world);
-    let jobs = paper_jobs(a.runs)?;
+    let jobs = paper_jobs(a.runs, a.seed_set)?;
     let results = run_jobs(cfg, &jobs, a, world);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     write_runs(&out, &results)?;
@@ -146,6 +153,7 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
         world: world.name(),
         rows: paper_rows(&jobs, &results),
         random_runs: a.runs,
+        seed_set: a.seed_set.name(),
         failed_runs: failed,
         wall_s: wall.elapsed().as_secs_f64(),
     };
@@ -158,8 +166,11 @@ pub fn run(cfg: &Config, cmd: &ExperimentCommand) -> anyhow::Result<()> {
 /// The paper's line, hit (with its undisturbed twin, the circle) and
 /// `runs` random missions, each in both modes with the same seed (the same
 /// gusts and noise).
-fn paper_jobs(runs: usize) -> anyhow::Result<Vec<Job>> {
-    let seeds = runner::missions::test_seeds(runs)?;
+fn paper_jobs(runs: usize, set: SeedSet) -> anyhow::Result<Vec<Job>> {
+    let seeds = match set {
+        SeedSet::Test => runner::missions::test_seeds(runs)?,
+        SeedSet::Training => runner::missions::training_seeds(runs),
+    };
     let mut jobs = Vec::new();
     for mode in [Mode::Team, Mode::UsvOnly] {
         jobs.push(("line", Mission::paper_line(), mode, 0));
@@ -303,6 +314,7 @@ fn paper_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
             s.recovery_to_level_s
         }),
     ));
+    rows.extend(random_rows(jobs, results));
     // The other goals, over every run of the mode (no paper figure).
     let all: [(&str, Metric); 3] = [
         ("tether slack (fraction)", |s| Some(s.slack_fraction)),
@@ -325,6 +337,73 @@ fn paper_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
     rows.push(r);
     rows.extend(failure_rows(jobs, results));
     rows
+}
+
+/// What the random missions' means hide: how many reached the path and
+/// how fast, the distance and each line's slack after the approach, the
+/// time over the path's own, the UAV's lowest. A run that errs or never
+/// reaches its path counts against the fraction, not in the means.
+fn random_rows(jobs: &[Job], results: &[Done]) -> Vec<Row> {
+    let of = |mode: Mode| -> Vec<Option<&Summary>> {
+        results
+            .iter()
+            .filter(|(i, e, _)| *e == "random" && jobs[*i].2 == mode)
+            .map(|(_, _, r)| r.as_ref().ok())
+            .collect()
+    };
+    let (team, alone) = (of(Mode::Team), of(Mode::UsvOnly));
+    let reached = |v: &[Option<&Summary>]| {
+        let n = v
+            .iter()
+            .filter(|s| s.is_some_and(|s| s.approach_time_s.is_some()))
+            .count();
+        Some(n as f64 / v.len().max(1) as f64)
+    };
+    let values = |v: &[Option<&Summary>], f: fn(&Summary) -> Option<f64>| -> Vec<f64> {
+        v.iter().flatten().filter_map(|s| f(s)).collect()
+    };
+    let stat = |metric: &'static str,
+                f: fn(&Summary) -> Option<f64>,
+                pick: fn(&mut Vec<f64>) -> Option<f64>| Row {
+        team: pick(&mut values(&team, f)),
+        usv_only: pick(&mut values(&alone, f)),
+        ..our_row("random", metric, &[], &[])
+    };
+    let median = |v: &mut Vec<f64>| (!v.is_empty()).then(|| record::percentile(v, 500));
+    let worst = |v: &mut Vec<f64>| v.iter().copied().reduce(f64::max);
+    let lowest = |v: &mut Vec<f64>| v.iter().copied().reduce(f64::min);
+    let mean_row = |metric: &'static str, f: fn(&Summary) -> Option<f64>| {
+        our_row("random", metric, &values(&team, f), &values(&alone, f))
+    };
+    let over = |s: &Summary| s.finish_time_s.map(|t| t - s.nominal_duration_s);
+    let unfinished = |v: &[Option<&Summary>]| {
+        Some(
+            v.iter()
+                .filter(|s| s.is_none_or(|s| s.finish_time_s.is_none()))
+                .count() as f64,
+        )
+    };
+    vec![
+        Row {
+            team: reached(&team),
+            usv_only: reached(&alone),
+            ..our_row("random", "reached path (fraction)", &[], &[])
+        },
+        stat("approach median (s)", |s| s.approach_time_s, median),
+        stat("approach worst (s)", |s| s.approach_time_s, worst),
+        mean_row("mean after approach (m)", |s| {
+            s.mean_distance_after_approach_m
+        }),
+        mean_row("boat line slack after", |s| s.usv_slack_after_approach),
+        mean_row("UAV line slack after", |s| s.uav_slack_after_approach),
+        stat("over nominal time, worst (s)", over, worst),
+        Row {
+            team: unfinished(&team),
+            usv_only: unfinished(&alone),
+            ..our_row("random", "path never finished", &[], &[])
+        },
+        stat("UAV lowest (m)", |s| s.uav_min_altitude_m, lowest),
+    ]
 }
 
 /// How many runs of each mode failed, by cause (every cause, zeros too).
@@ -370,7 +449,7 @@ fn print_report(report: &Report) {
             f(r.paper_ratio)
         );
     }
-    println!("{} world, {} state; {} random missions per mode, {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.world, report.state, report.random_runs, report.failed_runs, report.wall_s);
+    println!("{} world, {} state; {} random missions per mode ({} seeds), {} failed runs, {:.0} s wall; paper approach times are relative (1x, 2x)", report.world, report.state, report.random_runs, report.seed_set, report.failed_runs, report.wall_s);
 }
 
 #[derive(Debug, Args)]

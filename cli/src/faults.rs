@@ -19,6 +19,15 @@ pub enum SeedSet {
     Training,
 }
 
+impl SeedSet {
+    pub fn name(self) -> &'static str {
+        match self {
+            SeedSet::Test => "test",
+            SeedSet::Training => "training",
+        }
+    }
+}
+
 /// What the experiments over many seeds of one world share.
 #[derive(Debug, Args)]
 pub struct OverSeeds {

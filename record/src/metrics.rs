@@ -52,6 +52,17 @@ pub struct Summary {
     /// The same from the approach time on (`None` without an approach):
     /// the start from rest, lines 5 cm slack, is most of the rest.
     pub slack_fraction_after_approach: Option<f64>,
+    /// Mean distance from the approach time on (`None` without an approach).
+    pub mean_distance_after_approach_m: Option<f64>,
+    /// Each line's own slack fraction after the approach: the boat's, and
+    /// the UAV's over the ticks it was in use (`None` when never).
+    pub usv_slack_after_approach: Option<f64>,
+    pub uav_slack_after_approach: Option<f64>,
+    /// The path's time at its reference speed, s.
+    pub nominal_duration_s: f64,
+    /// When the reference reached the path's end, s (`None`: it never did
+    /// before the run's limit or a crash).
+    pub finish_time_s: Option<f64>,
     /// Fraction of ticks with the boat going astern faster than
     /// [`ASTERN_M_S`]: towing stern-first, a posture the tracking figures
     /// alone do not show.
@@ -140,6 +151,8 @@ pub struct SummaryInfo {
     pub wall_s: f64,
     pub uav_link: Option<UavLinkSummary>,
     pub failure: Option<Failure>,
+    pub nominal_duration_s: f64,
+    pub finish_time_s: Option<f64>,
 }
 
 impl Summary {
@@ -178,6 +191,13 @@ impl Summary {
             recovery_to_level_s: None,
             slack_fraction: slack_fraction(samples, f64::NEG_INFINITY),
             slack_fraction_after_approach: approach.map(|t| slack_fraction(samples, t)),
+            mean_distance_after_approach_m: approach.map(|t| mean_distance_from(samples, t)),
+            usv_slack_after_approach: approach.map(|t| line_slack(samples, t, Line::Usv)),
+            uav_slack_after_approach: approach
+                .map(|t| line_slack(samples, t, Line::Uav))
+                .filter(|f| !f.is_nan()),
+            nominal_duration_s: info.nominal_duration_s,
+            finish_time_s: info.finish_time_s,
             usv_astern_fraction: astern_fraction(samples),
             uav_min_altitude_m: uav_min,
             mpc_median_us: percentile(&mut solve, 500),
@@ -216,6 +236,42 @@ pub fn slack_fraction(samples: &[Sample], from_s: f64) -> f64 {
         return f64::NAN;
     }
     slack as f64 / n.max(1) as f64
+}
+
+/// Mean distance over the samples from `from_s` on.
+fn mean_distance_from(samples: &[Sample], from_s: f64) -> f64 {
+    let d: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.t_s >= from_s)
+        .map(|s| s.distance_m)
+        .collect();
+    d.iter().sum::<f64>() / d.len().max(1) as f64
+}
+
+/// One of the two lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Line {
+    Usv,
+    Uav,
+}
+
+/// Fraction of samples from `from_s` on where `line`, in use and with its
+/// tension known, carries nothing; NaN when it never was.
+pub fn line_slack(samples: &[Sample], from_s: f64, line: Line) -> f64 {
+    let tension = |s: &Sample| match line {
+        Line::Usv => Some(s.usv_tension_n),
+        Line::Uav => s.uav.map(|_| s.uav_tension_n),
+    };
+    let known: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.t_s >= from_s)
+        .filter_map(tension)
+        .filter(|t| !t.is_nan())
+        .collect();
+    if known.is_empty() {
+        return f64::NAN;
+    }
+    known.iter().filter(|&&t| t <= 0.0).count() as f64 / known.len() as f64
 }
 
 /// Fraction of samples with the boat going astern.
@@ -324,6 +380,8 @@ mod tests {
             wall_s: 0.5,
             uav_link: None,
             failure: None,
+            nominal_duration_s: 9.0,
+            finish_time_s: Some(9.5),
         };
         let sum = Summary::from_samples(&v, info);
         let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
@@ -334,6 +392,17 @@ mod tests {
         ));
         assert!(close(sum.max_distance_m, 1.0));
         assert!(close(sum.approach_time_s.expect("settles"), 1.0));
+        assert!(close(
+            sum.mean_distance_after_approach_m.expect("after"),
+            0.2
+        ));
+        assert!(close(sum.usv_slack_after_approach.expect("boat"), 0.0));
+        assert!(close(
+            sum.uav_slack_after_approach.expect("uav"),
+            20.0 / 91.0
+        ));
+        assert!(close(sum.nominal_duration_s, 9.0));
+        assert_eq!(sum.finish_time_s, Some(9.5));
         assert!(
             close(sum.slack_fraction, 20.0 / 101.0),
             "{}",
@@ -370,6 +439,9 @@ mod tests {
         assert!((slack_fraction(&v, f64::NEG_INFINITY) - 0.2).abs() < 1e-12);
         assert!((slack_fraction(&v, 5.0) - 0.2).abs() < 1e-12);
         assert!(slack_fraction(&v, 7.0).abs() < 1e-12);
+        assert!((line_slack(&v, 0.0, Line::Usv) - 0.1).abs() < 1e-12);
+        assert!((line_slack(&v, 0.0, Line::Uav) - 1.0).abs() < 1e-12);
+        assert!(line_slack(&v, 7.0, Line::Uav).is_nan());
         v[8].usv_surge_m_s = -0.5;
         v[9].usv_surge_m_s = -0.2;
         assert!((astern_fraction(&v) - 0.1).abs() < 1e-12);

@@ -250,7 +250,13 @@ impl<'m, U: Uav> MissionRun<'m, U> {
             l.event(at.as_nanos(), &event.to_string())?;
         }
         self.events.push((t_s, event));
-        let r = self.reference.at_extended(t_s).position;
+        // The reference the loop last reported (it may wait for the object).
+        let r = self
+            .samples
+            .last()
+            .map_or(self.reference.at(0.0).position, |s| {
+                hal::EnuPoint::new(s.reference[0], s.reference[1], 0.0)
+            });
         let last = truth_sample(&self.sim.world(), t_s, r);
         self.samples.push(last);
         self.failure = Some(crate::run::failure_of(crash, t_s));
@@ -553,6 +559,12 @@ impl<'m, U: Uav> MissionRun<'m, U> {
             wall_s: self.wall.elapsed().as_secs_f64(),
             uav_link: None,
             failure: self.failure,
+            nominal_duration_s: self.reference.duration_s(),
+            finish_time_s: self
+                .events
+                .iter()
+                .find(|(_, e)| matches!(e, RunEvent::Loop(Event::Finished)))
+                .map(|(t, _)| *t),
         };
         Ok(RunResult {
             summary: Summary::from_samples(&self.samples, info),

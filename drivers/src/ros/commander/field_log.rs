@@ -27,6 +27,10 @@ pub struct FieldRecord {
     /// The MPC's period: the samples' spacing while stopped too, s.
     period_s: f64,
     log_errors: u64,
+    /// The path's time at its reference speed, and when the reference
+    /// reached its end, s.
+    nominal_s: f64,
+    finished_s: Option<f64>,
 }
 
 impl std::fmt::Debug for FieldRecord {
@@ -56,6 +60,7 @@ impl FieldRecord {
         mission: &str,
         mode: Mode,
         period_s: f64,
+        nominal_s: f64,
     ) -> Result<FieldRecord, NodeError> {
         std::fs::create_dir_all(&dir)
             .map_err(|e| NodeError::Other(format!("~out {}: {e}", dir.display())))?;
@@ -74,6 +79,8 @@ impl FieldRecord {
             mode,
             period_s,
             log_errors: 0,
+            nominal_s,
+            finished_s: None,
         })
     }
 
@@ -104,6 +111,9 @@ impl FieldRecord {
     pub fn tick(&mut self, t: &Tick<'_>) {
         let t_ns = t.now.as_nanos();
         let r = t.report;
+        if r.done {
+            self.finished_s.get_or_insert(r.mission_time_s);
+        }
         if let Some(sp) = &r.uav_setpoint {
             self.write(|l| l.uav_setpoint(t_ns, sp));
         }
@@ -161,6 +171,8 @@ impl FieldRecord {
             wall_s: self.wall.elapsed().as_secs_f64(),
             uav_link,
             failure: None,
+            nominal_duration_s: self.nominal_s,
+            finish_time_s: self.finished_s,
         };
         let summary = Summary::from_samples(&self.samples, info);
         let path = self.dir.join("summary.json");

@@ -183,6 +183,7 @@ impl CommanderNode {
                 &self.p.mission.name,
                 self.p.mode,
                 self.p.cfg.mpc.dt_s,
+                reference(&self.p).duration_s(),
             )?);
         }
         self.event(0.0, now, "MissionStarted".into());
