@@ -25,7 +25,7 @@ pub use field::{
 };
 pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
 pub use mpc::{
-    BoatStation, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
+    BoatStation, CaptureConfig, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
     MAX_LOS_LOOKAHEAD_M, MAX_TENSION_FLOOR_N,
 };
 pub use thrust_curve::{Logistic, ThrustCurve};

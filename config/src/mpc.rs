@@ -159,6 +159,60 @@ impl Default for UsvOnlyConfig {
     }
 }
 
+/// How the reference's progress waits for the object (`[mpc.capture]`):
+/// the paper's reference runs on at its speed whatever the object does, so
+/// a start a few metres off the path is never caught up with. Here the
+/// reference runs at full speed while the object is within `near_m` of it,
+/// stands while it is `far_m` or more away (the object ahead of it counts
+/// only sideways), and its rate changes by at most 1 / `ramp_s` per second.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CaptureConfig {
+    pub enabled: bool,
+    /// Full speed within this, m: the approach's own 0.5 m.
+    pub near_m: f64,
+    pub far_m: f64,
+    /// The slowest the reference goes, a fraction of its speed: a standing
+    /// reference has no direction for the boat to head (the line-of-sight
+    /// heading needs a motion), and the boat circles.
+    pub min_rate: f64,
+    /// From standing to full speed, s. *Assumed*: a tow's start, gentle
+    /// enough for the lines to take up the load.
+    pub ramp_s: f64,
+    /// Once the object has first reached the path, wait for it again
+    /// after a hit (true), or let the reference run on as the paper's does.
+    pub after_capture: bool,
+}
+
+impl Default for CaptureConfig {
+    fn default() -> Self {
+        CaptureConfig {
+            // Off: on the harbour's training seeds it made both modes
+            // worse (docs/tuning.md, "Capture").
+            enabled: false,
+            near_m: 0.5,
+            far_m: 1.5,
+            min_rate: 0.3,
+            ramp_s: 5.0,
+            after_capture: true,
+        }
+    }
+}
+
+impl CaptureConfig {
+    fn check(&self, c: &mut Checker) {
+        c.between("near_m", self.near_m, 0.0, 50.0);
+        c.require(
+            self.far_m.is_finite() && self.far_m > self.near_m && self.far_m <= 100.0,
+            "far_m",
+            self.far_m,
+            "in (near_m, 100]",
+        );
+        c.between("ramp_s", self.ramp_s, 0.0, 120.0);
+        c.between("min_rate", self.min_rate, 0.0, 1.0);
+    }
+}
+
 /// The MPC. Weights are *assumed* (tuned here); the paper does not publish its own.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -276,6 +330,7 @@ pub struct MpcConfig {
     pub solver_warm_floor: f64,
     /// Which solver (ours is several times faster than clarabel: `bench mpc`).
     pub solver: QpSolver,
+    pub capture: CaptureConfig,
 }
 
 impl Default for MpcConfig {
@@ -326,6 +381,7 @@ impl Default for MpcConfig {
             solver_max_iterations: 100,
             solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,
+            capture: CaptureConfig::default(),
         }
     }
 }
@@ -447,6 +503,7 @@ impl MpcConfig {
             c.section("weights", |c| u.weights.check(c));
         });
         self.check_disturbance(c);
+        c.section("capture", |c| self.capture.check(c));
         self.check_tethers(c);
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);

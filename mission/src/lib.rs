@@ -8,6 +8,7 @@
 pub mod fault;
 pub mod file;
 pub mod path;
+pub mod progress;
 pub mod team_loop;
 pub mod uav_yield;
 pub mod usv_control;
@@ -16,6 +17,7 @@ pub mod vessel;
 pub use fault::{Fault, FaultKind, ImuFailure, Side};
 pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
+pub use progress::{Phase, Progress};
 pub use team_loop::{
     log_plan, Commander, CommanderReport, Event, LoopError, Mode, TeamLoop, TickReport, UsvFollower,
 };

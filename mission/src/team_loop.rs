@@ -10,6 +10,7 @@ use hal::{TeamState, UavKinematics};
 use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
 
 use crate::path::{Reference, ReferenceSample};
+use crate::progress::{Phase, Progress};
 use crate::usv_control::{sample_plan, UsvControlGains, UsvController};
 use team_mpc::UsvWaypoint;
 
@@ -50,6 +51,8 @@ pub enum Event {
     UavYielded(String),
     /// The line calm again: the UAV back on the plan.
     UavYieldEnded,
+    /// The object brought to its path: the reference at full speed.
+    Captured,
     Finished,
 }
 
@@ -57,6 +60,9 @@ pub enum Event {
 #[derive(Debug, Clone)]
 pub struct CommanderReport {
     pub mission_time_s: f64,
+    /// Where along the path the reference is, s at the path's speed.
+    pub reference_time_s: f64,
+    pub phase: Phase,
     pub reference: ReferenceSample,
     /// Set on the ticks where the MPC ran.
     pub mpc_ran: bool,
@@ -125,6 +131,7 @@ pub struct Commander {
     mode: Mode,
     mpc: TeamMpc,
     reference: Reference,
+    progress: Progress,
     plan: Option<(Timestamp, MpcOutput)>,
     /// The last setpoint sent was held at the UAV's floor.
     uav_at_floor: bool,
@@ -195,6 +202,7 @@ impl Commander {
             mode,
             refs: Vec::with_capacity(mpc.horizon()),
             mpc,
+            progress: Progress::new(&cfg.mpc.capture),
             reference,
             plan: None,
             uav_at_floor: false,
@@ -244,28 +252,44 @@ impl Commander {
                 }
             }
         }
-        let reference = self.reference.at(t);
-        self.report(t, reference, false, None, events, TeamState::default())
+        self.advance_reference(t, None, &mut events);
+        self.report(t, false, None, events, TeamState::default())
+    }
+
+    /// The reference's progress to mission time `t`, with the object where
+    /// the state puts it (`None`: unknown, the reference waits).
+    fn advance_reference(
+        &mut self,
+        t: f64,
+        object: Option<hal::EnuPoint>,
+        events: &mut Vec<Event>,
+    ) {
+        if let Some(Phase::Tracking) = self.progress.update(t, object, &self.reference) {
+            tracing::info!(t, "object on its path: the reference at full speed");
+            events.push(Event::Captured);
+        }
     }
 
     /// The tick's report; says `Finished` once, at the end of the path.
     fn report(
         &mut self,
         t: f64,
-        reference: ReferenceSample,
         mpc_ran: bool,
         uav_setpoint: Option<UavSetpoint>,
         mut events: Vec<Event>,
         state: TeamState,
     ) -> CommanderReport {
-        let done = t >= self.reference.duration_s();
+        let tau = self.progress.tau();
+        let done = tau >= self.reference.duration_s();
         if done && !self.finished {
             self.finished = true;
             events.push(Event::Finished);
         }
         CommanderReport {
             mission_time_s: t,
-            reference,
+            reference_time_s: tau,
+            phase: self.progress.phase(),
+            reference: self.progress.now(&self.reference),
             mpc_ran,
             uav_setpoint,
             mode: self.mode,
@@ -379,7 +403,7 @@ impl Commander {
         let mut events = Vec::new();
         let start = *self.start.get_or_insert(now);
         let t = now.saturating_since(start).as_secs_f64();
-        let reference = self.reference.at(t);
+        self.advance_reference(t, Some(state.object_position), &mut events);
         let mut st = *state;
         if self.stopped {
             self.stopped = false;
@@ -396,9 +420,9 @@ impl Commander {
                 uav_setpoint = self.stream_uav(now, &st, &mut **u, &mut events);
             }
         }
-        let mpc_ran = due(&mut self.next_mpc, now, self.mpc_period_ns)
-            && self.run_mpc(now, t, &st, &mut events);
-        self.report(t, reference, mpc_ran, uav_setpoint, events, st)
+        let mpc_ran =
+            due(&mut self.next_mpc, now, self.mpc_period_ns) && self.run_mpc(now, &st, &mut events);
+        self.report(t, mpc_ran, uav_setpoint, events, st)
     }
 
     /// The UAV's own estimate (`None` in usv-only), and the link's health:
@@ -484,18 +508,19 @@ impl Commander {
     }
 
     /// The MPC on the reference sampled at its stages; `true` if it ran.
-    fn run_mpc(&mut self, now: Timestamp, t: f64, st: &TeamState, events: &mut Vec<Event>) -> bool {
+    fn run_mpc(&mut self, now: Timestamp, st: &TeamState, events: &mut Vec<Event>) -> bool {
         self.refs.clear();
         let station = match self.mode {
             Mode::Team => self.cfg.mpc.station,
             Mode::UsvOnly => self.cfg.mpc.usv_only.station,
         };
         for &dt in self.mpc.stage_times() {
-            let r = self.reference.at(t + dt);
+            let r = self.progress.ahead(&self.reference, dt);
+            let (tau, rate) = self.progress.stage(dt);
             self.refs.push(ReferencePoint {
                 position: r.position,
                 velocity: r.velocity,
-                ahead: Some(self.boat_station(station, t + dt)),
+                ahead: Some(self.boat_station(station, tau, rate)),
             });
         }
         match self.mpc.solve(st, &self.refs) {
@@ -546,8 +571,23 @@ impl Commander {
         sp
     }
 
-    /// The boat's place and velocity at mission time `t`.
-    fn boat_station(&self, station: BoatStation, t: f64) -> (hal::EnuPoint, hal::EnuVector) {
+    /// The boat's place and velocity at reference time `t`, the reference
+    /// moving at `rate` times its speed.
+    fn boat_station(
+        &self,
+        station: BoatStation,
+        t: f64,
+        rate: f64,
+    ) -> (hal::EnuPoint, hal::EnuVector) {
+        let (p, v) = self.boat_station_at_speed(station, t);
+        (p, v * rate)
+    }
+
+    fn boat_station_at_speed(
+        &self,
+        station: BoatStation,
+        t: f64,
+    ) -> (hal::EnuPoint, hal::EnuVector) {
         let l = self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m;
         let v = self.reference.speed_m_s.max(1e-3);
         match station {
@@ -858,7 +898,7 @@ mod tests {
         let centre = hal::EnuPoint::new(0.0, 0.0, 0.0);
         let r = 20.0_f64;
         for t in [10.0, 40.0, 90.0] {
-            let (p, v) = c.boat_station(BoatStation::Tangent, t);
+            let (p, v) = c.boat_station(BoatStation::Tangent, t, 1.0);
             let radius = p.horizontal_distance(centre);
             assert!((radius - r.hypot(l)).abs() < 1e-6, "{radius}");
             // Its velocity: along its own circle, faster by its radius.
@@ -866,7 +906,7 @@ mod tests {
             assert!(v.dot(radial).abs() < 1e-3, "{v:?}");
             assert!((v.horizontal_norm() - r.hypot(l) / r).abs() < 1e-3, "{v:?}");
             // The path's own point is on the circle, a chord inside.
-            let (a, _) = c.boat_station(BoatStation::PathAhead, t);
+            let (a, _) = c.boat_station(BoatStation::PathAhead, t, 1.0);
             assert!((a.horizontal_distance(centre) - r).abs() < 1e-6);
         }
     }
