@@ -188,7 +188,7 @@ impl Default for CaptureConfig {
     fn default() -> Self {
         CaptureConfig {
             // Off: on the harbour's training seeds it made both modes
-            // worse (docs/tuning.md, "Capture").
+            // worse (docs/tuning.md, the harbour after the wave averaging).
             enabled: false,
             near_m: 0.5,
             far_m: 1.5,

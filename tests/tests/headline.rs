@@ -145,52 +145,52 @@ const ALONE: Figures = Figures {
 /// field-rough`'s table: open water, plain receivers, the world the shipped
 /// defaults were tuned on).
 const FIELD_TEAM: Figures = Figures {
-    line_m: 1.8656,
-    circle_m: 1.3748,
-    // The hit drags the UAV into the water (0.00 m under at 40.7 s): the
-    // run is a failure and has no recovery.
-    recovery_s: None,
-    random_m: 2.7842,
-    slack: 0.4222,
-    uav_lowest_m: Some(1.01),
-    astern: 0.2024,
+    line_m: 2.0443,
+    circle_m: 0.8516,
+    recovery_s: Some(7.6),
+    random_m: 2.3344,
+    slack: 0.4264,
+    // The hit brings the UAV to 0.05 m over the water (it failed, in the
+    // water, before the hull's wave averaging).
+    uav_lowest_m: Some(0.05),
+    astern: 0.0780,
     fallbacks: 0,
-    failed: &[("hit", "uav in water")],
+    failed: &[],
 };
 const FIELD_ALONE: Figures = Figures {
-    line_m: 4.1435,
-    circle_m: 2.9112,
-    recovery_s: Some(6.4),
-    random_m: 4.6427,
-    slack: 0.5854,
+    line_m: 2.8558,
+    circle_m: 2.0670,
+    recovery_s: Some(7.9),
+    random_m: 3.2813,
+    slack: 0.5239,
     uav_lowest_m: None,
-    astern: 0.1517,
+    astern: 0.1400,
     fallbacks: 0,
     failed: &[],
 };
 
 /// The same runs in the field world's default harbour preset (`experiment
 /// field`'s table), measured with the shipped defaults before any tuning
-/// in this world.
+/// in this world (after the hull's wave averaging, b07cb96).
 const HARBOUR_TEAM: Figures = Figures {
-    line_m: 3.9253,
-    circle_m: 2.0314,
-    recovery_s: Some(5.9),
-    random_m: 2.8891,
-    slack: 0.3170,
-    uav_lowest_m: Some(0.39),
-    astern: 0.1376,
+    line_m: 0.7352,
+    circle_m: 0.5342,
+    recovery_s: Some(8.9),
+    random_m: 0.5749,
+    slack: 0.2485,
+    uav_lowest_m: Some(0.66),
+    astern: 0.0140,
     fallbacks: 0,
     failed: &[],
 };
 const HARBOUR_ALONE: Figures = Figures {
-    line_m: 4.0993,
-    circle_m: 3.5020,
-    recovery_s: Some(5.8),
-    random_m: 5.3239,
-    slack: 0.6658,
+    line_m: 3.1146,
+    circle_m: 1.6019,
+    recovery_s: Some(6.5),
+    random_m: 2.4405,
+    slack: 0.7125,
     uav_lowest_m: None,
-    astern: 0.1624,
+    astern: 0.0723,
     fallbacks: 0,
     failed: &[],
 };
