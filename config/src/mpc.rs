@@ -331,6 +331,13 @@ pub struct MpcConfig {
     /// Which solver (ours is several times faster than clarabel: `bench mpc`).
     pub solver: QpSolver,
     pub capture: CaptureConfig,
+    /// Integral action on the object's path error (`mission::path_integral`:
+    /// the MPC aims beyond the path by the integrated error, in the path's
+    /// frame): its time constant, s (0: off), its bound per axis, m, and
+    /// the distance within which it integrates, m.
+    pub path_integral_time_s: f64,
+    pub path_integral_max_m: f64,
+    pub path_integral_within_m: f64,
 }
 
 impl Default for MpcConfig {
@@ -382,6 +389,9 @@ impl Default for MpcConfig {
             solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,
             capture: CaptureConfig::default(),
+            path_integral_time_s: 0.0,
+            path_integral_max_m: 0.5,
+            path_integral_within_m: 1.0,
         }
     }
 }
@@ -504,6 +514,19 @@ impl MpcConfig {
         });
         self.check_disturbance(c);
         c.section("capture", |c| self.capture.check(c));
+        c.between(
+            "path_integral_time_s",
+            self.path_integral_time_s,
+            0.0,
+            600.0,
+        );
+        c.between("path_integral_max_m", self.path_integral_max_m, 0.0, 5.0);
+        c.between(
+            "path_integral_within_m",
+            self.path_integral_within_m,
+            0.0,
+            20.0,
+        );
         self.check_tethers(c);
         c.between("tether_band_m", self.tether_band_m, 0.01, 2.0);
         c.positive("uav_max_acceleration_m_s2", self.uav_max_acceleration_m_s2);

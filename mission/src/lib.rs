@@ -8,6 +8,7 @@
 pub mod fault;
 pub mod file;
 pub mod path;
+pub mod path_integral;
 pub mod progress;
 pub mod team_loop;
 pub mod uav_yield;

@@ -10,6 +10,7 @@ use hal::{TeamState, UavKinematics};
 use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
 
 use crate::path::{Reference, ReferenceSample};
+use crate::path_integral::{PathIntegral, PathIntegralSettings};
 use crate::progress::{Phase, Progress};
 use crate::usv_control::{sample_plan, UsvControlGains, UsvController};
 use team_mpc::UsvWaypoint;
@@ -132,6 +133,7 @@ pub struct Commander {
     mpc: TeamMpc,
     reference: Reference,
     progress: Progress,
+    path_integral: PathIntegral,
     plan: Option<(Timestamp, MpcOutput)>,
     /// The last setpoint sent was held at the UAV's floor.
     uav_at_floor: bool,
@@ -203,6 +205,7 @@ impl Commander {
             refs: Vec::with_capacity(mpc.horizon()),
             mpc,
             progress: Progress::new(&cfg.mpc.capture),
+            path_integral: PathIntegral::new(PathIntegralSettings::from_config(&cfg.mpc)),
             reference,
             plan: None,
             uav_at_floor: false,
@@ -514,13 +517,19 @@ impl Commander {
             Mode::Team => self.cfg.mpc.station,
             Mode::UsvOnly => self.cfg.mpc.usv_only.station,
         };
+        let now_ref = self.progress.now(&self.reference);
+        let period = self.cfg.mpc.dt_s;
+        self.path_integral
+            .update(period, st.object_position, &now_ref);
         for &dt in self.mpc.stage_times() {
             let r = self.progress.ahead(&self.reference, dt);
             let (tau, rate) = self.progress.stage(dt);
+            let aim = self.path_integral.shift(&r);
+            let (boat, boat_v) = self.boat_station(station, tau, rate);
             self.refs.push(ReferencePoint {
-                position: r.position,
+                position: r.position + aim,
                 velocity: r.velocity,
-                ahead: Some(self.boat_station(station, tau, rate)),
+                ahead: Some((boat + aim, boat_v)),
             });
         }
         match self.mpc.solve(st, &self.refs) {
