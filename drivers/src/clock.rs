@@ -5,7 +5,7 @@
 //! other hosts' as ROS time does, and a step of the system clock mid-mission
 //! (ntpd's, or chrony's `makestep`) moves no watchdog, cadence or mission
 //! clock. Processes started after a step disagree with earlier ones by it:
-//! the README's "In the field" says how to keep the clock slewed.
+//! docs/field.md says how to keep the clock slewed (chrony).
 
 use std::sync::OnceLock;
 use std::time::{Duration, Instant, SystemTime};

@@ -76,7 +76,7 @@ fn stamp_or(h: &std_msgs::Header, received: Timestamp) -> Timestamp {
         tracing::warn!(
             ahead_s,
             count = n,
-            "a reading stamped ahead of this host's clock (clocks disagree: see chrony in the README); taken at its receipt"
+            "a reading stamped ahead of this host's clock (clocks disagree: see chrony in docs/field.md); taken at its receipt"
         );
     }
     received
