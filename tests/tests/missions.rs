@@ -380,3 +380,20 @@ fn a_slip_reel_keeps_the_uav_clear_of_the_papers_hit() {
         back(&off)
     );
 }
+
+/// Every configuration the repository ships (`configs/`) loads and
+/// validates: a candidate left behind by a change of the schema fails here.
+#[test]
+fn every_shipped_configuration_loads() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("configs/") {
+        let path = entry.expect("an entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let name = path.file_name().and_then(|f| f.to_str()).expect("a name");
+            let _ = tests::repo_config(name);
+            n += 1;
+        }
+    }
+    assert!(n >= 7, "only {n} configurations in {}", dir.display());
+}
