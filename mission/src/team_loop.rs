@@ -525,11 +525,11 @@ impl Commander {
             let r = self.progress.ahead(&self.reference, dt);
             let (tau, rate) = self.progress.stage(dt);
             let aim = self.path_integral.shift(&r);
-            let (boat, boat_v) = self.boat_station(station, tau, rate);
+            let (boat, boat_v) = self.boat_station(station, tau);
             self.refs.push(ReferencePoint {
                 position: r.position + aim,
                 velocity: r.velocity,
-                ahead: Some((boat + aim, boat_v)),
+                ahead: Some((boat + aim, boat_v * rate)),
             });
         }
         match self.mpc.solve(st, &self.refs) {
@@ -580,23 +580,9 @@ impl Commander {
         sp
     }
 
-    /// The boat's place and velocity at reference time `t`, the reference
-    /// moving at `rate` times its speed.
-    fn boat_station(
-        &self,
-        station: BoatStation,
-        t: f64,
-        rate: f64,
-    ) -> (hal::EnuPoint, hal::EnuVector) {
-        let (p, v) = self.boat_station_at_speed(station, t);
-        (p, v * rate)
-    }
-
-    fn boat_station_at_speed(
-        &self,
-        station: BoatStation,
-        t: f64,
-    ) -> (hal::EnuPoint, hal::EnuVector) {
+    /// The boat's place and velocity at reference time `t` (the reference
+    /// at its path's speed).
+    fn boat_station(&self, station: BoatStation, t: f64) -> (hal::EnuPoint, hal::EnuVector) {
         let l = self.cfg.tethers.usv.length_m - self.cfg.usv.tether_attach_x_m;
         let v = self.reference.speed_m_s.max(1e-3);
         match station {
@@ -907,7 +893,7 @@ mod tests {
         let centre = hal::EnuPoint::new(0.0, 0.0, 0.0);
         let r = 20.0_f64;
         for t in [10.0, 40.0, 90.0] {
-            let (p, v) = c.boat_station(BoatStation::Tangent, t, 1.0);
+            let (p, v) = c.boat_station(BoatStation::Tangent, t);
             let radius = p.horizontal_distance(centre);
             assert!((radius - r.hypot(l)).abs() < 1e-6, "{radius}");
             // Its velocity: along its own circle, faster by its radius.
@@ -915,7 +901,7 @@ mod tests {
             assert!(v.dot(radial).abs() < 1e-3, "{v:?}");
             assert!((v.horizontal_norm() - r.hypot(l) / r).abs() < 1e-3, "{v:?}");
             // The path's own point is on the circle, a chord inside.
-            let (a, _) = c.boat_station(BoatStation::PathAhead, t, 1.0);
+            let (a, _) = c.boat_station(BoatStation::PathAhead, t);
             assert!((a.horizontal_distance(centre) - r).abs() < 1e-6);
         }
     }
