@@ -71,21 +71,23 @@ pub struct StateWeights {
 
 impl Default for StateWeights {
     /// The team's, for the taut-tether model: `tether-team tune` in the
-    /// field world (docs/tuning.md), to 3 significant figures. The object's
-    /// weight well above the rest but the heading's above it, so the plan
-    /// never turns the boat to swing its stern (a lever the linear model
-    /// overrates) and the boat does not settle into towing stern-first.
+    /// harbour, the default field world, to 3 significant figures, but the
+    /// heading's (docs/tuning.md). The object's weight well above the rest
+    /// but the heading's above it (set by hand: the tuner sees no faults),
+    /// so the plan never turns the boat to swing its stern (a lever the
+    /// linear model overrates) and the boat does not settle into towing
+    /// stern-first.
     fn default() -> Self {
         StateWeights {
             object_position: 400.0,
-            object_velocity: 18.6,
-            usv_position: 0.0813,
+            object_velocity: 86.0,
+            usv_position: 0.0607,
             usv_heading: 27_400.0,
-            usv_velocity: 2.53,
-            usv_yaw_rate: 7.58,
-            uav_position: 3.63,
-            uav_altitude: 0.795,
-            uav_velocity: 7.12,
+            usv_velocity: 2.99,
+            usv_yaw_rate: 3.85,
+            uav_position: 1.70,
+            uav_altitude: 0.409,
+            uav_velocity: 4.28,
         }
     }
 }
@@ -145,13 +147,13 @@ impl Default for UsvOnlyConfig {
             model: PredictionModel::Paper,
             // `tether-team tune --mode usv-only` (docs/tuning.md), to 3
             // significant figures.
-            los_lookahead_m: 0.776,
+            los_lookahead_m: 0.788,
             weights: StateWeights {
-                object_velocity: 14.2,
-                usv_position: 16.4,
-                usv_heading: 1860.0,
-                usv_velocity: 1.02,
-                usv_yaw_rate: 26.9,
+                object_velocity: 0.0165,
+                usv_position: 275.0,
+                usv_heading: 15_300.0,
+                usv_velocity: 0.289,
+                usv_yaw_rate: 613.0,
                 ..StateWeights::paper()
             },
             station: BoatStation::PathAhead,
@@ -358,7 +360,7 @@ impl Default for MpcConfig {
             weight_uav_jerk: 20.0,
             terminal_factor: 10.0,
             // `tether-team tune` (docs/tuning.md), as the weights.
-            los_lookahead_m: 3.90,
+            los_lookahead_m: 6.97,
             station: BoatStation::PathAhead,
             usv_only: UsvOnlyConfig::default(),
             slack_aware_coupling: true,
@@ -369,8 +371,8 @@ impl Default for MpcConfig {
             tether_axial_damping_n_s_m: 150.0,
             tether_uav_nominal_tension_n: 5.0,
             // `tether-team tune` (docs/tuning.md).
-            tether_min_tension_n: 0.480,
-            tether_uav_min_tension_n: 1.92,
+            tether_min_tension_n: 17.8,
+            tether_uav_min_tension_n: 2.47,
             tether_max_turn_rad: 0.6,
             tether_band_m: 0.1,
             uav_max_acceleration_m_s2: 4.0,

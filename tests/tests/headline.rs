@@ -37,14 +37,14 @@ struct Figures {
 struct Failed(Vec<(String, String)>);
 
 /// The configuration each table is measured with: the shipped defaults
-/// (tuned in the field world) there, the same tuner's nominal-world output
-/// in the nominal world (docs/tuning.md).
+/// (tuned in the harbour) there, the same tuner's output for the other
+/// worlds in theirs (docs/tuning.md).
 fn config(world: WorldKind) -> Config {
     match world {
-        WorldKind::Field
-        | WorldKind::FieldRough
-        | WorldKind::Only { .. }
-        | WorldKind::FieldWithout { .. } => Config::default(),
+        WorldKind::Field | WorldKind::Only { .. } | WorldKind::FieldWithout { .. } => {
+            Config::default()
+        }
+        WorldKind::FieldRough => tests::repo_config("field-rough-tuned.toml"),
         WorldKind::Nominal => tests::repo_config("nominal-tuned.toml"),
     }
 }
@@ -142,8 +142,8 @@ const ALONE: Figures = Figures {
     failed: &[],
 };
 /// The same runs in the rough field world (`experiment field --world
-/// field-rough`'s table: open water, plain receivers, the world the shipped
-/// defaults were tuned on).
+/// field-rough --config configs/field-rough-tuned.toml`'s table: open
+/// water, plain receivers, with the settings tuned on it).
 const FIELD_TEAM: Figures = Figures {
     line_m: 2.0443,
     circle_m: 0.8516,
@@ -170,27 +170,26 @@ const FIELD_ALONE: Figures = Figures {
 };
 
 /// The same runs in the field world's default harbour preset (`experiment
-/// field`'s table), measured with the shipped defaults before any tuning
-/// in this world (after the hull's wave averaging, b07cb96).
+/// field`'s table), with the shipped defaults (tuned in this world).
 const HARBOUR_TEAM: Figures = Figures {
-    line_m: 0.7352,
-    circle_m: 0.5342,
-    recovery_s: Some(8.9),
-    random_m: 0.5749,
-    slack: 0.2485,
-    uav_lowest_m: Some(0.66),
-    astern: 0.0140,
+    line_m: 0.7430,
+    circle_m: 0.5081,
+    recovery_s: Some(6.0),
+    random_m: 0.4284,
+    slack: 0.2446,
+    uav_lowest_m: Some(0.81),
+    astern: 0.0119,
     fallbacks: 0,
     failed: &[],
 };
 const HARBOUR_ALONE: Figures = Figures {
-    line_m: 3.1146,
-    circle_m: 1.6019,
-    recovery_s: Some(6.5),
-    random_m: 2.4405,
-    slack: 0.7125,
+    line_m: 3.2101,
+    circle_m: 1.7894,
+    recovery_s: Some(7.9),
+    random_m: 2.6222,
+    slack: 0.7363,
     uav_lowest_m: None,
-    astern: 0.0723,
+    astern: 0.0,
     fallbacks: 0,
     failed: &[],
 };

@@ -23,12 +23,12 @@ fn team_beats_usv_only_on_the_papers_circle() {
     let team = run(&m, Mode::Team);
     let alone = run(&m, Mode::UsvOnly);
     let (t, a) = (team.summary.mean_distance_m, alone.summary.mean_distance_m);
-    // Around what the shipped defaults reach here (seed 1): team 0.075 m,
-    // the boat alone 1.20 m (its defaults are the field world's), 8.5 %
-    // slack, the UAV at 1.67 m at its lowest; a third or a quarter of room.
+    // Around what the shipped defaults reach here (seed 1): team 0.085 m,
+    // the boat alone 0.49 m (its defaults are the harbour's), 3 % slack,
+    // the UAV at 1.63 m at its lowest; a sixth to a third of room.
     assert!(t < 0.1, "team mean distance {t} m");
-    assert!((0.9..1.5).contains(&a), "the boat alone {a} m");
-    assert!(t * 8.0 < a, "team {t} m vs USV-only {a} m");
+    assert!((0.35..0.65).contains(&a), "the boat alone {a} m");
+    assert!(t * 4.0 < a, "team {t} m vs USV-only {a} m");
     assert!(team.summary.uav_min_altitude_m.is_some_and(|z| z > 1.25));
     assert!(
         team.summary.slack_fraction < 0.11,
@@ -42,7 +42,7 @@ fn team_beats_usv_only_on_the_papers_circle() {
 }
 
 /// In the calm world, on the calm world's tuning (the shipped boat alone's,
-/// tuned in the field world, leaves it 0.70 m behind here: docs/tuning.md).
+/// tuned in the harbour, leaves it 0.25 m behind here, 16 % slack).
 #[test]
 fn the_line_is_tracked_within_15_cm() {
     let m = Mission::paper_line();
