@@ -7,6 +7,7 @@
 //! what is allowed.
 
 mod check;
+mod estimation;
 mod field;
 mod link;
 mod mpc;
@@ -19,6 +20,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 pub use check::{Checker, FieldProblem};
+pub use estimation::EstimationConfig;
 pub use field::{
     fetch_limited_sea, turbulence_intensity, FieldConfig, FieldSensorsConfig, ModelErrorConfig,
     SensorErrorConfig, StartConfig,
@@ -49,6 +51,8 @@ pub struct Config {
     pub tethers: TethersConfig,
     pub environment: EnvironmentConfig,
     pub sensors: SensorsConfig,
+    /// What the estimators take of the sensors' stamps.
+    pub estimation: EstimationConfig,
     pub sim: SimConfig,
     pub mpc: MpcConfig,
     pub uav_link: UavLinkConfig,
@@ -138,6 +142,7 @@ impl Config {
         c.section("tethers", |c| self.tethers.check(c));
         c.section("environment", |c| self.environment.check(c));
         c.section("sensors", |c| self.sensors.check(c));
+        c.section("estimation", |c| self.estimation.check(c));
         c.section("sim", |c| self.sim.check(c));
         c.section("mpc", |c| self.mpc.check(c));
         c.section("uav_link", |c| self.uav_link.check(c));

@@ -1,6 +1,8 @@
 //! A horizontal constant-velocity Kalman filter: state (x, y, vx, vy) in ENU,
 //! white-noise acceleration, position measurements with their covariance.
 
+use std::collections::VecDeque;
+
 use hal::Timestamp;
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2, Vector4};
 
@@ -26,6 +28,13 @@ const RESET_AFTER: u32 = 8;
 /// Covariance growth per consecutive outlier: a real manoeuvre the model
 /// missed is accepted after a few fixes, a lone glitch is not.
 const INFLATE: f64 = 2.0;
+/// Acceleration inputs kept: 5 s of a 100 Hz IMU, past any fix's latency
+/// and a GNSS gap's first seconds; older ones are dropped first.
+const INPUTS_KEPT: usize = 512;
+
+/// A measured acceleration (ENU, m/s^2) and the noise (m^2/s^3) for what it
+/// misses; `None`: constant velocity on the white-acceleration noise.
+type Input = Option<([f64; 2], f64)>;
 
 #[derive(Debug, Clone)]
 pub struct CvFilter {
@@ -36,9 +45,11 @@ pub struct CvFilter {
     q: f64,
     /// Velocity variance when (re)started, (m/s)^2.
     v0_var: f64,
-    /// A measured acceleration (ENU, m/s^2) held over the predictions, with
-    /// the noise (m^2/s^3) for what it misses: see [`CvFilter::set_accel_input`].
-    input: Option<([f64; 2], f64)>,
+    /// The measured accelerations from their stamps on, oldest first, the
+    /// first one in force at `t`: a fix measured before now is reached, and
+    /// then now, each stretch on the input of its own time
+    /// ([`CvFilter::set_accel_input`]).
+    inputs: VecDeque<(Timestamp, Input)>,
     outliers_in_row: u32,
     pub rejected: u64,
 }
@@ -51,7 +62,7 @@ impl CvFilter {
             t: None,
             q: accel_noise_m2_s3.max(1e-9),
             v0_var: initial_speed_std_m_s.powi(2).max(1e-9),
-            input: None,
+            inputs: VecDeque::with_capacity(INPUTS_KEPT),
             outliers_in_row: 0,
             rejected: 0,
         }
@@ -64,11 +75,29 @@ impl CvFilter {
         }
     }
 
-    /// Predicts with a measured acceleration from now on (an IMU's, in ENU),
-    /// its noise `accel_noise_m2_s3` replacing the white-acceleration model's;
-    /// `None` goes back to constant velocity.
-    pub fn set_accel_input(&mut self, input: Option<([f64; 2], f64)>) {
-        self.input = input.filter(|(a, q)| a.iter().all(|v| v.is_finite()) && *q > 0.0);
+    /// Predicts with a measured acceleration from `stamp` on (an IMU's, in
+    /// ENU), its noise `accel_noise_m2_s3` replacing the white-acceleration
+    /// model's; `None` goes back to constant velocity. An input older than
+    /// the last is ignored.
+    pub fn set_accel_input(&mut self, stamp: Timestamp, input: Input) {
+        if self.inputs.back().is_some_and(|(t, _)| stamp < *t) {
+            return;
+        }
+        let input = input.filter(|(a, q)| a.iter().all(|v| v.is_finite()) && *q > 0.0);
+        if self.inputs.len() == INPUTS_KEPT {
+            self.inputs.pop_front();
+        }
+        self.inputs.push_back((stamp, input));
+        if let Some(t) = self.t {
+            self.drop_inputs_before(t);
+        }
+    }
+
+    /// Forgets the inputs that ended before `t` (the one in force at `t` stays).
+    fn drop_inputs_before(&mut self, t: Timestamp) {
+        while self.inputs.get(1).is_some_and(|(s, _)| *s <= t) {
+            self.inputs.pop_front();
+        }
     }
 
     pub fn is_started(&self) -> bool {
@@ -80,12 +109,45 @@ impl CvFilter {
         self.t
     }
 
-    fn predicted(&self, dt: f64) -> (Vector4<f64>, Matrix4<f64>) {
+    /// The state and covariance at `to`, from the last update's, each
+    /// stretch between inputs on its own input (none before the first).
+    fn predicted(&self, to: Timestamp) -> (Vector4<f64>, Matrix4<f64>) {
+        let Some(from) = self.t else {
+            return (self.x, self.p);
+        };
+        let (mut x, mut p) = (self.x, self.p);
+        let mut at = from;
+        let mut input = None;
+        for &(start, next) in &self.inputs {
+            if start > at {
+                let end = start.min(to);
+                (x, p) = self.step(x, p, end.saturating_since(at).as_secs_f64(), input);
+                at = end;
+            }
+            if start >= to {
+                break;
+            }
+            input = next;
+        }
+        if to > at {
+            (x, p) = self.step(x, p, to.saturating_since(at).as_secs_f64(), input);
+        }
+        (x, p)
+    }
+
+    /// One stretch of `dt` s on one input.
+    fn step(
+        &self,
+        x: Vector4<f64>,
+        p: Matrix4<f64>,
+        dt: f64,
+        input: Input,
+    ) -> (Vector4<f64>, Matrix4<f64>) {
         let mut f = Matrix4::identity();
         f[(0, 2)] = dt;
         f[(1, 3)] = dt;
         let (d2, d3) = (dt * dt / 2.0, dt * dt * dt / 3.0);
-        let q = self.input.map_or(self.q, |(_, q)| q);
+        let q = input.map_or(self.q, |(_, q)| q);
         let mut qm = Matrix4::zeros();
         for i in 0..2 {
             qm[(i, i)] = d3 * q;
@@ -93,22 +155,21 @@ impl CvFilter {
             qm[(i + 2, i)] = d2 * q;
             qm[(i + 2, i + 2)] = dt * q;
         }
-        let mut x = f * self.x;
-        if let Some((a, _)) = self.input {
+        let mut x = f * x;
+        if let Some((a, _)) = input {
             x[0] += d2 * a[0];
             x[1] += d2 * a[1];
             x[2] += dt * a[0];
             x[3] += dt * a[1];
         }
-        (x, f * self.p * f.transpose() + qm)
+        (x, f * p * f.transpose() + qm)
     }
 
     /// Position (x, y) and velocity (vx, vy) predicted to `now`, with the
     /// position variance trace; `None` before the first fix.
     pub fn at(&self, now: Timestamp) -> Option<([f64; 2], [f64; 2], f64)> {
-        let t = self.t?;
-        let dt = now.saturating_since(t).as_secs_f64();
-        let (x, p) = self.predicted(dt);
+        self.t?;
+        let (x, p) = self.predicted(now);
         Some(([x[0], x[1]], [x[2], x[3]], p[(0, 0)] + p[(1, 1)]))
     }
 
@@ -205,7 +266,7 @@ impl CvFilter {
         if stamp < t {
             return Update::Invalid;
         }
-        let (x, p) = self.predicted(stamp.saturating_since(t).as_secs_f64());
+        let (x, p) = self.predicted(stamp);
         let y = z - x;
         let s = p + r;
         let Some(s_inv) = s.try_inverse() else {
@@ -243,8 +304,7 @@ impl CvFilter {
         if stamp < t {
             return Update::Invalid;
         }
-        let dt = stamp.saturating_since(t).as_secs_f64();
-        let (x, p) = self.predicted(dt);
+        let (x, p) = self.predicted(stamp);
         let h = Matrix2x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
         let y = z - h * x;
         let s = h * p * h.transpose() + r;
@@ -317,5 +377,48 @@ mod tests {
         assert_eq!(last, Update::Reset);
         let (p, _, _) = f.at(ts(0.7)).unwrap();
         assert!((p[0] - 50.0).abs() < 1e-9);
+    }
+
+    /// A fix measured before an acceleration began and folded in after it
+    /// came: the filter predicts to the fix on the input of the fix's
+    /// time, then to now on the later one, as if the fix had come at once.
+    #[test]
+    fn a_late_fix_is_folded_in_at_its_own_time() {
+        let q = 0.01;
+        let at_once = |late: bool| {
+            let mut f = CvFilter::new(0.05, 2.0);
+            f.update(ts(0.0), [0.0, 0.0], [1e-4, 0.0, 0.0, 1e-4]);
+            f.set_accel_input(ts(0.0), Some(([0.0, 0.0], q)));
+            let fix = |f: &mut CvFilter| f.update(ts(1.0), [0.0, 0.0], [1e-4, 0.0, 0.0, 1e-4]);
+            if !late {
+                assert_eq!(fix(&mut f), Update::Accepted);
+            }
+            f.set_accel_input(ts(1.05), Some(([1.0, 0.0], q)));
+            if late {
+                assert_eq!(fix(&mut f), Update::Accepted);
+            }
+            f.at(ts(1.25)).unwrap()
+        };
+        let (p_late, v_late, _) = at_once(true);
+        let (p_now, v_now, _) = at_once(false);
+        // 0.2 s of 1 m/s^2 since the input began: 0.02 m and 0.2 m/s.
+        assert!((p_now[0] - 0.02).abs() < 1e-3, "{p_now:?}");
+        assert!((v_now[0] - 0.2).abs() < 1e-3, "{v_now:?}");
+        assert!((p_late[0] - p_now[0]).abs() < 1e-12, "{p_late:?} {p_now:?}");
+        assert!((v_late[0] - v_now[0]).abs() < 1e-12, "{v_late:?} {v_now:?}");
+    }
+
+    /// The inputs kept are bounded, and an input older than the last is
+    /// refused.
+    #[test]
+    fn the_inputs_kept_are_bounded_and_in_order() {
+        let mut f = CvFilter::new(0.05, 2.0);
+        for i in 0..3 * INPUTS_KEPT {
+            f.set_accel_input(ts(i as f64 * 0.01), Some(([0.1, 0.0], 0.01)));
+        }
+        assert_eq!(f.inputs.len(), INPUTS_KEPT);
+        let last = f.inputs.back().copied();
+        f.set_accel_input(ts(0.0), None);
+        assert_eq!(f.inputs.back().copied(), last);
     }
 }

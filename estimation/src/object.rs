@@ -15,6 +15,8 @@ pub struct ObjectEstimatorConfig {
     pub accel_noise_with_velocity_m2_s3: f64,
     /// The fix std when a fix carries no covariance, m.
     pub default_std_m: f64,
+    /// How old a fix is at its stamp, s (as `UsvEstimatorConfig::gnss_latency_s`).
+    pub latency_s: f64,
 }
 
 impl Default for ObjectEstimatorConfig {
@@ -23,6 +25,7 @@ impl Default for ObjectEstimatorConfig {
             accel_noise_position_only_m2_s3: 0.01,
             accel_noise_with_velocity_m2_s3: 0.3,
             default_std_m: 0.05,
+            latency_s: 0.0,
         }
     }
 }
@@ -35,6 +38,7 @@ pub struct ObjectEstimator {
     q_with_velocity: f64,
     z_m: f64,
     default_std_m: f64,
+    latency: std::time::Duration,
     pub refused: u64,
 }
 
@@ -42,6 +46,14 @@ impl ObjectEstimator {
     pub fn from_config(c: &ObjectEstimatorConfig) -> Self {
         ObjectEstimator::new(c.accel_noise_position_only_m2_s3, c.default_std_m)
             .with_velocity_accel_noise(c.accel_noise_with_velocity_m2_s3)
+            .with_latency(c.latency_s)
+    }
+
+    /// Fixes taken as measured `latency_s` before their stamps (a tracker
+    /// stamping on arrival); invalid values leave it at 0.
+    pub fn with_latency(mut self, latency_s: f64) -> Self {
+        self.latency = std::time::Duration::try_from_secs_f64(latency_s).unwrap_or_default();
+        self
     }
 
     /// `default_std_m`: the fix std when a fix carries no covariance.
@@ -52,6 +64,7 @@ impl ObjectEstimator {
             q_with_velocity: accel_noise_m2_s3,
             z_m: 0.0,
             default_std_m,
+            latency: std::time::Duration::ZERO,
             refused: 0,
         }
     }
@@ -65,6 +78,7 @@ impl ObjectEstimator {
     }
 
     pub fn fix(&mut self, f: &ObjectFix) -> bool {
+        let stamp = f.stamp.saturating_sub(self.latency);
         let c = &f.covariance_m2;
         let known = c[0] > 0.0 && c[4] > 0.0 && c.iter().all(|v| v.is_finite());
         let cov = if known {
@@ -79,7 +93,7 @@ impl ObjectEstimator {
                     Some(v) => {
                         self.filter.set_accel_noise(self.q_with_velocity);
                         self.filter.update_with_velocity(
-                            f.stamp,
+                            stamp,
                             [f.position.x, f.position.y],
                             cov,
                             [v.x, v.y],
@@ -88,8 +102,7 @@ impl ObjectEstimator {
                     }
                     None => {
                         self.filter.set_accel_noise(self.q_position_only);
-                        self.filter
-                            .update(f.stamp, [f.position.x, f.position.y], cov)
+                        self.filter.update(stamp, [f.position.x, f.position.y], cov)
                     }
                 },
                 Update::Accepted | Update::Reset

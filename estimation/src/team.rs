@@ -32,10 +32,12 @@ impl TeamEstimatorConfig {
             usv: UsvEstimatorConfig {
                 default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m.max(0.01),
                 antenna_m: cfg.sensors.gnss.antenna_m,
+                gnss_latency_s: cfg.estimation.gnss_latency_s,
                 ..UsvEstimatorConfig::default()
             },
             object: ObjectEstimatorConfig {
                 default_std_m: cfg.sensors.tracker.position_std_m.max(0.01),
+                latency_s: cfg.estimation.tracker_latency_s,
                 ..ObjectEstimatorConfig::default()
             },
             object_timeout_s: 20.0,

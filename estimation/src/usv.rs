@@ -13,6 +13,9 @@
 //! - IMU stale, NaN or frozen (identical readings): heading from the GNSS
 //!   course over ground while the boat makes way, yaw rate taken as zero.
 
+use std::collections::VecDeque;
+use std::time::Duration;
+
 use hal::frame::wrap_angle;
 use hal::UsvState;
 use hal::{EnuPoint, GnssFix, GnssStatus, ImuSample, Timestamp};
@@ -44,8 +47,13 @@ pub struct UsvEstimatorConfig {
     /// velocity with `accel_noise_m2_s3` instead.
     pub imu_accel_noise_m2_s3: f64,
     /// Where the GNSS antenna sits on the hull, m, body (forward, left):
-    /// taken out of each fix with the heading of the moment.
+    /// taken out of each fix with the heading of the fix's time.
     pub antenna_m: [f64; 2],
+    /// How old a fix is at its stamp, s: a driver that stamps on arrival
+    /// (nmea_navsat_driver) leaves the receiver's latency in it; 0 when the
+    /// stamp is the measurement's own. The fix is folded in at its stamp
+    /// less this, and the state predicted from there to now.
+    pub gnss_latency_s: f64,
 }
 
 impl Default for UsvEstimatorConfig {
@@ -62,6 +70,7 @@ impl Default for UsvEstimatorConfig {
             // constant-velocity filter's lag (docs/tuning.md).
             imu_accel_noise_m2_s3: 0.003,
             antenna_m: [0.0, 0.0],
+            gnss_latency_s: 0.0,
         }
     }
 }
@@ -91,6 +100,8 @@ pub enum UsvSource {
 
 /// Speed uncertainty while dead reckoning, m/s (grows the position variance).
 const DR_SPEED_STD_M_S: f64 = 0.1;
+/// IMU headings kept for the fixes' lever arm: past any fix's latency.
+const YAWS_KEPT_S: f64 = 2.0;
 
 #[derive(Debug, Clone, Copy)]
 struct DeadReckoning {
@@ -158,6 +169,8 @@ pub struct UsvEstimator {
     last_raw: Option<[f64; 7]>,
     repeats: u32,
     dr: Option<DeadReckoning>,
+    /// The IMU's headings of the last [`YAWS_KEPT_S`], oldest first.
+    yaws: VecDeque<(Timestamp, f64)>,
     /// Readings refused (not finite, no fix, outliers, frozen).
     pub refused: u64,
 }
@@ -181,8 +194,26 @@ impl UsvEstimator {
             last_raw: None,
             repeats: 0,
             dr: None,
+            yaws: VecDeque::new(),
             refused: 0,
         }
+    }
+
+    /// The IMU's heading at `t`: the last sample at or before it, the
+    /// oldest kept, or the latest when none is kept.
+    fn yaw_at(&self, t: Timestamp) -> f64 {
+        let before = self.yaws.iter().rev().find(|(s, _)| *s <= t);
+        before
+            .or(self.yaws.front())
+            .map_or(self.yaw_rad, |&(_, y)| y)
+    }
+
+    fn keep_yaw(&mut self, t: Timestamp, yaw: f64) {
+        let horizon = t.saturating_sub(Duration::from_secs_f64(YAWS_KEPT_S));
+        while self.yaws.get(1).is_some_and(|(s, _)| *s <= horizon) {
+            self.yaws.pop_front();
+        }
+        self.yaws.push_back((t, yaw));
     }
 
     pub fn datum(&self) -> Option<LocalDatum> {
@@ -216,7 +247,10 @@ impl UsvEstimator {
             }
         });
         let antenna = datum.to_enu(&fix.position)?;
-        let arm = rotate(self.yaw_rad, self.cfg.antenna_m);
+        let stamp = fix.stamp.saturating_sub(
+            Duration::try_from_secs_f64(self.cfg.gnss_latency_s).unwrap_or_default(),
+        );
+        let arm = rotate(self.yaw_at(stamp), self.cfg.antenna_m);
         let p = EnuPoint::new(antenna.x - arm[0], antenna.y - arm[1], antenna.z);
         let c = &fix.covariance_enu_m2;
         let known = c[0] > 0.0 && c[4] > 0.0 && c.iter().all(|v| v.is_finite());
@@ -229,18 +263,18 @@ impl UsvEstimator {
         if let Some(dr) = self.dr.take() {
             // Restart where dead reckoning says the boat is, so the first fix
             // back is weighed against that and not a straight-line guess.
-            let (p_dr, var) = self.dead_reckoned(&dr, fix.stamp);
+            let (p_dr, var) = self.dead_reckoned(&dr, stamp);
             let v = rotate(self.yaw_rad, dr.body_v);
             self.filter
-                .reseed(fix.stamp, p_dr, v, var / 2.0, DR_SPEED_STD_M_S.powi(2));
+                .reseed(stamp, p_dr, v, var / 2.0, DR_SPEED_STD_M_S.powi(2));
             tracing::info!(
-                after_s = fix.stamp.saturating_since(dr.since).as_secs_f64(),
+                after_s = stamp.saturating_since(dr.since).as_secs_f64(),
                 "GNSS back: dead reckoning ended"
             );
         }
-        match self.filter.update(fix.stamp, [p.x, p.y], cov) {
+        match self.filter.update(stamp, [p.x, p.y], cov) {
             Update::Accepted | Update::Reset => {
-                self.track_course(fix.stamp);
+                self.track_course(stamp);
                 Some(p)
             }
             Update::Rejected | Update::Invalid => {
@@ -286,13 +320,14 @@ impl UsvEstimator {
         self.yaw_rad = yaw;
         self.yaw_rate_rad_s = r;
         self.imu_stamp = Some(s.stamp);
+        self.keep_yaw(s.stamp, yaw);
         self.dead_reckon(s.stamp);
         if self.cfg.imu_accel_noise_m2_s3 > 0.0 {
             let a = s.orientation.rotate(s.linear_acceleration_m_s2);
             // Horizontal only; beyond 2 g it is a knock, not the boat.
             let input =
                 (a[0].hypot(a[1]) < 20.0).then_some(([a[0], a[1]], self.cfg.imu_accel_noise_m2_s3));
-            self.filter.set_accel_input(input);
+            self.filter.set_accel_input(s.stamp, input);
         }
         true
     }
@@ -491,6 +526,36 @@ mod tests {
         let st = e.state(ts(3.0)).expect("a state");
         assert!((st.position.x - 3.0).abs() < 1e-3, "{:?}", st.position);
         assert!((st.position.y - 4.0).abs() < 1e-3, "{:?}", st.position);
+    }
+
+    /// A boat turning on the spot at 0.5 rad/s, its antenna 1 m forward,
+    /// its fixes stamped on arrival 0.1 s after they were measured: told
+    /// the latency, the estimator takes the lever arm out with the heading
+    /// of the fix's time and the boat stays put; not told, it is off by
+    /// the arm's swing in those 0.1 s.
+    #[test]
+    fn a_late_fix_takes_the_lever_arm_at_its_own_time() {
+        let off = |latency_s: f64| {
+            let cfg = UsvEstimatorConfig {
+                antenna_m: [1.0, 0.0],
+                gnss_latency_s: latency_s,
+                ..UsvEstimatorConfig::default()
+            };
+            let mut e = UsvEstimator::new(cfg, Some(datum()));
+            let yaw = |t: f64| 0.5 * t;
+            for k in 0..=400 {
+                let t = f64::from(k) * 0.01;
+                e.imu(&imu(t, yaw(t), 0.5));
+                if k % 10 == 0 && t >= 0.1 {
+                    let then = yaw(t - 0.1);
+                    e.gnss(&fix(t, 3.0 + then.cos(), 4.0 + then.sin()));
+                }
+            }
+            let st = e.state(ts(4.0)).expect("a state");
+            (st.position.x - 3.0).hypot(st.position.y - 4.0)
+        };
+        assert!(off(0.1) < 0.01, "told: {} m", off(0.1));
+        assert!(off(0.0) > 0.03, "not told: {} m", off(0.0));
     }
 
     /// 1 m/s east for 10 s: GNSS at 10 Hz, IMU at 100 Hz with tiny jitter.

@@ -36,6 +36,12 @@ impl Timestamp {
         Duration::from_nanos(self.0.saturating_sub(earlier.0))
     }
 
+    /// `d` earlier, zero if `d` is longer than the time since zero.
+    pub fn saturating_sub(self, d: Duration) -> Timestamp {
+        let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
+        Timestamp(self.0.saturating_sub(ns))
+    }
+
     pub fn saturating_add(self, d: Duration) -> Timestamp {
         let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
         Timestamp(self.0.saturating_add(ns))

@@ -5,8 +5,8 @@
 //! clock's time; nothing here sleeps or panics.
 
 use config::{BoatStation, Config};
+use hal::{EnuPoint, TeamState, UavKinematics, UavState};
 use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
-use hal::{TeamState, UavKinematics};
 use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
 
 use crate::path::{Reference, ReferenceSample};
@@ -366,10 +366,7 @@ impl Commander {
                         self.may_rejoin = false;
                         self.next_mpc = now;
                         events.push(Event::Rejoined);
-                        return Some(UavKinematics {
-                            position: s.position,
-                            velocity: s.velocity,
-                        });
+                        return Some(self.uav_now(&s, now));
                     }
                     Err(e) => {
                         tracing::error!(error = %e, "cannot rebuild the team MPC; staying USV-only");
@@ -385,6 +382,22 @@ impl Commander {
             }
         }
         None
+    }
+
+    /// The UAV's kinematics at `now`: its state moved on at its velocity
+    /// over its age and the link's latency (`estimation.uav_latency_s`), as
+    /// the estimators predict the boat and the object to now.
+    fn uav_now(&self, s: &UavState, now: Timestamp) -> UavKinematics {
+        let age = now.saturating_since(s.stamp).as_secs_f64() + self.cfg.estimation.uav_latency_s;
+        let v = s.velocity;
+        UavKinematics {
+            position: EnuPoint::new(
+                s.position.x + v.x * age,
+                s.position.y + v.y * age,
+                s.position.z + v.z * age,
+            ),
+            velocity: v,
+        }
     }
 
     /// The USV part of the latest plan, with when it was made.
@@ -439,12 +452,7 @@ impl Commander {
         let mut estimate = None;
         if self.mode == Mode::Team {
             match uav.map(|u| u.state()) {
-                Some(Ok(s)) => {
-                    estimate = Some(UavKinematics {
-                        position: s.position,
-                        velocity: s.velocity,
-                    })
-                }
+                Some(Ok(s)) => estimate = Some(self.uav_now(&s, now)),
                 Some(Err(e)) => {
                     let why = format!("UAV state: {e} ({})", e.kind());
                     self.degrade(why, e.kind() == ErrorKind::LinkLost, events);

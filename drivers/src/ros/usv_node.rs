@@ -95,6 +95,7 @@ impl Settings {
             imu_timeout_s: node::param_f64("~imu_timeout", e.imu_timeout_s, 0.02, 10.0)?,
             default_gnss_std_m: cfg.sensors.gnss.horizontal_std_m,
             antenna_m: cfg.sensors.gnss.antenna_m,
+            gnss_latency_s: cfg.estimation.gnss_latency_s,
             ..e
         };
         Ok(Settings {

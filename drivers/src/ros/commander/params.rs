@@ -85,6 +85,7 @@ impl Params {
         let cfg = node::load_config()?;
         let object_defaults = ObjectEstimatorConfig {
             default_std_m: cfg.sensors.tracker.position_std_m.max(0.01),
+            latency_s: cfg.estimation.tracker_latency_s,
             ..ObjectEstimatorConfig::default()
         };
         let object = ObjectEstimatorConfig {
