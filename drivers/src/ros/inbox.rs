@@ -6,15 +6,32 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use hal::{ErrorKind, ErrorType, GnssFix, ImuSample, ObjectFix};
+use hal::{ErrorKind, ErrorType, GnssFix, ImuSample, ObjectFix, Timestamp};
 
 const CAPACITY: usize = 64;
+/// The object topic taken this long silent, the other one is taken.
+const OBJECT_SOURCE_SILENT: Duration = Duration::from_secs(1);
+
+/// Where an object fix came from: the same tracker may be published as a
+/// local point and as a NavSatFix (`sim_node` does both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObjectSource {
+    Position,
+    Fix,
+}
 
 #[derive(Debug, Default)]
 struct Queues {
     gnss: VecDeque<GnssFix>,
     imu: VecDeque<ImuSample>,
     object: VecDeque<ObjectFix>,
+    /// The object topic taken: the first heard. Fixes on the other are
+    /// counted in `object_ignored` and never fused, so that one fix
+    /// published twice is not weighed twice.
+    object_source: Option<ObjectSource>,
+    /// The stamp of the last fix taken from it.
+    object_last: Option<Timestamp>,
+    object_ignored: u64,
     /// Set by a reading that should wake the control thread.
     wake: bool,
     dropped: u64,
@@ -54,8 +71,37 @@ impl Inbox {
         });
         self.0 .1.notify_one();
     }
-    pub fn push_object(&self, f: ObjectFix) {
-        self.with(|q| push(&mut q.object, f, &mut q.dropped));
+    pub fn push_object(&self, source: ObjectSource, f: ObjectFix) {
+        self.with(|q| match q.object_source {
+            Some(s)
+                if s != source
+                    && q
+                        .object_last
+                        .is_some_and(|t| f.stamp.saturating_since(t) < OBJECT_SOURCE_SILENT) =>
+            {
+                if q.object_ignored == 0 {
+                    tracing::warn!(
+                        taken = ?s,
+                        ignored = ?source,
+                        "object fixes on two topics: fusing the first heard only"
+                    );
+                }
+                q.object_ignored += 1;
+            }
+            _ => {
+                if q.object_source.is_some_and(|s| s != source) {
+                    tracing::info!(taken = ?source, "the object topic taken fell silent: switching");
+                }
+                q.object_source = Some(source);
+                q.object_last = Some(f.stamp);
+                push(&mut q.object, f, &mut q.dropped);
+            }
+        });
+    }
+
+    /// Object fixes ignored because they came on the topic not taken.
+    pub fn object_ignored(&self) -> u64 {
+        self.with(|q| q.object_ignored)
     }
     /// Wakes the control thread without a reading (a new plan).
     pub fn wake(&self) {
@@ -134,5 +180,49 @@ impl hal::Imu for InboxImu {
 impl hal::ObjectTracker for InboxTracker {
     fn poll_fix(&mut self) -> Result<Option<ObjectFix>, ErrorKind> {
         Ok(self.0.with(|q| q.object.pop_front()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hal::{EnuPoint, ObjectTracker};
+
+    fn fix(t: u64) -> ObjectFix {
+        ObjectFix {
+            stamp: Timestamp::from_nanos(t),
+            position: EnuPoint::new(1.0, 2.0, 0.0),
+            covariance_m2: [0.0; 9],
+            velocity: None,
+            velocity_variance_m2_s2: 0.0,
+        }
+    }
+
+    /// Each tracker fix on both topics: the fixes fused are one topic's.
+    #[test]
+    fn a_fix_on_two_topics_is_fused_once() {
+        let inbox = Inbox::default();
+        for t in 0..10 {
+            inbox.push_object(ObjectSource::Fix, fix(t));
+            inbox.push_object(ObjectSource::Position, fix(t));
+        }
+        let mut tracker = inbox.tracker();
+        let mut fused = Vec::new();
+        while let Ok(Some(f)) = tracker.poll_fix() {
+            fused.push(f.stamp.as_nanos());
+        }
+        assert_eq!(fused, (0..10).collect::<Vec<_>>());
+        assert_eq!(inbox.object_ignored(), 10);
+        // The topic taken falls silent: after a second the other is taken.
+        let s = 1_000_000_000;
+        inbox.push_object(ObjectSource::Position, fix(s / 2));
+        assert_eq!(inbox.object_ignored(), 11);
+        inbox.push_object(ObjectSource::Position, fix(s + 20));
+        inbox.push_object(ObjectSource::Fix, fix(s + 30));
+        assert_eq!(inbox.object_ignored(), 12);
+        let taken: Vec<_> = std::iter::from_fn(|| tracker.poll_fix().ok().flatten())
+            .map(|f| f.stamp.as_nanos())
+            .collect();
+        assert_eq!(taken, [s + 20]);
     }
 }

@@ -9,7 +9,7 @@ use hal::{Clock, Timestamp};
 
 use super::params::Params;
 use crate::ros::convert::{self, Odom};
-use crate::ros::inbox::{Inbox, InboxTracker};
+use crate::ros::inbox::{Inbox, InboxTracker, ObjectSource};
 use crate::ros::msgs::{
     geometry_msgs, nav_msgs, std_msgs, std_srvs, trajectory_msgs, visualization_msgs,
 };
@@ -110,7 +110,8 @@ impl Inputs {
                 let (inbox, rejects, latest) = (inbox.clone(), rejects.clone(), latest.clone());
                 topics::OBJECT_POSITION.subscribe(10, move |m: geometry_msgs::PointStamped| {
                     match convert::object_fix(&m, &wf, WallClock.now()) {
-                        Ok(f) => inbox.push_object(with_velocity(f, &latest, var)),
+                        Ok(f) => inbox
+                            .push_object(ObjectSource::Position, with_velocity(f, &latest, var)),
                         Err(e) => rejects.note(topics::OBJECT_POSITION.name, &e),
                     }
                 })?
@@ -168,17 +169,20 @@ fn object_fix_subscriber(
             return rejects.note(name, &"no datum yet (set ~datum or /tether_team/datum)");
         };
         match d.to_enu(&f.position) {
-            Some(p) => inbox.push_object(with_velocity(
-                hal::ObjectFix {
-                    stamp: f.stamp,
-                    position: p,
-                    covariance_m2: f.covariance_enu_m2,
-                    velocity: None,
-                    velocity_variance_m2_s2: 0.0,
-                },
-                &latest,
-                var,
-            )),
+            Some(p) => inbox.push_object(
+                ObjectSource::Fix,
+                with_velocity(
+                    hal::ObjectFix {
+                        stamp: f.stamp,
+                        position: p,
+                        covariance_m2: f.covariance_enu_m2,
+                        velocity: None,
+                        velocity_variance_m2_s2: 0.0,
+                    },
+                    &latest,
+                    var,
+                ),
+            ),
             None => rejects.note(name, &"not a valid position"),
         }
     })
