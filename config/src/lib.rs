@@ -25,14 +25,14 @@ pub use field::{
     fetch_limited_sea, turbulence_intensity, FieldConfig, FieldSensorsConfig, ModelErrorConfig,
     SensorErrorConfig, StartConfig,
 };
-pub use link::{BadLinkUrl, LinkUrl, ReleaseAction, UavLinkConfig};
+pub use link::{BadLinkUrl, LinkUrl, Px4ParamPolicy, ReleaseAction, UavLinkConfig};
 pub use mpc::{
     BoatStation, CaptureConfig, MpcConfig, PredictionModel, QpSolver, StateWeights, UsvOnlyConfig,
     MAX_LOS_LOOKAHEAD_M, MAX_TENSION_FLOOR_N,
 };
 pub use thrust_curve::{Logistic, ThrustCurve};
 pub use vehicles::{
-    HullDamping, ObjectConfig, ReelConfig, TetherConfig, TethersConfig, UavConfig,
+    AutopilotConfig, HullDamping, ObjectConfig, ReelConfig, TetherConfig, TethersConfig, UavConfig,
     UavControllerConfig, UsvConfig,
 };
 pub use world::{

@@ -131,6 +131,19 @@ pub struct UavLinkConfig {
     /// 5 Hz with the 20 Hz setpoints use about half of a 57600-baud radio.
     pub position_rate_hz: f64,
     pub attitude_rate_hz: f64,
+    /// PX4's parameters that decide what it does when the commander goes
+    /// quiet (`mission::px4_params`): `set` writes the tethered values at
+    /// start-up and logs each change; `check` refuses to start, naming each.
+    pub px4_parameters: Px4ParamPolicy,
+}
+
+/// What the commander does with PX4 parameters unsafe for a tethered UAV.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Px4ParamPolicy {
+    #[default]
+    Set,
+    Check,
 }
 
 impl Default for UavLinkConfig {
@@ -152,6 +165,7 @@ impl Default for UavLinkConfig {
             key_file: String::new(),
             position_rate_hz: 20.0,
             attitude_rate_hz: 5.0,
+            px4_parameters: Px4ParamPolicy::Set,
         }
     }
 }

@@ -389,6 +389,21 @@ pub struct UavConfig {
     /// Battery charge at the start of a run, 0..1.
     pub battery_start_fraction: f64,
     pub controller: UavControllerConfig,
+    /// The simulated autopilot's own settings (the world's alone).
+    pub autopilot: AutopilotConfig,
+}
+
+/// The simulated PX4's parameters as flashed and whether a pilot's RC is
+/// connected: the vehicle the commander meets, not what it knows.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AutopilotConfig {
+    /// A pilot's RC linked the whole run. Default: none (a companion-only
+    /// flight; PX4 then takes NAV_RCL_ACT on offboard loss).
+    pub rc_connected: bool,
+    /// PX4 parameters that differ from PX4 main's defaults, by name
+    /// (`sim_backend::autopilot::PARAMS`); empty: PX4's defaults.
+    pub parameters: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for UavConfig {
@@ -403,6 +418,7 @@ impl Default for UavConfig {
             battery_capacity_wh: 148.0,
             battery_start_fraction: 0.95,
             controller: UavControllerConfig::default(),
+            autopilot: AutopilotConfig::default(),
         }
     }
 }

@@ -31,4 +31,4 @@ pub use sensors::{
 };
 pub use state::{TeamState, UavKinematics, UsvState};
 pub use thrusters::{ThrustCommand, ThrustLimits, UsvThrusters};
-pub use uav::{NoUav, Uav, UavLink, UavMode, UavSetpoint, UavState};
+pub use uav::{NoUav, Uav, UavLink, UavMode, UavParameters, UavSetpoint, UavState};

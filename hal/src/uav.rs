@@ -88,6 +88,17 @@ pub trait Uav: ErrorType {
     fn land(&mut self) -> Result<(), Self::Error>;
 }
 
+/// A flight controller's named parameters (PX4's parameter protocol).
+///
+/// Unlike [`Uav`]'s calls these may block for a round trip on the link:
+/// they are for start-up, never the control loop.
+pub trait UavParameters: ErrorType {
+    /// The parameter's value (an integer parameter as a whole number).
+    fn parameter(&mut self, name: &str) -> Result<f64, Self::Error>;
+    /// Sets it; the value the vehicle reports back.
+    fn set_parameter(&mut self, name: &str, value: f64) -> Result<f64, Self::Error>;
+}
+
 impl<T: Uav + ?Sized> Uav for &mut T {
     fn state(&mut self) -> Result<UavState, Self::Error> {
         (**self).state()

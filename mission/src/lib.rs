@@ -10,6 +10,7 @@ pub mod file;
 pub mod path;
 pub mod path_integral;
 pub mod progress;
+pub mod px4_params;
 pub mod team_loop;
 pub mod uav_yield;
 pub mod usv_control;

@@ -8,6 +8,7 @@
 //! Architecture invariant: this crate knows nothing of ROS, MAVLink, the MPC
 //! or the mission; it depends on `hal` and `config` only.
 
+pub mod autopilot;
 mod crash;
 mod devices;
 mod environment;
@@ -21,6 +22,7 @@ mod usv;
 mod waves;
 mod world;
 
+pub use autopilot::{NavState, ParamError, ParamKind, Px4Params};
 pub use crash::{Crash, Line};
 pub use devices::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker, SimUav};
 pub use object::{ObjectModel, Surroundings};

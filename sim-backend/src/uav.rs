@@ -3,7 +3,7 @@
 //! tilt and thrust limits, vertical thrust first, anti-windup).
 
 use config::UavConfig;
-use hal::{EnuPoint, EnuVector, UavMode, UavSetpoint};
+use hal::{EnuPoint, EnuVector, UavSetpoint};
 
 /// What the cascade is asked to track, axis by axis (world ENU). An axis
 /// without a position is flown on its velocity, one without either on its
@@ -62,7 +62,6 @@ impl Target {
 /// PX4-like flight controller state.
 #[derive(Debug, Clone)]
 pub struct Px4Like {
-    pub mode: UavMode,
     pub armed: bool,
     pub target: Target,
     integral: [f64; 3],
@@ -75,7 +74,6 @@ pub struct Px4Like {
 impl Px4Like {
     pub fn new(hold_at: [f64; 3], hover_n: f64) -> Self {
         Px4Like {
-            mode: UavMode::Hold,
             armed: true,
             target: Target::hold_at(hold_at),
             integral: [0.0; 3],

@@ -5,6 +5,7 @@ use hal::{EnuPoint, EnuVector, Timestamp, UavMode, UavSetpoint};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::autopilot::{Autopilot, NavState, ParamError, Px4Params};
 use crate::crash::{Crash, CrashWatch, Line, Reading};
 use crate::environment::Environment;
 use crate::object::{ObjectModel, Surroundings};
@@ -159,6 +160,10 @@ pub struct World {
     dt: f64,
     thrusters: ThrusterInputs,
     fc: Px4Like,
+    /// PX4's commander: parameters, modes, the offboard failsafe.
+    autopilot: Autopilot,
+    /// Where the UAV started: PX4's home, where Return goes.
+    home: [f64; 3],
     fc_period_ns: u64,
     fc_next_ns: u64,
     env_period_ns: u64,
@@ -200,8 +205,6 @@ struct Faults {
 /// PX4 counts the offboard signal alive while setpoints arrive at more
 /// than 2 Hz.
 const OFFBOARD_PROOF_OF_LIFE_NS: u64 = 500_000_000;
-/// PX4's COM_OF_LOSS_T default: setpoints silent this long, the vehicle holds.
-const OFFBOARD_LOSS_NS: u64 = 1_000_000_000;
 /// PX4's BAT_LOW_THR default: no arming under it.
 pub const UAV_BATTERY_LOW: f64 = 0.15;
 
@@ -236,6 +239,8 @@ impl World {
         let hover = cfg.uav.mass_kg * cfg.physics.gravity_m_s2;
         put3(&mut x, UAV_F, [0.0, 0.0, hover]);
         let fc_period_ns = nanos(1.0 / cfg.uav.controller.rate_hz).max(step_ns);
+        let params = Px4Params::with(&cfg.uav.autopilot.parameters)
+            .map_err(|e| SimError::OutOfRange(format!("uav.autopilot.parameters: {e}")))?;
         let mut world = World {
             cfg: cfg.clone(),
             presence,
@@ -255,6 +260,8 @@ impl World {
             dt: cfg.sim.physics_step_s,
             thrusters: ThrusterInputs::default(),
             fc: Px4Like::new(up, hover),
+            autopilot: Autopilot::new(params, cfg.uav.autopilot.rc_connected),
+            home: up,
             fc_period_ns,
             fc_next_ns: 0,
             env_period_ns,
@@ -524,7 +531,7 @@ impl World {
         }
         self.last_setpoint_ns = Some(now);
         self.last_target = Some(target);
-        if self.fc.mode == UavMode::Offboard {
+        if self.autopilot.nav_state() == NavState::Offboard {
             self.fc.target = target;
         }
     }
@@ -539,47 +546,78 @@ impl World {
         Some(now.saturating_sub(since) as f64 * 1e-9)
     }
 
-    /// Asks for OFFBOARD. Like PX4, refused unless setpoints have streamed
-    /// at more than 2 Hz for more than 1 s and are still arriving.
+    /// PX4's offboard signal: a setpoint within COM_OF_LOSS_T.
+    fn offboard_signal(&self) -> bool {
+        let limit = self.autopilot.params.offboard_loss_ns();
+        self.last_setpoint_ns
+            .is_some_and(|t| self.t_ns.saturating_sub(t) <= limit)
+    }
+
+    /// Asks for OFFBOARD. As PX4: any mode while disarmed; armed, only
+    /// with a setpoint within COM_OF_LOSS_T.
     pub fn uav_request_offboard(&mut self) -> Result<(), SimError> {
-        let now = self.t_ns;
-        let streaming = self
-            .last_setpoint_ns
-            .is_some_and(|t| now.saturating_sub(t) < OFFBOARD_PROOF_OF_LIFE_NS)
-            && self
-                .setpoint_stream_since_ns
-                .is_some_and(|t| now.saturating_sub(t) > 1_000_000_000);
-        if !self.fc.armed {
-            return Err(SimError::Rejected("not armed"));
-        }
-        match (streaming, self.last_target) {
-            (true, Some(target)) => {
-                self.fc.mode = UavMode::Offboard;
-                self.fc.target = target;
-                Ok(())
-            }
-            _ => Err(SimError::Rejected(
-                "offboard needs a setpoint stream at more than 2 Hz for more than 1 s",
-            )),
+        self.uav_request_mode(NavState::Offboard)
+    }
+
+    /// A mode asked for by a command (or a pilot's switch).
+    pub fn uav_request_mode(&mut self, mode: NavState) -> Result<(), SimError> {
+        let signal = self.offboard_signal();
+        self.autopilot
+            .request(mode, self.fc.armed, signal)
+            .map_err(SimError::Rejected)?;
+        self.enter(mode);
+        Ok(())
+    }
+
+    /// The flight controller's target on entering `mode`.
+    fn enter(&mut self, mode: NavState) {
+        let here = v3(&self.x, UAV_P);
+        self.fc.target = match (mode, self.last_target) {
+            (NavState::Offboard, Some(t)) => t,
+            (NavState::Altitude | NavState::Stabilized, _) => Target {
+                position: [None, None, Some(here[2])],
+                velocity: [None, None, Some(0.0)],
+                acceleration: [Some(0.0), Some(0.0), None],
+                yaw_rad: None,
+            },
+            _ => Target::hold_at(here),
+        };
+        if mode == NavState::Termination {
+            self.fc.armed = false;
         }
     }
 
-    /// Holds the current position.
+    /// PX4's navigation state now.
+    pub fn uav_nav_state(&self) -> NavState {
+        self.autopilot.nav_state()
+    }
+
+    /// The autopilot's parameters (read and set over its parameter protocol).
+    pub fn uav_params(&self) -> &Px4Params {
+        &self.autopilot.params
+    }
+
+    pub fn uav_set_param(&mut self, name: &str, value: f64) -> Result<f64, ParamError> {
+        self.autopilot.params.set(name, value)
+    }
+
+    /// Holds the current position (AUTO_LOITER).
     pub fn uav_hold(&mut self) {
-        self.uav_hold_as(UavMode::Hold);
+        self.force_mode(NavState::Loiter);
     }
 
-    /// A mode the team did not ask for (a pilot's position mode, return
-    /// to launch): the simulated vehicle holds where it is.
-    pub fn uav_hold_as(&mut self, mode: UavMode) {
-        self.fc.mode = mode;
-        self.fc.target = Target::hold_at(v3(&self.x, UAV_P));
+    /// A mode taken whatever the checks say (a pilot's switch to one of
+    /// the modes that need nothing the vehicle lacks).
+    pub fn force_mode(&mut self, mode: NavState) {
+        if self.autopilot.request(mode, false, true).is_ok() {
+            self.enter(mode);
+        }
     }
 
     /// Descends to just above the water and stays there (it lands on the
     /// boat or in a net in reality; the sim has neither).
     pub fn uav_land(&mut self) {
-        self.uav_hold_as(UavMode::Landing);
+        self.force_mode(NavState::Land);
     }
 
     /// Why the UAV may not arm now, if it may not (PX4's pre-arm checks
@@ -619,7 +657,12 @@ impl World {
     }
 
     pub fn uav_mode(&self) -> UavMode {
-        self.fc.mode
+        match self.autopilot.nav_state() {
+            NavState::Offboard => UavMode::Offboard,
+            NavState::Loiter => UavMode::Hold,
+            NavState::Land => UavMode::Landing,
+            _ => UavMode::Other,
+        }
     }
     pub fn uav_armed(&self) -> bool {
         self.fc.armed
@@ -829,29 +872,58 @@ impl World {
             self.env_next_ns += self.env_period_ns;
         }
         if self.presence.uav && self.t_ns >= self.fc_next_ns {
-            // PX4 leaves OFFBOARD when setpoints stop (COM_OF_LOSS_T, 1 s): hold.
-            if self.fc.mode == UavMode::Offboard
-                && self
-                    .last_setpoint_ns
-                    .is_none_or(|t| self.t_ns.saturating_sub(t) > OFFBOARD_LOSS_NS)
-            {
-                tracing::warn!(
-                    t = self.time().as_secs_f64(),
-                    "sim UAV: setpoints lost, holding"
-                );
-                self.uav_hold();
-            }
+            self.failsafe();
             let dt = self.fc_period_ns as f64 * 1e-9;
-            if self.fc.mode == UavMode::Landing {
-                let k = &self.cfg.uav.controller;
-                let z = self.fc.target.position[2].unwrap_or(self.x[UAV_P + 2]);
-                self.fc.target.position[2] = Some((z - 0.5 * k.max_descent_m_s * dt).max(0.5));
-            }
+            self.fly_auto_mode(dt);
             let p = v3(&self.x, UAV_P);
             let v = v3(&self.x, UAV_V);
             self.fc
                 .update(&self.cfg.uav, self.cfg.physics.gravity_m_s2, p, v, dt);
             self.fc_next_ns += self.fc_period_ns;
+        }
+    }
+
+    /// PX4's mode fallback on offboard loss, and its end (`autopilot`).
+    fn failsafe(&mut self) {
+        let signal = self.offboard_signal();
+        if let Some(mode) = self.autopilot.update(self.fc.armed, signal) {
+            tracing::warn!(
+                t = self.time().as_secs_f64(),
+                ?mode,
+                signal,
+                "sim UAV: offboard failsafe"
+            );
+            self.enter(mode);
+        }
+    }
+
+    /// The targets of PX4's own modes: Land descends; Return climbs to
+    /// RTL_RETURN_ALT above home, flies home and lands (PX4's RTL without
+    /// a mission or rally point).
+    fn fly_auto_mode(&mut self, dt: f64) {
+        let p = v3(&self.x, UAV_P);
+        let home = self.home;
+        let t = &mut self.fc.target;
+        match self.autopilot.nav_state() {
+            NavState::Land => {
+                let k = &self.cfg.uav.controller;
+                let z = t.position[2].unwrap_or(p[2]);
+                t.position[2] = Some((z - 0.5 * k.max_descent_m_s * dt).max(0.5));
+            }
+            NavState::Return => {
+                let alt = home[2] + self.autopilot.params.return_altitude_m();
+                let z = t.position[2].unwrap_or(p[2]).max(alt);
+                t.position[2] = Some(z);
+                let up = p[2] > z - 1.0;
+                if up {
+                    t.position[0] = Some(home[0]);
+                    t.position[1] = Some(home[1]);
+                }
+                if up && (p[0] - home[0]).hypot(p[1] - home[1]) < 1.0 {
+                    self.force_mode(NavState::Land);
+                }
+            }
+            _ => {}
         }
     }
 

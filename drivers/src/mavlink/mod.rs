@@ -2,6 +2,7 @@
 
 pub mod framing;
 pub mod link;
+pub mod params;
 pub mod vehicle;
 pub mod wire;
 

@@ -12,9 +12,12 @@ use mavlink::dialects::common::{
 /// PX4's main modes (custom_mode bits 16..24) and AUTO sub-modes (24..32).
 pub mod px4 {
     pub const MAIN_MANUAL: u32 = 1;
+    pub const MAIN_ALTCTL: u32 = 2;
     pub const MAIN_POSCTL: u32 = 3;
     pub const MAIN_AUTO: u32 = 4;
+    pub const MAIN_ACRO: u32 = 5;
     pub const MAIN_OFFBOARD: u32 = 6;
+    pub const MAIN_STABILIZED: u32 = 7;
     pub const SUB_AUTO_LOITER: u32 = 3;
     pub const SUB_AUTO_RTL: u32 = 5;
     pub const SUB_AUTO_LAND: u32 = 6;

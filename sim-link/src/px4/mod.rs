@@ -7,9 +7,14 @@
 //!   (the latest estimate, made at 50 Hz) and ATTITUDE at the MAVLink
 //!   mode's rates, changed by MAV_CMD_SET_MESSAGE_INTERVAL (`streams`);
 //!   GPS_GLOBAL_ORIGIN and HOME_POSITION every 5 s and on request.
-//! - OFFBOARD only after more than 1 s of setpoints at more than 2 Hz
-//!   (COMMAND_ACK TEMPORARILY_REJECTED otherwise); setpoints silent for
-//!   COM_OF_LOSS_T = 1 s: hold (both in `sim_backend::World`).
+//! - PX4's commander as `sim_backend::autopilot` has it: OFFBOARD armed
+//!   only with a setpoint within COM_OF_LOSS_T (COMMAND_ACK
+//!   TEMPORARILY_REJECTED otherwise); on offboard loss the failsafe's mode
+//!   (PX4's defaults without RC: Return, which climbs), back to OFFBOARD
+//!   with the next setpoint.
+//! - The parameter protocol (PARAM_REQUEST_READ by name or index,
+//!   PARAM_REQUEST_LIST, PARAM_SET answered by PARAM_VALUE, bytewise as
+//!   PX4; a set of the wrong type or an unknown name goes unanswered).
 //! - SET_POSITION_TARGET_LOCAL_NED by its type mask; force setpoints,
 //!   other frames and non-finite values ignored and counted.
 //! - Arming refused when not ready, disarming refused in the air.
@@ -25,12 +30,13 @@ pub mod wire;
 use std::time::{Instant, SystemTime};
 
 use drivers::mavlink::link::{LinkError, LinkUrl};
+use drivers::mavlink::params::{self, ParamType, ParamValue};
 use drivers::mavlink::wire::{px4, LocalOrigin};
 use geodesy::LocalDatum;
-use hal::{GeodeticPosition, Timestamp, UavMode};
+use hal::{GeodeticPosition, Timestamp};
 use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_LONG_DATA};
 use serde::Serialize;
-use sim_backend::World;
+use sim_backend::{NavState, ParamKind, World};
 
 use io::{Endpoint, Inbound, Outbound};
 use streams::{MavlinkMode, Stream, Streams};
@@ -161,9 +167,7 @@ pub struct SimPx4 {
     io: Endpoint,
     origin: LocalOrigin,
     origin_geo: GeodeticPosition,
-    /// The custom mode reported for a mode the team did not ask for.
-    other_mode: u32,
-    mode: UavMode,
+    mode: NavState,
     next_heartbeat_ns: u64,
     streams: Streams,
     next_origin_ns: u64,
@@ -196,7 +200,50 @@ fn mode_name(custom_mode: u32) -> String {
         (px4::MAIN_AUTO, px4::SUB_AUTO_LAND) => "AUTO_LAND".into(),
         (px4::MAIN_AUTO, px4::SUB_AUTO_RTL) => "AUTO_RTL".into(),
         (px4::MAIN_POSCTL, _) => "POSCTL".into(),
+        (px4::MAIN_ALTCTL, _) => "ALTCTL".into(),
+        (px4::MAIN_STABILIZED, _) => "STABILIZED".into(),
+        (px4::MAIN_MANUAL, _) => "MANUAL".into(),
         (main, sub) => format!("main {main} sub {sub}"),
+    }
+}
+
+/// PX4's custom_mode for a navigation state (`get_px4_custom_mode`;
+/// Termination reports MANUAL).
+fn custom_mode(mode: NavState) -> u32 {
+    let (main, sub) = match mode {
+        NavState::Offboard => (px4::MAIN_OFFBOARD, 0),
+        NavState::Loiter => (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER),
+        NavState::Land => (px4::MAIN_AUTO, px4::SUB_AUTO_LAND),
+        NavState::Return => (px4::MAIN_AUTO, px4::SUB_AUTO_RTL),
+        NavState::Position => (px4::MAIN_POSCTL, 0),
+        NavState::Altitude => (px4::MAIN_ALTCTL, 0),
+        NavState::Stabilized => (px4::MAIN_STABILIZED, 0),
+        NavState::Termination => (px4::MAIN_MANUAL, 0),
+    };
+    px4::custom_mode(main, sub)
+}
+
+/// The navigation state DO_SET_MODE(main, sub) asks for; `None` for a
+/// mode this vehicle does not fly. AUTO's other sub-modes (mission,
+/// take-off, follow) have nothing to fly here and hold, as PX4 does with
+/// no mission.
+fn requested_mode(main: u32, sub: u32) -> Option<NavState> {
+    Some(match (main, sub) {
+        (px4::MAIN_OFFBOARD, _) => NavState::Offboard,
+        (px4::MAIN_AUTO, px4::SUB_AUTO_LAND) => NavState::Land,
+        (px4::MAIN_AUTO, px4::SUB_AUTO_RTL) => NavState::Return,
+        (px4::MAIN_AUTO, _) => NavState::Loiter,
+        (px4::MAIN_POSCTL, _) => NavState::Position,
+        (px4::MAIN_ALTCTL, _) => NavState::Altitude,
+        (px4::MAIN_MANUAL | px4::MAIN_STABILIZED | px4::MAIN_ACRO, _) => NavState::Stabilized,
+        _ => return None,
+    })
+}
+
+fn param_type(kind: ParamKind) -> ParamType {
+    match kind {
+        ParamKind::Int32 => ParamType::Int32,
+        ParamKind::Float => ParamType::Real32,
     }
 }
 
@@ -219,8 +266,7 @@ impl SimPx4 {
             io,
             origin,
             origin_geo,
-            other_mode: px4::custom_mode(px4::MAIN_POSCTL, 0),
-            mode: world.uav_mode(),
+            mode: world.uav_nav_state(),
             next_heartbeat_ns: 0,
             streams: Streams::new(cfg.mavlink_mode),
             next_origin_ns: 0,
@@ -272,29 +318,20 @@ impl SimPx4 {
         }
     }
 
-    fn custom_mode(&self, mode: UavMode) -> u32 {
-        match mode {
-            UavMode::Offboard => px4::custom_mode(px4::MAIN_OFFBOARD, 0),
-            UavMode::Hold => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LOITER),
-            UavMode::Landing => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LAND),
-            _ => self.other_mode,
-        }
-    }
-
     fn note_mode(&mut self, w: &World, cause: &str, stream_s: Option<f64>) {
-        let mode = w.uav_mode();
+        let mode = w.uav_nav_state();
         if mode == self.mode {
             return;
         }
         self.mode = mode;
-        let name = mode_name(self.custom_mode(mode));
+        let name = mode_name(custom_mode(mode));
         tracing::info!(mode = %name, cause, "simulated PX4: mode");
         self.report.modes.push(ModeRecord {
             t_s: w.time().as_secs_f64(),
             wall_s: wall_s(),
             mode: name,
             cause: cause.into(),
-            stream_s: stream_s.filter(|_| mode == UavMode::Offboard),
+            stream_s: stream_s.filter(|_| mode == NavState::Offboard),
         });
     }
 
@@ -328,6 +365,17 @@ impl SimPx4 {
                     Err(why) => self.refuse_setpoint(why),
                 }
             }
+            MavMessage::PARAM_REQUEST_READ(r) if ours(r.target_system) => {
+                let index = usize::try_from(r.param_index).ok();
+                let name = r.param_id.to_str().unwrap_or_default();
+                self.send_param(w, index.or_else(|| w.uav_params().index_of(name)));
+            }
+            MavMessage::PARAM_REQUEST_LIST(r) if ours(r.target_system) => {
+                for i in 0..w.uav_params().len() {
+                    self.send_param(w, Some(i));
+                }
+            }
+            MavMessage::PARAM_SET(d) if ours(d.target_system) => self.set_param(d, w),
             MavMessage::COMMAND_LONG(c) if ours(c.target_system) => {
                 let result = self.command(c, w);
                 self.report.commands.push(CommandRecord {
@@ -379,8 +427,7 @@ impl SimPx4 {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
-                self.other_mode = px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_RTL);
-                w.uav_hold_as(UavMode::Other);
+                w.force_mode(NavState::Return);
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
@@ -409,31 +456,62 @@ impl SimPx4 {
     fn set_mode(&mut self, c: &COMMAND_LONG_DATA, w: &mut World) -> MavResult {
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let (main, sub) = (c.param2.round() as u32, c.param3.round() as u32);
-        match (main, sub) {
-            (px4::MAIN_OFFBOARD, _) => match w.uav_request_offboard() {
-                Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
-                Err(e) => {
-                    tracing::warn!(error = %e, "simulated PX4: OFFBOARD refused");
-                    MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-                }
-            },
-            (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER) => {
-                w.uav_hold();
-                MavResult::MAV_RESULT_ACCEPTED
+        let Some(mode) = requested_mode(main, sub) else {
+            return MavResult::MAV_RESULT_DENIED;
+        };
+        match w.uav_request_mode(mode) {
+            Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+            Err(e) => {
+                tracing::warn!(error = %e, ?mode, "simulated PX4: mode refused");
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED
             }
-            (px4::MAIN_AUTO, px4::SUB_AUTO_LAND) => {
-                w.uav_land();
-                MavResult::MAV_RESULT_ACCEPTED
-            }
-            (1..=8, _) => {
-                // A mode of the pilot's or PX4's own (position, RTL...): the
-                // simulated vehicle holds where it is.
-                self.other_mode = px4::custom_mode(main, sub);
-                w.uav_hold_as(UavMode::Other);
-                MavResult::MAV_RESULT_ACCEPTED
-            }
-            _ => MavResult::MAV_RESULT_DENIED,
         }
+    }
+
+    /// PARAM_VALUE for the parameter at `index` (none: PX4 answers an
+    /// unknown name or index with no value).
+    fn send_param(&self, w: &World, index: Option<usize>) {
+        let p = w.uav_params();
+        let Some((def, value)) = index.and_then(|i| p.at(i)) else {
+            tracing::warn!(?index, "simulated PX4: no such parameter");
+            return;
+        };
+        let v = ParamValue {
+            name: def.name.into(),
+            value,
+            ty: param_type(def.kind),
+            index: u16::try_from(index.unwrap_or_default()).unwrap_or(u16::MAX),
+            count: u16::try_from(p.len()).unwrap_or(u16::MAX),
+        };
+        if let Some(m) = params::value_message(&v) {
+            self.send(m);
+        }
+    }
+
+    /// PARAM_SET: as PX4, only with the parameter's own type; answered
+    /// with the value now held.
+    fn set_param(&mut self, d: &mavlink::dialects::common::PARAM_SET_DATA, w: &mut World) {
+        let Some((name, value, ty)) = params::set_of(d) else {
+            tracing::warn!(param = ?d.param_id.to_str(), "simulated PX4: PARAM_SET of an unknown type");
+            return;
+        };
+        let Some(index) = w.uav_params().index_of(&name) else {
+            tracing::warn!(name, "simulated PX4: unknown param");
+            return;
+        };
+        let kind = w
+            .uav_params()
+            .at(index)
+            .map(|(def, _)| param_type(def.kind));
+        if kind != Some(ty) {
+            tracing::warn!(name, ?ty, "simulated PX4: param types mismatch");
+            return;
+        }
+        match w.uav_set_param(&name, value) {
+            Ok(v) => tracing::info!(name, value = v, "simulated PX4: parameter set"),
+            Err(e) => tracing::warn!(error = %e, "simulated PX4: parameter not set"),
+        }
+        self.send_param(w, Some(index));
     }
 
     fn telemetry(&mut self, w: &World) {
@@ -441,7 +519,7 @@ impl SimPx4 {
         if now >= self.next_heartbeat_ns {
             self.next_heartbeat_ns = now + 1_000_000_000;
             self.send(wire::heartbeat(
-                self.custom_mode(w.uav_mode()),
+                custom_mode(w.uav_nav_state()),
                 w.uav_armed(),
             ));
             if self.cfg.second_vehicle {
