@@ -31,6 +31,20 @@ pub struct SimPx4Args {
     /// Battery charge at the start, 0..1 (under 0.15 arming is refused).
     #[arg(long)]
     battery: Option<f64>,
+    /// A PX4 parameter as flashed, NAME=VALUE (repeatable; others at PX4
+    /// main's defaults, `sim_backend::autopilot::PARAMS`).
+    #[arg(long = "px4-param", value_parser = name_value)]
+    px4_params: Vec<(String, f64)>,
+    /// A pilot's RC linked the whole run (PX4 then falls back to a manual
+    /// mode on offboard loss, not NAV_RCL_ACT's action).
+    #[arg(long)]
+    rc: bool,
+}
+
+fn name_value(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s.split_once('=').ok_or("expected NAME=VALUE")?;
+    let v = value.parse::<f64>().map_err(|e| format!("{value}: {e}"))?;
+    Ok((name.to_owned(), v))
 }
 
 pub fn run(cfg: &Config, a: &SimPx4Args) -> anyhow::Result<()> {
@@ -38,6 +52,11 @@ pub fn run(cfg: &Config, a: &SimPx4Args) -> anyhow::Result<()> {
     if let Some(b) = a.battery {
         cfg.uav.battery_start_fraction = b;
     }
+    cfg.uav.autopilot.rc_connected |= a.rc;
+    cfg.uav
+        .autopilot
+        .parameters
+        .extend(a.px4_params.iter().cloned());
     let presence = Presence {
         object: true,
         usv: false,

@@ -11,8 +11,10 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use config::Px4ParamPolicy;
 use drivers::mavlink::{LinkUrl, MavlinkConfig, MavlinkError, MavlinkUav};
-use hal::{EnuPoint, EnuVector, Uav as _, UavMode, UavSetpoint};
+use hal::{EnuPoint, EnuVector, Uav as _, UavMode, UavParameters as _, UavSetpoint};
+use mission::px4_params::prepare;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -270,6 +272,8 @@ fn heartbeat_loss_is_link_lost_and_a_pilot_mode_change_is_released() {
 #[test]
 fn offboard_lost_with_the_link_can_be_taken_back() {
     let (peer, mut uav) = udp_vehicle(14.0, &["--silent-at", "5.0", "--silent-for", "2.5"]);
+    // The tethered values first: at PX4's defaults the loss would Return.
+    prepare(&mut uav, Px4ParamPolicy::Set).unwrap();
     assert!(fly(&mut uav, 3.0).is_none());
     assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
     // Stream on into the silence: the link is lost, setpoints refused.
@@ -300,6 +304,33 @@ fn offboard_lost_with_the_link_can_be_taken_back() {
     assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
     let out = peer.result();
     assert!(out["offboard_accepted"].as_u64().unwrap_or(0) >= 2, "{out}");
+}
+
+/// PX4's parameter protocol against an independent vehicle: its defaults
+/// refused by `check`, set by `set` in the parameter's own type (INT32
+/// bytewise), and then the offboard loss holds instead of returning.
+#[test]
+fn px4s_failsafe_parameters_are_checked_set_and_then_hold() {
+    let (peer, mut uav) = udp_vehicle(9.0, &[]);
+    assert_eq!(uav.parameter("NAV_RCL_ACT").unwrap(), 2.0);
+    assert_eq!(uav.parameter("COM_OF_LOSS_T").unwrap(), 1.0);
+    let e = prepare(&mut uav, Px4ParamPolicy::Check).unwrap_err();
+    assert!(e.to_string().contains("NAV_RCL_ACT = 2"), "{e}");
+    let set = prepare(&mut uav, Px4ParamPolicy::Set).unwrap();
+    assert_eq!(
+        set.iter().map(|c| (c.name, c.to)).collect::<Vec<_>>(),
+        [("NAV_RCL_ACT", 1.0)]
+    );
+    assert!(fly(&mut uav, 3.0).is_none());
+    assert_eq!(uav.state().unwrap().mode, UavMode::Offboard);
+    // Setpoints stop: the vehicle's own fallback, AUTO_LOITER.
+    let r = peer.result();
+    assert_eq!(r["mode"], (4 << 16) | (3 << 24), "offboard loss held: {r}");
+    assert_eq!(
+        r["params_set"],
+        serde_json::json!([["NAV_RCL_ACT", 1]]),
+        "{r}"
+    );
 }
 
 /// A vehicle in PX4's normal mode streams positions at 1 Hz until our

@@ -99,6 +99,15 @@ pub trait UavParameters: ErrorType {
     fn set_parameter(&mut self, name: &str, value: f64) -> Result<f64, Self::Error>;
 }
 
+impl<T: UavParameters + ?Sized> UavParameters for &mut T {
+    fn parameter(&mut self, name: &str) -> Result<f64, Self::Error> {
+        (**self).parameter(name)
+    }
+    fn set_parameter(&mut self, name: &str, value: f64) -> Result<f64, Self::Error> {
+        (**self).set_parameter(name, value)
+    }
+}
+
 impl<T: Uav + ?Sized> Uav for &mut T {
     fn state(&mut self) -> Result<UavState, Self::Error> {
         (**self).state()
@@ -127,6 +136,15 @@ pub enum NoUav {}
 
 impl ErrorType for NoUav {
     type Error = crate::error::ErrorKind;
+}
+
+impl UavParameters for NoUav {
+    fn parameter(&mut self, _: &str) -> Result<f64, Self::Error> {
+        match *self {}
+    }
+    fn set_parameter(&mut self, _: &str, _: f64) -> Result<f64, Self::Error> {
+        match *self {}
+    }
 }
 
 impl Uav for NoUav {

@@ -7,7 +7,7 @@
 //! parameters' definitions; docs/field.md has the operator's table.
 
 use config::Px4ParamPolicy;
-use hal::{Error as _, UavParameters};
+use hal::UavParameters;
 
 /// One parameter: the values that are safe, and the one set when not.
 #[derive(Debug, Clone, Copy)]
@@ -38,9 +38,9 @@ pub const RULES: [Rule; 4] = [
     },
     Rule {
         name: "NAV_RCL_ACT",
-        safe: |v| v == 1.0,
+        safe: |v| v == 1.0 || v == 7.0,
         set_to: 1.0,
-        why: "offboard loss without RC takes this action: only Hold (1); Return climbs on the line, Land goes into the water, disabled (0) leaves PX4 in Return",
+        why: "offboard loss without RC takes this action: only Hold (1, or 7 on PX4 1.18); Return climbs on the line, Land goes into the water, disabled (0) takes none",
     },
     Rule {
         name: "NAV_DLL_ACT",
@@ -89,7 +89,7 @@ pub fn prepare<P: UavParameters>(
 ) -> Result<Vec<Change>, Px4ParamError> {
     let link = |name: &str, e: P::Error| Px4ParamError::Link {
         name: name.into(),
-        why: format!("{:?}", e.kind()),
+        why: e.to_string(),
     };
     let mut unsafe_ = Vec::new();
     for r in RULES {
@@ -120,9 +120,9 @@ fn set<P: UavParameters>(uav: &mut P, f: &Finding) -> Result<Change, Px4ParamErr
         .set_parameter(f.name, to)
         .map_err(|e| Px4ParamError::Link {
             name: f.name.into(),
-            why: format!("set to {to}: {:?}", e.kind()),
+            why: format!("set to {to}: {e}"),
         })?;
-    if got != to {
+    if (got - to).abs() > 1e-6 * to.abs().max(1.0) {
         return Err(Px4ParamError::Link {
             name: f.name.into(),
             why: format!("set to {to}, the vehicle reports {got}"),

@@ -5,7 +5,10 @@
 use config::Config;
 use estimation::{Health, TeamEstimator, TeamEstimatorConfig, UsvSource};
 use geodesy::LocalDatum;
-use hal::{Clock, EnuPoint, Gnss, Imu, ObjectTracker, TeamState, Timestamp, Uav, UsvThrusters};
+use hal::{
+    Clock, EnuPoint, Gnss, Imu, ObjectTracker, TeamState, Timestamp, Uav, UavParameters,
+    UsvThrusters,
+};
 use mission::{Event, Mission, Mode, Reference, TeamLoop, TickReport};
 use record::{Failure, RunLog, Sample, Summary, SummaryInfo, Topic};
 use serde_json::json;
@@ -75,7 +78,7 @@ struct Devices<U> {
     tracker: SimTracker,
 }
 
-pub struct MissionRun<'m, U: Uav> {
+pub struct MissionRun<'m, U: Uav + UavParameters> {
     opts: RunOptions,
     mission: &'m Mission,
     cfg: Config,
@@ -104,7 +107,7 @@ pub struct MissionRun<'m, U: Uav> {
     wall: hal::Stopwatch,
 }
 
-impl<U: Uav> std::fmt::Debug for MissionRun<'_, U> {
+impl<U: Uav + UavParameters> std::fmt::Debug for MissionRun<'_, U> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MissionRun")
             .field("mission", &self.mission.name)
@@ -112,7 +115,7 @@ impl<U: Uav> std::fmt::Debug for MissionRun<'_, U> {
     }
 }
 
-impl<'m, U: Uav> MissionRun<'m, U> {
+impl<'m, U: Uav + UavParameters> MissionRun<'m, U> {
     /// Sets the run up. `world_mode` decides whether the world holds a UAV;
     /// `make_uav` hands the loop its UAV device (the world's, or an
     /// external one, then `external_uav`).
@@ -142,10 +145,15 @@ impl<'m, U: Uav> MissionRun<'m, U> {
         // Mission time is sim time: faults and disturbances are scheduled on it.
         let start = clock.now();
         team.start_clock(start);
+        let mut uav = make_uav(&sim);
+        if let Some(u) = uav.as_mut() {
+            mission::px4_params::prepare(u, cfg.uav_link.px4_parameters)
+                .map_err(|e| RunError::Uav(e.to_string()))?;
+        }
         let dev = Devices {
             clock,
             thrusters: sim.thrusters(),
-            uav: make_uav(&sim),
+            uav,
             gnss: sim.gnss(),
             imu: sim.imu(),
             tracker: sim.tracker(),

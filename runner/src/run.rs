@@ -280,7 +280,7 @@ fn run_once(cfg: &Config, mission: &Mission, opts: &RunOptions) -> Result<RunRes
 /// one, paced to the wall clock. The tethers' pull is not applied to that
 /// vehicle (it flies free), and the world has no UAV tether: the object is
 /// pulled by the USV alone, whatever the MPC plans for the UAV.
-pub fn run_mission_with_uav<U: Uav>(
+pub fn run_mission_with_uav<U: Uav + hal::UavParameters>(
     cfg: &Config,
     mission: &Mission,
     opts: &RunOptions,
@@ -328,7 +328,7 @@ where
 /// The loop: a [`MissionRun`] stepped to its end. `world_mode` decides
 /// whether the world holds a UAV; `make_uav` hands the loop its UAV device
 /// (the world's, or an external one).
-fn run_loop<U: Uav>(
+fn run_loop<U: Uav + hal::UavParameters>(
     cfg: &Config,
     mission: &Mission,
     opts: &RunOptions,

@@ -186,10 +186,13 @@ impl Px4Params {
         if rc_connected {
             return manual;
         }
-        // fromNavDllOrRclActParam: 0 (disabled) and 7 take no action, and
-        // OFFBOARD cannot run without its signal: Return.
+        // manualControlLossFallbackAction: NAV_RCL_ACT's action
+        // (fromNavDllOrRclActParam); 7 (Hold without a failsafe) holds
+        // (PX4 1.18). 0 (disabled) takes no action: taken here as the worst
+        // case, Return (OFFBOARD cannot run without its signal), and
+        // refused by `mission::px4_params` either way.
         match self.int("NAV_RCL_ACT") {
-            1 => NavState::Loiter,
+            1 | 7 => NavState::Loiter,
             3 => NavState::Land,
             5 | 6 => NavState::Termination,
             _ => NavState::Return,

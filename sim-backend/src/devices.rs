@@ -6,7 +6,7 @@ use std::rc::Rc;
 
 use hal::{
     Clock, ErrorType, Gnss, GnssFix, Imu, ImuSample, ObjectFix, ObjectTracker, ThrustCommand,
-    ThrustLimits, Timestamp, Uav, UavLink, UavSetpoint, UavState, UsvThrusters,
+    ThrustLimits, Timestamp, Uav, UavLink, UavParameters, UavSetpoint, UavState, UsvThrusters,
 };
 
 use crate::world::World;
@@ -176,6 +176,21 @@ impl SimUav {
 
 impl ErrorType for SimUav {
     type Error = SimError;
+}
+
+/// The simulated PX4's parameters, as its parameter protocol has them.
+impl UavParameters for SimUav {
+    fn parameter(&mut self, name: &str) -> Result<f64, SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_params().get(name))?
+            .ok_or_else(|| SimError::OutOfRange(format!("no PX4 parameter {name}")))
+    }
+
+    fn set_parameter(&mut self, name: &str, value: f64) -> Result<f64, SimError> {
+        self.up()?;
+        with(&self.world, |w| w.uav_set_param(name, value))?
+            .map_err(|e| SimError::OutOfRange(e.to_string()))
+    }
 }
 
 impl Uav for SimUav {

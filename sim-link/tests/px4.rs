@@ -123,3 +123,78 @@ fn state_and_setpoints_cross_the_link_in_the_worlds_frame() {
     let t = p.world.uav_position_target();
     assert!((t - target).norm() < 1e-3, "target {t:?}, sent {target:?}");
 }
+
+/// The driver's blocking parameter calls on their own thread while this
+/// one serves the vehicle (the world is not `Send`).
+fn serving<T: Send + 'static>(
+    p: Pair,
+    f: impl FnOnce(&mut MavlinkUav) -> T + Send + 'static,
+) -> (T, World, SimPx4) {
+    let Pair {
+        mut world,
+        mut px4,
+        mut uav,
+        t0,
+    } = p;
+    let driver = std::thread::spawn(move || {
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !uav.heard() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        f(&mut uav)
+    });
+    while !driver.is_finished() {
+        let t = u64::try_from(t0.elapsed().as_nanos()).unwrap();
+        world.advance_to(Timestamp::from_nanos(t));
+        px4.service(&mut world);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    (driver.join().unwrap(), world, px4)
+}
+
+#[test]
+fn parameters_are_read_and_set_in_their_own_type_and_start_up_sets_the_tethered_ones() {
+    use config::Px4ParamPolicy;
+    use hal::UavParameters as _;
+    use mission::px4_params::{prepare, Px4ParamError};
+    let ((found, unknown, checked, set, rechecked), world, px4) = serving(Pair::new(), |uav| {
+        let found = [
+            uav.parameter("NAV_RCL_ACT").unwrap(),
+            uav.parameter("COM_OF_LOSS_T").unwrap(),
+        ];
+        let unknown = uav.parameter("NO_SUCH_PARAM");
+        let checked = prepare(uav, Px4ParamPolicy::Check);
+        let set = prepare(uav, Px4ParamPolicy::Set);
+        (
+            found,
+            unknown,
+            checked,
+            set,
+            prepare(uav, Px4ParamPolicy::Check),
+        )
+    });
+    // PX4's defaults, an INT32 and a float, decoded from their bytes.
+    assert_eq!(found, [2.0, 1.0]);
+    let e = unknown.unwrap_err().to_string();
+    assert!(
+        e.contains("NO_SUCH_PARAM") && e.contains("no PARAM_VALUE"),
+        "{e}"
+    );
+    let Err(Px4ParamError::Unsafe(f)) = &checked else {
+        panic!("PX4's defaults pass the check: {checked:?}");
+    };
+    assert_eq!(
+        f.iter().map(|f| f.name).collect::<Vec<_>>(),
+        ["NAV_RCL_ACT"]
+    );
+    let set = set.unwrap();
+    assert_eq!(set.len(), 1, "{set:?}");
+    assert_eq!(
+        (set[0].name, set[0].from, set[0].to),
+        ("NAV_RCL_ACT", 2.0, 1.0)
+    );
+    assert_eq!(rechecked, Ok(Vec::new()));
+    // The vehicle holds what was set, as an integer (not 1.0's bits).
+    assert_eq!(world.uav_params().get("NAV_RCL_ACT"), Some(1.0));
+    assert_eq!(px4.report().params_set, [("NAV_RCL_ACT".to_owned(), 1.0)]);
+}

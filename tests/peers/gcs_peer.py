@@ -5,13 +5,16 @@ one JSON line of what it saw.
 
 usage: gcs_peer.py URL SCENARIO [--key HEX]
   URL: where the vehicle sends (udpin:127.0.0.1:PORT)
-  SCENARIO: offboard (rates, OFFBOARD rules, type mask, failsafe, refused
-            setpoints, disarm in the air) | not-ready (arming refused) |
-            signed (signed commands answered, unsigned ignored)
+  SCENARIO: offboard (rates, OFFBOARD rules, type mask, failsafe at PX4's
+            defaults, refused setpoints, disarm in the air) | params (the
+            parameter protocol, bytewise; the tethered failsafe) |
+            not-ready (arming refused) | signed (signed commands answered,
+            unsigned ignored)
 """
 import argparse
 import json
 import os
+import struct
 import time
 
 os.environ["MAVLINK20"] = "1"
@@ -61,6 +64,8 @@ def pump(seconds, each=None):
             state["landed_state"] = msg.landed_state
         elif kind == "GPS_GLOBAL_ORIGIN":
             state["origin"] = (msg.latitude, msg.longitude, msg.altitude)
+        elif kind == "PARAM_VALUE":
+            state.setdefault("params", []).append(msg)
 
 
 def command(cmd, *params):
@@ -89,6 +94,13 @@ def stream(target, hz, seconds, then=None):
     return then() if then else None
 
 
+def wait_mode_change(last, limit_s):
+    """Seconds from `last` (the last setpoint) until the mode leaves OFFBOARD."""
+    while state["mode"] == (6 << 16) and time.time() - last < limit_s:
+        pump(0.05)
+    return time.time() - last
+
+
 def offboard_scenario():
     pump(2.0)
     out["heartbeat"] = {"autopilot": state.get("autopilot"), "type": state.get("type"),
@@ -103,7 +115,10 @@ def offboard_scenario():
     out["offboard_without_stream"] = command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD)
     start = state["pos"]
     target = (start[0], start[1] + 2.0, start[2] - 1.0)
-    out["offboard_after_1hz"] = stream(target, 1.0, 2.5, lambda: command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD))
+    # A stream that stopped longer ago than COM_OF_LOSS_T (1 s) is no signal.
+    stream(target, 10.0, 1.0)
+    pump(1.6)
+    out["offboard_stale"] = command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD)
     out["offboard_after_10hz"] = stream(target, 10.0, 1.5, lambda: command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD))
     stream(target, 10.0, 3.0)
     out["mode_while_streaming"] = state["mode"]
@@ -115,9 +130,65 @@ def offboard_scenario():
     setpoint(target, frame=mav.MAV_FRAME_BODY_FRD)
     out["arm_while_armed"] = command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     out["disarm_in_the_air"] = command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-    while state["mode"] == (6 << 16) and time.time() - last < 4.0:
-        pump(0.05)
-    out["hold_after_silence_s"] = time.time() - last
+    out["hold_after_silence_s"] = wait_mode_change(last, 4.0)
+    out["mode_after_silence"] = state["mode"]
+    # PX4's defaults without RC: Return, which climbs to RTL_RETURN_ALT.
+    z0 = state["pos"][2]
+    pump(3.0)
+    out["rose_m"] = z0 - state["pos"][2]
+    # The fallback ends with the signal: OFFBOARD again, unasked.
+    out["mode_after_resume"] = stream(target, 10.0, 1.5, lambda: state["mode"])
+
+
+def read_param(name=None, index=-1):
+    state["params"] = []
+    m.mav.param_request_read_send(1, 1, (name or "").encode(), index)
+    pump(0.5)
+    return heard_param(name)
+
+
+def heard_param(name):
+    """The first PARAM_VALUE heard for `name` (any, if None), decoded."""
+    got = [p for p in state.get("params", []) if name is None or p.param_id == name]
+    if not got:
+        return None
+    p = got[0]
+    value = p.param_value
+    if p.param_type == mav.MAV_PARAM_TYPE_INT32:
+        value = struct.unpack("<i", struct.pack("<f", value))[0]
+    return {"name": p.param_id, "value": value, "type": p.param_type,
+            "index": p.param_index, "count": p.param_count}
+
+
+def int_bits(v):
+    """An INT32 value in PARAM_SET's float field, bytewise as PX4 reads it."""
+    return struct.unpack("<f", struct.pack("<i", v))[0]
+
+
+def params_scenario():
+    pump(1.5)
+    out["by_name"] = read_param("COM_OBL_RC_ACT")
+    out["by_index"] = read_param(index=0)
+    state["params"] = []
+    m.mav.param_request_list_send(1, 1)
+    pump(1.0)
+    out["listed"] = len({p.param_id for p in state["params"]})
+    out["unknown"] = read_param("NO_SUCH_PARAM")
+    # The wrong type is ignored, as PX4 does; the right one is echoed.
+    state["params"] = []
+    m.mav.param_set_send(1, 1, b"NAV_RCL_ACT", 1.0, mav.MAV_PARAM_TYPE_REAL32)
+    pump(0.5)
+    out["set_wrong_type_answers"] = len(state["params"])
+    state["params"] = []
+    m.mav.param_set_send(1, 1, b"NAV_RCL_ACT", int_bits(1), mav.MAV_PARAM_TYPE_INT32)
+    pump(0.5)
+    out["set_echo"] = heard_param("NAV_RCL_ACT")
+    out["read_back"] = read_param("NAV_RCL_ACT")
+    start = state["pos"]
+    target = (start[0], start[1], start[2])
+    out["offboard"] = stream(target, 10.0, 1.5, lambda: command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD))
+    stream(target, 10.0, 1.0)
+    out["hold_after_silence_s"] = wait_mode_change(state["last_setpoint"], 4.0)
     out["mode_after_silence"] = state["mode"]
 
 
@@ -136,5 +207,6 @@ def signed_scenario():
     out["unsigned_command"] = command(mav.MAV_CMD_REQUEST_MESSAGE, 49)
 
 
-{"offboard": offboard_scenario, "not-ready": not_ready_scenario, "signed": signed_scenario}[a.scenario]()
+{"offboard": offboard_scenario, "params": params_scenario, "not-ready": not_ready_scenario,
+ "signed": signed_scenario}[a.scenario]()
 print(json.dumps(out))

@@ -161,3 +161,27 @@ fn faults_and_responses_are_in_the_mcap_log() {
     assert!(estimates > 200, "{estimates} estimate messages");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The simulated PX4 is flashed with PX4's defaults (on offboard loss
+/// without RC: Return, which climbs on the line). `check` refuses to
+/// start, naming the parameter; flashed with the tethered value it starts.
+/// (`set`, the default, writes it: every other run here.)
+#[test]
+fn px4s_defaults_are_refused_before_the_team_flies() {
+    let mut cfg = Config::default();
+    cfg.uav_link.px4_parameters = config::Px4ParamPolicy::Check;
+    let o = RunOptions::new(Mode::Team, 0);
+    let m = Mission::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../missions/line.toml"
+    )))
+    .expect("mission");
+    let e = run_mission(&cfg, &m, &o).expect_err("PX4's defaults pass the check");
+    assert!(e.to_string().contains("NAV_RCL_ACT = 2"), "{e}");
+    cfg.uav
+        .autopilot
+        .parameters
+        .insert("NAV_RCL_ACT".into(), 1.0);
+    let r = run_mission(&cfg, &m, &o).expect("the tethered value passes");
+    assert!(r.summary.failure.is_none(), "{:?}", r.summary.failure);
+}

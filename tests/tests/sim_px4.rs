@@ -1,5 +1,6 @@
 //! The simulated PX4 against an independent offboard program (pymavlink):
-//! PX4's rules for OFFBOARD, its failsafe, the type mask, its telemetry,
+//! PX4's rules for OFFBOARD, its failsafe at its defaults and at the
+//! tethered values, the parameter protocol, the type mask, its telemetry,
 //! arming checks and signing, as the commander relies on them.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -12,6 +13,7 @@ use tests::ros::{bin, free_udp_port, repo_root};
 /// PX4's custom modes: main << 16 | sub << 24.
 const OFFBOARD: u64 = 6 << 16;
 const AUTO_LOITER: u64 = (4 << 16) | (3 << 24);
+const AUTO_RTL: u64 = (4 << 16) | (5 << 24);
 /// MAV_RESULT.
 const ACCEPTED: u64 = 0;
 const TEMPORARILY_REJECTED: u64 = 1;
@@ -80,20 +82,25 @@ fn offboard_rules_failsafe_type_mask_and_telemetry_are_px4s() {
     assert_eq!(p["landed_state"], 2, "MAV_LANDED_STATE_IN_AIR: {p}");
     assert!(p["origin"].is_array(), "GPS_GLOBAL_ORIGIN: {p}");
     assert_eq!(p["request_origin"], ACCEPTED, "{p}");
-    // OFFBOARD: refused without a stream, and with one at 1 Hz (PX4 needs
-    // more than 2 Hz for more than 1 s); accepted after 1.5 s at 10 Hz.
+    // OFFBOARD: refused without a setpoint within COM_OF_LOSS_T (none yet,
+    // or the last 1.6 s ago); accepted in a 10 Hz stream.
     assert_eq!(p["offboard_without_stream"], TEMPORARILY_REJECTED, "{p}");
-    assert_eq!(p["offboard_after_1hz"], TEMPORARILY_REJECTED, "{p}");
+    assert_eq!(p["offboard_stale"], TEMPORARILY_REJECTED, "{p}");
     assert_eq!(p["offboard_after_10hz"], ACCEPTED, "{p}");
     assert_eq!(p["mode_while_streaming"], OFFBOARD, "{p}");
     // A position-only setpoint 2 m east and 1 m up is flown towards.
     let east = p["moved_east_m"].as_f64().unwrap();
     let up = p["moved_up_m"].as_f64().unwrap();
     assert!(east > 0.5 && up > 0.2, "east {east} m, up {up} m: {p}");
-    // Setpoints silent: AUTO_LOITER after COM_OF_LOSS_T (1 s) and a heartbeat.
+    // Setpoints silent at PX4's defaults without RC: Return after
+    // COM_OF_LOSS_T (1 s) and a heartbeat, climbing on the tether; the
+    // stream back, OFFBOARD again without asking.
     let hold = p["hold_after_silence_s"].as_f64().unwrap();
-    assert_eq!(p["mode_after_silence"], AUTO_LOITER, "{p}");
-    assert!((0.9..2.6).contains(&hold), "hold after {hold} s: {p}");
+    assert_eq!(p["mode_after_silence"], AUTO_RTL, "{p}");
+    assert!((0.9..2.6).contains(&hold), "Return after {hold} s: {p}");
+    let rose = p["rose_m"].as_f64().unwrap();
+    assert!(rose > 0.3, "Return climbs: rose {rose} m: {p}");
+    assert_eq!(p["mode_after_resume"], OFFBOARD, "{p}");
     assert_eq!(p["arm_while_armed"], ACCEPTED, "{p}");
     assert_eq!(p["disarm_in_the_air"], TEMPORARILY_REJECTED, "{p}");
     // The vehicle counted what it ignored, and saw the stream's modes.
@@ -106,9 +113,52 @@ fn offboard_rules_failsafe_type_mask_and_telemetry_are_px4s() {
         .iter()
         .map(|m| m["mode"].as_str().unwrap())
         .collect();
-    assert_eq!(modes, ["OFFBOARD", "AUTO_LOITER"], "{v}");
+    // (After the peer's last setpoint, Return again if the run lasts.)
+    assert_eq!(
+        modes.get(..3),
+        Some(&["OFFBOARD", "AUTO_RTL", "OFFBOARD"][..]),
+        "{v}"
+    );
     assert!(v["modes"][0]["stream_s"].as_f64().unwrap() > 1.0, "{v}");
     assert_eq!(v["modes"][1]["cause"], "failsafe", "{v}");
+    assert_eq!(v["modes"][2]["cause"], "failsafe", "{v}");
+}
+
+#[test]
+fn parameters_travel_bytewise_and_the_tethered_values_hold_on_loss() {
+    let (p, v) = run("params", 14.0, &[], &[]);
+    const INT32: u64 = 6;
+    const REAL32: u64 = 9;
+    let by_name = &p["by_name"];
+    assert_eq!(by_name["value"], 0, "COM_OBL_RC_ACT's default: {p}");
+    assert_eq!(by_name["type"], INT32, "{p}");
+    let by_index = &p["by_index"];
+    assert_eq!(by_index["name"], "COM_OF_LOSS_T", "{p}");
+    assert_eq!(
+        (by_index["value"].as_f64(), &by_index["type"]),
+        (Some(1.0), &REAL32.into()),
+        "{p}"
+    );
+    let count = by_index["count"].as_u64().unwrap();
+    assert!(count >= 4, "{p}");
+    assert_eq!(p["listed"], count, "PARAM_REQUEST_LIST sends each: {p}");
+    assert_eq!(p["unknown"], Value::Null, "{p}");
+    assert_eq!(
+        p["set_wrong_type_answers"], 0,
+        "a REAL32 set of an INT32 is ignored: {p}"
+    );
+    assert_eq!(p["set_echo"]["value"], 1, "{p}");
+    assert_eq!(p["read_back"]["value"], 1, "{p}");
+    assert_eq!(
+        v["params_set"],
+        serde_json::json!([["NAV_RCL_ACT", 1.0]]),
+        "{v}"
+    );
+    // NAV_RCL_ACT = 1: the offboard loss without RC holds.
+    assert_eq!(p["offboard"], ACCEPTED, "{p}");
+    assert_eq!(p["mode_after_silence"], AUTO_LOITER, "{p}");
+    let hold = p["hold_after_silence_s"].as_f64().unwrap();
+    assert!((0.9..2.6).contains(&hold), "hold after {hold} s: {p}");
 }
 
 #[test]

@@ -86,6 +86,14 @@ pub fn value_of(d: &PARAM_VALUE_DATA) -> Option<ParamValue> {
     })
 }
 
+/// The parameter a message reports, if it is a PARAM_VALUE.
+pub fn heard(m: &MavMessage) -> Option<ParamValue> {
+    match m {
+        MavMessage::PARAM_VALUE(d) => value_of(d),
+        _ => None,
+    }
+}
+
 /// PARAM_VALUE, as the vehicle sends it.
 pub fn value_message(p: &ParamValue) -> Option<MavMessage> {
     Some(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {

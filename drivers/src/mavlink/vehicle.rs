@@ -16,6 +16,7 @@ use tokio::sync::mpsc;
 
 use super::framing::{encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
+use super::params::{self, ParamType};
 use super::wire::{self, px4, Ack, Command, LocalOrigin, Report};
 
 pub use config::ReleaseAction;
@@ -101,6 +102,8 @@ pub enum MavlinkError {
     Key(String),
     #[error("{0}")]
     Link(String),
+    #[error("parameter {name}: {why}")]
+    Parameter { name: String, why: String },
 }
 
 impl hal::Error for MavlinkError {
@@ -113,7 +116,7 @@ impl hal::Error for MavlinkError {
             | MavlinkError::Link(_) => hal::ErrorKind::LinkLost,
             MavlinkError::Released(_) => hal::ErrorKind::Released,
             MavlinkError::BadSetpoint => hal::ErrorKind::OutOfRange,
-            MavlinkError::Key(_) => hal::ErrorKind::Other,
+            MavlinkError::Key(_) | MavlinkError::Parameter { .. } => hal::ErrorKind::Other,
         }
     }
 }
@@ -219,9 +222,18 @@ pub struct LinkStats {
     pub bytes_received: u64,
 }
 
+/// The latest PARAM_VALUE of each parameter heard, numbered in the order
+/// they came (so a caller can wait for an answer newer than its request).
+#[derive(Debug, Default)]
+struct ParamBook {
+    heard: std::collections::BTreeMap<String, (f64, ParamType, u64)>,
+    count: u64,
+}
+
 #[derive(Debug, Default)]
 struct Shared {
     vehicle: Vehicle,
+    params: ParamBook,
     stats: LinkStats,
     link_error: Option<String>,
     /// Where the vehicle's local NED origin sits in our ENU world.
@@ -392,6 +404,72 @@ impl MavlinkUav {
 
     fn leave_offboard(&self) {
         lock(&self.shared).vehicle.left_offboard_on_request = true;
+    }
+}
+
+impl MavlinkUav {
+    /// Sends `m` until a PARAM_VALUE for `name` newer than the first send
+    /// comes: the parameter protocol's own retry (it has no ack).
+    fn param_round_trip(
+        &self,
+        name: &str,
+        m: &MavMessage,
+    ) -> Result<(f64, ParamType), MavlinkError> {
+        let err = |why: String| MavlinkError::Parameter {
+            name: name.into(),
+            why,
+        };
+        let since = lock(&self.shared).params.count;
+        let wait = Duration::from_secs_f64(self.cfg.link.command_timeout_s.max(0.05));
+        let tries = u32::from(self.cfg.link.command_retries) + 1;
+        for _ in 0..tries {
+            self.check()?;
+            self.queue(Out::Message(Box::new(m.clone())))?;
+            let deadline = std::time::Instant::now() + wait;
+            while std::time::Instant::now() < deadline {
+                let g = lock(&self.shared);
+                if let Some((v, ty, _)) = g.params.heard.get(name).filter(|p| p.2 > since) {
+                    return Ok((*v, *ty));
+                }
+                drop(g);
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        Err(err(format!(
+            "no PARAM_VALUE after {tries} tries of {:.2} s (unknown to the vehicle, or a type it refuses)",
+            wait.as_secs_f64()
+        )))
+    }
+
+    fn target(&self) -> Result<(u8, u8), MavlinkError> {
+        self.check()?.target.ok_or(MavlinkError::NotReady)
+    }
+}
+
+impl hal::UavParameters for MavlinkUav {
+    fn parameter(&mut self, name: &str) -> Result<f64, MavlinkError> {
+        let m = params::read_message(name, self.target()?);
+        self.param_round_trip(name, &m).map(|(v, _)| v)
+    }
+
+    /// Sets a parameter in the type the vehicle gave it (read first when
+    /// not heard yet: PX4 ignores a set of another type).
+    fn set_parameter(&mut self, name: &str, value: f64) -> Result<f64, MavlinkError> {
+        let known = lock(&self.shared).params.heard.get(name).map(|p| p.1);
+        let ty = match known {
+            Some(ty) => ty,
+            None => {
+                let m = params::read_message(name, self.target()?);
+                self.param_round_trip(name, &m)?.1
+            }
+        };
+        let m = params::set_message(name, value, ty, self.target()?).ok_or_else(|| {
+            MavlinkError::Parameter {
+                name: name.into(),
+                why: format!("{value} is not a {ty:?}"),
+            }
+        })?;
+        self.param_round_trip(name, &m).map(|(v, _)| v)
     }
 }
 
@@ -639,6 +717,11 @@ impl Io {
                 return false;
             }
             Some(_) => {}
+        }
+        if let Some(p) = params::heard(m) {
+            let b = &mut g.params;
+            b.count += 1;
+            b.heard.insert(p.name, (p.value, p.ty, b.count));
         }
         match report {
             Report::Heartbeat {

@@ -1,15 +1,18 @@
 #!/usr/bin/env python3
 """A PX4-like vehicle on pymavlink (an independent MAVLink implementation):
 a point mass that follows SET_POSITION_TARGET_LOCAL_NED in OFFBOARD and, like
-PX4, refuses OFFBOARD unless setpoints have streamed for the last second.
-Prints one JSON line when done.
+PX4 main, refuses OFFBOARD without a setpoint within COM_OF_LOSS_T. It has
+PX4's parameters for offboard loss (PARAM_REQUEST_READ, PARAM_SET answered
+by PARAM_VALUE, INT32 bytewise in the float field; a set of the wrong type
+ignored) at PX4's defaults. Prints one JSON line when done.
 
 usage: px4_vehicle.py URL DURATION_S [--key HEX] [--require-signing]
        [--silent-at S [--silent-for S]] [--posctl-at S] [--battery PCT]
        [--position-hz HZ [--interval-from S]] [--reboot-after-silence]
 
-Like PX4 (COM_OF_LOSS_T 1 s), OFFBOARD without a setpoint for 1 s falls back
-to AUTO_LOITER (hold). With --position-hz it streams LOCAL_POSITION_NED at
+Like PX4 without RC (failsafe.cpp, checkModeFallback), OFFBOARD without a
+setpoint for COM_OF_LOSS_T falls back to NAV_RCL_ACT's mode (PX4's default
+2: AUTO_RTL; 1: AUTO_LOITER), and back to OFFBOARD with the next setpoint. With --position-hz it streams LOCAL_POSITION_NED at
 that rate (PX4's normal mode: 1 Hz) until MAV_CMD_SET_MESSAGE_INTERVAL asks
 for another; requests before --interval-from go unanswered, as if lost.
 With --reboot-after-silence it comes back from its silence as a rebooted
@@ -18,6 +21,7 @@ PX4 does: its streams at their defaults again.
 import argparse
 import json
 import os
+import struct
 import time
 
 os.environ["MAVLINK20"] = "1"  # MAVLink 2 (and so signing), as PX4 speaks
@@ -56,6 +60,28 @@ if a.key:
 OFFBOARD = 6 << 16
 POSCTL = 3 << 16
 LOITER = (4 << 16) | (3 << 24)
+RTL = (4 << 16) | (5 << 24)
+LAND = (4 << 16) | (6 << 24)
+INT32, REAL32 = mav.MAV_PARAM_TYPE_INT32, mav.MAV_PARAM_TYPE_REAL32
+# name: [value, type], PX4 main's defaults.
+params = {"COM_OF_LOSS_T": [1.0, REAL32], "COM_OBL_RC_ACT": [0, INT32],
+          "NAV_RCL_ACT": [2, INT32], "NAV_DLL_ACT": [0, INT32]}
+names = list(params)
+params_set = []
+fallback = None  # the failsafe's mode while the offboard signal is lost
+
+
+def wire_value(value, kind):
+    return struct.unpack("<f", struct.pack("<i", value))[0] if kind == INT32 else value
+
+
+def send_param(name):
+    value, kind = params[name]
+    m.mav.param_value_send(name.encode(), wire_value(value, kind), kind, len(names), names.index(name))
+
+
+def loss_mode():
+    return {1: LOITER, 3: LAND, 7: LOITER}.get(params["NAV_RCL_ACT"][0], RTL)
 mode = POSCTL
 armed = False
 pos = [0.0, 0.0, -2.0]
@@ -85,10 +111,13 @@ while time.time() - t0 < a.duration:
     if was_silent and not silent and a.reboot_after_silence:
         position_period = default_period
     was_silent = silent
-    if mode == OFFBOARD and setpoint_times and now - setpoint_times[-1] > 1.0:
-        mode = LOITER
+    signal = bool(setpoint_times) and now - setpoint_times[-1] <= params["COM_OF_LOSS_T"][0]
+    if mode == OFFBOARD and fallback is None and not signal:
+        fallback = loss_mode()
+    elif fallback is not None and signal:
+        fallback = None
     if a.posctl_at is not None and t >= a.posctl_at and mode == OFFBOARD:
-        mode = POSCTL
+        mode, fallback = POSCTL, None
     msg = m.recv_match(blocking=True, timeout=0.005)
     if msg is not None and not silent:
         kind = msg.get_type()
@@ -96,21 +125,34 @@ while time.time() - t0 < a.duration:
             heartbeats_from_gcs += 1
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             setpoint_times.append(now)
-            if mode == OFFBOARD:
+            if mode == OFFBOARD and fallback is None:
                 offboard_times.append(now)
             last_sp = {"x": msg.x, "y": msg.y, "z": msg.z, "vx": msg.vx, "vy": msg.vy, "vz": msg.vz,
                        "afx": msg.afx, "afy": msg.afy, "afz": msg.afz, "yaw": msg.yaw,
                        "type_mask": msg.type_mask, "frame": msg.coordinate_frame,
                        "target_system": msg.target_system}
             target = (msg.x, msg.y, msg.z)
+        elif kind == "PARAM_REQUEST_READ":
+            name = msg.param_id if msg.param_index < 0 else (
+                names[msg.param_index] if msg.param_index < len(names) else None)
+            if name in params:
+                send_param(name)
+        elif kind == "PARAM_SET" and msg.param_id in params:
+            kind_held = params[msg.param_id][1]
+            if msg.param_type == kind_held:
+                v = msg.param_value
+                if kind_held == INT32:
+                    v = struct.unpack("<i", struct.pack("<f", v))[0]
+                params[msg.param_id][0] = v
+                params_set.append([msg.param_id, v])
+                send_param(msg.param_id)
         elif kind == "COMMAND_LONG":
             result = mav.MAV_RESULT_UNSUPPORTED
             if msg.command == mav.MAV_CMD_DO_SET_MODE:
                 custom = (int(msg.param2) << 16) | (int(msg.param3) << 24)
+                fallback = None
                 if int(msg.param2) == 6:
-                    recent = [s for s in setpoint_times if now - s <= 1.0]
-                    streamed = setpoint_times and now - setpoint_times[0] >= 1.0 and len(recent) >= 10
-                    if streamed:
+                    if signal:
                         mode, result = OFFBOARD, mav.MAV_RESULT_ACCEPTED
                         accepted_at = accepted_at or t
                         offboard_accepted += 1
@@ -129,12 +171,13 @@ while time.time() - t0 < a.duration:
                     position_period = msg.param2 / 1e6
                 result = mav.MAV_RESULT_ACCEPTED
             elif msg.command == mav.MAV_CMD_NAV_LAND:
-                mode, result = (4 << 16) | (6 << 24), mav.MAV_RESULT_ACCEPTED
+                mode, fallback, result = LAND, None, mav.MAV_RESULT_ACCEPTED
             m.mav.command_ack_send(msg.command, result)
     # Point mass: first-order towards the target in OFFBOARD.
     dt = now - last_step
     last_step = now
-    if mode == OFFBOARD and target is not None:
+    flown = fallback if fallback is not None else mode
+    if flown == OFFBOARD and target is not None:
         for i in range(3):
             v = (target[i] - pos[i]) * 1.5
             vel[i] = v
@@ -142,7 +185,7 @@ while time.time() - t0 < a.duration:
     if not silent and now - last_hb >= 0.5:
         last_hb = now
         base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        m.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode, mav.MAV_STATE_ACTIVE)
+        m.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, flown, mav.MAV_STATE_ACTIVE)
         m.mav.sys_status_send(0, 0, 0, 500, 12000, 100, a.battery, 0, 0, 0, 0, 0, 0)
         m.mav.extended_sys_state_send(0, mav.MAV_LANDED_STATE_IN_AIR)
     if not silent and now - last_pos >= position_period:
@@ -161,7 +204,8 @@ print(json.dumps({
     "offboard_denied": denied,
     "offboard_accepted": offboard_accepted,
     "armed": armed,
-    "mode": mode,
+    "mode": fallback if fallback is not None else mode,
+    "params_set": params_set,
     "last_setpoint": last_sp,
     "heartbeats_from_gcs": heartbeats_from_gcs,
     "interval_requests": interval_requests,

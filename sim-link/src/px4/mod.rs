@@ -155,6 +155,8 @@ pub struct VehicleReport {
     pub setpoints_refused: Refusals,
     pub commands: Vec<CommandRecord>,
     pub modes: Vec<ModeRecord>,
+    /// Parameters set over the link, in order: (name, value held after).
+    pub params_set: Vec<(String, f64)>,
     pub positions_sent: u64,
     /// Frames that came while the vehicle was silent (a link fault).
     pub dropped_while_silent: u64,
@@ -508,7 +510,10 @@ impl SimPx4 {
             return;
         }
         match w.uav_set_param(&name, value) {
-            Ok(v) => tracing::info!(name, value = v, "simulated PX4: parameter set"),
+            Ok(v) => {
+                tracing::info!(name, value = v, "simulated PX4: parameter set");
+                self.report.params_set.push((name, v));
+            }
             Err(e) => tracing::warn!(error = %e, "simulated PX4: parameter not set"),
         }
         self.send_param(w, Some(index));

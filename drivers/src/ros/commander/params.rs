@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use config::{Config, LinkUrl, UavLinkConfig};
+use config::{Config, LinkUrl, Px4ParamPolicy, UavLinkConfig};
 use estimation::ObjectEstimatorConfig;
 use hal::GeodeticPosition;
 use mission::{Mission, Mode};
@@ -27,7 +27,8 @@ pub struct Params {
     pub object: ObjectEstimatorConfig,
     /// The velocity's std when the object's velocity topic gives none, m/s.
     pub object_velocity_std_m_s: f64,
-    /// `[uav_link]` with `~uav_link`, `~uav_key`, `~uav_arm` over it.
+    /// `[uav_link]` with `~uav_link`, `~uav_key`, `~uav_arm`,
+    /// `~px4_parameters` over it.
     pub uav_link: UavLinkConfig,
     /// `~uav_origin` (or `[uav_link] origin`): PX4's local origin given,
     /// not asked of the vehicle.
@@ -67,6 +68,21 @@ fn uav_link(cfg: &Config) -> Result<UavLinkConfig, NodeError> {
         .map_err(|e| bad("~uav_link", e.to_string()))?;
     u.key_file = node::param_string("~uav_key", &u.key_file)?;
     u.arm = node::param_bool("~uav_arm", u.arm)?;
+    let policy = if u.px4_parameters == Px4ParamPolicy::Check {
+        "check"
+    } else {
+        "set"
+    };
+    u.px4_parameters = match node::param_string("~px4_parameters", policy)?.as_str() {
+        "set" => Px4ParamPolicy::Set,
+        "check" => Px4ParamPolicy::Check,
+        other => {
+            return Err(bad(
+                "~px4_parameters",
+                format!("'{other}': expected set or check"),
+            ))
+        }
+    };
     Ok(u)
 }
 

@@ -89,6 +89,8 @@ pub fn connect(p: &Params) -> Result<Connected, NodeError> {
             ),
         ));
     }
+    mission::px4_params::prepare(&mut uav, link.px4_parameters)
+        .map_err(|e| bad("~px4_parameters", e.to_string()))?;
     Ok(Connected {
         uav,
         origin_source: source.into(),
