@@ -168,7 +168,8 @@ fn a_stepped_system_clock_is_no_gap() {
 }
 
 /// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
-/// then the team again, OFFBOARD asked for and given again; the mission ends.
+/// then the team again, OFFBOARD asked for again (PX4 is back in it with
+/// the first setpoint); the mission ends.
 #[test]
 fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     let _slot = real_time_slot();
@@ -200,7 +201,9 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
         [
             "OFFBOARD MAV_CMD_DO_SET_MODE",
             "AUTO_LOITER failsafe",
-            "OFFBOARD MAV_CMD_DO_SET_MODE"
+            // PX4 main: the fallback ends with the first setpoint of the
+            // rejoin; the commander's request then finds it in OFFBOARD.
+            "OFFBOARD failsafe"
         ],
         "{seen:?}"
     );
