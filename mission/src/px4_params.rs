@@ -95,50 +95,41 @@ pub fn prepare<P: UavParameters>(
     for r in RULES {
         let value = uav.parameter(r.name).map_err(|e| link(r.name, e))?;
         if !(r.safe)(value) {
-            unsafe_.push(Finding {
-                name: r.name,
-                value,
-                why: r.why,
-            });
+            unsafe_.push((r, value));
         }
     }
-    if unsafe_.is_empty() {
-        return Ok(Vec::new());
+    if policy == Px4ParamPolicy::Check && !unsafe_.is_empty() {
+        let found = unsafe_.iter().map(|(r, value)| Finding {
+            name: r.name,
+            value: *value,
+            why: r.why,
+        });
+        return Err(Px4ParamError::Unsafe(found.collect()));
     }
-    if policy == Px4ParamPolicy::Check {
-        return Err(Px4ParamError::Unsafe(unsafe_));
-    }
-    unsafe_.iter().map(|f| set(uav, f)).collect()
+    unsafe_.iter().map(|(r, from)| set(uav, r, *from)).collect()
 }
 
-fn set<P: UavParameters>(uav: &mut P, f: &Finding) -> Result<Change, Px4ParamError> {
-    let to = RULES
-        .iter()
-        .find(|r| r.name == f.name)
-        .map_or(f.value, |r| r.set_to);
+fn set<P: UavParameters>(uav: &mut P, r: &Rule, from: f64) -> Result<Change, Px4ParamError> {
+    let (name, to) = (r.name, r.set_to);
     let got = uav
-        .set_parameter(f.name, to)
+        .set_parameter(name, to)
         .map_err(|e| Px4ParamError::Link {
-            name: f.name.into(),
+            name: name.into(),
             why: format!("set to {to}: {e}"),
         })?;
     if (got - to).abs() > 1e-6 * to.abs().max(1.0) {
         return Err(Px4ParamError::Link {
-            name: f.name.into(),
+            name: name.into(),
             why: format!("set to {to}, the vehicle reports {got}"),
         });
     }
     tracing::warn!(
-        name = f.name,
-        from = f.value,
+        name = name,
+        from = from,
         to,
         "PX4 parameter set for a tethered UAV"
     );
-    Ok(Change {
-        name: f.name,
-        from: f.value,
-        to,
-    })
+    Ok(Change { name, from, to })
 }
 
 #[cfg(test)]

@@ -225,10 +225,6 @@ impl Autopilot {
         self.fallback.unwrap_or(self.intended)
     }
 
-    pub fn intended(&self) -> NavState {
-        self.intended
-    }
-
     /// A mode asked for by a command or a pilot: it replaces the user's
     /// intention and ends any fallback. OFFBOARD armed needs the signal.
     pub fn request(
@@ -240,9 +236,15 @@ impl Autopilot {
         if mode == NavState::Offboard && armed && !signal {
             return Err("no offboard setpoint within COM_OF_LOSS_T");
         }
+        self.force(mode);
+        Ok(())
+    }
+
+    /// A mode that needs nothing the vehicle may lack (Hold, Land, Return,
+    /// a pilot's): taken at once, ending any fallback.
+    pub fn force(&mut self, mode: NavState) {
         self.intended = mode;
         self.fallback = None;
-        Ok(())
     }
 
     /// One failsafe update: the fallback while OFFBOARD is intended and the

@@ -609,9 +609,8 @@ impl World {
     /// A mode taken whatever the checks say (a pilot's switch to one of
     /// the modes that need nothing the vehicle lacks).
     pub fn force_mode(&mut self, mode: NavState) {
-        if self.autopilot.request(mode, false, true).is_ok() {
-            self.enter(mode);
-        }
+        self.autopilot.force(mode);
+        self.enter(mode);
     }
 
     /// Descends to just above the water and stays there (it lands on the
