@@ -155,7 +155,7 @@ pub struct SimUav {
 impl SimUav {
     /// Cuts or restores the command link (fault injection; the same as
     /// [`World::set_uav_link`]). With the link down, commands fail with
-    /// `LinkLost` and the vehicle, like PX4 after COM_OF_LOSS_T, holds.
+    /// `LinkLost` and the vehicle, like PX4 after COM_OF_LOSS_T, falls back as its parameters say.
     pub fn set_link(&mut self, up: bool) -> Result<(), SimError> {
         with(&self.world, |w| w.set_uav_link(up))
     }

@@ -202,8 +202,9 @@ struct Faults {
     gust_m_s: [f64; 2],
 }
 
-/// PX4 counts the offboard signal alive while setpoints arrive at more
-/// than 2 Hz.
+/// A setpoint stream counts as unbroken while setpoints arrive at more
+/// than 2 Hz (PX4's documented proof of life); only for the stream's
+/// length in reports: the offboard signal itself is COM_OF_LOSS_T.
 const OFFBOARD_PROOF_OF_LIFE_NS: u64 = 500_000_000;
 /// PX4's BAT_LOW_THR default: no arming under it.
 pub const UAV_BATTERY_LOW: f64 = 0.15;
