@@ -162,13 +162,21 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
     let r = match &a.uav_link {
         None => run_mission(cfg, &mission, &opts)?,
         Some(url) => {
-            let mut c = MavlinkConfig::new(url.parse::<LinkUrl>()?);
+            let mut c = MavlinkConfig::from_settings(&config::UavLinkConfig {
+                url: url.parse::<LinkUrl>()?,
+                ..cfg.uav_link.clone()
+            });
             c.link.arm = a.uav_arm;
             c.link.require_px4 = false;
             if let Some(k) = &a.uav_key {
                 c.signing = Some((load_key(k)?, 1, true));
             }
             let mut uav = MavlinkUav::connect(c)?;
+            // The simulated boat's GNSS shares the world's datum.
+            let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum);
+            let given = hal::GeodeticPosition::from_slice(&cfg.uav_link.origin);
+            let placed = uav.place_origin(datum, given, cfg.uav_link.connect_timeout_s)?;
+            tracing::info!(?placed, "PX4 local origin placed");
             let r = runner::run_mission_with_uav(cfg, &mission, &opts, &mut uav)?;
             tracing::info!(stats = ?uav.stats(), "MAVLink link");
             r

@@ -67,6 +67,7 @@ pub fn run(cfg: &Config, a: &SimPx4Args) -> anyhow::Result<()> {
     let mut world = World::new(&cfg, presence, &init)?;
     let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum).origin;
     let mut v = VehicleConfig::new(a.link.parse()?, datum);
+    v.geoid_height_m = cfg.uav.autopilot.geoid_height_m;
     if v.bind.is_some() {
         v.bind = Some(a.bind.clone());
     }

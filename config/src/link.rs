@@ -117,9 +117,15 @@ pub struct UavLinkConfig {
     /// BAT_LOW_THR is 0.15; we leave before it does).
     pub battery_min_fraction: f64,
     pub on_release: ReleaseAction,
-    /// PX4's local origin as `[lat, lon, alt]` (degrees, m); empty: taken
-    /// from the vehicle (GPS_GLOBAL_ORIGIN, else HOME_POSITION).
+    /// PX4's local origin as `[lat, lon, alt]` (degrees, m above mean sea
+    /// level, as PX4 reports it); empty: taken from the vehicle
+    /// (GPS_GLOBAL_ORIGIN, else HOME_POSITION less home's local position).
     pub origin: Vec<f64>,
+    /// The geoid's height above the WGS-84 ellipsoid, m, for when the
+    /// vehicle's GPS_RAW_INT carries no `alt_ellipsoid`: PX4's altitudes are
+    /// above mean sea level, the datum's above the ellipsoid. Unset: PX4's
+    /// GPS_RAW_INT is the only source, and its silence is an error.
+    pub geoid_height_m: Option<f64>,
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits); empty:
     /// unsigned.
     pub key_file: String,
@@ -162,6 +168,7 @@ impl Default for UavLinkConfig {
             battery_min_fraction: 0.2,
             on_release: ReleaseAction::Nothing,
             origin: Vec::new(),
+            geoid_height_m: None,
             key_file: String::new(),
             position_rate_hz: 20.0,
             attitude_rate_hz: 5.0,
@@ -203,6 +210,9 @@ impl UavLinkConfig {
             3.0 / self.position_timeout_s.max(0.05),
             250.0,
         );
+        if let Some(n) = self.geoid_height_m {
+            c.between("geoid_height_m", n, -110.0, 90.0);
+        }
         match self.origin.as_slice() {
             [] => {}
             [lat, lon] | [lat, lon, _] => {

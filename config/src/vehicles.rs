@@ -395,7 +395,7 @@ pub struct UavConfig {
 
 /// The simulated PX4's parameters as flashed and whether a pilot's RC is
 /// connected: the vehicle the commander meets, not what it knows.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AutopilotConfig {
     /// A pilot's RC linked the whole run. Default: none (a companion-only
@@ -404,6 +404,23 @@ pub struct AutopilotConfig {
     /// PX4 parameters that differ from PX4 main's defaults, by name
     /// (`sim_backend::autopilot::PARAMS`); empty: PX4's defaults.
     pub parameters: std::collections::BTreeMap<String, f64>,
+    /// The geoid's height above the WGS-84 ellipsoid at the site, m: PX4
+    /// reports altitudes above mean sea level (EKF2 takes the receiver's
+    /// `altitude_msl_m`), the datum is above the ellipsoid. Source: the
+    /// Sydney basin's geoid is 22-23 m above the ellipsoid (Geoscience
+    /// Australia, AUSGeoid2020; EGM96 likewise); 22.6 m *assumed* for the
+    /// regatta centre of the default datum.
+    pub geoid_height_m: f64,
+}
+
+impl Default for AutopilotConfig {
+    fn default() -> Self {
+        AutopilotConfig {
+            rc_connected: false,
+            parameters: std::collections::BTreeMap::new(),
+            geoid_height_m: 22.6,
+        }
+    }
 }
 
 impl Default for UavConfig {
@@ -449,6 +466,15 @@ impl UavConfig {
             0.0,
             1.0,
         );
+        // The geoid lies within -106..+85 m of the ellipsoid everywhere.
+        c.section("autopilot", |c| {
+            c.between(
+                "geoid_height_m",
+                self.autopilot.geoid_height_m,
+                -110.0,
+                90.0,
+            );
+        });
         c.section("controller", |c| {
             let k = &self.controller;
             c.between("rate_hz", k.rate_hz, 1.0, 1000.0);

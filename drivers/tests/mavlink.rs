@@ -333,6 +333,31 @@ fn px4s_failsafe_parameters_are_checked_set_and_then_hold() {
     );
 }
 
+/// The independent peer's altitudes are above mean sea level with the
+/// geoid 25 m up: the driver places the origin from its GPS_GLOBAL_ORIGIN
+/// and GPS_RAW_INT so that the UAV's height above the water is right.
+#[test]
+fn the_origin_is_placed_from_px4s_altitudes_above_mean_sea_level() {
+    let (peer, mut uav) = udp_vehicle(5.0, &["--geoid", "25"]);
+    let datum = geodesy::LocalDatum::new(hal::GeodeticPosition {
+        latitude_deg: -33.724223,
+        longitude_deg: 150.679736,
+        altitude_m: 0.0,
+    })
+    .unwrap();
+    let placed = uav.place_origin(datum, None, 3.0).unwrap();
+    assert_eq!(
+        (placed.from.source, placed.geoid_source),
+        ("GPS_GLOBAL_ORIGIN", "GPS_RAW_INT")
+    );
+    assert!(placed.origin.enu.coords().norm() < 0.01, "{placed:?}");
+    std::thread::sleep(Duration::from_millis(300));
+    // The peer hovers 2 m above its origin on the water.
+    let z = uav.state().unwrap().position.z;
+    assert!((z - 2.0).abs() < 0.2, "height {z}");
+    assert!(peer.result()["origin_requests"].as_u64().unwrap() >= 1);
+}
+
 /// A vehicle in PX4's normal mode streams positions at 1 Hz until our
 /// SET_MESSAGE_INTERVAL lands (here the first ones are lost, as over a
 /// radio): no loss is called meanwhile, and once at rate a silence is

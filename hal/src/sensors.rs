@@ -21,6 +21,22 @@ impl GeodeticPosition {
             && (-90.0..=90.0).contains(&self.latitude_deg)
             && (-180.0..=180.0).contains(&self.longitude_deg)
     }
+
+    /// `[lat, lon]` (altitude 0) or `[lat, lon, alt]`, as configurations
+    /// give them; `None` for another length or an invalid position.
+    pub fn from_slice(v: &[f64]) -> Option<Self> {
+        let (lat, lon, alt) = match *v {
+            [lat, lon] => (lat, lon, 0.0),
+            [lat, lon, alt] => (lat, lon, alt),
+            _ => return None,
+        };
+        let p = GeodeticPosition {
+            latitude_deg: lat,
+            longitude_deg: lon,
+            altitude_m: alt,
+        };
+        p.is_valid().then_some(p)
+    }
 }
 
 /// Fix quality, as in sensor_msgs/NavSatStatus.

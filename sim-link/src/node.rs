@@ -89,7 +89,11 @@ impl Params {
         })
     }
 
-    fn vehicle(&self, datum: hal::GeodeticPosition) -> Result<VehicleConfig, NodeError> {
+    fn vehicle(
+        &self,
+        datum: hal::GeodeticPosition,
+        cfg: &config::Config,
+    ) -> Result<VehicleConfig, NodeError> {
         let url = self
             .uav_link
             .parse()
@@ -103,6 +107,7 @@ impl Params {
                 .map_err(|e| bad("~uav_key", e.to_string()))?;
             v.signing_key = Some(k);
         }
+        v.geoid_height_m = cfg.uav.autopilot.geoid_height_m;
         v.junk_hz = self.uav_junk_hz;
         v.second_vehicle = self.uav_second_vehicle;
         Ok(v)
@@ -135,7 +140,7 @@ fn run() -> Result<(), NodeError> {
     node::publish_shared_datum(&datum.origin);
     let px4 = match p.mode {
         Mode::Team => Some(
-            SimPx4::start(p.vehicle(origin)?, &sim.world())
+            SimPx4::start(p.vehicle(origin, &cfg)?, &sim.world())
                 .map_err(|e| bad("~uav_link", format!("{}: {e}", p.uav_link)))?,
         ),
         Mode::UsvOnly => None,

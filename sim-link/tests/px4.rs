@@ -8,7 +8,6 @@
 use std::time::{Duration, Instant};
 
 use config::Config;
-use drivers::mavlink::wire::LocalOrigin;
 use drivers::mavlink::{MavlinkConfig, MavlinkUav};
 use geodesy::LocalDatum;
 use hal::{EnuPoint, EnuVector, GeodeticPosition, Timestamp, Uav as _, UavMode, UavSetpoint};
@@ -36,6 +35,14 @@ struct Pair {
 
 impl Pair {
     fn new() -> Pair {
+        Pair::with(|_| {}, |_| {})
+    }
+
+    /// A pair with the vehicle's and the driver's settings changed.
+    fn with(
+        vehicle: impl FnOnce(&mut VehicleConfig),
+        link: impl FnOnce(&mut MavlinkConfig),
+    ) -> Pair {
         let cfg = Config::default();
         let init = InitialState::towing(&cfg, EnuPoint::new(5.0, -20.0, 0.0), 0.3, 3.0, 0.05);
         let world = World::new(&cfg, Presence::ALL, &init).unwrap();
@@ -45,11 +52,11 @@ impl Pair {
             datum(&cfg),
         );
         v.bind = Some("127.0.0.1:0".into());
+        vehicle(&mut v);
         let px4 = SimPx4::start(v, &world).unwrap();
-        let uav = MavlinkUav::connect(MavlinkConfig::new(
-            format!("udpin:127.0.0.1:{port}").parse().unwrap(),
-        ))
-        .unwrap();
+        let mut c = MavlinkConfig::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
+        link(&mut c);
+        let uav = MavlinkUav::connect(c).unwrap();
         Pair {
             world,
             px4,
@@ -83,13 +90,13 @@ fn state_and_setpoints_cross_the_link_in_the_worlds_frame() {
         .expect("the vehicle reports its origin");
     assert_eq!(o.source, "GPS_GLOBAL_ORIGIN");
     let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
-    let enu = d.to_enu(&o.position).unwrap();
+    let (placed, mut p) = serving(p, move |uav| uav.place_origin(d, None, 2.0));
+    let placed = placed.unwrap();
     let here = p.world.uav_position();
     assert!(
-        (enu - here).norm() < 0.05,
-        "origin {enu:?}, the UAV started at {here:?}"
+        (placed.origin.enu - EnuPoint::new(here.x, here.y, 0.0)).norm() < 0.05,
+        "origin {placed:?}: under the UAV's start, on the water"
     );
-    p.uav.set_origin(LocalOrigin { enu });
     p.run(0.3, |_| {});
     let s = p.uav.state().unwrap();
     let e = p.world.uav_estimate();
@@ -129,7 +136,7 @@ fn state_and_setpoints_cross_the_link_in_the_worlds_frame() {
 fn serving<T: Send + 'static>(
     p: Pair,
     f: impl FnOnce(&mut MavlinkUav) -> T + Send + 'static,
-) -> (T, World, SimPx4) {
+) -> (T, Pair) {
     let Pair {
         mut world,
         mut px4,
@@ -141,7 +148,8 @@ fn serving<T: Send + 'static>(
         while !uav.heard() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(20));
         }
-        f(&mut uav)
+        let r = f(&mut uav);
+        (r, uav)
     });
     while !driver.is_finished() {
         let t = u64::try_from(t0.elapsed().as_nanos()).unwrap();
@@ -149,7 +157,16 @@ fn serving<T: Send + 'static>(
         px4.service(&mut world);
         std::thread::sleep(Duration::from_millis(2));
     }
-    (driver.join().unwrap(), world, px4)
+    let (r, uav) = driver.join().unwrap();
+    (
+        r,
+        Pair {
+            world,
+            px4,
+            uav,
+            t0,
+        },
+    )
 }
 
 #[test]
@@ -157,22 +174,23 @@ fn parameters_are_read_and_set_in_their_own_type_and_start_up_sets_the_tethered_
     use config::Px4ParamPolicy;
     use hal::UavParameters as _;
     use mission::px4_params::{prepare, Px4ParamError};
-    let ((found, unknown, checked, set, rechecked), world, px4) = serving(Pair::new(), |uav| {
-        let found = [
-            uav.parameter("NAV_RCL_ACT").unwrap(),
-            uav.parameter("COM_OF_LOSS_T").unwrap(),
-        ];
-        let unknown = uav.parameter("NO_SUCH_PARAM");
-        let checked = prepare(uav, Px4ParamPolicy::Check);
-        let set = prepare(uav, Px4ParamPolicy::Set);
-        (
-            found,
-            unknown,
-            checked,
-            set,
-            prepare(uav, Px4ParamPolicy::Check),
-        )
-    });
+    let ((found, unknown, checked, set, rechecked), Pair { world, px4, .. }) =
+        serving(Pair::new(), |uav| {
+            let found = [
+                uav.parameter("NAV_RCL_ACT").unwrap(),
+                uav.parameter("COM_OF_LOSS_T").unwrap(),
+            ];
+            let unknown = uav.parameter("NO_SUCH_PARAM");
+            let checked = prepare(uav, Px4ParamPolicy::Check);
+            let set = prepare(uav, Px4ParamPolicy::Set);
+            (
+                found,
+                unknown,
+                checked,
+                set,
+                prepare(uav, Px4ParamPolicy::Check),
+            )
+        });
     // PX4's defaults, an INT32 and a float, decoded from their bytes.
     assert_eq!(found, [2.0, 1.0]);
     let e = unknown.unwrap_err().to_string();
@@ -197,4 +215,79 @@ fn parameters_are_read_and_set_in_their_own_type_and_start_up_sets_the_tethered_
     // The vehicle holds what was set, as an integer (not 1.0's bits).
     assert_eq!(world.uav_params().get("NAV_RCL_ACT"), Some(1.0));
     assert_eq!(px4.report().params_set, [("NAV_RCL_ACT".to_owned(), 1.0)]);
+}
+
+/// PX4's altitudes are above mean sea level, the datum's above the
+/// ellipsoid: with the geoid 25 m up, the UAV's height above the water
+/// is still right (issue: within 0.2 m), from PX4's own GPS_RAW_INT.
+#[test]
+fn the_uavs_height_is_right_with_the_geoid_25_m_above_the_ellipsoid() {
+    let p = Pair::with(|v| v.geoid_height_m = 25.0, |_| {});
+    let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
+    let (placed, mut p) = serving(p, move |uav| uav.place_origin(d, None, 3.0));
+    let placed = placed.unwrap();
+    assert_eq!(placed.geoid_source, "GPS_RAW_INT");
+    assert!((placed.geoid_height_m - 25.0).abs() < 0.002, "{placed:?}");
+    p.run(0.5, |_| {});
+    let s = p.uav.state().unwrap();
+    let truth = p.world.uav_position();
+    assert!(
+        (s.position.z - truth.z).abs() < 0.2 && truth.z > 1.0,
+        "height {} against the world's {}",
+        s.position.z,
+        truth.z
+    );
+    // Read as a NavSatFix altitude (the mistake this guards) it is 25 m out.
+    let naive = d.to_enu(&placed.from.amsl).unwrap();
+    assert!((naive.z + 25.0).abs() < 0.01, "{naive:?}");
+}
+
+/// A receiver without `alt_ellipsoid`: no origin until the geoid is
+/// configured, and the error says so.
+#[test]
+fn without_a_geoid_height_the_origin_is_refused_until_one_is_configured() {
+    let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
+    let p = Pair::with(|v| v.reports_ellipsoid = false, |_| {});
+    let (refused, _) = serving(p, move |uav| uav.place_origin(d, None, 1.5));
+    let e = refused.unwrap_err().to_string();
+    assert!(
+        e.contains("alt_ellipsoid") && e.contains("geoid_height_m"),
+        "{e}"
+    );
+    let p = Pair::with(
+        |v| {
+            v.reports_ellipsoid = false;
+            v.geoid_height_m = 25.0;
+        },
+        |c| c.link.geoid_height_m = Some(25.0),
+    );
+    let (placed, mut p) = serving(p, move |uav| uav.place_origin(d, None, 2.0));
+    assert_eq!(placed.unwrap().geoid_source, "configuration");
+    p.run(0.5, |_| {});
+    let z = p.uav.state().unwrap().position.z;
+    assert!((z - p.world.uav_position().z).abs() < 0.2, "{z}");
+}
+
+/// PX4's EKF origin reset mid-flight (a reboot, SET_GPS_GLOBAL_ORIGIN):
+/// the new GPS_GLOBAL_ORIGIN moves the placed origin, and the UAV's
+/// position stays where it is.
+#[test]
+fn a_reset_ekf_origin_is_placed_again_and_the_position_stays_right() {
+    let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
+    let (placed, mut p) = serving(Pair::new(), move |uav| uav.place_origin(d, None, 2.0));
+    placed.unwrap();
+    // The UAV drifts on its tether; the origin resets under where it is.
+    p.run(1.0, |_| {});
+    p.px4.reset_origin(&p.world);
+    p.run(1.0, |_| {});
+    assert_eq!(p.px4.report().origin_resets, 1);
+    assert_eq!(p.uav.stats().origin_changes, 1);
+    let s = p.uav.state().unwrap();
+    let e = p.world.uav_estimate();
+    assert!(
+        (s.position - e.position).norm() < 0.05,
+        "{:?} vs {:?}",
+        s.position,
+        e.position
+    );
 }

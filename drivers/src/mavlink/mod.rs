@@ -2,11 +2,11 @@
 
 pub mod framing;
 pub mod link;
+pub mod origin;
 pub mod params;
 pub mod vehicle;
 pub mod wire;
 
 pub use link::LinkUrl;
-pub use vehicle::{
-    load_key, LinkStats, MavlinkConfig, MavlinkError, MavlinkUav, ReleaseAction, VehicleOrigin,
-};
+pub use origin::{Placed, VehicleOrigin};
+pub use vehicle::{load_key, LinkStats, MavlinkConfig, MavlinkError, MavlinkUav, ReleaseAction};

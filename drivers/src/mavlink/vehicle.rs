@@ -16,6 +16,7 @@ use tokio::sync::mpsc;
 
 use super::framing::{encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
+use super::origin::{OriginBook, Placed, Unplaced, VehicleOrigin};
 use super::params::{self, ParamType};
 use super::wire::{self, px4, Ack, Command, LocalOrigin, Report};
 
@@ -50,14 +51,6 @@ impl MavlinkConfig {
             signing: None,
         }
     }
-}
-
-/// Where the vehicle said its local origin is.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VehicleOrigin {
-    /// "GPS_GLOBAL_ORIGIN" or "HOME_POSITION".
-    pub source: &'static str,
-    pub position: hal::GeodeticPosition,
 }
 
 /// Reads a 32-byte signing key from a file (raw 32 bytes or 64 hex digits).
@@ -104,6 +97,8 @@ pub enum MavlinkError {
     Link(String),
     #[error("parameter {name}: {why}")]
     Parameter { name: String, why: String },
+    #[error("PX4's origin not placed within {wait_s} s: {why}")]
+    Origin { wait_s: f64, why: Unplaced },
 }
 
 impl hal::Error for MavlinkError {
@@ -116,7 +111,9 @@ impl hal::Error for MavlinkError {
             | MavlinkError::Link(_) => hal::ErrorKind::LinkLost,
             MavlinkError::Released(_) => hal::ErrorKind::Released,
             MavlinkError::BadSetpoint => hal::ErrorKind::OutOfRange,
-            MavlinkError::Key(_) | MavlinkError::Parameter { .. } => hal::ErrorKind::Other,
+            MavlinkError::Key(_) | MavlinkError::Parameter { .. } | MavlinkError::Origin { .. } => {
+                hal::ErrorKind::Other
+            }
         }
     }
 }
@@ -144,8 +141,6 @@ struct Vehicle {
     position_gap_s: f64,
     /// Positions come at our rate (see [`Vehicle::position_limit_s`]).
     position_stream: PositionStream,
-    /// The EKF origin, from GPS_GLOBAL_ORIGIN (else HOME_POSITION).
-    origin: Option<VehicleOrigin>,
     /// Since when the vehicle has reported OFFBOARD, and the time in
     /// OFFBOARD before that, s.
     offboard_since: Option<Timestamp>,
@@ -220,6 +215,8 @@ pub struct LinkStats {
     /// Bytes on the link each way (frames sent; bytes read, junk too).
     pub bytes_sent: u64,
     pub bytes_received: u64,
+    /// Times PX4's EKF origin moved under the placed one (a reset, a reboot).
+    pub origin_changes: u64,
 }
 
 /// The latest PARAM_VALUE of each parameter heard, numbered in the order
@@ -238,6 +235,7 @@ struct Shared {
     link_error: Option<String>,
     /// Where the vehicle's local NED origin sits in our ENU world.
     origin: LocalOrigin,
+    globe: OriginBook,
 }
 
 enum Out {
@@ -354,7 +352,46 @@ impl MavlinkUav {
 
     /// The origin the vehicle reported, if it has.
     pub fn vehicle_origin(&self) -> Option<VehicleOrigin> {
-        lock(&self.shared).vehicle.origin
+        lock(&self.shared).globe.heard()
+    }
+
+    /// Places PX4's local origin against `datum` (see [`super::origin`]):
+    /// `given` (the operator's, above mean sea level) or the vehicle's,
+    /// asked for and waited on up to `wait_s`. From then on a new EKF
+    /// origin from PX4 moves it (counted in `origin_changes`).
+    pub fn place_origin(
+        &self,
+        datum: geodesy::LocalDatum,
+        given: Option<hal::GeodeticPosition>,
+        wait_s: f64,
+    ) -> Result<Placed, MavlinkError> {
+        let start = std::time::Instant::now();
+        let deadline = start + Duration::from_secs_f64(wait_s.max(0.0));
+        let mut asked: Option<std::time::Instant> = None;
+        loop {
+            // Asked once heard (a command needs its target), again each
+            // second (a request or its answer lost on the radio).
+            let due = asked.is_none_or(|t| t.elapsed() > Duration::from_secs(1));
+            if given.is_none() && due && self.heard() {
+                self.request_origin()?;
+                asked = Some(std::time::Instant::now());
+            }
+            let mut g = lock(&self.shared);
+            let configured = self.cfg.link.geoid_height_m;
+            match g.globe.place(datum, given, configured) {
+                Ok(p) => {
+                    g.origin = p.origin;
+                    g.vehicle.position = None;
+                    return Ok(p);
+                }
+                Err(why) if std::time::Instant::now() >= deadline => {
+                    return Err(MavlinkError::Origin { wait_s, why });
+                }
+                Err(_) => {}
+            }
+            drop(g);
+            std::thread::sleep(Duration::from_millis(20));
+        }
     }
 
     /// Asks the vehicle for GPS_GLOBAL_ORIGIN and HOME_POSITION.
@@ -747,6 +784,13 @@ impl Io {
                 self.arm_requested |= arm;
                 return answered;
             }
+            r @ (Report::GlobalOrigin { .. } | Report::Home { .. } | Report::Gnss { .. }) => {
+                if let Some(o) = g.globe.note(&r) {
+                    g.origin = o;
+                    g.vehicle.position = None;
+                    g.stats.origin_changes = g.globe.changes;
+                }
+            }
             r => self.note(&mut g.vehicle, r),
         }
         false
@@ -770,13 +814,6 @@ impl Io {
             Report::YawEnu(y) => v.yaw_rad = y,
             Report::Battery(b) => v.battery = Some(b),
             Report::Landed(l) => v.landed = l,
-            // GPS_GLOBAL_ORIGIN is the EKF's; HOME_POSITION stands in until it comes.
-            Report::Origin(source, position)
-                if source == "GPS_GLOBAL_ORIGIN"
-                    || v.origin.is_none_or(|o| o.source == "HOME_POSITION") =>
-            {
-                v.origin = Some(VehicleOrigin { source, position });
-            }
             _ => {}
         }
     }
@@ -891,6 +928,9 @@ impl Io {
                     interval_us: wire::interval_us(hz),
                 });
             }
+            // A rebooted PX4 has a new EKF origin, sent in normal mode only
+            // on its 0.1 Hz slot: ask at once.
+            push(Command::RequestMessage(wire::MSG_GPS_GLOBAL_ORIGIN));
         }
         let mut g = lock(&self.shared);
         let v = &mut g.vehicle;

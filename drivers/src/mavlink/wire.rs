@@ -264,8 +264,26 @@ pub enum Report {
     YawEnu(f64),
     Battery(f64),
     Landed(bool),
-    /// The EKF origin: "GPS_GLOBAL_ORIGIN" or "HOME_POSITION".
-    Origin(&'static str, GeodeticPosition),
+    /// GPS_GLOBAL_ORIGIN: the EKF origin, its altitude above mean sea
+    /// level, and when PX4 set it (µs since its boot: new after an origin
+    /// reset or a reboot).
+    GlobalOrigin {
+        amsl: GeodeticPosition,
+        set_us: u64,
+    },
+    /// HOME_POSITION: home (altitude above mean sea level) and where home
+    /// is in the local frame (PX4 sets home where it arms, not at the EKF
+    /// origin).
+    Home {
+        amsl: GeodeticPosition,
+        local: NedPoint,
+    },
+    /// GPS_RAW_INT: whether the receiver has a 3-D fix, and the geoid's
+    /// height above the ellipsoid (alt_ellipsoid - alt) when it says.
+    Gnss {
+        fix_3d: bool,
+        geoid_height_m: Option<f64>,
+    },
     Ack(Ack),
     /// Nothing the driver uses, or a value out of range.
     Other,
@@ -309,13 +327,13 @@ pub fn report(m: &MavMessage, origin: &LocalOrigin) -> Report {
             Report::Landed(s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND)
         }
         MavMessage::GPS_GLOBAL_ORIGIN(o) => some(
-            geodetic(o.latitude, o.longitude, o.altitude)
-                .map(|p| Report::Origin("GPS_GLOBAL_ORIGIN", p)),
+            geodetic(o.latitude, o.longitude, o.altitude).map(|amsl| Report::GlobalOrigin {
+                amsl,
+                set_us: o.time_usec,
+            }),
         ),
-        MavMessage::HOME_POSITION(o) => some(
-            geodetic(o.latitude, o.longitude, o.altitude)
-                .map(|p| Report::Origin("HOME_POSITION", p)),
-        ),
+        MavMessage::HOME_POSITION(o) => some(home(o)),
+        MavMessage::GPS_RAW_INT(g) => gnss(g),
         MavMessage::COMMAND_ACK(a) => Report::Ack(Ack {
             command: a.command as u32,
             accepted: matches!(
@@ -341,6 +359,31 @@ pub fn local_position(
     let p = NedPoint::new(f64::from(m.x), f64::from(m.y), f64::from(m.z));
     let v = NedVector::new(f64::from(m.vx), f64::from(m.vy), f64::from(m.vz));
     (p.is_finite() && v.is_finite()).then(|| (origin.from_local_ned(p), v.to_enu()))
+}
+
+fn home(o: &mavlink::dialects::common::HOME_POSITION_DATA) -> Option<Report> {
+    let local = NedPoint::new(f64::from(o.x), f64::from(o.y), f64::from(o.z));
+    let amsl = geodetic(o.latitude, o.longitude, o.altitude)?;
+    local.is_finite().then_some(Report::Home { amsl, local })
+}
+
+/// GPS_RAW_INT. An `alt_ellipsoid` of 0 is a receiver (or a MAVLink 1
+/// sender) that does not give it: no geoid then.
+fn gnss(g: &mavlink::dialects::common::GPS_RAW_INT_DATA) -> Report {
+    use mavlink::dialects::common::GpsFixType;
+    let fix_3d = !matches!(
+        g.fix_type,
+        GpsFixType::GPS_FIX_TYPE_NO_GPS
+            | GpsFixType::GPS_FIX_TYPE_NO_FIX
+            | GpsFixType::GPS_FIX_TYPE_2D_FIX
+    );
+    let geoid_height_m = (fix_3d && g.alt_ellipsoid != 0)
+        .then(|| f64::from(g.alt_ellipsoid - g.alt) * 1e-3)
+        .filter(|n| n.abs() < 110.0);
+    Report::Gnss {
+        fix_3d,
+        geoid_height_m,
+    }
 }
 
 /// A position in MAVLink's integers (degrees x 1e7, mm) as WGS-84;

@@ -274,19 +274,22 @@ fn param_raw<T: serde::de::DeserializeOwned>(name: &str) -> Result<Option<T>, No
 
 /// A float parameter within `[lo, hi]`, or `default` when unset.
 pub fn param_f64(name: &str, default: f64, lo: f64, hi: f64) -> Result<f64, NodeError> {
+    Ok(param_f64_opt(name, lo, hi)?.unwrap_or(default))
+}
+
+/// A float parameter within `[lo, hi]`, `None` when unset.
+pub fn param_f64_opt(name: &str, lo: f64, hi: f64) -> Result<Option<f64>, NodeError> {
     // Integers are accepted where floats are expected (`_rate:=100`).
     let v = match param_raw::<f64>(name) {
         Ok(v) => v,
         Err(_) => param_raw::<i32>(name)?.map(f64::from),
-    }
-    .unwrap_or(default);
-    if v.is_finite() && (lo..=hi).contains(&v) {
-        Ok(v)
-    } else {
-        Err(NodeError::Param {
+    };
+    match v {
+        Some(v) if !(v.is_finite() && (lo..=hi).contains(&v)) => Err(NodeError::Param {
             name: name.into(),
             why: format!("{v} is outside [{lo}, {hi}]"),
-        })
+        }),
+        v => Ok(v),
     }
 }
 
@@ -327,25 +330,10 @@ pub fn position_of(name: &str, v: &[f64]) -> Result<GeodeticPosition, NodeError>
         name: name.into(),
         why: why.into(),
     };
-    let p = match v {
-        [lat, lon] => GeodeticPosition {
-            latitude_deg: *lat,
-            longitude_deg: *lon,
-            altitude_m: 0.0,
-        },
-        [lat, lon, alt] => GeodeticPosition {
-            latitude_deg: *lat,
-            longitude_deg: *lon,
-            altitude_m: *alt,
-        },
-        _ => return Err(bad("expected [lat, lon] or [lat, lon, alt] in degrees")),
-    };
-    if p.is_valid() {
-        Ok(p)
-    } else {
-        Err(bad(
-            "latitude must be in [-90, 90], longitude in [-180, 180]",
-        ))
+    match v.len() {
+        2 | 3 => GeodeticPosition::from_slice(v)
+            .ok_or_else(|| bad("latitude must be in [-90, 90], longitude in [-180, 180]")),
+        _ => Err(bad("expected [lat, lon] or [lat, lon, alt] in degrees")),
     }
 }
 

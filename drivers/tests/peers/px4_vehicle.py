@@ -9,6 +9,7 @@ ignored) at PX4's defaults. Prints one JSON line when done.
 usage: px4_vehicle.py URL DURATION_S [--key HEX] [--require-signing]
        [--silent-at S [--silent-for S]] [--posctl-at S] [--battery PCT]
        [--position-hz HZ [--interval-from S]] [--reboot-after-silence]
+       [--geoid M]
 
 Like PX4 without RC (failsafe.cpp, checkModeFallback), OFFBOARD without a
 setpoint for COM_OF_LOSS_T falls back to NAV_RCL_ACT's mode (PX4's default
@@ -17,6 +18,12 @@ that rate (PX4's normal mode: 1 Hz) until MAV_CMD_SET_MESSAGE_INTERVAL asks
 for another; requests before --interval-from go unanswered, as if lost.
 With --reboot-after-silence it comes back from its silence as a rebooted
 PX4 does: its streams at their defaults again.
+
+Altitudes as PX4 gives them (EKF2 takes the receiver's altitude_msl_m): its
+EKF origin, on the water at LAT0, LON0, answers MAV_CMD_REQUEST_MESSAGE
+for GPS_GLOBAL_ORIGIN with an altitude above mean sea level, and GPS_RAW_INT
+at 1 Hz carries alt (mean sea level) and alt_ellipsoid, the geoid --geoid m
+above the WGS-84 ellipsoid (the water at ellipsoid height 0).
 """
 import argparse
 import json
@@ -40,6 +47,7 @@ p.add_argument("--battery", type=int, default=90)
 p.add_argument("--position-hz", type=float, default=None, help="position rate until asked (default: 20 Hz, no intervals)")
 p.add_argument("--interval-from", type=float, default=0.0, help="ignore SET_MESSAGE_INTERVAL before this time")
 p.add_argument("--reboot-after-silence", action="store_true", help="streams back at their defaults after the silence")
+p.add_argument("--geoid", type=float, default=25.0, help="the geoid's height above the ellipsoid, m")
 a = p.parse_args()
 
 if a.url.startswith("serial:"):
@@ -97,6 +105,9 @@ heartbeats_from_gcs = 0
 t0 = time.time()
 last_hb = 0.0
 last_pos = 0.0
+last_gps = 0.0
+LAT0, LON0 = -33.724223, 150.679736  # the EKF origin, on the water
+origin_requests = 0
 last_step = t0
 default_period = 1.0 / a.position_hz if a.position_hz else 0.05
 position_period = default_period
@@ -170,6 +181,10 @@ while time.time() - t0 < a.duration:
                 if int(msg.param1) == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED and msg.param2 > 0:
                     position_period = msg.param2 / 1e6
                 result = mav.MAV_RESULT_ACCEPTED
+            elif msg.command == mav.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == 49:
+                origin_requests += 1
+                m.mav.gps_global_origin_send(int(LAT0 * 1e7), int(LON0 * 1e7), int(round(-a.geoid * 1000)), 1_000_000)
+                result = mav.MAV_RESULT_ACCEPTED
             elif msg.command == mav.MAV_CMD_NAV_LAND:
                 mode, fallback, result = LAND, None, mav.MAV_RESULT_ACCEPTED
             m.mav.command_ack_send(msg.command, result)
@@ -192,6 +207,11 @@ while time.time() - t0 < a.duration:
         last_pos = now
         m.mav.local_position_ned_send(int(t * 1000), pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
         m.mav.attitude_send(int(t * 1000), 0.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    if not silent and now - last_gps >= 1.0:
+        last_gps = now
+        amsl_mm = int(round((-a.geoid - pos[2]) * 1000))
+        m.mav.gps_raw_int_send(int(t * 1e6), mav.GPS_FIX_TYPE_RTK_FIXED, int(LAT0 * 1e7), int(LON0 * 1e7),
+                               amsl_mm, 70, 120, 0, 0, 20, alt_ellipsoid=amsl_mm + int(round(a.geoid * 1000)))
 
 win = offboard_times[len(offboard_times) // 4:]
 rate = (len(win) - 1) / (win[-1] - win[0]) if len(win) > 2 else 0.0
@@ -209,6 +229,7 @@ print(json.dumps({
     "last_setpoint": last_sp,
     "heartbeats_from_gcs": heartbeats_from_gcs,
     "interval_requests": interval_requests,
+    "origin_requests": origin_requests,
     "unsigned_rejected": unsigned_rejected[0],
     "bad_signature": getattr(sig, "badsig_count", None) if sig else None,
     "good_signed": getattr(sig, "goodsig_count", None) if sig else None,

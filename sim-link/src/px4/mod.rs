@@ -6,7 +6,10 @@
 //!   draining with the thrust), EXTENDED_SYS_STATE, LOCAL_POSITION_NED
 //!   (the latest estimate, made at 50 Hz) and ATTITUDE at the MAVLink
 //!   mode's rates, changed by MAV_CMD_SET_MESSAGE_INTERVAL (`streams`);
-//!   GPS_GLOBAL_ORIGIN and HOME_POSITION every 5 s and on request.
+//!   HOME_POSITION at 0.5 Hz and GPS_RAW_INT (altitudes above mean sea
+//!   level and above the ellipsoid, the geoid `geoid_height_m` apart);
+//!   GPS_GLOBAL_ORIGIN once, again when the origin resets, and on request
+//!   (`streams/GPS_GLOBAL_ORIGIN.hpp`: sent when `ref_timestamp` changes).
 //! - PX4's commander as `sim_backend::autopilot` has it: OFFBOARD armed
 //!   only with a setpoint within COM_OF_LOSS_T (COMMAND_ACK
 //!   TEMPORARILY_REJECTED otherwise); on offboard loss the failsafe's mode
@@ -33,7 +36,7 @@ use drivers::mavlink::link::{LinkError, LinkUrl};
 use drivers::mavlink::params::{self, ParamType, ParamValue};
 use drivers::mavlink::wire::{px4, LocalOrigin};
 use geodesy::LocalDatum;
-use hal::{GeodeticPosition, Timestamp};
+use hal::{EnuPoint, GeodeticPosition, NedPoint, Timestamp};
 use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_LONG_DATA};
 use serde::Serialize;
 use sim_backend::{NavState, ParamKind, World};
@@ -70,6 +73,11 @@ pub struct VehicleConfig {
     /// The link's MAVLink mode: onboard on UDP (PX4 SITL's offboard
     /// port), normal on a serial radio (TELEM1's MAV_0_MODE default).
     pub mavlink_mode: MavlinkMode,
+    /// The geoid's height above the datum's ellipsoid, m (the world's
+    /// `[uav.autopilot] geoid_height_m`): PX4's altitudes are that lower.
+    pub geoid_height_m: f64,
+    /// GPS_RAW_INT carries `alt_ellipsoid` (a receiver that gives it).
+    pub reports_ellipsoid: bool,
 }
 
 impl VehicleConfig {
@@ -91,6 +99,8 @@ impl VehicleConfig {
             datum,
             junk_hz: 0.0,
             second_vehicle: false,
+            geoid_height_m: config::AutopilotConfig::default().geoid_height_m,
+            reports_ellipsoid: true,
         }
     }
 }
@@ -155,6 +165,8 @@ pub struct VehicleReport {
     pub setpoints_refused: Refusals,
     pub commands: Vec<CommandRecord>,
     pub modes: Vec<ModeRecord>,
+    /// EKF origin resets (`SimPx4::reset_origin`).
+    pub origin_resets: u64,
     /// Parameters set over the link, in order: (name, value held after).
     pub params_set: Vec<(String, f64)>,
     pub positions_sent: u64,
@@ -167,12 +179,17 @@ pub struct VehicleReport {
 pub struct SimPx4 {
     cfg: VehicleConfig,
     io: Endpoint,
+    globe: Globe,
     origin: LocalOrigin,
-    origin_geo: GeodeticPosition,
+    origin_amsl: GeodeticPosition,
+    /// PX4's `ref_timestamp`: when the origin was set, µs since boot.
+    origin_set_us: u64,
+    origin_announced: bool,
+    home_amsl: GeodeticPosition,
+    home_local: NedPoint,
     mode: NavState,
     next_heartbeat_ns: u64,
     streams: Streams,
-    next_origin_ns: u64,
     next_junk_ns: u64,
     estimates_sent: u64,
     was_silent_at: Option<u64>,
@@ -250,28 +267,34 @@ fn param_type(kind: ParamKind) -> ParamType {
 }
 
 impl SimPx4 {
-    /// Opens the endpoint. The EKF origin is where the UAV is now (PX4
-    /// sets it where its estimator starts), on MAVLink's 1e-7 degree and
+    /// Opens the endpoint. PX4's estimator set its origin where it booted,
+    /// on the deck under the UAV's start (the water surface), and home
+    /// where it armed, the start; both on MAVLink's 1e-7 degree and
     /// millimetre grid as a GNSS fix is.
     pub fn start(cfg: VehicleConfig, world: &World) -> Result<SimPx4, LinkError> {
         let io = Endpoint::open(&cfg.url, cfg.bind.as_deref(), cfg.signing_key)?;
-        let datum = LocalDatum::new(cfg.datum);
-        let here = datum.map_or(cfg.datum, |d| d.to_geodetic(world.uav_position()));
-        let origin_geo = wire::on_grid(&here);
-        let origin = LocalOrigin {
-            enu: datum
-                .and_then(|d| d.to_enu(&origin_geo))
-                .unwrap_or_else(|| world.uav_position()),
+        let globe = Globe {
+            datum: LocalDatum::new(cfg.datum),
+            fallback: cfg.datum,
+            geoid_height_m: cfg.geoid_height_m,
         };
+        let start = world.uav_position();
+        let (origin, origin_amsl) = globe.origin_at(EnuPoint::new(start.x, start.y, 0.0));
+        let home_amsl = globe.amsl(start);
+        let home_local = origin.to_local_ned(globe.world(&home_amsl).unwrap_or(start));
         tracing::info!(url = ?cfg.url, bind = ?cfg.bind, "simulated PX4 up");
         Ok(SimPx4 {
             io,
+            globe,
             origin,
-            origin_geo,
+            origin_amsl,
+            origin_set_us: world.time().as_nanos() / 1000,
+            origin_announced: false,
+            home_amsl,
+            home_local,
             mode: world.uav_nav_state(),
             next_heartbeat_ns: 0,
             streams: Streams::new(cfg.mavlink_mode),
-            next_origin_ns: 0,
             next_junk_ns: 0,
             estimates_sent: world.uav_estimates_made(),
             was_silent_at: None,
@@ -285,6 +308,16 @@ impl SimPx4 {
     /// Where the vehicle's local NED origin is in the world.
     pub fn origin(&self) -> LocalOrigin {
         self.origin
+    }
+
+    /// An EKF origin reset (as after a reboot in the air: EKF2 starts its
+    /// origin where the UAV is): a new `ref_timestamp`, announced at once.
+    pub fn reset_origin(&mut self, w: &World) {
+        (self.origin, self.origin_amsl) = self.globe.origin_at(w.uav_position());
+        self.origin_set_us = w.time().as_nanos() / 1000;
+        self.origin_announced = false;
+        self.report.origin_resets += 1;
+        tracing::warn!(enu = ?self.origin.enu.to_array(), "simulated PX4: EKF origin reset");
     }
 
     /// Takes what arrived and sends what is due; call every few ms.
@@ -440,11 +473,14 @@ impl SimPx4 {
                 }
             }
             MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_GPS_GLOBAL_ORIGIN => {
-                self.send(wire::gps_global_origin(&self.origin_geo));
+                self.send(wire::gps_global_origin(
+                    &self.origin_amsl,
+                    self.origin_set_us,
+                ));
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_HOME_POSITION => {
-                self.send(wire::home_position(&self.origin_geo));
+                self.send(self.home(w.time().as_nanos()));
                 MavResult::MAV_RESULT_ACCEPTED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
@@ -540,10 +576,22 @@ impl SimPx4 {
         if self.streams.due(Stream::ExtendedSysState, now) {
             self.send(wire::extended_sys_state(w.uav_landed()));
         }
-        if now >= self.next_origin_ns {
-            self.next_origin_ns = now + 5_000_000_000;
-            self.send(wire::gps_global_origin(&self.origin_geo));
-            self.send(wire::home_position(&self.origin_geo));
+        if !std::mem::replace(&mut self.origin_announced, true) {
+            self.send(wire::gps_global_origin(
+                &self.origin_amsl,
+                self.origin_set_us,
+            ));
+        }
+        if self.streams.due(Stream::HomePosition, now) {
+            self.send(self.home(now));
+        }
+        if self.streams.due(Stream::GpsRawInt, now) {
+            let amsl = self.globe.amsl(w.uav_estimate().position);
+            let n = self
+                .cfg
+                .reports_ellipsoid
+                .then_some(self.cfg.geoid_height_m);
+            self.send(wire::gps_raw_int(&amsl, n, now));
         }
         if self.streams.due(Stream::Attitude, now) {
             self.send(wire::attitude(now, w.uav_attitude_rad()));
@@ -602,6 +650,10 @@ impl SimPx4 {
         x.to_le_bytes()[0]
     }
 
+    fn home(&self, t_ns: u64) -> MavMessage {
+        wire::home_position(&self.home_amsl, self.home_local, t_ns)
+    }
+
     /// The record so far.
     pub fn report(&self) -> VehicleReport {
         let c = self.io.counts();
@@ -639,5 +691,40 @@ fn stream_timing(arrivals: &[Instant]) -> StreamTiming {
         jitter_ms_p50: record::percentile(&mut jitter, 500),
         jitter_ms_p99: record::percentile(&mut jitter, 990),
         jitter_ms_max: jitter.iter().copied().fold(0.0, f64::max),
+    }
+}
+
+/// The world's globe as PX4's receiver gives it: the datum's heights above
+/// the ellipsoid less the geoid's.
+#[derive(Debug, Clone, Copy)]
+struct Globe {
+    datum: Option<LocalDatum>,
+    /// Where everything is when the datum is not a valid position.
+    fallback: GeodeticPosition,
+    geoid_height_m: f64,
+}
+
+impl Globe {
+    /// A world point as PX4 reports it, on MAVLink's grid.
+    fn amsl(&self, p: EnuPoint) -> GeodeticPosition {
+        let mut g = self.datum.map_or(self.fallback, |d| d.to_geodetic(p));
+        g.altitude_m -= self.geoid_height_m;
+        wire::on_grid(&g)
+    }
+
+    /// Where a point PX4 reports is in the world.
+    fn world(&self, amsl: &GeodeticPosition) -> Option<EnuPoint> {
+        let g = GeodeticPosition {
+            altitude_m: amsl.altitude_m + self.geoid_height_m,
+            ..*amsl
+        };
+        self.datum?.to_enu(&g)
+    }
+
+    /// An EKF origin at `p` (on MAVLink's grid), and as PX4 reports it.
+    fn origin_at(&self, p: EnuPoint) -> (LocalOrigin, GeodeticPosition) {
+        let amsl = self.amsl(p);
+        let enu = self.world(&amsl).unwrap_or(p);
+        (LocalOrigin { enu }, amsl)
     }
 }

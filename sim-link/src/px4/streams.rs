@@ -31,13 +31,17 @@ pub enum Stream {
     Attitude = 30,
     SysStatus = 1,
     ExtendedSysState = 245,
+    HomePosition = 242,
+    GpsRawInt = 24,
 }
 
-const ALL: [Stream; 4] = [
+const ALL: [Stream; 6] = [
     Stream::LocalPositionNed,
     Stream::Attitude,
     Stream::SysStatus,
     Stream::ExtendedSysState,
+    Stream::HomePosition,
+    Stream::GpsRawInt,
 ];
 
 impl Stream {
@@ -49,6 +53,11 @@ impl Stream {
             (Stream::Attitude, MavlinkMode::Normal) => 15.0,
             (Stream::SysStatus | Stream::ExtendedSysState, MavlinkMode::Onboard) => 5.0,
             (Stream::SysStatus | Stream::ExtendedSysState, MavlinkMode::Normal) => 1.0,
+            (Stream::HomePosition, _) => 0.5,
+            // Onboard: unlimited, each receiver solution; 10 Hz *assumed*
+            // (a u-blox F9P's navigation rate).
+            (Stream::GpsRawInt, MavlinkMode::Onboard) => 10.0,
+            (Stream::GpsRawInt, MavlinkMode::Normal) => 1.0,
         }
     }
 

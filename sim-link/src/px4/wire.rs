@@ -5,13 +5,13 @@
 
 use drivers::mavlink::wire::LocalOrigin;
 use hal::frame::{attitude_flu_to_frd, ned_axes_to_enu, yaw_ned_to_enu};
-use hal::GeodeticPosition;
+use hal::{GeodeticPosition, NedPoint};
 use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult, MavState,
-    MavSysStatusSensor, MavType, MavVtolState, PositionTargetTypemask, ATTITUDE_DATA,
-    COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA, GPS_GLOBAL_ORIGIN_DATA, HEARTBEAT_DATA,
-    HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
-    SYS_STATUS_DATA,
+    GpsFixType, MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult,
+    MavState, MavSysStatusSensor, MavType, MavVtolState, PositionTargetTypemask, ATTITUDE_DATA,
+    COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA,
+    HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA, SYS_STATUS_DATA,
 };
 use sim_backend::{Target, UavEstimate};
 
@@ -68,6 +68,7 @@ pub fn sys_status(battery_fraction: f64) -> MavMessage {
         errors_count3: 0,
         errors_count4: 0,
         battery_remaining: percent,
+        ..SYS_STATUS_DATA::default()
     })
 }
 
@@ -129,33 +130,62 @@ pub fn on_grid(g: &GeodeticPosition) -> GeodeticPosition {
     }
 }
 
-pub fn gps_global_origin(g: &GeodeticPosition) -> MavMessage {
+/// GPS_GLOBAL_ORIGIN: the EKF origin above mean sea level, and when it was
+/// set (PX4's `ref_timestamp`, µs since boot).
+pub fn gps_global_origin(amsl: &GeodeticPosition, set_us: u64) -> MavMessage {
     MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
-        latitude: e7(g.latitude_deg),
-        longitude: e7(g.longitude_deg),
-        altitude: mm(g.altitude_m),
+        latitude: e7(amsl.latitude_deg),
+        longitude: e7(amsl.longitude_deg),
+        altitude: mm(amsl.altitude_m),
+        time_usec: set_us,
     })
 }
 
-/// HOME_POSITION: the EKF origin is also home here (PX4 sets home where it
-/// arms; this vehicle was armed where its estimator started).
-pub fn home_position(g: &GeodeticPosition) -> MavMessage {
+/// HOME_POSITION: home above mean sea level and in the local frame.
+pub fn home_position(amsl: &GeodeticPosition, local: NedPoint, t_ns: u64) -> MavMessage {
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-        latitude: e7(g.latitude_deg),
-        longitude: e7(g.longitude_deg),
-        altitude: mm(g.altitude_m),
-        x: 0.0,
-        y: 0.0,
-        z: 0.0,
+        latitude: e7(amsl.latitude_deg),
+        longitude: e7(amsl.longitude_deg),
+        altitude: mm(amsl.altitude_m),
+        x: f32_of(local.x),
+        y: f32_of(local.y),
+        z: f32_of(local.z),
         q: [1.0, 0.0, 0.0, 0.0],
         approach_x: 0.0,
         approach_y: 0.0,
         approach_z: 0.0,
+        time_usec: t_ns / 1000,
+    })
+}
+
+/// GPS_RAW_INT as PX4 fills it from its receiver: altitude above mean sea
+/// level and above the ellipsoid (`streams/GPS_RAW_INT.hpp`; `None`: a
+/// receiver that does not give it, 0); an RTK fix.
+pub fn gps_raw_int(amsl: &GeodeticPosition, geoid_height_m: Option<f64>, t_ns: u64) -> MavMessage {
+    MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        time_usec: t_ns / 1000,
+        fix_type: GpsFixType::GPS_FIX_TYPE_RTK_FIXED,
+        lat: e7(amsl.latitude_deg),
+        lon: e7(amsl.longitude_deg),
+        alt: mm(amsl.altitude_m),
+        alt_ellipsoid: geoid_height_m.map_or(0, |n| mm(amsl.altitude_m + n)),
+        eph: 70,
+        epv: 120,
+        vel: u16::MAX,
+        cog: u16::MAX,
+        satellites_visible: 24,
+        h_acc: 20,
+        v_acc: 30,
+        ..GPS_RAW_INT_DATA::default()
     })
 }
 
 pub fn command_ack(command: MavCmd, result: MavResult) -> MavMessage {
-    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA { command, result })
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        ..COMMAND_ACK_DATA::default()
+    })
 }
 
 /// Why PX4 would ignore a setpoint.

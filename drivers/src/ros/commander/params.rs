@@ -68,6 +68,9 @@ fn uav_link(cfg: &Config) -> Result<UavLinkConfig, NodeError> {
         .map_err(|e| bad("~uav_link", e.to_string()))?;
     u.key_file = node::param_string("~uav_key", &u.key_file)?;
     u.arm = node::param_bool("~uav_arm", u.arm)?;
+    if let Some(n) = node::param_f64_opt("~uav_geoid_height", -110.0, 90.0)? {
+        u.geoid_height_m = Some(n);
+    }
     let policy = if u.px4_parameters == Px4ParamPolicy::Check {
         "check"
     } else {

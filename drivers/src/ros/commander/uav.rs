@@ -5,10 +5,9 @@
 use std::time::{Duration, Instant};
 
 use geodesy::LocalDatum;
-use hal::{GeodeticPosition, Uav as _};
+use hal::Uav as _;
 
 use super::params::Params;
-use crate::mavlink::wire::LocalOrigin;
 use crate::mavlink::{load_key, MavlinkConfig, MavlinkUav};
 use crate::ros::node::{self, NodeError, WallClock};
 
@@ -64,18 +63,24 @@ pub fn connect(p: &Params) -> Result<Connected, NodeError> {
             ),
         ));
     }
-    let (origin, source) = origin(p, &uav)?;
     let datum = shared_datum(timeout)?;
-    let enu = datum
-        .to_enu(&origin)
-        .ok_or_else(|| bad("~uav_origin", "not a valid position"))?;
-    uav.set_origin(LocalOrigin { enu });
+    let placed = uav
+        .place_origin(datum, p.uav_origin, ORIGIN_WAIT_S)
+        .map_err(|e| {
+            bad(
+                "~uav_origin",
+                format!("{e}; or give PX4's origin as [lat, lon, alt above mean sea level]"),
+            )
+        })?;
+    let o = placed.from.amsl;
     tracing::info!(
-        source,
-        latitude = origin.latitude_deg,
-        longitude = origin.longitude_deg,
-        altitude = origin.altitude_m,
-        enu = ?enu.to_array(),
+        source = placed.from.source,
+        latitude = o.latitude_deg,
+        longitude = o.longitude_deg,
+        altitude_amsl = o.altitude_m,
+        geoid_height = placed.geoid_height_m,
+        geoid_source = placed.geoid_source,
+        enu = ?placed.origin.enu.to_array(),
         "PX4 local origin placed"
     );
     let mut uav = uav;
@@ -93,25 +98,8 @@ pub fn connect(p: &Params) -> Result<Connected, NodeError> {
         .map_err(|e| bad("~px4_parameters", e.to_string()))?;
     Ok(Connected {
         uav,
-        origin_source: source.into(),
+        origin_source: placed.from.source.into(),
     })
-}
-
-/// PX4's origin: the parameter if given, else what the vehicle reports.
-fn origin(p: &Params, uav: &MavlinkUav) -> Result<(GeodeticPosition, &'static str), NodeError> {
-    if let Some(o) = p.uav_origin {
-        return Ok((o, "parameter"));
-    }
-    uav.request_origin()
-        .map_err(|e| bad("~uav_link", e.to_string()))?;
-    wait_for(ORIGIN_WAIT_S, || uav.vehicle_origin())
-        .map(|o| (o.position, o.source))
-        .ok_or_else(|| {
-            bad(
-                "~uav_origin",
-                format!("the vehicle sent neither GPS_GLOBAL_ORIGIN nor HOME_POSITION within {ORIGIN_WAIT_S} s: give PX4's origin as [lat, lon, alt]"),
-            )
-        })
 }
 
 /// The datum every node agrees on (`~datum`, else `/tether_team/datum`,
