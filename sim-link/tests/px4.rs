@@ -65,6 +65,18 @@ impl Pair {
         }
     }
 
+    /// The driver's UAV position is the vehicle's estimate, in the world.
+    fn assert_state_is_the_estimate(&mut self) {
+        let s = self.uav.state().unwrap();
+        let e = self.world.uav_estimate();
+        assert!(
+            (s.position - e.position).norm() < 0.05,
+            "{:?} vs {:?}",
+            s.position,
+            e.position
+        );
+    }
+
     /// Runs the world in real time for `secs`, serving the vehicle.
     fn run(&mut self, secs: f64, mut each: impl FnMut(&mut Pair)) {
         let end = Instant::now() + Duration::from_secs_f64(secs);
@@ -98,14 +110,7 @@ fn state_and_setpoints_cross_the_link_in_the_worlds_frame() {
         "origin {placed:?}: under the UAV's start, on the water"
     );
     p.run(0.3, |_| {});
-    let s = p.uav.state().unwrap();
-    let e = p.world.uav_estimate();
-    assert!(
-        (s.position - e.position).norm() < 0.05,
-        "{:?} vs {:?}",
-        s.position,
-        e.position
-    );
+    p.assert_state_is_the_estimate();
     // A setpoint 2 m east and 1 m up, streamed: the vehicle's target.
     let target = here + EnuVector::new(2.0, 0.0, 1.0);
     let sp = UavSetpoint {
@@ -282,12 +287,5 @@ fn a_reset_ekf_origin_is_placed_again_and_the_position_stays_right() {
     p.run(1.0, |_| {});
     assert_eq!(p.px4.report().origin_resets, 1);
     assert_eq!(p.uav.stats().origin_changes, 1);
-    let s = p.uav.state().unwrap();
-    let e = p.world.uav_estimate();
-    assert!(
-        (s.position - e.position).norm() < 0.05,
-        "{:?} vs {:?}",
-        s.position,
-        e.position
-    );
+    p.assert_state_is_the_estimate();
 }

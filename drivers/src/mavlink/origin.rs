@@ -210,12 +210,7 @@ mod tests {
     use super::*;
 
     fn datum() -> LocalDatum {
-        LocalDatum::new(GeodeticPosition {
-            latitude_deg: -33.724223,
-            longitude_deg: 150.679736,
-            altitude_m: 0.0,
-        })
-        .unwrap()
+        LocalDatum::from_config(&config::DatumConfig::default())
     }
 
     fn report_origin(d: &LocalDatum, enu: EnuPoint, geoid: f64, set_us: u64) -> Report {
