@@ -86,6 +86,11 @@ pub trait Uav: ErrorType {
     fn send_setpoint(&mut self, setpoint: &UavSetpoint) -> Result<(), Self::Error>;
     fn hold(&mut self) -> Result<(), Self::Error>;
     fn land(&mut self) -> Result<(), Self::Error>;
+    /// Why the vehicle last refused a command, in its own words where it
+    /// gave them (PX4's STATUSTEXT); `None` when it has refused nothing.
+    fn last_refusal(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// A flight controller's named parameters (PX4's parameter protocol).
@@ -126,6 +131,9 @@ impl<T: Uav + ?Sized> Uav for &mut T {
     }
     fn land(&mut self) -> Result<(), Self::Error> {
         (**self).land()
+    }
+    fn last_refusal(&mut self) -> Option<String> {
+        (**self).last_refusal()
     }
 }
 

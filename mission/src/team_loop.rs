@@ -6,7 +6,9 @@
 
 use config::{BoatStation, Config};
 use hal::{EnuPoint, TeamState, UavKinematics, UavState};
-use hal::{Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavSetpoint, UsvThrusters};
+use hal::{
+    Error as _, ErrorKind, ThrustCommand, Timestamp, Uav, UavMode, UavSetpoint, UsvThrusters,
+};
 use team_mpc::{MpcOutput, ReferencePoint, TeamMpc};
 
 use crate::path::{Reference, ReferenceSample};
@@ -36,6 +38,8 @@ impl Mode {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     OffboardRequested,
+    /// The vehicle reports OFFBOARD (its heartbeat): the UAV flies the plan.
+    OffboardConfirmed,
     OffboardRefused(String),
     /// The UAV was lost or released; the team goes on as USV-only.
     DegradedToUsvOnly(String),
@@ -119,12 +123,24 @@ enum UavPhase {
         since: Timestamp,
         hold: hal::EnuPoint,
     },
+    /// OFFBOARD asked for at `asked` (the `tries`-th time), not yet in the
+    /// vehicle's heartbeat; the plan streams meanwhile.
+    Entering {
+        asked: Timestamp,
+        tries: u8,
+    },
     Offboard,
     Gone,
 }
 
 const UAV_PERIOD_NS: u64 = 50_000_000;
 const STREAM_BEFORE_OFFBOARD_NS: u64 = 1_500_000_000;
+/// How long OFFBOARD may take to show in the vehicle's 1 Hz heartbeat
+/// before it is asked again: two heartbeats and a half, as the link's
+/// heartbeat time-out.
+const CONFIRM_OFFBOARD_NS: u128 = 2_500_000_000;
+/// OFFBOARD asked for this many times, then the boat goes on alone.
+const OFFBOARD_TRIES: u8 = 3;
 
 /// The MPC and the UAV: plans for both robots, setpoints to the UAV.
 pub struct Commander {
@@ -149,6 +165,9 @@ pub struct Commander {
     stopped: bool,
     /// Degraded by a lost link (not a pilot or a battery): the UAV may rejoin.
     may_rejoin: bool,
+    /// The last OFFBOARD refusal the request itself gave (the vehicle's
+    /// own word, `Uav::last_refusal`, is preferred).
+    refusal: Option<String>,
     /// Since when the lost UAV has answered without a break.
     answering_since: Option<Timestamp>,
 }
@@ -217,6 +236,7 @@ impl Commander {
             finished: false,
             stopped: false,
             may_rejoin: false,
+            refusal: None,
             answering_since: None,
         })
     }
@@ -481,7 +501,7 @@ impl Commander {
         });
         let sp = match phase {
             UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
-            UavPhase::Offboard => self
+            UavPhase::Entering { .. } | UavPhase::Offboard => self
                 .uav_setpoint_now(now)
                 .map(|sp| self.give_way(now, sp, st, events))
                 .map(|sp| self.above_floor(sp)),
@@ -497,25 +517,77 @@ impl Commander {
                 }
             }
         }
-        let streamed_long = |since: Timestamp| {
-            now.saturating_since(since).as_nanos() >= u128::from(STREAM_BEFORE_OFFBOARD_NS)
-        };
-        if let UavPhase::Streaming { since, .. } = phase {
-            if streamed_long(since) {
-                match u.request_offboard() {
-                    Ok(()) => {
-                        self.uav_phase = Some(UavPhase::Offboard);
-                        events.push(Event::OffboardRequested);
-                    }
-                    Err(e) if matches!(e.kind(), ErrorKind::LinkLost | ErrorKind::Released) => {
-                        let why = format!("offboard: {e}");
-                        self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
-                    }
-                    Err(e) => events.push(Event::OffboardRefused(e.to_string())),
-                }
+        match phase {
+            UavPhase::Streaming { since, .. }
+                if now.saturating_since(since).as_nanos()
+                    >= u128::from(STREAM_BEFORE_OFFBOARD_NS) =>
+            {
+                self.ask_offboard(now, 1, u, events);
             }
+            UavPhase::Entering { asked, tries } => {
+                self.confirm_offboard(now, asked, tries, u, events)
+            }
+            _ => {}
         }
         sent
+    }
+
+    /// Asks for OFFBOARD (the `tries`-th time). A refusal in the answer is
+    /// handled as one in the heartbeat: asked again, then given up.
+    fn ask_offboard<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        tries: u8,
+        u: &mut U,
+        events: &mut Vec<Event>,
+    ) {
+        match u.request_offboard() {
+            Ok(()) => events.push(Event::OffboardRequested),
+            Err(e) if matches!(e.kind(), ErrorKind::LinkLost | ErrorKind::Released) => {
+                let why = format!("offboard: {e}");
+                self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
+                return;
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, tries, "OFFBOARD refused");
+                self.refusal = Some(e.to_string());
+            }
+        }
+        self.uav_phase = Some(UavPhase::Entering { asked: now, tries });
+    }
+
+    /// OFFBOARD confirmed by the vehicle's own report, or asked again, or
+    /// after [`OFFBOARD_TRIES`] given up: the boat goes on alone and the
+    /// UAV stays with whoever has it (no rejoin).
+    fn confirm_offboard<U: Uav>(
+        &mut self,
+        now: Timestamp,
+        asked: Timestamp,
+        tries: u8,
+        u: &mut U,
+        events: &mut Vec<Event>,
+    ) {
+        if u.state().is_ok_and(|s| s.mode == UavMode::Offboard) {
+            self.uav_phase = Some(UavPhase::Offboard);
+            self.refusal = None;
+            events.push(Event::OffboardConfirmed);
+            return;
+        }
+        if now.saturating_since(asked).as_nanos() < CONFIRM_OFFBOARD_NS {
+            return;
+        }
+        if tries < OFFBOARD_TRIES {
+            self.ask_offboard(now, tries + 1, u, events);
+            return;
+        }
+        let reason = u
+            .last_refusal()
+            .or_else(|| self.refusal.take())
+            .unwrap_or_else(|| "no OFFBOARD in its heartbeat".into());
+        events.push(Event::OffboardRefused(reason.clone()));
+        let why =
+            format!("the UAV refused OFFBOARD {tries} times ({reason}): the boat goes on alone");
+        self.degrade(why, false, events);
     }
 
     /// The MPC on the reference sampled at its stages; `true` if it ran.
@@ -912,6 +984,102 @@ mod tests {
             let (a, _) = c.boat_station(BoatStation::PathAhead, t);
             assert!((a.horizontal_distance(centre) - r).abs() < 1e-6);
         }
+    }
+
+    /// A vehicle that takes every OFFBOARD request and never flies it.
+    struct Refusing {
+        asked: u32,
+    }
+
+    impl hal::ErrorType for Refusing {
+        type Error = ErrorKind;
+    }
+
+    impl Uav for Refusing {
+        fn state(&mut self) -> Result<UavState, ErrorKind> {
+            Ok(UavState {
+                stamp: Timestamp::ZERO,
+                position: EnuPoint::new(0.0, 0.0, 3.0),
+                velocity: hal::EnuVector::new(0.0, 0.0, 0.0),
+                yaw_rad: 0.0,
+                armed: true,
+                mode: UavMode::Other,
+                link: hal::UavLink::Up,
+                landed: false,
+                battery_fraction: None,
+            })
+        }
+        fn arm(&mut self) -> Result<(), ErrorKind> {
+            Ok(())
+        }
+        fn request_offboard(&mut self) -> Result<(), ErrorKind> {
+            self.asked += 1;
+            Ok(())
+        }
+        fn send_setpoint(&mut self, _: &UavSetpoint) -> Result<(), ErrorKind> {
+            Ok(())
+        }
+        fn hold(&mut self) -> Result<(), ErrorKind> {
+            Ok(())
+        }
+        fn land(&mut self) -> Result<(), ErrorKind> {
+            Ok(())
+        }
+        fn last_refusal(&mut self) -> Option<String> {
+            Some("TEMPORARILY_REJECTED: Switching to Offboard is currently not available".into())
+        }
+    }
+
+    #[test]
+    fn an_offboard_never_in_the_heartbeat_is_asked_again_then_given_up() {
+        let cfg = Config::default();
+        let reference = Reference {
+            path: crate::Mission::paper_line().path,
+            speed_m_s: 1.0,
+        };
+        let mut c = Commander::new(&cfg, Mode::Team, reference).unwrap();
+        let st = TeamState {
+            object_position: EnuPoint::new(0.0, 0.0, 0.0),
+            object_velocity: hal::EnuVector::new(0.0, 0.0, 0.0),
+            usv: hal::UsvState {
+                position: EnuPoint::new(6.0, 0.0, 0.0),
+                yaw_rad: 0.0,
+                surge_m_s: 0.0,
+                sway_m_s: 0.0,
+                yaw_rate_rad_s: 0.0,
+            },
+            uav: Some(UavKinematics {
+                position: EnuPoint::new(-3.0, 0.0, 3.0),
+                velocity: hal::EnuVector::new(0.0, 0.0, 0.0),
+            }),
+            uav_line_m: None,
+        };
+        let mut u = Refusing { asked: 0 };
+        let mut events = Vec::new();
+        for k in 0..300 {
+            c.stream_uav(ms(50 * k), &st, &mut u, &mut events);
+        }
+        // Asked after 1.5 s of stream, again after 2.5 s each: three times
+        // by 6.5 s, given up at 9 s; nothing streamed after.
+        assert_eq!(u.asked, 3);
+        assert_eq!(c.mode, Mode::UsvOnly);
+        let refused: Vec<_> = events
+            .iter()
+            .filter_map(|e| match e {
+                Event::OffboardRefused(r) => Some(r.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(refused.len(), 1, "{events:?}");
+        assert!(
+            refused[0].contains("currently not available"),
+            "{refused:?}"
+        );
+        assert!(events.iter().any(
+            |e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains("refused OFFBOARD 3 times"))
+        ));
+        assert!(!c.may_rejoin, "a refusing UAV is not taken back");
+        assert!(c.stream_uav(ms(20_000), &st, &mut u, &mut events).is_none());
     }
 
     #[test]

@@ -56,6 +56,8 @@ struct Params {
     uav_key: String,
     uav_junk_hz: f64,
     uav_second_vehicle: bool,
+    /// The vehicle refuses OFFBOARD (a test of the commander's answer).
+    uav_refuse_offboard: bool,
 }
 
 impl Params {
@@ -86,6 +88,7 @@ impl Params {
             uav_key: node::param_string("~uav_key", "")?,
             uav_junk_hz: node::param_f64("~uav_junk_hz", 0.0, 0.0, 1000.0)?,
             uav_second_vehicle: node::param_bool("~uav_second_vehicle", false)?,
+            uav_refuse_offboard: node::param_bool("~uav_refuse_offboard", false)?,
         })
     }
 
@@ -110,6 +113,7 @@ impl Params {
         v.geoid_height_m = cfg.uav.autopilot.geoid_height_m;
         v.junk_hz = self.uav_junk_hz;
         v.second_vehicle = self.uav_second_vehicle;
+        v.refuse_offboard = self.uav_refuse_offboard;
         Ok(v)
     }
 }

@@ -289,3 +289,32 @@ fn a_reset_ekf_origin_is_placed_again_and_the_position_stays_right() {
     assert_eq!(p.uav.stats().origin_changes, 1);
     p.assert_state_is_the_estimate();
 }
+
+/// A vehicle that refuses OFFBOARD: TEMPORARILY_REJECTED, and PX4's own
+/// reason (its STATUSTEXT) reaches the driver's `last_refusal`.
+#[test]
+fn a_refused_offboard_comes_with_px4s_reason() {
+    use hal::Uav as _;
+    let mut p = Pair::with(|v| v.refuse_offboard = true, |_| {});
+    p.run(1.0, |_| {});
+    let sp = UavSetpoint::hold_at(p.world.uav_position());
+    let mut last_sent = Instant::now() - Duration::from_secs(1);
+    let mut asked = false;
+    p.run(3.0, |p| {
+        if last_sent.elapsed() >= Duration::from_millis(50) {
+            last_sent = Instant::now();
+            p.uav.send_setpoint(&sp).unwrap();
+        }
+        if !asked && p.t0.elapsed() > Duration::from_secs(2) {
+            asked = true;
+            p.uav.request_offboard().unwrap();
+        }
+    });
+    assert_ne!(p.uav.state().unwrap().mode, UavMode::Offboard);
+    let why = p.uav.last_refusal().expect("a refusal");
+    assert_eq!(
+        why,
+        "TEMPORARILY_REJECTED: Switching to Offboard is currently not available"
+    );
+    assert_eq!(p.uav.stats().commands_refused, 1);
+}

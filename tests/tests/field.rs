@@ -422,6 +422,71 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
     );
 }
 
+/// A vehicle that refuses OFFBOARD (TEMPORARILY_REJECTED, PX4's reason as
+/// a STATUSTEXT): asked three times, then the boat goes on alone and says
+/// why in PX4's words; the UAV is never flown, the mission ends.
+#[test]
+fn a_refused_offboard_is_asked_again_then_the_boat_goes_on_alone_saying_why() {
+    let _slot = real_time_slot();
+    let m = Master::start();
+    let out = tempfile::tempdir().unwrap();
+    let port = free_udp_port();
+    let line = format!("_mission:={}", mission("short-arc.toml").display());
+    let o = format!("_out:={}", out.path().display());
+    let sim = Node::spawn(
+        &m,
+        "sim_node",
+        &[
+            &line,
+            "_mode:=team",
+            &o,
+            &format!("_uav_link:=udpout:127.0.0.1:{port}"),
+            &format!("_uav_bind:=127.0.0.1:{}", free_udp_port()),
+            "_uav_refuse_offboard:=true",
+        ],
+    );
+    let _usv = Node::spawn(&m, "usv_node", &[]);
+    let cmd = Node::spawn(
+        &m,
+        "commander_node",
+        &[
+            &line,
+            "_mode:=team",
+            "_autostart:=true",
+            &o,
+            &format!("_uav_link:=udpin:127.0.0.1:{port}"),
+        ],
+    );
+    let (status, said) = cmd.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}: {said}");
+    let events = mcap_events(&out.path().join("run.mcap"));
+    let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
+    assert_eq!(asked, 3, "{events:?}");
+    let refused = position(
+        &events,
+        "OffboardRefused(\"TEMPORARILY_REJECTED: Switching to Offboard is currently not available\")",
+    )
+    .unwrap_or_else(|| panic!("no refusal in PX4's words: {events:?}"));
+    let alone = position(
+        &events,
+        "DegradedToUsvOnly(\"the UAV refused OFFBOARD 3 times",
+    )
+    .unwrap_or_else(|| panic!("no degrade: {events:?}"));
+    assert!(refused < alone, "{events:?}");
+    assert!(events.iter().all(|e| e != "Rejoined"), "{events:?}");
+    assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
+    // The world writes its truth as it ends.
+    sim.interrupt_and_wait();
+    let truth = read_json(&out.path().join("truth.json"));
+    assert!(
+        modes(&truth).iter().all(|(m, _)| m != "OFFBOARD"),
+        "{truth}"
+    );
+    let s = read_json(&out.path().join("summary.json"));
+    assert_eq!(s["degraded_to_usv_only"], true, "{s}");
+    assert_eq!(s["uav_link"]["commands_refused"], 3, "{s}");
+}
+
 /// The deployment recipe: the vessel and the shore in two network
 /// namespaces joined by a veth pair, ROS across it, MAVLink over a
 /// 57600-baud radio (a pty pair at the radio's byte rate), the vehicle in

@@ -145,6 +145,10 @@ struct Vehicle {
     /// OFFBOARD before that, s.
     offboard_since: Option<Timestamp>,
     offboard_s: f64,
+    /// The latest warning or worse PX4 said (STATUSTEXT), and when.
+    status_text: Option<(Timestamp, u8, wire::Text)>,
+    /// The latest refused OFFBOARD request: when, and PX4's result.
+    offboard_refused: Option<(Timestamp, &'static str)>,
 }
 
 /// Whether LOCAL_POSITION_NED streams at the rate we asked for. Until it
@@ -563,6 +567,23 @@ impl hal::Uav for MavlinkUav {
         self.leave_offboard();
         self.queue(Out::Command(Command::Land))
     }
+
+    /// The refused OFFBOARD's result, with what PX4 said (a warning or
+    /// worse) within 2 s of it: PX4 sends its reason as a STATUSTEXT
+    /// around the COMMAND_ACK (`Commander::printRejectMode`).
+    fn last_refusal(&mut self) -> Option<String> {
+        let g = lock(&self.shared);
+        let v = &g.vehicle;
+        let (at, result) = v.offboard_refused?;
+        let said = v.status_text.filter(|(t, _, _)| {
+            let (a, b) = (t.as_nanos(), at.as_nanos());
+            a.abs_diff(b) < 2_000_000_000
+        });
+        Some(match said {
+            Some((_, _, text)) => format!("{result}: {}", text.as_str()),
+            None => result.into(),
+        })
+    }
 }
 
 struct Io {
@@ -814,6 +835,15 @@ impl Io {
             Report::YawEnu(y) => v.yaw_rad = y,
             Report::Battery(b) => v.battery = Some(b),
             Report::Landed(l) => v.landed = l,
+            Report::StatusText { severity, text } => {
+                // MAV_SEVERITY_WARNING is 4; lower is worse.
+                if severity <= 4 {
+                    tracing::warn!(severity, text = text.as_str(), "PX4 says");
+                    v.status_text = Some((self.clock.now(), severity, text));
+                } else {
+                    tracing::info!(severity, text = text.as_str(), "PX4 says");
+                }
+            }
             _ => {}
         }
     }
@@ -828,6 +858,9 @@ impl Io {
         if !a.accepted {
             tracing::warn!(command = ?p.cmd, result = a.result, "command refused");
             g.stats.commands_refused += 1;
+            if p.cmd == Command::offboard() {
+                g.vehicle.offboard_refused = Some((self.clock.now(), a.result));
+            }
             return (true, false);
         }
         g.stats.commands_acknowledged += 1;

@@ -285,8 +285,35 @@ pub enum Report {
         geoid_height_m: Option<f64>,
     },
     Ack(Ack),
+    /// STATUSTEXT: PX4 telling why (MAV_SEVERITY: 0 emergency .. 7 debug).
+    StatusText {
+        severity: u8,
+        text: Text,
+    },
     /// Nothing the driver uses, or a value out of range.
     Other,
+}
+
+/// A STATUSTEXT's text: up to 50 bytes, NUL-padded.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Text([u8; 50]);
+
+impl Text {
+    /// The text, without padding or PX4's trailing tab (its mark for a
+    /// message that also goes out as an event).
+    pub fn as_str(&self) -> &str {
+        let end = self.0.iter().position(|b| *b == 0).unwrap_or(self.0.len());
+        let bytes = self.0.get(..end).unwrap_or_default();
+        std::str::from_utf8(bytes)
+            .unwrap_or("(not UTF-8)")
+            .trim_end()
+    }
+}
+
+impl std::fmt::Debug for Text {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.as_str())
+    }
 }
 
 fn result_name(r: MavResult) -> &'static str {
@@ -334,6 +361,10 @@ pub fn report(m: &MavMessage, origin: &LocalOrigin) -> Report {
         ),
         MavMessage::HOME_POSITION(o) => some(home(o)),
         MavMessage::GPS_RAW_INT(g) => gnss(g),
+        MavMessage::STATUSTEXT(t) => Report::StatusText {
+            severity: t.severity as u8,
+            text: Text(*t.text.as_slice().first_chunk().unwrap_or(&[0; 50])),
+        },
         MavMessage::COMMAND_ACK(a) => Report::Ack(Ack {
             command: a.command as u32,
             accepted: matches!(

@@ -37,7 +37,7 @@ use drivers::mavlink::params::{self, ParamType, ParamValue};
 use drivers::mavlink::wire::{px4, LocalOrigin};
 use geodesy::LocalDatum;
 use hal::{EnuPoint, GeodeticPosition, NedPoint, Timestamp};
-use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, COMMAND_LONG_DATA};
+use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, MavSeverity, COMMAND_LONG_DATA};
 use serde::Serialize;
 use sim_backend::{NavState, ParamKind, World};
 
@@ -78,6 +78,9 @@ pub struct VehicleConfig {
     pub geoid_height_m: f64,
     /// GPS_RAW_INT carries `alt_ellipsoid` (a receiver that gives it).
     pub reports_ellipsoid: bool,
+    /// OFFBOARD refused whatever the stream, as PX4 refuses a mode whose
+    /// requirements fail (a test's vehicle: "OFFBOARD refused at the start").
+    pub refuse_offboard: bool,
 }
 
 impl VehicleConfig {
@@ -101,6 +104,7 @@ impl VehicleConfig {
             second_vehicle: false,
             geoid_height_m: config::AutopilotConfig::default().geoid_height_m,
             reports_ellipsoid: true,
+            refuse_offboard: false,
         }
     }
 }
@@ -257,6 +261,20 @@ fn requested_mode(main: u32, sub: u32) -> Option<NavState> {
         (px4::MAIN_MANUAL | px4::MAIN_STABILIZED | px4::MAIN_ACRO, _) => NavState::Stabilized,
         _ => return None,
     })
+}
+
+/// PX4's name of a navigation state (`mode_util::nav_state_names`).
+fn nav_state_name(mode: NavState) -> &'static str {
+    match mode {
+        NavState::Offboard => "Offboard",
+        NavState::Loiter => "Hold",
+        NavState::Land => "Land",
+        NavState::Return => "Return",
+        NavState::Position => "Position",
+        NavState::Altitude => "Altitude",
+        NavState::Stabilized => "Stabilized",
+        NavState::Termination => "Termination",
+    }
 }
 
 fn param_type(kind: ParamKind) -> ParamType {
@@ -497,10 +515,21 @@ impl SimPx4 {
         let Some(mode) = requested_mode(main, sub) else {
             return MavResult::MAV_RESULT_DENIED;
         };
-        match w.uav_request_mode(mode) {
+        let done = if mode == NavState::Offboard && self.cfg.refuse_offboard {
+            Err("a mode requirement fails (test vehicle)".to_owned())
+        } else {
+            w.uav_request_mode(mode).map_err(|e| e.to_string())
+        };
+        match done {
             Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
             Err(e) => {
                 tracing::warn!(error = %e, ?mode, "simulated PX4: mode refused");
+                // Commander::printRejectMode, with mode_util's names.
+                let text = format!(
+                    "Switching to {} is currently not available\t",
+                    nav_state_name(mode)
+                );
+                self.send(wire::statustext(MavSeverity::MAV_SEVERITY_CRITICAL, &text));
                 MavResult::MAV_RESULT_TEMPORARILY_REJECTED
             }
         }

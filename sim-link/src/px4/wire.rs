@@ -8,10 +8,10 @@ use hal::frame::{attitude_flu_to_frd, ned_axes_to_enu, yaw_ned_to_enu};
 use hal::{GeodeticPosition, NedPoint};
 use mavlink::dialects::common::{
     GpsFixType, MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult,
-    MavState, MavSysStatusSensor, MavType, MavVtolState, PositionTargetTypemask, ATTITUDE_DATA,
-    COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA, GPS_GLOBAL_ORIGIN_DATA, GPS_RAW_INT_DATA,
-    HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
-    SET_POSITION_TARGET_LOCAL_NED_DATA, SYS_STATUS_DATA,
+    MavSeverity, MavState, MavSysStatusSensor, MavType, MavVtolState, PositionTargetTypemask,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA, GPS_GLOBAL_ORIGIN_DATA,
+    GPS_RAW_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA, SYS_STATUS_DATA,
 };
 use sim_backend::{Target, UavEstimate};
 
@@ -177,6 +177,19 @@ pub fn gps_raw_int(amsl: &GeodeticPosition, geoid_height_m: Option<f64>, t_ns: u
         h_acc: 20,
         v_acc: 30,
         ..GPS_RAW_INT_DATA::default()
+    })
+}
+
+/// STATUSTEXT, as PX4's `mavlink_log_*` sends it (text cut at 50 bytes).
+pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    let mut bytes = [0u8; 50];
+    for (b, c) in bytes.iter_mut().zip(text.bytes()) {
+        *b = c;
+    }
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: bytes.into(),
+        ..STATUSTEXT_DATA::default()
     })
 }
 
