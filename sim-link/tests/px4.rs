@@ -318,3 +318,31 @@ fn a_refused_offboard_comes_with_px4s_reason() {
     );
     assert_eq!(p.uav.stats().commands_refused, 1);
 }
+
+/// A disarm in the air while in OFFBOARD (a kill switch): the driver
+/// releases the vehicle and says so; no more setpoints go out.
+#[test]
+fn a_disarm_in_offboard_releases_the_vehicle() {
+    use hal::Uav as _;
+    let mut p = Pair::new();
+    p.run(1.0, |_| {});
+    let sp = UavSetpoint::hold_at(p.world.uav_position());
+    let mut last_sent = Instant::now() - Duration::from_secs(1);
+    let mut asked = false;
+    p.run(3.5, |p| {
+        if last_sent.elapsed() >= Duration::from_millis(50) {
+            last_sent = Instant::now();
+            p.uav.send_setpoint(&sp).unwrap();
+        }
+        if !asked && p.t0.elapsed() > Duration::from_secs(2) {
+            asked = true;
+            p.uav.request_offboard().unwrap();
+        }
+    });
+    assert_eq!(p.uav.state().unwrap().mode, UavMode::Offboard);
+    p.world.uav_disarm(true).unwrap();
+    p.run(1.5, |_| {});
+    let e = p.uav.send_setpoint(&sp).unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
+    assert!(e.to_string().contains("disarmed while in OFFBOARD"), "{e}");
+}

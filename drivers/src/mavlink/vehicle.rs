@@ -893,8 +893,20 @@ impl Io {
         let gap_s = v.last_heartbeat.map(since);
         v.last_heartbeat = Some(now);
         let was_offboard = wire::px4_mode(v.custom_mode) == UavMode::Offboard;
+        let was_armed = v.armed;
         v.custom_mode = custom_mode;
         v.armed = armed;
+        if was_armed
+            && !armed
+            && v.offboard_confirmed
+            && v.released.is_none()
+            && !v.left_offboard_on_request
+        {
+            // Not ours: a kill switch, a crash, PX4's land detector.
+            let why = "disarmed while in OFFBOARD (a kill switch, a crash or a landing)".to_owned();
+            tracing::error!("UAV released: {why}");
+            v.released = Some(why);
+        }
         let now_offboard = wire::px4_mode(custom_mode) == UavMode::Offboard;
         if now_offboard && !was_offboard {
             v.offboard_confirmed = true;
