@@ -168,8 +168,14 @@ pub struct Commander {
     /// The last OFFBOARD refusal the request itself gave (the vehicle's
     /// own word, `Uav::last_refusal`, is preferred).
     refusal: Option<String>,
-    /// Since when the lost UAV has answered without a break.
-    answering_since: Option<Timestamp>,
+    /// Since when the lost UAV has answered without a break, and the hold
+    /// streamed to it meanwhile.
+    answering: Option<(Timestamp, EnuPoint)>,
+    /// Since when it has been back in OFFBOARD by itself.
+    back_since: Option<Timestamp>,
+    /// We put the UAV in Hold (a stop): OFFBOARD is asked back only while
+    /// it is still in that Hold, never from whoever took it since.
+    asked_hold: bool,
 }
 
 /// A tick this much before a task's time still runs it: half the 10 ms
@@ -237,7 +243,9 @@ impl Commander {
             stopped: false,
             may_rejoin: false,
             refusal: None,
-            answering_since: None,
+            answering: None,
+            back_since: None,
+            asked_hold: false,
         })
     }
 
@@ -266,8 +274,9 @@ impl Commander {
             self.plan = None;
             if self.mode == Mode::Team {
                 if let Some(u) = uav {
-                    if let Err(e) = u.hold() {
-                        tracing::warn!(error = %e, "UAV hold refused");
+                    match u.hold() {
+                        Ok(()) => self.asked_hold = true,
+                        Err(e) => tracing::warn!(error = %e, "UAV hold refused"),
                     }
                 }
                 if self.uav_phase != Some(UavPhase::Gone) {
@@ -350,7 +359,8 @@ impl Commander {
                 self.plan = None;
                 self.uav_phase = Some(UavPhase::Gone);
                 self.may_rejoin = rejoin;
-                self.answering_since = None;
+                self.answering = None;
+                self.back_since = None;
                 events.push(Event::DegradedToUsvOnly(why));
             }
             Err(e) => {
@@ -359,10 +369,13 @@ impl Commander {
         }
     }
 
-    /// After a lost link: once the UAV has answered, armed and flying, for
-    /// [`REJOIN_AFTER_NS`], the team MPC comes back and the UAV streams and
-    /// asks for OFFBOARD again (it held meanwhile, as PX4 does).
-    /// Returns the UAV's state when it rejoined.
+    /// After a lost link, or the vehicle out of OFFBOARD by itself: while
+    /// the UAV answers, armed and flying, a hold where it was when it
+    /// answered streams, so that PX4 ends its offboard-loss failsafe on its
+    /// own (PX4 main: back to OFFBOARD when the signal is). OFFBOARD is never
+    /// asked for here: a vehicle that does not come back by itself is its
+    /// operator's. Back in OFFBOARD for [`REJOIN_AFTER_NS`], the team MPC
+    /// comes back; returns the UAV's state then.
     fn try_rejoin<U: Uav>(
         &mut self,
         now: Timestamp,
@@ -372,36 +385,68 @@ impl Commander {
         let u = uav?;
         match u.state() {
             Ok(s) if s.armed && !s.landed => {
-                let since = *self.answering_since.get_or_insert(now);
+                let (_, hold) = *self.answering.get_or_insert((now, s.position));
+                match u.send_setpoint(&UavSetpoint::hold_at(hold)) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == ErrorKind::LinkLost => self.answering = None,
+                    Err(e) => {
+                        tracing::warn!(error = %e, "the lost UAV refuses setpoints: it stays out");
+                        self.may_rejoin = false;
+                    }
+                }
+                if s.mode != UavMode::Offboard {
+                    self.back_since = None;
+                    return None;
+                }
+                let since = *self.back_since.get_or_insert(now);
                 if now.saturating_since(since).as_nanos() < REJOIN_AFTER_NS {
                     return None;
                 }
-                match TeamMpc::new(&self.cfg, true) {
-                    Ok(m) => {
-                        tracing::info!("UAV answering again: the team is whole");
-                        self.mpc = m;
-                        self.mode = Mode::Team;
-                        self.plan = None;
-                        self.uav_phase = None;
-                        self.may_rejoin = false;
-                        self.next_mpc = now;
-                        events.push(Event::Rejoined);
-                        return Some(self.uav_now(&s, now));
-                    }
-                    Err(e) => {
-                        tracing::error!(error = %e, "cannot rebuild the team MPC; staying USV-only");
-                        self.may_rejoin = false;
-                    }
-                }
+                self.rejoin(now, &s, events)
             }
-            Ok(_) => self.answering_since = None,
-            Err(e) if e.kind() == ErrorKind::LinkLost => self.answering_since = None,
+            Ok(_) => {
+                self.answering = None;
+                self.back_since = None;
+                None
+            }
+            Err(e) if e.kind() == ErrorKind::LinkLost => {
+                self.answering = None;
+                self.back_since = None;
+                None
+            }
             Err(e) => {
                 tracing::warn!(error = %e, "the lost UAV answers with an error: it stays out");
                 self.may_rejoin = false;
+                None
             }
         }
-        None
+    }
+
+    /// The team whole again, the UAV already in OFFBOARD.
+    fn rejoin(
+        &mut self,
+        now: Timestamp,
+        s: &UavState,
+        events: &mut Vec<Event>,
+    ) -> Option<UavKinematics> {
+        match TeamMpc::new(&self.cfg, true) {
+            Ok(m) => {
+                tracing::info!("UAV back in OFFBOARD by itself: the team is whole");
+                self.mpc = m;
+                self.mode = Mode::Team;
+                self.plan = None;
+                self.uav_phase = Some(UavPhase::Offboard);
+                self.may_rejoin = false;
+                self.next_mpc = now;
+                events.push(Event::Rejoined);
+                Some(self.uav_now(s, now))
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "cannot rebuild the team MPC; staying USV-only");
+                self.may_rejoin = false;
+                None
+            }
+        }
     }
 
     /// The UAV's kinematics at `now`: its state moved on at its velocity
@@ -472,6 +517,15 @@ impl Commander {
         let mut estimate = None;
         if self.mode == Mode::Team {
             match uav.map(|u| u.state()) {
+                Some(Ok(s))
+                    if self.uav_phase == Some(UavPhase::Offboard)
+                        && s.mode != UavMode::Offboard =>
+                {
+                    // Not a pilot (the driver releases for those): PX4's
+                    // failsafe, or an operator's Hold. Back only by itself.
+                    let why = format!("the UAV left OFFBOARD for {:?} without our asking", s.mode);
+                    self.degrade(why, true, events);
+                }
                 Some(Ok(s)) => estimate = Some(self.uav_now(&s, now)),
                 Some(Err(e)) => {
                     let why = format!("UAV state: {e} ({})", e.kind());
@@ -522,7 +576,15 @@ impl Commander {
                 if now.saturating_since(since).as_nanos()
                     >= u128::from(STREAM_BEFORE_OFFBOARD_NS) =>
             {
-                self.ask_offboard(now, 1, u, events);
+                if std::mem::take(&mut self.asked_hold)
+                    && u.state().is_ok_and(|s| s.mode != UavMode::Hold)
+                {
+                    let why =
+                        "the UAV is no longer in the Hold we asked for: its operator has it".into();
+                    self.degrade(why, false, events);
+                } else {
+                    self.ask_offboard(now, 1, u, events);
+                }
             }
             UavPhase::Entering { asked, tries } => {
                 self.confirm_offboard(now, asked, tries, u, events)
@@ -986,24 +1048,39 @@ mod tests {
         }
     }
 
-    /// A vehicle that takes every OFFBOARD request and never flies it.
-    struct Refusing {
+    /// A vehicle whose mode the test sets; OFFBOARD requests counted and
+    /// flown only when `accepts`.
+    struct Scripted {
+        mode: UavMode,
+        accepts: bool,
         asked: u32,
+        setpoints: u32,
     }
 
-    impl hal::ErrorType for Refusing {
+    impl Scripted {
+        fn new(mode: UavMode, accepts: bool) -> Self {
+            Scripted {
+                mode,
+                accepts,
+                asked: 0,
+                setpoints: 0,
+            }
+        }
+    }
+
+    impl hal::ErrorType for Scripted {
         type Error = ErrorKind;
     }
 
-    impl Uav for Refusing {
+    impl Uav for Scripted {
         fn state(&mut self) -> Result<UavState, ErrorKind> {
             Ok(UavState {
                 stamp: Timestamp::ZERO,
-                position: EnuPoint::new(0.0, 0.0, 3.0),
+                position: EnuPoint::new(-3.0, 0.0, 3.0),
                 velocity: hal::EnuVector::new(0.0, 0.0, 0.0),
                 yaw_rad: 0.0,
                 armed: true,
-                mode: UavMode::Other,
+                mode: self.mode,
                 link: hal::UavLink::Up,
                 landed: false,
                 battery_fraction: None,
@@ -1014,30 +1091,36 @@ mod tests {
         }
         fn request_offboard(&mut self) -> Result<(), ErrorKind> {
             self.asked += 1;
+            if self.accepts {
+                self.mode = UavMode::Offboard;
+            }
             Ok(())
         }
         fn send_setpoint(&mut self, _: &UavSetpoint) -> Result<(), ErrorKind> {
+            self.setpoints += 1;
             Ok(())
         }
         fn hold(&mut self) -> Result<(), ErrorKind> {
+            self.mode = UavMode::Hold;
             Ok(())
         }
         fn land(&mut self) -> Result<(), ErrorKind> {
             Ok(())
         }
         fn last_refusal(&mut self) -> Option<String> {
-            Some("TEMPORARILY_REJECTED: Switching to Offboard is currently not available".into())
+            (!self.accepts).then(|| {
+                "TEMPORARILY_REJECTED: Switching to Offboard is currently not available".into()
+            })
         }
     }
 
-    #[test]
-    fn an_offboard_never_in_the_heartbeat_is_asked_again_then_given_up() {
+    fn team_on_a_line() -> (Commander, TeamState) {
         let cfg = Config::default();
         let reference = Reference {
             path: crate::Mission::paper_line().path,
             speed_m_s: 1.0,
         };
-        let mut c = Commander::new(&cfg, Mode::Team, reference).unwrap();
+        let c = Commander::new(&cfg, Mode::Team, reference).unwrap();
         let st = TeamState {
             object_position: EnuPoint::new(0.0, 0.0, 0.0),
             object_velocity: hal::EnuVector::new(0.0, 0.0, 0.0),
@@ -1054,11 +1137,34 @@ mod tests {
             }),
             uav_line_m: None,
         };
-        let mut u = Refusing { asked: 0 };
+        (c, st)
+    }
+
+    /// The loop's UAV side for `ticks` of 50 ms from `from_ms`: the state
+    /// read (and a rejoin tried), then a setpoint when in team mode.
+    fn fly(
+        c: &mut Commander,
+        st: &TeamState,
+        u: &mut Scripted,
+        from_ms: u64,
+        ticks: u64,
+    ) -> Vec<Event> {
         let mut events = Vec::new();
-        for k in 0..300 {
-            c.stream_uav(ms(50 * k), &st, &mut u, &mut events);
+        for k in 0..ticks {
+            let now = ms(from_ms + 50 * k);
+            c.uav_estimate(now, Some(&mut *u), &mut events);
+            if c.mode == Mode::Team {
+                c.stream_uav(now, st, u, &mut events);
+            }
         }
+        events
+    }
+
+    #[test]
+    fn an_offboard_never_in_the_heartbeat_is_asked_again_then_given_up() {
+        let (mut c, st) = team_on_a_line();
+        let mut u = Scripted::new(UavMode::Other, false);
+        let events = fly(&mut c, &st, &mut u, 0, 300);
         // Asked after 1.5 s of stream, again after 2.5 s each: three times
         // by 6.5 s, given up at 9 s; nothing streamed after.
         assert_eq!(u.asked, 3);
@@ -1079,7 +1185,54 @@ mod tests {
             |e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains("refused OFFBOARD 3 times"))
         ));
         assert!(!c.may_rejoin, "a refusing UAV is not taken back");
-        assert!(c.stream_uav(ms(20_000), &st, &mut u, &mut events).is_none());
+        let sent = u.setpoints;
+        fly(&mut c, &st, &mut u, 20_000, 40);
+        assert_eq!(u.setpoints, sent, "nothing sent to it after");
+    }
+
+    /// Out of OFFBOARD into Hold by itself (PX4's failsafe on our lost
+    /// uplink, or its operator): the boat goes on alone, a hold streams,
+    /// and the team is whole again only once the vehicle is back in
+    /// OFFBOARD by itself; OFFBOARD is never asked for again.
+    #[test]
+    fn a_uav_out_of_offboard_is_never_asked_back_and_rejoins_only_by_itself() {
+        let (mut c, st) = team_on_a_line();
+        let mut u = Scripted::new(UavMode::Other, true);
+        fly(&mut c, &st, &mut u, 0, 60);
+        assert_eq!((u.asked, c.mode), (1, Mode::Team));
+        u.mode = UavMode::Hold;
+        let events = fly(&mut c, &st, &mut u, 3_000, 200);
+        assert_eq!(c.mode, Mode::UsvOnly, "{events:?}");
+        assert!(events
+            .iter()
+            .any(|e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains("left OFFBOARD"))));
+        assert_eq!(u.asked, 1, "never asked back");
+        let streamed = u.setpoints;
+        // The vehicle back in OFFBOARD (PX4 main: with our setpoints): the
+        // team again after 2 s of it, still without a request.
+        u.mode = UavMode::Offboard;
+        let events = fly(&mut c, &st, &mut u, 13_000, 60);
+        assert!(u.setpoints > streamed);
+        assert!(events.contains(&Event::Rejoined), "{events:?}");
+        assert_eq!((u.asked, c.mode), (1, Mode::Team));
+    }
+
+    /// Stopped (the UAV put in Hold by us), then a person switched it to a
+    /// manual mode: on resuming the loop does not take it back.
+    #[test]
+    fn after_our_hold_a_uav_someone_else_took_is_left_to_them() {
+        let (mut c, st) = team_on_a_line();
+        let mut u = Scripted::new(UavMode::Other, true);
+        fly(&mut c, &st, &mut u, 0, 60);
+        assert_eq!(u.asked, 1);
+        c.stop_tick(ms(3_000), "vessel odometry lost", Some(&mut u));
+        assert_eq!(u.mode, UavMode::Hold);
+        u.mode = UavMode::Other;
+        c.stopped = false;
+        let events = fly(&mut c, &st, &mut u, 4_000, 100);
+        assert_eq!(u.asked, 1, "{events:?}");
+        assert_eq!(c.mode, Mode::UsvOnly);
+        assert!(!c.may_rejoin);
     }
 
     #[test]

@@ -168,8 +168,9 @@ fn a_stepped_system_clock_is_no_gap() {
 }
 
 /// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
-/// then the team again, OFFBOARD asked for again (PX4 is back in it with
-/// the first setpoint); the mission ends.
+/// then the team again once PX4 is back in OFFBOARD by itself (its
+/// failsafe ends with the first setpoint of the rejoin's hold), never
+/// asked for again; the mission ends.
 #[test]
 fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     let _slot = real_time_slot();
@@ -186,11 +187,8 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     let events = mcap_events(&out.path().join("run.mcap"));
     let lost = position(&events, "DegradedToUsvOnly").expect("degraded");
     let back = position(&events, "Rejoined").expect("rejoined");
-    let again = events
-        .iter()
-        .skip(back)
-        .position(|e| e == "OffboardRequested");
-    assert!(lost < back && again.is_some(), "{events:?}");
+    let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
+    assert!(lost < back && asked == 1, "{events:?}");
     assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
     let truth = read_json(&out.path().join("truth.json"));
     let seen = modes(&truth);
@@ -202,7 +200,7 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
             "OFFBOARD MAV_CMD_DO_SET_MODE",
             "AUTO_LOITER failsafe",
             // PX4 main: the fallback ends with the first setpoint of the
-            // rejoin; the commander's request then finds it in OFFBOARD.
+            // rejoin's hold.
             "OFFBOARD failsafe"
         ],
         "{seen:?}"

@@ -937,6 +937,16 @@ impl Io {
                 "OFFBOARD ended during a link loss (the vehicle's failsafe)"
             );
             v.offboard_confirmed = false;
+        } else if left && wire::px4_mode(custom_mode) == UavMode::Hold {
+            // Hold is where PX4's offboard-loss failsafe goes with the
+            // parameters `px4_params` sets (NAV_RCL_ACT 1): our uplink lost
+            // while we still hear it, or an operator's Hold. Not released:
+            // the loop never asks OFFBOARD back, PX4 main returns by itself
+            // when our setpoints reach it, an operator's Hold stays.
+            tracing::warn!(
+                "OFFBOARD ended in Hold without our request (PX4's failsafe or its operator)"
+            );
+            v.offboard_confirmed = false;
         } else if left {
             let why = format!("left OFFBOARD without our request (custom_mode {custom_mode:#x})");
             tracing::warn!("UAV released: {why}");
