@@ -23,8 +23,9 @@ impl Fault {
 /// What breaks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FaultKind {
-    /// The UAV's command link drops (the UAV holds, as PX4 does).
-    UavLost,
+    /// The UAV's MAVLink link drops, both ways or one (the vehicle's
+    /// failsafe decides what it does, as PX4's does).
+    UavLost(LinkLoss),
     GnssDropout,
     ImuInvalid(ImuFailure),
     TrackerDropout,
@@ -44,6 +45,28 @@ pub enum FaultKind {
     },
 }
 
+/// Which way a lost link no longer carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkLoss {
+    #[default]
+    Both,
+    /// Commands and setpoints lost; the vehicle still heard.
+    Uplink,
+    /// The vehicle unheard; what is sent still reaches it.
+    Downlink,
+}
+
+impl LinkLoss {
+    /// (uplink up, downlink up) while the fault lasts.
+    pub fn ways_up(self) -> (bool, bool) {
+        match self {
+            LinkLoss::Both => (false, false),
+            LinkLoss::Uplink => (false, true),
+            LinkLoss::Downlink => (true, false),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ImuFailure {
     NotANumber,
@@ -60,7 +83,7 @@ impl FaultKind {
     /// The name used in mission files and reports.
     pub fn name(&self) -> &'static str {
         match self {
-            FaultKind::UavLost => "uav_lost",
+            FaultKind::UavLost(_) => "uav_lost",
             FaultKind::GnssDropout => "gnss_dropout",
             FaultKind::ImuInvalid(_) => "imu_invalid",
             FaultKind::TrackerDropout => "tracker_dropout",

@@ -7,7 +7,7 @@ use std::path::Path as FsPath;
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::fault::{Fault, FaultKind, ImuFailure, Side};
+use crate::fault::{Fault, FaultKind, ImuFailure, LinkLoss, Side};
 use crate::path::{Path, Piece};
 
 /// A parsed and checked mission.
@@ -95,6 +95,7 @@ struct FaultSpec {
     force_n: Option<f64>,
     speed_m_s: Option<f64>,
     direction_deg: Option<f64>,
+    lost: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -511,7 +512,8 @@ fn parse_fault(cx: &Ctx<'_>, i: usize, f: &Spanned<FaultSpec>) -> Result<Fault, 
         return cx.err(span, &key("duration_s"), "must be in (0, 100000] s");
     }
     // Each optional key with the kind it belongs to.
-    let given: [(&str, bool, &str); 6] = [
+    let given: [(&str, bool, &str); 7] = [
+        ("lost", f.lost.is_some(), "uav_lost"),
         ("imu", f.imu.is_some(), "imu_invalid"),
         ("side", f.side.is_some(), "thruster_failure"),
         ("delay_ms", f.delay_ms.is_some(), "link_delay"),
@@ -534,7 +536,18 @@ fn parse_fault(cx: &Ctx<'_>, i: usize, f: &Spanned<FaultSpec>) -> Result<Fault, 
         return cx.err(span, &key(k), format!("belongs to kind \"{owner}\" only"));
     }
     let kind = match f.kind.as_str() {
-        "uav_lost" => FaultKind::UavLost,
+        "uav_lost" => FaultKind::UavLost(match f.lost.as_deref() {
+            None | Some("both") => LinkLoss::Both,
+            Some("uplink") => LinkLoss::Uplink,
+            Some("downlink") => LinkLoss::Downlink,
+            Some(o) => {
+                return cx.err(
+                    span,
+                    &key("lost"),
+                    format!("= {o:?}: must be \"both\", \"uplink\" or \"downlink\""),
+                )
+            }
+        }),
         "gnss_dropout" => FaultKind::GnssDropout,
         "tracker_dropout" => FaultKind::TrackerDropout,
         "imu_invalid" => FaultKind::ImuInvalid(match f.imu.as_deref() {

@@ -16,7 +16,7 @@ pub mod uav_yield;
 pub mod usv_control;
 pub mod vessel;
 
-pub use fault::{Fault, FaultKind, ImuFailure, Side};
+pub use fault::{Fault, FaultKind, ImuFailure, LinkLoss, Side};
 pub use file::{Direction, Disturbance, Environment, Mission, MissionError};
 pub use path::{Path, Piece, Reference, ReferenceSample, Segment};
 pub use progress::{Phase, Progress};

@@ -7,7 +7,7 @@
 //! defined response).
 
 use config::Config;
-use mission::{Fault, FaultKind, Mission};
+use mission::{Fault, FaultKind, LinkLoss, Mission};
 use serde::Serialize;
 
 use crate::run::{run_mission, RunError, RunOptions, RunResult};
@@ -51,7 +51,7 @@ pub const BACK_WITHIN_M: f64 = 0.5;
 /// The defined response to each fault.
 pub fn expected_response(kind: &FaultKind) -> &'static str {
     match kind {
-        FaultKind::UavLost => "degrade to usv-only",
+        FaultKind::UavLost(_) => "degrade to usv-only",
         FaultKind::GnssDropout => "continue on prediction (dead reckoning)",
         FaultKind::ImuInvalid(_) => "continue (heading from the GNSS course)",
         FaultKind::TrackerDropout => "continue on prediction (object held by the tether)",
@@ -183,7 +183,10 @@ pub fn fault_suite(at_s: f64) -> Vec<(Fault, String)> {
         kind,
     };
     vec![
-        (f(FaultKind::UavLost, 10.0), "link down 10 s".into()),
+        (
+            f(FaultKind::UavLost(LinkLoss::Both), 10.0),
+            "link down 10 s".into(),
+        ),
         (f(FaultKind::GnssDropout, 5.0), "5 s".into()),
         (
             f(FaultKind::ImuInvalid(ImuFailure::NotANumber), 5.0),

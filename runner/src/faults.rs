@@ -40,7 +40,10 @@ impl FaultInjector {
         let mut out = Vec::new();
         for (f, on) in &mut self.faults {
             let now = f.active(t_s);
-            let uav_fault = matches!(f.kind, FaultKind::UavLost | FaultKind::TetherSlack { .. });
+            let uav_fault = matches!(
+                f.kind,
+                FaultKind::UavLost(_) | FaultKind::TetherSlack { .. }
+            );
             if uav_fault && self.external_uav {
                 if now && !*on {
                     tracing::warn!(fault = f.kind.name(), "needs the simulated UAV: skipped");
@@ -62,7 +65,10 @@ impl FaultInjector {
                 started: now,
             });
             match f.kind {
-                FaultKind::UavLost => w.set_uav_link(!now),
+                FaultKind::UavLost(loss) => {
+                    let (up, down) = if now { loss.ways_up() } else { (true, true) };
+                    w.set_uav_link_ways(up, down);
+                }
                 FaultKind::GnssDropout => w.set_sensor_enabled(SensorId::Gnss, !now),
                 FaultKind::TrackerDropout => w.set_sensor_enabled(SensorId::Tracker, !now),
                 FaultKind::ImuInvalid(kind) => w.set_imu_fault(now.then_some(match kind {

@@ -160,17 +160,26 @@ impl SimUav {
         with(&self.world, |w| w.set_uav_link(up))
     }
 
+    /// The vehicle heard (the downlink): without it the driver knows the
+    /// link lost, as MAVLink's does from the missing heartbeats, and sends
+    /// nothing.
     fn up(&self) -> Result<(), SimError> {
         let up = self
             .world
             .try_borrow()
             .map_err(|_| SimError::Busy)?
-            .uav_link_up();
+            .uav_downlink_up();
         if up {
             Ok(())
         } else {
             Err(SimError::LinkLost)
         }
+    }
+
+    /// What is sent reaches the vehicle (the uplink): a radio does not
+    /// know when it does not, so a lost command is no error.
+    fn reaches(&self) -> bool {
+        self.world.try_borrow().is_ok_and(|w| w.uav_uplink_up())
     }
 }
 
@@ -217,11 +226,17 @@ impl Uav for SimUav {
 
     fn arm(&mut self) -> Result<(), SimError> {
         self.up()?;
+        if !self.reaches() {
+            return Ok(());
+        }
         with(&self.world, |w| w.uav_arm())?
     }
 
     fn request_offboard(&mut self) -> Result<(), SimError> {
         self.up()?;
+        if !self.reaches() {
+            return Ok(());
+        }
         with(&self.world, |w| w.uav_request_offboard())?
     }
 
@@ -230,16 +245,25 @@ impl Uav for SimUav {
         if !sp.is_finite() {
             return Err(SimError::OutOfRange(format!("non-finite setpoint {sp:?}")));
         }
+        if !self.reaches() {
+            return Ok(());
+        }
         with(&self.world, |w| w.uav_setpoint(sp))
     }
 
     fn hold(&mut self) -> Result<(), SimError> {
         self.up()?;
+        if !self.reaches() {
+            return Ok(());
+        }
         with(&self.world, |w| w.uav_hold())
     }
 
     fn land(&mut self) -> Result<(), SimError> {
         self.up()?;
+        if !self.reaches() {
+            return Ok(());
+        }
         with(&self.world, |w| w.uav_land())
     }
 }

@@ -193,7 +193,8 @@ pub enum Thruster {
 /// Faults injected from outside (a mission's `[[fault]]` entries).
 #[derive(Debug, Clone, Copy, Default)]
 struct Faults {
-    uav_link_down: bool,
+    uav_uplink_down: bool,
+    uav_downlink_down: bool,
     port_failed: bool,
     starboard_failed: bool,
     /// Extra force on the UAV, N, world ENU.
@@ -456,10 +457,23 @@ impl World {
     /// down the UAV device refuses every call and the flight controller,
     /// hearing no setpoints, holds after 1 s as PX4 does.
     pub fn set_uav_link(&mut self, up: bool) {
-        self.faults.uav_link_down = !up;
+        self.set_uav_link_ways(up, up);
     }
+    /// The link one way at a time: `uplink` carries commands and setpoints
+    /// to the vehicle, `downlink` its reports back.
+    pub fn set_uav_link_ways(&mut self, uplink: bool, downlink: bool) {
+        self.faults.uav_uplink_down = !uplink;
+        self.faults.uav_downlink_down = !downlink;
+    }
+    /// Both ways up.
     pub fn uav_link_up(&self) -> bool {
-        !self.faults.uav_link_down
+        self.uav_uplink_up() && self.uav_downlink_up()
+    }
+    pub fn uav_uplink_up(&self) -> bool {
+        !self.faults.uav_uplink_down
+    }
+    pub fn uav_downlink_up(&self) -> bool {
+        !self.faults.uav_downlink_down
     }
 
     /// A thruster that delivers nothing whatever it is commanded (fault injection).

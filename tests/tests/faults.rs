@@ -185,3 +185,52 @@ fn px4s_defaults_are_refused_before_the_team_flies() {
     let r = run_mission(&cfg, &m, &o).expect("the tethered value passes");
     assert!(r.summary.failure.is_none(), "{:?}", r.summary.failure);
 }
+
+/// One way at a time (in process): with the uplink lost the vehicle is
+/// still heard, PX4's failsafe takes it to Hold, the boat goes on alone
+/// ("left OFFBOARD"), and the team is whole again once PX4 is back in
+/// OFFBOARD by itself; with the downlink lost it is a silence. Neither
+/// releases the UAV for good, neither asks OFFBOARD again, and the UAV
+/// stays above 1 m.
+#[test]
+fn a_link_lost_one_way_degrades_and_rejoins_without_asking_offboard_again() {
+    for (lost, said) in [("uplink", "left OFFBOARD"), ("downlink", "link lost")] {
+        let text = format!(
+            "[path]\nspeed = 1.0\nsegments = [{{ line = {{ length = 60.0 }} }}]\n\
+             [[fault]]\nkind = \"uav_lost\"\nlost = \"{lost}\"\nat_s = 20.0\nduration_s = 3.0\n"
+        );
+        let m = Mission::from_toml_str(&text, "lost.toml", "lost").expect("mission");
+        let r = run_mission(&Config::default(), &m, &RunOptions::new(Mode::Team, 2)).expect("run");
+        let loop_events: Vec<&Event> = r
+            .events
+            .iter()
+            .filter_map(|(_, e)| match e {
+                RunEvent::Loop(l) => Some(l),
+                _ => None,
+            })
+            .collect();
+        let degraded = loop_events
+            .iter()
+            .position(|e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains(said)));
+        let rejoined = loop_events.iter().position(|e| **e == Event::Rejoined);
+        assert!(
+            degraded.is_some() && rejoined > degraded,
+            "{lost}: {loop_events:?}"
+        );
+        let asked = loop_events
+            .iter()
+            .filter(|e| ***e == Event::OffboardRequested)
+            .count();
+        assert_eq!(asked, 1, "{lost}: {loop_events:?}");
+        assert!(
+            r.summary.failure.is_none(),
+            "{lost}: {:?}",
+            r.summary.failure
+        );
+        assert!(
+            r.summary.uav_min_altitude_m.is_some_and(|z| z > 1.0),
+            "{lost}: {:?}",
+            r.summary
+        );
+    }
+}

@@ -211,6 +211,55 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     );
 }
 
+/// The uplink alone lost for 3 s (the vehicle still heard): PX4's failsafe
+/// takes it to Hold, the commander reads no pilot in that, goes on alone,
+/// and takes the team back once PX4 is in OFFBOARD again by itself; it
+/// never releases the UAV nor asks OFFBOARD again.
+#[test]
+fn an_uplink_lost_alone_is_the_vehicles_failsafe_not_a_pilot() {
+    let _slot = real_time_slot();
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let file = out.path().join("uplink.toml");
+    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
+        + "\n[[fault]]\nkind = \"uav_lost\"\nlost = \"uplink\"\nat_s = 10.0\nduration_s = 3.0\n";
+    std::fs::write(&file, text).unwrap();
+    let mut l = team_launch(&pkg, &m, &file, out.path(), &[]);
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    let events = mcap_events(&out.path().join("run.mcap"));
+    let left = position(
+        &events,
+        "DegradedToUsvOnly(\"the UAV left OFFBOARD for Hold",
+    )
+    .unwrap_or_else(|| panic!("no degrade on the failsafe's Hold: {events:?}"));
+    let back = position(&events, "Rejoined").expect("rejoined");
+    assert!(left < back, "{events:?}");
+    let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
+    assert_eq!(asked, 1, "{events:?}");
+    assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
+    let truth = read_json(&out.path().join("truth.json"));
+    let seen: Vec<String> = modes(&truth)
+        .iter()
+        .map(|(m, c)| format!("{m} {c}"))
+        .collect();
+    assert_eq!(
+        seen[..3],
+        [
+            "OFFBOARD MAV_CMD_DO_SET_MODE",
+            "AUTO_LOITER failsafe",
+            "OFFBOARD failsafe"
+        ],
+        "{seen:?}"
+    );
+    let s = read_json(&out.path().join("summary.json"));
+    assert!(
+        !s.to_string().contains("left OFFBOARD without our request"),
+        "released as if a pilot: {s}"
+    );
+}
+
 /// usv_node killed mid-mission: within 0.5 s the commander has the UAV
 /// hold and says why; roslaunch respawns the node and the mission goes on.
 #[test]

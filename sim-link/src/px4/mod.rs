@@ -189,6 +189,8 @@ pub struct SimPx4 {
     /// PX4's `ref_timestamp`: when the origin was set, µs since boot.
     origin_set_us: u64,
     origin_announced: bool,
+    /// The downlink lost: nothing sent (answers included).
+    mute: bool,
     home_amsl: GeodeticPosition,
     home_local: NedPoint,
     mode: NavState,
@@ -308,6 +310,7 @@ impl SimPx4 {
             origin_amsl,
             origin_set_us: world.time().as_nanos() / 1000,
             origin_announced: false,
+            mute: false,
             home_amsl,
             home_local,
             mode: world.uav_nav_state(),
@@ -342,10 +345,13 @@ impl SimPx4 {
     pub fn service(&mut self, w: &mut World) {
         self.note_mode(w, "failsafe", None);
         let now = w.time().as_nanos();
-        let silent = !w.uav_link_up();
-        self.note_silence(silent, now);
+        // A lost uplink: what the commander sends never arrives; a lost
+        // downlink: the vehicle hears but is not heard.
+        let (deaf, silent) = (!w.uav_uplink_up(), !w.uav_downlink_up());
+        self.mute = silent;
+        self.note_silence(deaf || silent, now);
         while let Ok(m) = self.io.rx.try_recv() {
-            if silent {
+            if deaf {
                 self.report.dropped_while_silent += 1;
             } else {
                 self.handle(m, w);
@@ -393,6 +399,9 @@ impl SimPx4 {
     }
 
     fn send_as(&self, system: u8, m: MavMessage) {
+        if self.mute {
+            return;
+        }
         self.io.send(Outbound::Message(
             system,
             self.cfg.component_id,
