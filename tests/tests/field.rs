@@ -478,7 +478,14 @@ fn a_refused_offboard_is_asked_again_then_the_boat_goes_on_alone_saying_why() {
     let m = Master::start();
     let out = tempfile::tempdir().unwrap();
     let port = free_udp_port();
-    let line = format!("_mission:={}", mission("short-arc.toml").display());
+    // Given up 9 s in: a short line is enough to see the boat finish alone.
+    let file = out.path().join("line.toml");
+    std::fs::write(
+        &file,
+        "name = \"short-line\"\n[path]\nspeed = 1.0\nsegments = [{ line = { length = 20.0 } }]\n",
+    )
+    .unwrap();
+    let line = format!("_mission:={}", file.display());
     let o = format!("_out:={}", out.path().display());
     let sim = Node::spawn(
         &m,
