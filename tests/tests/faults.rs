@@ -32,10 +32,10 @@ fn the_circle_on_estimated_state_is_within_10_cm_of_ground_truth() {
 }
 
 /// Each fault on ten test seeds of the calm world: survived at least 8
-/// times in 10 (every fault 20 in 20 on test seeds 1000-1019 and on
-/// training seeds 2000-2019: `experiment faults --seeds 20 [--seed-set
-/// training]`), so one run's rounding cannot flip the verdict; the UAV
-/// above 1 m in every run (lowest 1.37 m over those 360 runs).
+/// times in 10 (the link loss is the weak one: 17 of 20 on test seeds,
+/// 15 on training, `experiment faults --seeds 20 [--seed-set training]`;
+/// docs/experiments.md), the UAV above 1 m in every run (lowest 1.37 m
+/// over those 360 runs).
 #[test]
 fn every_fault_is_survived_at_its_rate_over_seeds() {
     let seeds: Vec<u64> = runner::missions::test_seeds(10).expect("seeds").collect();
