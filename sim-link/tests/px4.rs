@@ -77,6 +77,24 @@ impl Pair {
         );
     }
 
+    /// Streams `sp` at 20 Hz for `secs`, asking for OFFBOARD once, when the
+    /// pair has run `ask_after_s`.
+    fn stream_and_ask(&mut self, sp: &UavSetpoint, secs: f64, ask_after_s: f64) {
+        use hal::Uav as _;
+        let mut last_sent = Instant::now() - Duration::from_secs(1);
+        let mut asked = false;
+        self.run(secs, |p| {
+            if last_sent.elapsed() >= Duration::from_millis(50) {
+                last_sent = Instant::now();
+                p.uav.send_setpoint(sp).unwrap();
+            }
+            if !asked && p.t0.elapsed().as_secs_f64() > ask_after_s {
+                asked = true;
+                p.uav.request_offboard().unwrap();
+            }
+        });
+    }
+
     /// Runs the world in real time for `secs`, serving the vehicle.
     fn run(&mut self, secs: f64, mut each: impl FnMut(&mut Pair)) {
         let end = Instant::now() + Duration::from_secs_f64(secs);
@@ -298,18 +316,7 @@ fn a_refused_offboard_comes_with_px4s_reason() {
     let mut p = Pair::with(|v| v.refuse_offboard = true, |_| {});
     p.run(1.0, |_| {});
     let sp = UavSetpoint::hold_at(p.world.uav_position());
-    let mut last_sent = Instant::now() - Duration::from_secs(1);
-    let mut asked = false;
-    p.run(3.0, |p| {
-        if last_sent.elapsed() >= Duration::from_millis(50) {
-            last_sent = Instant::now();
-            p.uav.send_setpoint(&sp).unwrap();
-        }
-        if !asked && p.t0.elapsed() > Duration::from_secs(2) {
-            asked = true;
-            p.uav.request_offboard().unwrap();
-        }
-    });
+    p.stream_and_ask(&sp, 3.0, 2.0);
     assert_ne!(p.uav.state().unwrap().mode, UavMode::Offboard);
     let why = p.uav.last_refusal().expect("a refusal");
     assert_eq!(
@@ -327,18 +334,7 @@ fn a_disarm_in_offboard_releases_the_vehicle() {
     let mut p = Pair::new();
     p.run(1.0, |_| {});
     let sp = UavSetpoint::hold_at(p.world.uav_position());
-    let mut last_sent = Instant::now() - Duration::from_secs(1);
-    let mut asked = false;
-    p.run(3.5, |p| {
-        if last_sent.elapsed() >= Duration::from_millis(50) {
-            last_sent = Instant::now();
-            p.uav.send_setpoint(&sp).unwrap();
-        }
-        if !asked && p.t0.elapsed() > Duration::from_secs(2) {
-            asked = true;
-            p.uav.request_offboard().unwrap();
-        }
-    });
+    p.stream_and_ask(&sp, 3.5, 2.0);
     assert_eq!(p.uav.state().unwrap().mode, UavMode::Offboard);
     p.world.uav_disarm(true).unwrap();
     p.run(1.5, |_| {});

@@ -167,6 +167,21 @@ fn a_stepped_system_clock_is_no_gap() {
     assert!(s["duration_s"].as_f64().unwrap() > 35.0, "{s}");
 }
 
+/// The short arc with the UAV's link lost `lost` ("both", "uplink") for
+/// 3 s at 10 s, run to its end through `sim.launch`; its events.
+fn short_arc_losing_the_link(pkg: &Package, m: &Master, out: &Path, lost: &str) -> Vec<String> {
+    let file = out.join("lost.toml");
+    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
+        + &format!(
+            "\n[[fault]]\nkind = \"uav_lost\"\nlost = \"{lost}\"\nat_s = 10.0\nduration_s = 3.0\n"
+        );
+    std::fs::write(&file, text).unwrap();
+    let mut l = team_launch(pkg, m, &file, out, &[]);
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    mcap_events(&out.join("run.mcap"))
+}
+
 /// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
 /// then the team again once PX4 is back in OFFBOARD by itself (its
 /// failsafe ends with the first setpoint of the rejoin's hold), never
@@ -177,14 +192,7 @@ fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
     let m = Master::start();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
-    let file = out.path().join("lost.toml");
-    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
-        + "\n[[fault]]\nkind = \"uav_lost\"\nat_s = 10.0\nduration_s = 3.0\n";
-    std::fs::write(&file, text).unwrap();
-    let mut l = team_launch(&pkg, &m, &file, out.path(), &[]);
-    let status = l.wait(MISSION_TIMEOUT);
-    assert!(status.success(), "{status}:\n{}", l.log());
-    let events = mcap_events(&out.path().join("run.mcap"));
+    let events = short_arc_losing_the_link(&pkg, &m, out.path(), "both");
     let lost = position(&events, "DegradedToUsvOnly").expect("degraded");
     let back = position(&events, "Rejoined").expect("rejoined");
     let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
@@ -221,14 +229,7 @@ fn an_uplink_lost_alone_is_the_vehicles_failsafe_not_a_pilot() {
     let m = Master::start();
     let pkg = Package::install();
     let out = tempfile::tempdir().unwrap();
-    let file = out.path().join("uplink.toml");
-    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
-        + "\n[[fault]]\nkind = \"uav_lost\"\nlost = \"uplink\"\nat_s = 10.0\nduration_s = 3.0\n";
-    std::fs::write(&file, text).unwrap();
-    let mut l = team_launch(&pkg, &m, &file, out.path(), &[]);
-    let status = l.wait(MISSION_TIMEOUT);
-    assert!(status.success(), "{status}:\n{}", l.log());
-    let events = mcap_events(&out.path().join("run.mcap"));
+    let events = short_arc_losing_the_link(&pkg, &m, out.path(), "uplink");
     let left = position(
         &events,
         "DegradedToUsvOnly(\"the UAV left OFFBOARD for Hold",
@@ -411,6 +412,38 @@ fn a_wrong_uav_link_or_a_silent_vehicle_is_an_error_naming_the_parameter() {
     );
 }
 
+/// The three nodes of a team run started one by one (no launch file), the
+/// vehicle with `vehicle_args` more: the world and its PX4, the vessel, and
+/// the commander, whose end the caller waits for.
+struct TeamNodes {
+    sim: Node,
+    _usv: Node,
+    cmd: Node,
+}
+
+fn team_nodes(m: &Master, mission: &Path, out: &Path, vehicle_args: &[&str]) -> TeamNodes {
+    let port = free_udp_port();
+    let line = format!("_mission:={}", mission.display());
+    let o = format!("_out:={}", out.display());
+    let link = format!("_uav_link:=udpout:127.0.0.1:{port}");
+    let bind = format!("_uav_bind:=127.0.0.1:{}", free_udp_port());
+    let mut sim_args = vec![line.as_str(), "_mode:=team", &o, &link, &bind];
+    sim_args.extend_from_slice(vehicle_args);
+    let sim = Node::spawn(m, "sim_node", &sim_args);
+    let usv = Node::spawn(m, "usv_node", &[]);
+    let uav_link = format!("_uav_link:=udpin:127.0.0.1:{port}");
+    let cmd = Node::spawn(
+        m,
+        "commander_node",
+        &[&line, "_mode:=team", "_autostart:=true", &o, &uav_link],
+    );
+    TeamNodes {
+        sim,
+        _usv: usv,
+        cmd,
+    }
+}
+
 /// Junk on the link and a second vehicle's heartbeat and positions, from
 /// the vehicle's side: counted, logged, and the mission and its record are
 /// whole.
@@ -419,34 +452,13 @@ fn bad_input_from_the_vehicle_side_is_counted_and_nothing_is_lost() {
     let _slot = real_time_slot();
     let m = Master::start();
     let out = tempfile::tempdir().unwrap();
-    let port = free_udp_port();
-    let line = format!("_mission:={}", mission("short-arc.toml").display());
-    let o = format!("_out:={}", out.path().display());
-    let _sim = Node::spawn(
+    let nodes = team_nodes(
         &m,
-        "sim_node",
-        &[
-            &line,
-            "_mode:=team",
-            &o,
-            &format!("_uav_link:=udpout:127.0.0.1:{port}"),
-            &format!("_uav_bind:=127.0.0.1:{}", free_udp_port()),
-            "_uav_junk_hz:=20",
-            "_uav_second_vehicle:=true",
-        ],
+        &mission("short-arc.toml"),
+        out.path(),
+        &["_uav_junk_hz:=20", "_uav_second_vehicle:=true"],
     );
-    let _usv = Node::spawn(&m, "usv_node", &[]);
-    let cmd = Node::spawn(
-        &m,
-        "commander_node",
-        &[
-            &line,
-            "_mode:=team",
-            "_autostart:=true",
-            &o,
-            &format!("_uav_link:=udpin:127.0.0.1:{port}"),
-        ],
-    );
+    let cmd = nodes.cmd;
     let (status, said) = cmd.wait(MISSION_TIMEOUT);
     assert!(status.success(), "{status}: {said}");
     let s = read_json(&out.path().join("summary.json"));
@@ -477,7 +489,6 @@ fn a_refused_offboard_is_asked_again_then_the_boat_goes_on_alone_saying_why() {
     let _slot = real_time_slot();
     let m = Master::start();
     let out = tempfile::tempdir().unwrap();
-    let port = free_udp_port();
     // Given up 9 s in: a short line is enough to see the boat finish alone.
     let file = out.path().join("line.toml");
     std::fs::write(
@@ -485,32 +496,8 @@ fn a_refused_offboard_is_asked_again_then_the_boat_goes_on_alone_saying_why() {
         "name = \"short-line\"\n[path]\nspeed = 1.0\nsegments = [{ line = { length = 20.0 } }]\n",
     )
     .unwrap();
-    let line = format!("_mission:={}", file.display());
-    let o = format!("_out:={}", out.path().display());
-    let sim = Node::spawn(
-        &m,
-        "sim_node",
-        &[
-            &line,
-            "_mode:=team",
-            &o,
-            &format!("_uav_link:=udpout:127.0.0.1:{port}"),
-            &format!("_uav_bind:=127.0.0.1:{}", free_udp_port()),
-            "_uav_refuse_offboard:=true",
-        ],
-    );
-    let _usv = Node::spawn(&m, "usv_node", &[]);
-    let cmd = Node::spawn(
-        &m,
-        "commander_node",
-        &[
-            &line,
-            "_mode:=team",
-            "_autostart:=true",
-            &o,
-            &format!("_uav_link:=udpin:127.0.0.1:{port}"),
-        ],
-    );
+    let TeamNodes { sim, _usv, cmd } =
+        team_nodes(&m, &file, out.path(), &["_uav_refuse_offboard:=true"]);
     let (status, said) = cmd.wait(MISSION_TIMEOUT);
     assert!(status.success(), "{status}: {said}");
     let events = mcap_events(&out.path().join("run.mcap"));
