@@ -39,6 +39,17 @@ pub struct SimPx4Args {
     /// mode on offboard loss, not NAV_RCL_ACT's action).
     #[arg(long)]
     rc: bool,
+    /// The radio's latency each way, s (a telemetry radio: tens of ms).
+    #[arg(long, default_value_t = 0.0, value_parser = latency)]
+    radio_latency: f64,
+}
+
+fn latency(s: &str) -> Result<f64, String> {
+    let v = s.parse::<f64>().map_err(|e| format!("{s}: {e}"))?;
+    (0.0..=2.0)
+        .contains(&v)
+        .then_some(v)
+        .ok_or_else(|| format!("{v} s: expected 0 to 2 s"))
 }
 
 fn name_value(s: &str) -> Result<(String, f64), String> {
@@ -68,6 +79,7 @@ pub fn run(cfg: &Config, a: &SimPx4Args) -> anyhow::Result<()> {
     let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum).origin;
     let mut v = VehicleConfig::new(a.link.parse()?, datum);
     v.geoid_height_m = cfg.uav.autopilot.geoid_height_m;
+    v.radio_latency_s = a.radio_latency;
     if v.bind.is_some() {
         v.bind = Some(a.bind.clone());
     }

@@ -18,11 +18,12 @@ pub struct EstimationConfig {
     pub gnss_latency_s: f64,
     /// The same for the object's tracker (an RTK receiver on the object).
     pub tracker_latency_s: f64,
-    /// How old the UAV's state is when it is read, s, over its age since
-    /// its stamp: MAVLink's LOCAL_POSITION_NED is stamped on arrival (no
-    /// TIMESYNC), so the link's delay and PX4's estimate's own are in it.
-    /// The commander moves the state on at its velocity by this much.
-    /// *Assumed*: tens of ms, the class of the fixes' latency.
+    /// How old the UAV's state is at its stamp, s: PX4's estimate's own
+    /// lag. The MAVLink driver stamps LOCAL_POSITION_NED with when PX4 made
+    /// it (its `time_boot_ms` through TIMESYNC's clock offset), so the
+    /// radio's delay is in the age since the stamp; the commander moves
+    /// the state on at its velocity over both. *Assumed*: tens of ms, the
+    /// class of the fixes' latency.
     pub uav_latency_s: f64,
 }
 

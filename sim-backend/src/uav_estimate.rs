@@ -15,6 +15,9 @@ use rand_distr::StandardNormal;
 pub struct UavEstimate {
     /// When the truth it reports was true.
     pub stamp: Timestamp,
+    /// When the autopilot made it (PX4 stamps LOCAL_POSITION_NED with its
+    /// publication time; the truth in it is `stamp`, older by the delay).
+    pub published: Timestamp,
     pub position: EnuPoint,
     pub velocity: EnuVector,
 }
@@ -51,6 +54,7 @@ impl UavEstimator {
             history: VecDeque::new(),
             latest: UavEstimate {
                 stamp: Timestamp::ZERO,
+                published: Timestamp::ZERO,
                 position: EnuPoint::from_array(p),
                 velocity: EnuVector::from_array(v),
             },
@@ -95,6 +99,7 @@ impl UavEstimator {
         );
         UavEstimate {
             stamp: Timestamp::from_nanos(t_ns),
+            published: Timestamp::from_nanos(t_ns),
             position,
             velocity,
         }
@@ -137,6 +142,7 @@ impl UavEstimator {
             0.0
         };
         self.latest = self.measure(t, p, v, surface_m);
+        self.latest.published = Timestamp::from_nanos(t_ns);
         self.count += 1;
     }
 

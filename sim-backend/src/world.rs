@@ -353,6 +353,7 @@ impl World {
         if self.uav_estimator.exact() {
             return UavEstimate {
                 stamp: self.time(),
+                published: self.time(),
                 position: self.uav_position(),
                 velocity: self.uav_velocity(),
             };

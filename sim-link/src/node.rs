@@ -58,6 +58,7 @@ struct Params {
     uav_second_vehicle: bool,
     /// The vehicle refuses OFFBOARD (a test of the commander's answer).
     uav_refuse_offboard: bool,
+    uav_radio_latency_s: f64,
 }
 
 impl Params {
@@ -89,6 +90,7 @@ impl Params {
             uav_junk_hz: node::param_f64("~uav_junk_hz", 0.0, 0.0, 1000.0)?,
             uav_second_vehicle: node::param_bool("~uav_second_vehicle", false)?,
             uav_refuse_offboard: node::param_bool("~uav_refuse_offboard", false)?,
+            uav_radio_latency_s: node::param_f64("~uav_radio_latency", 0.0, 0.0, 2.0)?,
         })
     }
 
@@ -114,6 +116,7 @@ impl Params {
         v.junk_hz = self.uav_junk_hz;
         v.second_vehicle = self.uav_second_vehicle;
         v.refuse_offboard = self.uav_refuse_offboard;
+        v.radio_latency_s = self.uav_radio_latency_s;
         Ok(v)
     }
 }

@@ -342,3 +342,56 @@ fn a_disarm_in_offboard_releases_the_vehicle() {
     assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
     assert!(e.to_string().contains("disarmed while in OFFBOARD"), "{e}");
 }
+
+/// Through a radio of 80 ms each way, the driver's UAV state is stamped
+/// when PX4 made it (TIMESYNC's offset on `time_boot_ms`), not when it
+/// came: its age holds the radio's delay, which the commander predicts
+/// over. Stamped on arrival, the age would be under one stream period.
+#[test]
+fn through_an_80_ms_radio_the_state_is_stamped_when_px4_made_it() {
+    use hal::{Clock as _, Uav as _};
+    let mut p = Pair::with(|v| v.radio_latency_s = 0.08, |_| {});
+    p.run(4.0, |_| {});
+    let rtt = p.uav.stats().round_trip_s;
+    assert!((0.16..0.25).contains(&rtt), "round trip {rtt} s");
+    let mut ages = Vec::new();
+    p.run(2.0, |p| {
+        if let Ok(s) = p.uav.state() {
+            let now = drivers::clock::WallClock.now();
+            ages.push(now.saturating_since(s.stamp).as_secs_f64());
+        }
+    });
+    ages.sort_by(f64::total_cmp);
+    let (min, median) = (ages[0], ages[ages.len() / 2]);
+    // 80 ms, plus up to a 30 Hz stream period and the loop's 5 ms steps.
+    assert!(
+        min > 0.07 && (0.08..0.14).contains(&median),
+        "ages {min} .. {median} s"
+    );
+    assert!(
+        p.uav.stats().positions_on_arrival < 200,
+        "{:?}",
+        p.uav.stats()
+    );
+}
+
+/// PX4 reboots in the air: it disarms (the UAV falls), goes quiet, and
+/// comes back with its time since boot from 0 and a new EKF origin. The
+/// driver sees the reboot in the boot times and releases the vehicle.
+#[test]
+fn a_reboot_in_the_air_is_seen_and_releases_the_vehicle() {
+    use hal::Uav as _;
+    let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
+    let (placed, mut p) = serving(Pair::new(), move |uav| uav.place_origin(d, None, 2.0));
+    placed.unwrap();
+    p.run(1.0, |_| {});
+    assert!(p.uav.state().unwrap().armed);
+    p.px4.reboot(&mut p.world, 2.0);
+    p.run(4.0, |_| {});
+    assert_eq!(p.px4.report().reboots, 1);
+    let stats = p.uav.stats();
+    assert_eq!((stats.reboots, stats.origin_changes), (1, 1), "{stats:?}");
+    let e = p.uav.state().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
+    assert!(e.to_string().contains("rebooted"), "{e}");
+}

@@ -1,5 +1,6 @@
 //! MAVLink 2 to the PX4 UAV: `hal::Uav` over UDP, TCP or serial, signed.
 
+pub mod clock;
 pub mod framing;
 pub mod link;
 pub mod origin;

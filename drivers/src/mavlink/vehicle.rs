@@ -2,7 +2,8 @@
 //!
 //! One I/O thread (a tokio current-thread runtime) owns the transport: it
 //! reads and checks frames, keeps the vehicle's latest state, sends our
-//! heartbeat at 1 Hz, the setpoints as they are given, and commands with
+//! heartbeat and a TIMESYNC request at 1 Hz (`clock`: positions carry
+//! when PX4 made them), the setpoints as they are given, and commands with
 //! acknowledgement, time-out and retries. The `hal` calls never block: they
 //! read the shared state or queue a message.
 
@@ -14,6 +15,7 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, SigningConfig, SigningData};
 use tokio::sync::mpsc;
 
+use super::clock::{Rebooted, VehicleClock};
 use super::framing::{encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
 use super::origin::{OriginBook, Placed, Unplaced, VehicleOrigin};
@@ -125,6 +127,8 @@ struct Vehicle {
     last_heartbeat: Option<Timestamp>,
     custom_mode: u32,
     armed: bool,
+    /// Armed at some heartbeat since the vehicle last booted.
+    armed_since_boot: bool,
     position: Option<(EnuPoint, EnuVector)>,
     yaw_rad: f64,
     battery: Option<f64>,
@@ -137,6 +141,9 @@ struct Vehicle {
     last_ack: Option<Ack>,
     /// When the latest LOCAL_POSITION_NED came, on the driver's clock.
     position_at: Option<Timestamp>,
+    /// When PX4 made it, on the driver's clock (TIMESYNC; its arrival
+    /// until the offset is known).
+    position_measured: Option<Timestamp>,
     /// The longest gap between positions since the last heartbeat, s.
     position_gap_s: f64,
     /// Positions come at our rate (see [`Vehicle::position_limit_s`]).
@@ -221,6 +228,12 @@ pub struct LinkStats {
     pub bytes_received: u64,
     /// Times PX4's EKF origin moved under the placed one (a reset, a reboot).
     pub origin_changes: u64,
+    /// Reboots seen (the vehicle's boot time went back).
+    pub reboots: u64,
+    /// The quickest TIMESYNC round trip kept, s (0: none yet).
+    pub round_trip_s: f64,
+    /// Positions stamped on arrival: no clock offset yet, or unbelievable.
+    pub positions_on_arrival: u64,
 }
 
 /// The latest PARAM_VALUE of each parameter heard, numbered in the order
@@ -240,6 +253,7 @@ struct Shared {
     /// Where the vehicle's local NED origin sits in our ENU world.
     origin: LocalOrigin,
     globe: OriginBook,
+    boot: VehicleClock,
 }
 
 enum Out {
@@ -523,7 +537,7 @@ impl hal::Uav for MavlinkUav {
         let v = self.check()?;
         let (position, velocity) = v.position.ok_or(MavlinkError::NotReady)?;
         Ok(UavState {
-            stamp: v.position_at.unwrap_or_default(),
+            stamp: v.position_measured.unwrap_or_default(),
             position,
             velocity,
             yaw_rad: v.yaw_rad,
@@ -643,6 +657,7 @@ impl Io {
 
     async fn run(mut self, mut t: Transport, mut rx: mpsc::UnboundedReceiver<Out>) {
         let mut heartbeat = tokio::time::interval(Duration::from_secs(1));
+        let mut timesync = tokio::time::interval(Duration::from_secs(1));
         let mut watchdog = tokio::time::interval(Duration::from_millis(100));
         let mut queue: std::collections::VecDeque<Pending> = Default::default();
         let mut pending: Option<Pending> = None;
@@ -653,6 +668,13 @@ impl Io {
             let deadline = pending.as_ref().map(|p| p.deadline);
             tokio::select! {
                 _ = heartbeat.tick() => self.send(&mut t, &wire::companion_heartbeat()).await,
+                _ = timesync.tick() => {
+                    let target = lock(&self.shared).vehicle.target;
+                    if let Some(target) = target {
+                        let ts1 = VehicleClock::request(self.clock.now());
+                        self.send(&mut t, &wire::timesync_request(ts1, target)).await;
+                    }
+                }
                 _ = watchdog.tick() => self.failsafes(&mut queue),
                 out = rx.recv() => match out {
                     Some(Out::Message(m)) => self.send(&mut t, &m).await,
@@ -747,6 +769,7 @@ impl Io {
     /// the pending command.
     fn on_message(&mut self, h: &MavHeader, m: &MavMessage, pending: Option<&Pending>) -> bool {
         let report = wire::report(m, &lock(&self.shared).origin);
+        let now = self.clock.now();
         let is_fc = matches!(report, Report::Heartbeat { flight_controller: true, px4, .. }
             if px4 || !self.cfg.link.require_px4);
         let mut guard = lock(&self.shared);
@@ -781,6 +804,11 @@ impl Io {
             b.count += 1;
             b.heard.insert(p.name, (p.value, p.ty, b.count));
         }
+        let boot_ms = wire::boot_ms(m);
+        if let Some(r) = boot_ms.and_then(|b| g.boot.note_boot_ms(b)) {
+            on_reboot(g, r);
+            self.streams_due = true;
+        }
         match report {
             Report::Heartbeat {
                 custom_mode, armed, ..
@@ -799,6 +827,11 @@ impl Io {
                     + v.offboard_since
                         .map_or(0.0, |t| now.saturating_since(t).as_secs_f64());
             }
+            Report::TimesyncAnswer { tc1, ts1 } => {
+                if g.boot.answer(tc1, ts1, now) {
+                    g.stats.round_trip_s = g.boot.round_trip_s().unwrap_or_default();
+                }
+            }
             Report::Ack(a) => {
                 let (answered, arm) = self.on_ack(g, a, pending);
                 drop(guard);
@@ -812,16 +845,23 @@ impl Io {
                     g.stats.origin_changes = g.globe.changes;
                 }
             }
-            r => self.note(&mut g.vehicle, r),
+            r @ Report::Position(..) => {
+                let measured = boot_ms.map_or(now, |b| g.boot.measured_at(b, now));
+                if measured == now {
+                    g.stats.positions_on_arrival += 1;
+                }
+                g.vehicle.position_measured = Some(measured);
+                self.note(&mut g.vehicle, r, now);
+            }
+            r => self.note(&mut g.vehicle, r, now),
         }
         false
     }
 
     /// A report that only updates the vehicle's state.
-    fn note(&self, v: &mut Vehicle, r: Report) {
+    fn note(&self, v: &mut Vehicle, r: Report, now: Timestamp) {
         match r {
             Report::Position(p, vel) => {
-                let now = self.clock.now();
                 let gap = v
                     .position_at
                     .map_or(0.0, |t| now.saturating_since(t).as_secs_f64());
@@ -839,7 +879,7 @@ impl Io {
                 // MAV_SEVERITY_WARNING is 4; lower is worse.
                 if severity <= 4 {
                     tracing::warn!(severity, text = text.as_str(), "PX4 says");
-                    v.status_text = Some((self.clock.now(), severity, text));
+                    v.status_text = Some((now, severity, text));
                 } else {
                     tracing::info!(severity, text = text.as_str(), "PX4 says");
                 }
@@ -896,6 +936,7 @@ impl Io {
         let was_armed = v.armed;
         v.custom_mode = custom_mode;
         v.armed = armed;
+        v.armed_since_boot |= armed;
         if was_armed
             && !armed
             && v.offboard_confirmed
@@ -1003,5 +1044,29 @@ impl Io {
             ReleaseAction::Land => push(Command::Land),
             ReleaseAction::ReturnToLaunch => push(Command::ReturnToLaunch),
         }
+    }
+}
+
+/// The vehicle's boot time went back: it rebooted. One that had been armed
+/// or ours may have fallen (PX4 boots disarmed): released for good, a
+/// person decides. One never armed starts over: streams and origin are
+/// asked for again.
+fn on_reboot(g: &mut Shared, r: Rebooted) {
+    g.stats.reboots = g.boot.reboots;
+    let v = &mut g.vehicle;
+    let why = format!(
+        "the flight controller rebooted (its time since boot went from {:.1} s to {:.1} s)",
+        f64::from(r.before_ms) * 1e-3,
+        f64::from(r.now_ms) * 1e-3
+    );
+    v.position = None;
+    v.position_stream = PositionStream::default();
+    let flown = std::mem::take(&mut v.armed_since_boot) || v.offboard_confirmed;
+    v.offboard_confirmed = false;
+    if flown && v.released.is_none() {
+        tracing::error!("UAV released: {why}");
+        v.released = Some(why);
+    } else {
+        tracing::warn!("{why}");
     }
 }

@@ -239,6 +239,25 @@ pub fn companion_heartbeat() -> MavMessage {
     })
 }
 
+/// A TIMESYNC request (tc1 0) with our time in ns, to the vehicle.
+pub fn timesync_request(ts1: i64, target: (u8, u8)) -> MavMessage {
+    MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA {
+        tc1: 0,
+        ts1,
+        target_system: target.0,
+        target_component: target.1,
+    })
+}
+
+/// The vehicle's time since boot a message carries, ms.
+pub fn boot_ms(m: &MavMessage) -> Option<u32> {
+    match m {
+        MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
+        MavMessage::ATTITUDE(a) => Some(a.time_boot_ms),
+        _ => None,
+    }
+}
+
 /// A COMMAND_ACK in our terms.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ack {
@@ -285,6 +304,12 @@ pub enum Report {
         geoid_height_m: Option<f64>,
     },
     Ack(Ack),
+    /// TIMESYNC's answer to a request: the vehicle's boot time in tc1 (ns),
+    /// the request's ts1.
+    TimesyncAnswer {
+        tc1: i64,
+        ts1: i64,
+    },
     /// STATUSTEXT: PX4 telling why (MAV_SEVERITY: 0 emergency .. 7 debug).
     StatusText {
         severity: u8,
@@ -364,6 +389,10 @@ pub fn report(m: &MavMessage, origin: &LocalOrigin) -> Report {
         MavMessage::STATUSTEXT(t) => Report::StatusText {
             severity: t.severity as u8,
             text: Text(*t.text.as_slice().first_chunk().unwrap_or(&[0; 50])),
+        },
+        MavMessage::TIMESYNC(t) if t.tc1 != 0 => Report::TimesyncAnswer {
+            tc1: t.tc1,
+            ts1: t.ts1,
         },
         MavMessage::COMMAND_ACK(a) => Report::Ack(Ack {
             command: a.command as u32,

@@ -1,10 +1,12 @@
 //! The vehicle's transport: an I/O thread (a tokio current-thread runtime,
 //! as the commander's driver has) that stamps each frame on arrival,
 //! checks CRC and signature, and hands good frames to the simulation
-//! thread; outgoing messages are numbered and signed here.
+//! thread; outgoing messages are numbered and signed here. A radio's
+//! latency, when given, holds each frame that long in either direction.
 
+use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use drivers::mavlink::framing::{encode, Deframer, RxCounts};
 use drivers::mavlink::link::{LinkError, LinkUrl, Transport};
@@ -12,10 +14,12 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, SigningConfig, SigningData};
 use tokio::sync::mpsc;
 
-/// One good frame, stamped when it arrived.
+/// One good frame, stamped when it arrived (after the radio's latency).
 #[derive(Debug, Clone)]
 pub struct Inbound {
     pub at: Instant,
+    /// The sender's system and component.
+    pub from: (u8, u8),
     pub message: MavMessage,
 }
 
@@ -53,11 +57,12 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 impl Endpoint {
     /// Opens the transport (`bind`: the local address for `udpout`) and
-    /// starts the I/O thread.
+    /// starts the I/O thread; `latency`: each way.
     pub fn open(
         url: &LinkUrl,
         bind: Option<&str>,
         signing_key: Option<[u8; 32]>,
+        latency: Duration,
     ) -> Result<Endpoint, LinkError> {
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
@@ -74,6 +79,9 @@ impl Endpoint {
             counts: counts.clone(),
             signing,
             seq: 0,
+            latency,
+            held_in: VecDeque::new(),
+            held_out: VecDeque::new(),
         };
         let thread = std::thread::Builder::new()
             .name("sim-px4-io".into())
@@ -100,6 +108,18 @@ struct Io {
     counts: Arc<Mutex<IoCounts>>,
     signing: Option<SigningData>,
     seq: u8,
+    latency: Duration,
+    /// Frames on the radio, each with when it lands.
+    held_in: VecDeque<(Instant, Inbound)>,
+    held_out: VecDeque<(Instant, Vec<u8>)>,
+}
+
+/// When the first of two queues is due.
+fn first_due<T, U>(a: &VecDeque<(Instant, T)>, b: &VecDeque<(Instant, U)>) -> Option<Instant> {
+    match (a.front().map(|x| x.0), b.front().map(|x| x.0)) {
+        (Some(x), Some(y)) => Some(x.min(y)),
+        (x, y) => x.or(y),
+    }
 }
 
 impl Io {
@@ -112,14 +132,18 @@ impl Io {
         let mut deframer = Deframer::default();
         let mut buf = vec![0u8; 4096];
         loop {
+            let due = first_due(&self.held_in, &self.held_out);
             tokio::select! {
                 out = from_sim.recv() => match out {
-                    Some(o) => self.send(&mut t, o).await,
+                    Some(o) => {
+                        let bytes = self.encode(o);
+                        self.held_out.push_back((Instant::now() + self.latency, bytes));
+                    }
                     None => return, // the vehicle was dropped
                 },
                 r = t.recv(&mut buf) => match r {
                     Ok((n, from, from_peer)) => {
-                        let at = Instant::now();
+                        let at = Instant::now() + self.latency;
                         if let (Some(addr), false) = (from, from_peer) {
                             // udpin: the first sender is the vehicle's peer.
                             if !t.lock_peer(addr) {
@@ -129,24 +153,51 @@ impl Io {
                             tracing::info!(%addr, "simulated PX4: talking to the first sender");
                         }
                         deframer.push(buf.get(..n).unwrap_or(&[]));
-                        while let Some((_, message)) = deframer.next(self.signing.as_ref()) {
-                            if to_sim.send(Inbound { at, message }).is_err() {
-                                return;
-                            }
+                        while let Some((h, message)) = deframer.next(self.signing.as_ref()) {
+                            let from = (u8::try_from(h.system_id).unwrap_or(0), h.component_id);
+                            self.held_in.push_back((at, Inbound { at, from, message }));
                         }
                         lock(&self.counts).rx = deframer.counts;
                     }
                     Err(e) => {
                         tracing::error!(error = %e, "simulated PX4: link failed");
-                        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                        tokio::time::sleep(Duration::from_millis(100)).await;
                     }
                 },
+                () = async {
+                    match due {
+                        Some(d) => tokio::time::sleep_until(d.into()).await,
+                        None => std::future::pending::<()>().await,
+                    }
+                } => {}
+            }
+            if !self.land(&mut t, &to_sim).await {
+                return;
             }
         }
     }
 
-    async fn send(&mut self, t: &mut Transport, o: Outbound) {
-        let bytes = match o {
+    /// Delivers and sends what the radio has carried; `false` when the
+    /// simulation thread is gone.
+    async fn land(&mut self, t: &mut Transport, to_sim: &std::sync::mpsc::Sender<Inbound>) -> bool {
+        let now = Instant::now();
+        while self.held_in.front().is_some_and(|(d, _)| *d <= now) {
+            if let Some((_, m)) = self.held_in.pop_front() {
+                if to_sim.send(m).is_err() {
+                    return false;
+                }
+            }
+        }
+        while self.held_out.front().is_some_and(|(d, _)| *d <= now) {
+            if let Some((_, bytes)) = self.held_out.pop_front() {
+                self.send(t, &bytes).await;
+            }
+        }
+        true
+    }
+
+    fn encode(&mut self, o: Outbound) -> Vec<u8> {
+        match o {
             Outbound::Message(sys, comp, m) => {
                 self.seq = self.seq.wrapping_add(1);
                 let h = MavHeader {
@@ -157,8 +208,11 @@ impl Io {
                 encode(h, &m, self.signing.as_ref())
             }
             Outbound::Raw(b) => b,
-        };
-        match t.send(&bytes).await {
+        }
+    }
+
+    async fn send(&mut self, t: &mut Transport, bytes: &[u8]) {
+        match t.send(bytes).await {
             Ok(()) | Err(LinkError::NoPeer) => {}
             Err(e) => {
                 let mut c = lock(&self.counts);

@@ -81,6 +81,8 @@ pub struct VehicleConfig {
     /// OFFBOARD refused whatever the stream, as PX4 refuses a mode whose
     /// requirements fail (a test's vehicle: "OFFBOARD refused at the start").
     pub refuse_offboard: bool,
+    /// The radio's latency each way, s (0: the link's own).
+    pub radio_latency_s: f64,
 }
 
 impl VehicleConfig {
@@ -105,6 +107,7 @@ impl VehicleConfig {
             geoid_height_m: config::AutopilotConfig::default().geoid_height_m,
             reports_ellipsoid: true,
             refuse_offboard: false,
+            radio_latency_s: 0.0,
         }
     }
 }
@@ -169,8 +172,9 @@ pub struct VehicleReport {
     pub setpoints_refused: Refusals,
     pub commands: Vec<CommandRecord>,
     pub modes: Vec<ModeRecord>,
-    /// EKF origin resets (`SimPx4::reset_origin`).
+    /// EKF origin resets (`SimPx4::reset_origin`), reboots included.
     pub origin_resets: u64,
+    pub reboots: u64,
     /// Parameters set over the link, in order: (name, value held after).
     pub params_set: Vec<(String, f64)>,
     pub positions_sent: u64,
@@ -191,6 +195,10 @@ pub struct SimPx4 {
     origin_announced: bool,
     /// The downlink lost: nothing sent (answers included).
     mute: bool,
+    /// Where its boot clock starts on the world's, ns, and until when it is
+    /// booting again (a reboot).
+    boot_at_ns: u64,
+    booting_until_ns: Option<u64>,
     home_amsl: GeodeticPosition,
     home_local: NedPoint,
     mode: NavState,
@@ -292,7 +300,9 @@ impl SimPx4 {
     /// where it armed, the start; both on MAVLink's 1e-7 degree and
     /// millimetre grid as a GNSS fix is.
     pub fn start(cfg: VehicleConfig, world: &World) -> Result<SimPx4, LinkError> {
-        let io = Endpoint::open(&cfg.url, cfg.bind.as_deref(), cfg.signing_key)?;
+        let latency =
+            std::time::Duration::try_from_secs_f64(cfg.radio_latency_s).unwrap_or_default();
+        let io = Endpoint::open(&cfg.url, cfg.bind.as_deref(), cfg.signing_key, latency)?;
         let globe = Globe {
             datum: LocalDatum::new(cfg.datum),
             fallback: cfg.datum,
@@ -311,6 +321,8 @@ impl SimPx4 {
             origin_set_us: world.time().as_nanos() / 1000,
             origin_announced: false,
             mute: false,
+            boot_at_ns: 0,
+            booting_until_ns: None,
             home_amsl,
             home_local,
             mode: world.uav_nav_state(),
@@ -335,15 +347,58 @@ impl SimPx4 {
     /// origin where the UAV is): a new `ref_timestamp`, announced at once.
     pub fn reset_origin(&mut self, w: &World) {
         (self.origin, self.origin_amsl) = self.globe.origin_at(w.uav_position());
-        self.origin_set_us = w.time().as_nanos() / 1000;
+        self.origin_set_us = self.boot_ns(w) / 1000;
         self.origin_announced = false;
         self.report.origin_resets += 1;
         tracing::warn!(enu = ?self.origin.enu.to_array(), "simulated PX4: EKF origin reset");
     }
 
+    /// A reboot (a watchdog, a power glitch): disarmed at once (in the air
+    /// the UAV falls), silent and deaf for `boot_s`, then a new boot: time
+    /// since boot from 0, streams at their defaults, a new EKF origin where
+    /// the UAV is, announced.
+    pub fn reboot(&mut self, w: &mut World, boot_s: f64) {
+        // A forced disarm cannot be refused.
+        let _ = w.uav_disarm(true);
+        let boot_ns = Timestamp::from_secs_f64(boot_s.max(0.0)).as_nanos();
+        self.booting_until_ns = Some(w.time().as_nanos() + boot_ns);
+        self.report.reboots += 1;
+        tracing::warn!(boot_s, "simulated PX4: rebooting");
+    }
+
+    /// Time since its boot, ns (the time_boot_ms and TIMESYNC clock).
+    fn boot_ns(&self, w: &World) -> u64 {
+        w.time().as_nanos().saturating_sub(self.boot_at_ns)
+    }
+
+    /// While booting: nothing heard, nothing said; `true` when booted.
+    fn booted(&mut self, w: &mut World) -> bool {
+        let Some(until) = self.booting_until_ns else {
+            return true;
+        };
+        while self.io.rx.try_recv().is_ok() {
+            self.report.dropped_while_silent += 1;
+        }
+        if w.time().as_nanos() < until {
+            self.mute = true;
+            return false;
+        }
+        self.booting_until_ns = None;
+        self.boot_at_ns = until;
+        self.mute = false;
+        self.streams = Streams::new(self.cfg.mavlink_mode);
+        self.next_heartbeat_ns = 0;
+        self.reset_origin(w);
+        tracing::info!("simulated PX4: booted");
+        true
+    }
+
     /// Takes what arrived and sends what is due; call every few ms.
     pub fn service(&mut self, w: &mut World) {
         self.note_mode(w, "failsafe", None);
+        if !self.booted(w) {
+            return;
+        }
         let now = w.time().as_nanos();
         // A lost uplink: what the commander sends never arrives; a lost
         // downlink: the vehicle hears but is not heard.
@@ -414,6 +469,11 @@ impl SimPx4 {
         let ours = |target: u8| target == 0 || target == sys;
         match &m.message {
             MavMessage::HEARTBEAT(_) => self.report.gcs_heartbeats += 1,
+            // A request (tc1 0) is answered with the boot time in ns and
+            // the request's own ts1 (mavlink_timesync.cpp).
+            MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                self.send(wire::timesync_answer(t.ts1, self.boot_ns(w), m.from));
+            }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) if !ours(sp.target_system) => {
                 self.report.setpoints_refused.other_target += 1;
             }
@@ -507,7 +567,7 @@ impl SimPx4 {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_REQUEST_MESSAGE if c.param1 == MSG_HOME_POSITION => {
-                self.send(self.home(w.time().as_nanos()));
+                self.send(self.home(self.boot_ns(w)));
                 MavResult::MAV_RESULT_ACCEPTED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
@@ -620,8 +680,9 @@ impl SimPx4 {
                 self.origin_set_us,
             ));
         }
+        let boot = self.boot_ns(w);
         if self.streams.due(Stream::HomePosition, now) {
-            self.send(self.home(now));
+            self.send(self.home(boot));
         }
         if self.streams.due(Stream::GpsRawInt, now) {
             let amsl = self.globe.amsl(w.uav_estimate().position);
@@ -629,10 +690,10 @@ impl SimPx4 {
                 .cfg
                 .reports_ellipsoid
                 .then_some(self.cfg.geoid_height_m);
-            self.send(wire::gps_raw_int(&amsl, n, now));
+            self.send(wire::gps_raw_int(&amsl, n, boot));
         }
         if self.streams.due(Stream::Attitude, now) {
-            self.send(wire::attitude(now, w.uav_attitude_rad()));
+            self.send(wire::attitude(boot, w.uav_attitude_rad()));
         }
         // The latest estimate, once: PX4 sends a stream only when its
         // topic has been updated.
@@ -640,14 +701,14 @@ impl SimPx4 {
         if fresh && self.streams.due(Stream::LocalPositionNed, now) {
             self.estimates_sent = w.uav_estimates_made();
             let e = w.uav_estimate();
-            self.send(wire::local_position(&e, &self.origin));
+            self.send(wire::local_position(&e, &self.origin, self.boot_at_ns));
             self.report.positions_sent += 1;
             if self.cfg.second_vehicle && self.report.positions_sent.is_multiple_of(5) {
                 let mut far = e;
                 far.position.x += 100.0;
                 self.send_as(
                     self.cfg.system_id.wrapping_add(1),
-                    wire::local_position(&far, &self.origin),
+                    wire::local_position(&far, &self.origin, self.boot_at_ns),
                 );
             }
         }

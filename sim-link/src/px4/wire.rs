@@ -83,11 +83,13 @@ pub fn extended_sys_state(landed: bool) -> MavMessage {
     })
 }
 
-pub fn local_position(e: &UavEstimate, origin: &LocalOrigin) -> MavMessage {
+/// LOCAL_POSITION_NED, stamped when the estimate was made, on the boot
+/// clock that starts at the world's `boot_at_ns`.
+pub fn local_position(e: &UavEstimate, origin: &LocalOrigin, boot_at_ns: u64) -> MavMessage {
     let p = origin.to_local_ned(e.position);
     let v = e.velocity.to_ned();
     MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-        time_boot_ms: boot_ms(e.stamp.as_nanos()),
+        time_boot_ms: boot_ms(e.published.as_nanos().saturating_sub(boot_at_ns)),
         x: f32_of(p.x),
         y: f32_of(p.y),
         z: f32_of(p.z),
@@ -181,6 +183,17 @@ pub fn gps_raw_int(amsl: &GeodeticPosition, geoid_height_m: Option<f64>, t_ns: u
 }
 
 /// STATUSTEXT, as PX4's `mavlink_log_*` sends it (text cut at 50 bytes).
+/// TIMESYNC's answer to a request: our boot time in ns, the request's ts1,
+/// addressed to its sender.
+pub fn timesync_answer(ts1: i64, boot_ns: u64, to: (u8, u8)) -> MavMessage {
+    MavMessage::TIMESYNC(mavlink::dialects::common::TIMESYNC_DATA {
+        tc1: i64::try_from(boot_ns).unwrap_or(i64::MAX),
+        ts1,
+        target_system: to.0,
+        target_component: to.1,
+    })
+}
+
 pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
     let mut bytes = [0u8; 50];
     for (b, c) in bytes.iter_mut().zip(text.bytes()) {
