@@ -412,9 +412,11 @@ fn a_slow_default_position_stream_is_no_loss_until_our_rate_lands() {
     );
 }
 
-/// A vehicle back from a 3 s silence as a rebooted PX4 (its position
-/// stream at its 1 Hz default again) is asked for our rates again, and its
-/// positions come at them.
+/// A vehicle back from a 3 s silence as a rebooted PX4 (disarmed, its
+/// position stream at its 1 Hz default again, its time since boot from 0)
+/// is asked for our rates again, and its positions come at them. The
+/// driver sees the reboot; the vehicle had never armed, so it is not
+/// released. Its TIMESYNC answers (pymavlink's, not ours) give the offset.
 #[test]
 fn a_vehicle_heard_again_after_a_silence_is_asked_for_its_rates_again() {
     let (peer, mut uav) = udp_vehicle(
@@ -434,7 +436,11 @@ fn a_vehicle_heard_again_after_a_silence_is_asked_for_its_rates_again() {
     if let Err(e) = uav.state() {
         panic!("{e} after the vehicle came back: {:?}", uav.stats());
     }
+    let stats = uav.stats();
+    assert_eq!(stats.reboots, 1, "{stats:?}");
+    assert!((0.0001..0.2).contains(&stats.round_trip_s), "{stats:?}");
     let out = peer.result();
+    assert!(out["timesyncs_answered"].as_u64().unwrap() >= 3, "{out}");
     let asked: Vec<f64> = out["interval_requests"]
         .as_array()
         .unwrap()

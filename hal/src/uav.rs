@@ -91,6 +91,12 @@ pub trait Uav: ErrorType {
     fn last_refusal(&mut self) -> Option<String> {
         None
     }
+    /// How long a setpoint takes to reach the vehicle, s (half a measured
+    /// round trip); 0 when not known. The commander sends the plan's point
+    /// for when it lands.
+    fn uplink_delay_s(&mut self) -> f64 {
+        0.0
+    }
 }
 
 /// A flight controller's named parameters (PX4's parameter protocol).
@@ -134,6 +140,9 @@ impl<T: Uav + ?Sized> Uav for &mut T {
     }
     fn last_refusal(&mut self) -> Option<String> {
         (**self).last_refusal()
+    }
+    fn uplink_delay_s(&mut self) -> f64 {
+        (**self).uplink_delay_s()
     }
 }
 

@@ -553,10 +553,14 @@ impl Commander {
             since: now,
             hold: st.uav.map_or(hal::EnuPoint::origin(), |k| k.position),
         });
+        // The plan's point for when the setpoint reaches the vehicle.
+        let lands = now.saturating_add(std::time::Duration::from_secs_f64(
+            u.uplink_delay_s().clamp(0.0, MAX_UPLINK_LEAD_S),
+        ));
         let sp = match phase {
             UavPhase::Streaming { hold, .. } => Some(UavSetpoint::hold_at(hold)),
             UavPhase::Entering { .. } | UavPhase::Offboard => self
-                .uav_setpoint_now(now)
+                .uav_setpoint_now(lands)
                 .map(|sp| self.give_way(now, sp, st, events))
                 .map(|sp| self.above_floor(sp)),
             UavPhase::Gone => None,
@@ -819,6 +823,10 @@ impl Commander {
         })
     }
 }
+
+/// The longest lead given to a setpoint for its way to the vehicle, s (a
+/// radio slower than this is a fault, not a delay to plan over).
+const MAX_UPLINK_LEAD_S: f64 = 0.5;
 
 /// How far above the UAV's floor a plan must come to end a spell at it, m.
 const FLOOR_HYSTERESIS_M: f64 = 0.2;

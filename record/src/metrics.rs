@@ -130,6 +130,14 @@ pub struct UavLinkSummary {
     /// Bytes on the link each way over the run.
     pub bytes_sent: u64,
     pub bytes_received: u64,
+    /// The quickest TIMESYNC round trip, s (0: the vehicle never answered
+    /// and the UAV's states were stamped on arrival).
+    pub round_trip_s: f64,
+    /// Positions stamped on arrival (no clock offset yet).
+    pub positions_on_arrival: u64,
+    /// Reboots of the flight controller seen, and moves of its EKF origin.
+    pub reboots: u64,
+    pub origin_changes: u64,
 }
 
 /// What a summary needs besides the samples.

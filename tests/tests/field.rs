@@ -444,6 +444,45 @@ fn team_nodes(m: &Master, mission: &Path, out: &Path, vehicle_args: &[&str]) -> 
     }
 }
 
+/// An 80 ms radio each way on the UAV's link (a telemetry radio's class):
+/// the commander stamps the UAV's state when PX4 made it (TIMESYNC) and
+/// predicts over the delay, so the team tracks the short arc as the
+/// in-process team does without any radio.
+#[test]
+fn through_an_80_ms_radio_the_team_tracks_as_without_it() {
+    let _slot = real_time_slot();
+    let m = Master::start();
+    let out = tempfile::tempdir().unwrap();
+    let arc = mission("short-arc.toml");
+    let TeamNodes { sim, _usv, cmd } = team_nodes(
+        &m,
+        &arc,
+        out.path(),
+        &["_seed:=0", "_uav_radio_latency:=0.08"],
+    );
+    let (status, said) = cmd.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}: {said}");
+    sim.interrupt_and_wait();
+    let s = read_json(&out.path().join("summary.json"));
+    assert_eq!(s["degraded_to_usv_only"], false, "{s}");
+    let rtt = s["uav_link"]["round_trip_s"].as_f64().unwrap();
+    assert!((0.16..0.3).contains(&rtt), "{s}");
+    let truth = read_json(&out.path().join("truth.json"));
+    let radio = truth["summary"]["mean_distance_m"].as_f64().unwrap();
+    let inproc = runner::run_mission(
+        &config::Config::default(),
+        &mission::Mission::load(&arc).unwrap(),
+        &runner::RunOptions::new(mission::Mode::Team, 0),
+    )
+    .unwrap()
+    .summary
+    .mean_distance_m;
+    assert!(
+        (radio - inproc).abs() < 0.05,
+        "through an 80 ms radio {radio:.3} m, in process {inproc:.3} m"
+    );
+}
+
 /// Junk on the link and a second vehicle's heartbeat and positions, from
 /// the vehicle's side: counted, logged, and the mission and its record are
 /// whole.

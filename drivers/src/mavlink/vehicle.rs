@@ -582,6 +582,12 @@ impl hal::Uav for MavlinkUav {
         self.queue(Out::Command(Command::Land))
     }
 
+    /// Half the quickest TIMESYNC round trip kept (the two ways taken as
+    /// equal); 0 before the vehicle has answered.
+    fn uplink_delay_s(&mut self) -> f64 {
+        0.5 * lock(&self.shared).boot.round_trip_s().unwrap_or_default()
+    }
+
     /// The refused OFFBOARD's result, with what PX4 said (a warning or
     /// worse) within 2 s of it: PX4 sends its reason as a STATUSTEXT
     /// around the COMMAND_ACK (`Commander::printRejectMode`).

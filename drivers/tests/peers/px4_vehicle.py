@@ -17,7 +17,9 @@ setpoint for COM_OF_LOSS_T falls back to NAV_RCL_ACT's mode (PX4's default
 that rate (PX4's normal mode: 1 Hz) until MAV_CMD_SET_MESSAGE_INTERVAL asks
 for another; requests before --interval-from go unanswered, as if lost.
 With --reboot-after-silence it comes back from its silence as a rebooted
-PX4 does: its streams at their defaults again.
+PX4 does: disarmed, its streams at their defaults again, its time since boot
+from 0. It answers TIMESYNC requests (tc1 0) with its boot time in ns and the
+request's ts1, as PX4's mavlink_timesync.cpp does.
 
 Altitudes as PX4 gives them (EKF2 takes the receiver's altitude_msl_m): its
 EKF origin, on the water at LAT0, LON0, answers MAV_CMD_REQUEST_MESSAGE
@@ -103,6 +105,7 @@ offboard_accepted = 0
 accepted_at = None
 heartbeats_from_gcs = 0
 t0 = time.time()
+boot_t0 = t0  # time_boot_ms and TIMESYNC count from here
 last_hb = 0.0
 last_pos = 0.0
 last_gps = 0.0
@@ -113,6 +116,7 @@ default_period = 1.0 / a.position_hz if a.position_hz else 0.05
 position_period = default_period
 interval_requests = []
 was_silent = False
+timesyncs_answered = 0
 
 while time.time() - t0 < a.duration:
     now = time.time()
@@ -121,6 +125,7 @@ while time.time() - t0 < a.duration:
         a.silent_for is None or t < a.silent_at + a.silent_for)
     if was_silent and not silent and a.reboot_after_silence:
         position_period = default_period
+        boot_t0, armed, mode, fallback = now, False, POSCTL, None
     was_silent = silent
     signal = bool(setpoint_times) and now - setpoint_times[-1] <= params["COM_OF_LOSS_T"][0]
     if mode == OFFBOARD and fallback is None and not signal:
@@ -134,6 +139,9 @@ while time.time() - t0 < a.duration:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             heartbeats_from_gcs += 1
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            timesyncs_answered += 1
+            m.mav.timesync_send(int((now - boot_t0) * 1e9), msg.ts1)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             setpoint_times.append(now)
             if mode == OFFBOARD and fallback is None:
@@ -205,12 +213,13 @@ while time.time() - t0 < a.duration:
         m.mav.extended_sys_state_send(0, mav.MAV_LANDED_STATE_IN_AIR)
     if not silent and now - last_pos >= position_period:
         last_pos = now
-        m.mav.local_position_ned_send(int(t * 1000), pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
-        m.mav.attitude_send(int(t * 1000), 0.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+        boot_ms = int((now - boot_t0) * 1000)
+        m.mav.local_position_ned_send(boot_ms, pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
+        m.mav.attitude_send(boot_ms, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0)
     if not silent and now - last_gps >= 1.0:
         last_gps = now
         amsl_mm = int(round((-a.geoid - pos[2]) * 1000))
-        m.mav.gps_raw_int_send(int(t * 1e6), mav.GPS_FIX_TYPE_RTK_FIXED, int(LAT0 * 1e7), int(LON0 * 1e7),
+        m.mav.gps_raw_int_send(int((now - boot_t0) * 1e6), mav.GPS_FIX_TYPE_RTK_FIXED, int(LAT0 * 1e7), int(LON0 * 1e7),
                                amsl_mm, 70, 120, 0, 0, 20, alt_ellipsoid=amsl_mm + int(round(a.geoid * 1000)))
 
 win = offboard_times[len(offboard_times) // 4:]
@@ -230,6 +239,7 @@ print(json.dumps({
     "heartbeats_from_gcs": heartbeats_from_gcs,
     "interval_requests": interval_requests,
     "origin_requests": origin_requests,
+    "timesyncs_answered": timesyncs_answered,
     "unsigned_rejected": unsigned_rejected[0],
     "bad_signature": getattr(sig, "badsig_count", None) if sig else None,
     "good_signed": getattr(sig, "goodsig_count", None) if sig else None,

@@ -376,6 +376,10 @@ fn link_summary(u: &MavlinkUav, origin: &str) -> record::UavLinkSummary {
         origin: origin.to_owned(),
         bytes_sent: s.bytes_sent,
         bytes_received: s.bytes_received,
+        round_trip_s: s.round_trip_s,
+        positions_on_arrival: s.positions_on_arrival,
+        reboots: s.reboots,
+        origin_changes: s.origin_changes,
     }
 }
 
