@@ -26,6 +26,9 @@ pub enum FaultKind {
     /// The UAV's MAVLink link drops, both ways or one (the vehicle's
     /// failsafe decides what it does, as PX4's does).
     UavLost(LinkLoss),
+    /// The UAV's own GNSS loses its fix (the link stays up): PX4 dead
+    /// reckons, then its position is invalid and its failsafe takes over.
+    UavGnssLost,
     GnssDropout,
     ImuInvalid(ImuFailure),
     TrackerDropout,
@@ -84,6 +87,7 @@ impl FaultKind {
     pub fn name(&self) -> &'static str {
         match self {
             FaultKind::UavLost(_) => "uav_lost",
+            FaultKind::UavGnssLost => "uav_gnss_lost",
             FaultKind::GnssDropout => "gnss_dropout",
             FaultKind::ImuInvalid(_) => "imu_invalid",
             FaultKind::TrackerDropout => "tracker_dropout",
@@ -94,8 +98,9 @@ impl FaultKind {
         }
     }
 
-    pub const NAMES: [&'static str; 8] = [
+    pub const NAMES: [&'static str; 9] = [
         "uav_lost",
+        "uav_gnss_lost",
         "gnss_dropout",
         "imu_invalid",
         "tracker_dropout",

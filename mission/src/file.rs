@@ -548,6 +548,7 @@ fn parse_fault(cx: &Ctx<'_>, i: usize, f: &Spanned<FaultSpec>) -> Result<Fault, 
                 )
             }
         }),
+        "uav_gnss_lost" => FaultKind::UavGnssLost,
         "gnss_dropout" => FaultKind::GnssDropout,
         "tracker_dropout" => FaultKind::TrackerDropout,
         "imu_invalid" => FaultKind::ImuInvalid(match f.imu.as_deref() {

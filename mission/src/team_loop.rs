@@ -409,7 +409,7 @@ impl Commander {
                 self.back_since = None;
                 None
             }
-            Err(e) if e.kind() == ErrorKind::LinkLost => {
+            Err(e) if matches!(e.kind(), ErrorKind::LinkLost | ErrorKind::NotReady) => {
                 self.answering = None;
                 self.back_since = None;
                 None
@@ -528,8 +528,10 @@ impl Commander {
                 }
                 Some(Ok(s)) => estimate = Some(self.uav_now(&s, now)),
                 Some(Err(e)) => {
+                    // Lost, or without a position (its GNSS): it may come back.
                     let why = format!("UAV state: {e} ({})", e.kind());
-                    self.degrade(why, e.kind() == ErrorKind::LinkLost, events);
+                    let back = matches!(e.kind(), ErrorKind::LinkLost | ErrorKind::NotReady);
+                    self.degrade(why, back, events);
                 }
                 None => self.degrade("no UAV given".into(), false, events),
             }

@@ -52,6 +52,7 @@ pub const BACK_WITHIN_M: f64 = 0.5;
 pub fn expected_response(kind: &FaultKind) -> &'static str {
     match kind {
         FaultKind::UavLost(_) => "degrade to usv-only",
+        FaultKind::UavGnssLost => "degrade to usv-only (PX4's failsafe flies it)",
         FaultKind::GnssDropout => "continue on prediction (dead reckoning)",
         FaultKind::ImuInvalid(_) => "continue (heading from the GNSS course)",
         FaultKind::TrackerDropout => "continue on prediction (object held by the tether)",

@@ -42,7 +42,7 @@ impl FaultInjector {
             let now = f.active(t_s);
             let uav_fault = matches!(
                 f.kind,
-                FaultKind::UavLost(_) | FaultKind::TetherSlack { .. }
+                FaultKind::UavLost(_) | FaultKind::UavGnssLost | FaultKind::TetherSlack { .. }
             );
             if uav_fault && self.external_uav {
                 if now && !*on {
@@ -69,6 +69,7 @@ impl FaultInjector {
                     let (up, down) = if now { loss.ways_up() } else { (true, true) };
                     w.set_uav_link_ways(up, down);
                 }
+                FaultKind::UavGnssLost => w.set_uav_gnss(!now),
                 FaultKind::GnssDropout => w.set_sensor_enabled(SensorId::Gnss, !now),
                 FaultKind::TrackerDropout => w.set_sensor_enabled(SensorId::Tracker, !now),
                 FaultKind::ImuInvalid(kind) => w.set_imu_fault(now.then_some(match kind {

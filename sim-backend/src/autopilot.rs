@@ -11,7 +11,12 @@
 //!   run, so Return. A mode fallback clears when its condition clears: the
 //!   vehicle is back in OFFBOARD with the first fresh setpoint;
 //! - mode changes: any while disarmed, OFFBOARD armed only with the signal
-//!   (`UserModeIntention::change`, the mode requirements).
+//!   (`UserModeIntention::change`, the mode requirements);
+//! - a position gone invalid (EKF2 without aiding for `EKF2_NOAID_TOUT`):
+//!   OFFBOARD's position setpoints cannot run, `checkModeFallback` takes
+//!   Return, which cannot run without a position either, nor can Land; the
+//!   framework's next is Descend (down on the altitude estimate alone,
+//!   level). Cleared when the position is valid again.
 //!
 //! The RC-loss failsafe proper (NAV_RCL_ACT when RC fails in flight) is not
 //! modelled: an RC is either connected the whole run or absent from arming,
@@ -50,7 +55,7 @@ const fn float(name: &'static str, default: f64) -> ParamDef {
 }
 
 /// The parameters this vehicle has, in PARAM_REQUEST_LIST's order.
-pub const PARAMS: [ParamDef; 8] = [
+pub const PARAMS: [ParamDef; 9] = [
     float("COM_OF_LOSS_T", 1.0),
     int("COM_OBL_RC_ACT", 0.0),
     int("NAV_RCL_ACT", 2.0),
@@ -59,6 +64,8 @@ pub const PARAMS: [ParamDef; 8] = [
     float("COM_FAIL_ACT_T", 5.0),
     float("RTL_RETURN_ALT", 60.0),
     float("COM_DISARM_PRFLT", 10.0),
+    // µs, as PX4 declares it (ekf2_params.c).
+    int("EKF2_NOAID_TOUT", 5_000_000.0),
 ];
 
 /// PX4's navigation states the simulated vehicle can be in.
@@ -77,6 +84,9 @@ pub enum NavState {
     Stabilized,
     /// Motors off (Terminate, Disarm).
     Termination,
+    /// Down at the landing speed on the altitude estimate alone, level (no
+    /// position to hold): PX4's last mode before termination.
+    Descend,
 }
 
 /// A value out of a parameter's range, or a name PX4 does not have.
@@ -167,6 +177,11 @@ impl Px4Params {
         ns
     }
 
+    /// How long EKF2 dead reckons before its position is invalid, s.
+    pub fn no_aiding_timeout_s(&self) -> f64 {
+        self.get("EKF2_NOAID_TOUT").unwrap_or(5e6) * 1e-6
+    }
+
     pub fn return_altitude_m(&self) -> f64 {
         self.get("RTL_RETURN_ALT").unwrap_or(60.0)
     }
@@ -248,12 +263,33 @@ impl Autopilot {
     }
 
     /// One failsafe update: the fallback while OFFBOARD is intended and the
-    /// signal is lost (armed only), cleared when the signal is back.
-    /// Returns the new mode when it changed.
-    pub fn update(&mut self, armed: bool, signal: bool) -> Option<NavState> {
+    /// signal or the position is lost (armed only), cleared when it is
+    /// back. Returns the new mode when it changed.
+    pub fn update(&mut self, armed: bool, signal: bool, position: bool) -> Option<NavState> {
         let before = self.nav_state();
-        self.fallback = (armed && self.intended == NavState::Offboard && !signal)
-            .then(|| self.params.offboard_loss_mode(self.rc_connected));
+        let offboard = armed && self.intended == NavState::Offboard;
+        self.fallback = match self.intended {
+            _ if !armed || position => None,
+            // Position mode falls to Altitude; the others that hold a
+            // position (Return and Land too) to Descend.
+            NavState::Position => Some(NavState::Altitude),
+            NavState::Offboard | NavState::Loiter | NavState::Return | NavState::Land => {
+                Some(NavState::Descend)
+            }
+            _ => None,
+        };
+        if self.fallback.is_none() && offboard && !signal {
+            self.fallback = Some(self.params.offboard_loss_mode(self.rc_connected));
+        }
+        // The signal's fallback may itself need a position.
+        if !position
+            && matches!(
+                self.fallback,
+                Some(NavState::Loiter | NavState::Return | NavState::Land)
+            )
+        {
+            self.fallback = Some(NavState::Descend);
+        }
         let now = self.nav_state();
         (now != before).then_some(now)
     }
@@ -296,16 +332,36 @@ mod tests {
         let mut a = Autopilot::new(Px4Params::default(), false);
         assert!(a.request(NavState::Offboard, true, false).is_err());
         a.request(NavState::Offboard, true, true).unwrap();
-        assert_eq!(a.update(true, false), Some(NavState::Return));
-        assert_eq!(a.update(true, false), None, "no change while lost");
-        assert_eq!(a.update(true, true), Some(NavState::Offboard));
-        assert_eq!(a.update(true, false), Some(NavState::Return));
+        assert_eq!(a.update(true, false, true), Some(NavState::Return));
+        assert_eq!(a.update(true, false, true), None, "no change while lost");
+        assert_eq!(a.update(true, true, true), Some(NavState::Offboard));
+        assert_eq!(a.update(true, false, true), Some(NavState::Return));
         a.request(NavState::Position, true, false).unwrap();
-        assert_eq!(a.update(true, true), None, "the pilot's mode stays");
+        assert_eq!(a.update(true, true, true), None, "the pilot's mode stays");
         assert_eq!(a.nav_state(), NavState::Position);
         // Disarmed: any mode, and no failsafe.
         a.request(NavState::Offboard, false, false).unwrap();
-        assert_eq!(a.update(false, false), None);
+        assert_eq!(a.update(false, false, true), None);
+    }
+
+    #[test]
+    fn without_a_position_offboard_and_hold_descend_until_it_is_back() {
+        let p = params(&[("NAV_RCL_ACT", 1.0)]);
+        assert_eq!(p.no_aiding_timeout_s(), 5.0);
+        let mut a = Autopilot::new(p, false);
+        a.request(NavState::Offboard, true, true).unwrap();
+        assert_eq!(a.update(true, true, false), Some(NavState::Descend));
+        // Signal lost too: Hold cannot run without a position either.
+        assert_eq!(a.update(true, false, false), None);
+        assert_eq!(a.update(true, false, true), Some(NavState::Loiter));
+        assert_eq!(a.update(true, true, true), Some(NavState::Offboard));
+        a.request(NavState::Position, true, true).unwrap();
+        assert_eq!(a.update(true, true, false), Some(NavState::Altitude));
+        assert_eq!(
+            a.update(false, true, false),
+            Some(NavState::Position),
+            "disarmed"
+        );
     }
 
     #[test]

@@ -205,6 +205,9 @@ impl UavParameters for SimUav {
 impl Uav for SimUav {
     fn state(&mut self) -> Result<UavState, SimError> {
         self.up()?;
+        if !with(&self.world, |w| w.uav_gnss_fix())? {
+            return Err(SimError::NoFix);
+        }
         with(&self.world, |w| {
             let e = w.uav_estimate();
             UavState {

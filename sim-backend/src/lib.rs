@@ -49,6 +49,8 @@ pub enum SimError {
     LinkLost,
     #[error("the simulated world is busy (re-entrant call)")]
     Busy,
+    #[error("the UAV's GNSS has no fix: its position is dead reckoning")]
+    NoFix,
 }
 
 impl hal::Error for SimError {
@@ -58,6 +60,7 @@ impl hal::Error for SimError {
             SimError::Rejected(_) => ErrorKind::Rejected,
             SimError::LinkLost => ErrorKind::LinkLost,
             SimError::Busy => ErrorKind::Other,
+            SimError::NoFix => ErrorKind::NotReady,
         }
     }
 }

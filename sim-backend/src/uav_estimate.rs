@@ -34,7 +34,15 @@ pub(crate) struct UavEstimator {
     latest: UavEstimate,
     /// Estimates made so far (each a new LOCAL_POSITION_NED).
     pub count: u64,
+    /// Without GNSS since (ns), and the horizontal acceleration error the
+    /// estimate integrates meanwhile (dead reckoning on the IMU).
+    dead_reckoning: Option<(u64, [f64; 2])>,
 }
+
+/// The residual accelerometer error EKF2 integrates without GNSS, m/s^2
+/// per axis. *Assumed*: a MEMS IMU's bias left after EKF2's own bias
+/// estimate (a few mg), so that 5 s without aiding drift ~0.5 m.
+pub const DEAD_RECKONING_ACCEL_STD_M_S2: f64 = 0.04;
 
 impl UavEstimator {
     pub fn new(cfg: &UavEstimateConfig, mut rng: ChaCha8Rng, p: [f64; 3], v: [f64; 3]) -> Self {
@@ -59,6 +67,7 @@ impl UavEstimator {
                 velocity: EnuVector::from_array(v),
             },
             count: 0,
+            dead_reckoning: None,
         };
         e.latest = e.measure(0, p, v, 0.0);
         e
@@ -70,6 +79,25 @@ impl UavEstimator {
 
     pub fn latest(&self) -> UavEstimate {
         self.latest
+    }
+
+    /// The GNSS fix lost (`false`) or back at `t_ns`.
+    pub fn set_gnss(&mut self, up: bool, t_ns: u64) {
+        if up {
+            self.dead_reckoning = None;
+        } else if self.dead_reckoning.is_none() {
+            let a = [
+                self.normal(DEAD_RECKONING_ACCEL_STD_M_S2),
+                self.normal(DEAD_RECKONING_ACCEL_STD_M_S2),
+            ];
+            self.dead_reckoning = Some((t_ns, a));
+        }
+    }
+
+    /// How long the estimate has dead reckoned at `t_ns`, s.
+    pub fn without_gnss_s(&self, t_ns: u64) -> Option<f64> {
+        self.dead_reckoning
+            .map(|(since, _)| t_ns.saturating_sub(since) as f64 * 1e-9)
     }
 
     fn normal(&mut self, std: f64) -> f64 {
@@ -91,10 +119,17 @@ impl UavEstimator {
         } else {
             p[2] + b[2] + self.normal(nv)
         };
-        let position = EnuPoint::new(x, y, z);
+        let (dp, dv) = match self.dead_reckoning {
+            Some((since, a)) => {
+                let s = t_ns.saturating_sub(since) as f64 * 1e-9;
+                (a.map(|a| 0.5 * a * s * s), a.map(|a| a * s))
+            }
+            None => ([0.0; 2], [0.0; 2]),
+        };
+        let position = EnuPoint::new(x + dp[0], y + dp[1], z);
         let velocity = EnuVector::new(
-            v[0] + self.normal(nvel),
-            v[1] + self.normal(nvel),
+            v[0] + dv[0] + self.normal(nvel),
+            v[1] + dv[1] + self.normal(nvel),
             v[2] + self.normal(nvel),
         );
         UavEstimate {

@@ -466,6 +466,23 @@ impl World {
         self.faults.uav_uplink_down = !uplink;
         self.faults.uav_downlink_down = !downlink;
     }
+    /// The UAV's own GNSS fix lost (`false`) or back: its estimate dead
+    /// reckons, and is invalid after EKF2_NOAID_TOUT.
+    pub fn set_uav_gnss(&mut self, up: bool) {
+        self.uav_estimator.set_gnss(up, self.t_ns);
+    }
+    /// The UAV's receiver has a fix.
+    pub fn uav_gnss_fix(&self) -> bool {
+        self.uav_estimator.without_gnss_s(self.t_ns).is_none()
+    }
+    /// PX4's local position is valid (LOCAL_POSITION_NED streams, position
+    /// modes can run): with GNSS, or dead reckoning under EKF2_NOAID_TOUT.
+    pub fn uav_position_valid(&self) -> bool {
+        let limit = self.autopilot.params.no_aiding_timeout_s();
+        self.uav_estimator
+            .without_gnss_s(self.t_ns)
+            .is_none_or(|s| s < limit)
+    }
     /// Both ways up.
     pub fn uav_link_up(&self) -> bool {
         self.uav_uplink_up() && self.uav_downlink_up()
@@ -590,7 +607,7 @@ impl World {
         let here = v3(&self.x, UAV_P);
         self.fc.target = match (mode, self.last_target) {
             (NavState::Offboard, Some(t)) => t,
-            (NavState::Altitude | NavState::Stabilized, _) => Target {
+            (NavState::Altitude | NavState::Stabilized | NavState::Descend, _) => Target {
                 position: [None, None, Some(here[2])],
                 velocity: [None, None, Some(0.0)],
                 acceleration: [Some(0.0), Some(0.0), None],
@@ -675,7 +692,7 @@ impl World {
         match self.autopilot.nav_state() {
             NavState::Offboard => UavMode::Offboard,
             NavState::Loiter => UavMode::Hold,
-            NavState::Land => UavMode::Landing,
+            NavState::Land | NavState::Descend => UavMode::Landing,
             _ => UavMode::Other,
         }
     }
@@ -901,7 +918,8 @@ impl World {
     /// PX4's mode fallback on offboard loss, and its end (`autopilot`).
     fn failsafe(&mut self) {
         let signal = self.offboard_signal();
-        if let Some(mode) = self.autopilot.update(self.fc.armed, signal) {
+        let position = self.uav_position_valid();
+        if let Some(mode) = self.autopilot.update(self.fc.armed, signal, position) {
             tracing::warn!(
                 t = self.time().as_secs_f64(),
                 ?mode,
@@ -920,7 +938,7 @@ impl World {
         let home = self.home;
         let t = &mut self.fc.target;
         match self.autopilot.nav_state() {
-            NavState::Land => {
+            NavState::Land | NavState::Descend => {
                 let k = &self.cfg.uav.controller;
                 let z = t.position[2].unwrap_or(p[2]);
                 t.position[2] = Some((z - 0.5 * k.max_descent_m_s * dt).max(0.5));

@@ -395,3 +395,36 @@ fn a_reboot_in_the_air_is_seen_and_releases_the_vehicle() {
     assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
     assert!(e.to_string().contains("rebooted"), "{e}");
 }
+
+/// The UAV's GNSS lost in OFFBOARD, the link up: GPS_RAW_INT says no fix
+/// at once and the driver says so (no link loss, not released); PX4 dead
+/// reckons, and after EKF2_NOAID_TOUT (5 s) stops LOCAL_POSITION_NED and
+/// descends (AUTO_LAND's custom mode). With the fix back the state is
+/// whole again.
+#[test]
+fn a_lost_gnss_is_said_as_such_and_px4_descends_after_its_timeout() {
+    use hal::Uav as _;
+    let mut p = Pair::new();
+    p.run(1.0, |_| {});
+    let sp = UavSetpoint::hold_at(p.world.uav_position());
+    p.stream_and_ask(&sp, 3.0, 2.0);
+    assert_eq!(p.uav.state().unwrap().mode, UavMode::Offboard);
+    p.world.set_uav_gnss(false);
+    p.stream_and_ask(&sp, 2.0, f64::INFINITY);
+    let e = p.uav.state().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::NotReady, "{e}");
+    assert!(e.to_string().contains("no 3-D fix"), "{e}");
+    let sent = p.px4.report().positions_sent;
+    p.stream_and_ask(&sp, 4.5, f64::INFINITY);
+    assert_eq!(p.world.uav_nav_state(), sim_backend::NavState::Descend);
+    let r = p.px4.report();
+    assert!(
+        r.positions_sent - sent < 120,
+        "positions after the timeout: {r:?}"
+    );
+    assert_eq!(r.modes.last().map(|m| m.mode.as_str()), Some("AUTO_LAND"));
+    p.world.set_uav_gnss(true);
+    p.stream_and_ask(&sp, 1.5, f64::INFINITY);
+    let s = p.uav.state().expect("whole again, not released");
+    assert_eq!(s.mode, UavMode::Offboard, "PX4 back in OFFBOARD by itself");
+}

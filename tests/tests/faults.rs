@@ -234,3 +234,53 @@ fn a_link_lost_one_way_degrades_and_rejoins_without_asking_offboard_again() {
         );
     }
 }
+
+/// The UAV's own GNSS lost mid-mission (in process), 3 s and 8 s: the
+/// vehicle is still heard, so it is no link loss. The boat goes on alone at
+/// once saying why; the short loss is dead reckoned by PX4 (its Hold
+/// while nobody streams), the long one outlasts EKF2_NOAID_TOUT (5 s) and
+/// PX4 descends, as it does with no position to hold. Both rejoin when the
+/// fix is back and PX4 returns to OFFBOARD by itself; neither asks OFFBOARD
+/// again.
+#[test]
+fn the_uavs_gnss_lost_is_told_from_a_link_loss_and_rejoined_after() {
+    for secs in [3.0, 8.0] {
+        let text = format!(
+            "[path]\nspeed = 1.0\nsegments = [{{ line = {{ length = 60.0 }} }}]\n\
+             [[fault]]\nkind = \"uav_gnss_lost\"\nat_s = 20.0\nduration_s = {secs}\n"
+        );
+        let m = Mission::from_toml_str(&text, "gnss.toml", "gnss").expect("mission");
+        let r = run_mission(&Config::default(), &m, &RunOptions::new(Mode::Team, 2)).expect("run");
+        let loop_events: Vec<&Event> = r
+            .events
+            .iter()
+            .filter_map(|(_, e)| match e {
+                RunEvent::Loop(l) => Some(l),
+                _ => None,
+            })
+            .collect();
+        let degraded = loop_events.iter().position(
+            |e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains("GNSS has no fix")),
+        );
+        let rejoined = loop_events.iter().position(|e| **e == Event::Rejoined);
+        assert!(
+            degraded.is_some() && rejoined > degraded,
+            "{secs} s: {loop_events:?}"
+        );
+        let asked = loop_events
+            .iter()
+            .filter(|e| ***e == Event::OffboardRequested)
+            .count();
+        assert_eq!(asked, 1, "{secs} s: {loop_events:?}");
+        assert!(
+            r.summary.failure.is_none(),
+            "{secs} s: {:?}",
+            r.summary.failure
+        );
+        // Dead reckoned, the UAV keeps its height; in PX4's Descend it
+        // does not (measured: 1.45 m and 0.72 m lowest).
+        let lowest = r.summary.uav_min_altitude_m.unwrap_or_default();
+        let descended = lowest < 1.0;
+        assert_eq!(descended, secs > 5.0, "{secs} s: lowest {lowest:.2} m");
+    }
+}

@@ -87,6 +87,8 @@ pub enum MavlinkError {
     LinkLost(f64),
     #[error("no LOCAL_POSITION_NED for {0:.2} s")]
     PositionLost(f64),
+    #[error("the UAV's GNSS has had no 3-D fix for {0:.1} s (PX4's GPS_RAW_INT): its position is dead reckoning")]
+    GnssLost(f64),
     #[error("vehicle released: {0}")]
     Released(String),
     #[error("setpoint not finite")]
@@ -106,7 +108,7 @@ pub enum MavlinkError {
 impl hal::Error for MavlinkError {
     fn kind(&self) -> hal::ErrorKind {
         match self {
-            MavlinkError::NotReady => hal::ErrorKind::NotReady,
+            MavlinkError::NotReady | MavlinkError::GnssLost(_) => hal::ErrorKind::NotReady,
             MavlinkError::LinkLost(_)
             | MavlinkError::PositionLost(_)
             | MavlinkError::Closed
@@ -156,6 +158,9 @@ struct Vehicle {
     status_text: Option<(Timestamp, u8, wire::Text)>,
     /// The latest refused OFFBOARD request: when, and PX4's result.
     offboard_refused: Option<(Timestamp, &'static str)>,
+    /// Since when GPS_RAW_INT has said no 3-D fix, after one was had.
+    gnss_lost_since: Option<Timestamp>,
+    gnss_fixed_once: bool,
 }
 
 /// Whether LOCAL_POSITION_NED streams at the rate we asked for. Until it
@@ -444,7 +449,9 @@ impl MavlinkUav {
         if age > self.cfg.link.heartbeat_timeout_s {
             return Err(MavlinkError::LinkLost(age));
         }
-        if let (limit, Some(p)) = v.position_limit_s(&self.cfg.link) {
+        let (limit, last) = v.position_limit_s(&self.cfg.link);
+        // Without GNSS PX4 stops its positions by itself: no link loss.
+        if let (Some(p), None) = (last, v.gnss_lost_since) {
             let age = now.saturating_since(p).as_secs_f64();
             if age > limit {
                 return Err(MavlinkError::PositionLost(age));
@@ -535,6 +542,10 @@ impl ErrorType for MavlinkUav {
 impl hal::Uav for MavlinkUav {
     fn state(&mut self) -> Result<UavState, MavlinkError> {
         let v = self.check()?;
+        if let Some(t) = v.gnss_lost_since {
+            let s = self.clock.now().saturating_since(t).as_secs_f64();
+            return Err(MavlinkError::GnssLost(s));
+        }
         let (position, velocity) = v.position.ok_or(MavlinkError::NotReady)?;
         Ok(UavState {
             stamp: v.position_measured.unwrap_or_default(),
@@ -845,6 +856,9 @@ impl Io {
                 return answered;
             }
             r @ (Report::GlobalOrigin { .. } | Report::Home { .. } | Report::Gnss { .. }) => {
+                if let Report::Gnss { fix_3d, .. } = r {
+                    note_gnss(&mut g.vehicle, fix_3d, now);
+                }
                 if let Some(o) = g.globe.note(&r) {
                     g.origin = o;
                     g.vehicle.position = None;
@@ -984,6 +998,14 @@ impl Io {
                 "OFFBOARD ended during a link loss (the vehicle's failsafe)"
             );
             v.offboard_confirmed = false;
+        } else if left && v.gnss_lost_since.is_some() {
+            // PX4's position failsafe (Descend: Return and Land need a
+            // position too); it returns to OFFBOARD when the fix is back.
+            tracing::warn!(
+                custom_mode,
+                "OFFBOARD ended with the UAV's GNSS lost (PX4's failsafe)"
+            );
+            v.offboard_confirmed = false;
         } else if left && wire::px4_mode(custom_mode) == UavMode::Hold {
             // Hold is where PX4's offboard-loss failsafe goes with the
             // parameters `px4_params` sets (NAV_RCL_ACT 1): our uplink lost
@@ -1074,5 +1096,20 @@ fn on_reboot(g: &mut Shared, r: Rebooted) {
         v.released = Some(why);
     } else {
         tracing::warn!("{why}");
+    }
+}
+
+/// GPS_RAW_INT's fix: lost when a vehicle that had a 3-D fix reports none
+/// (PX4 keeps streaming GPS_RAW_INT without one; its EKF dead reckons for
+/// EKF2_NOAID_TOUT, then stops LOCAL_POSITION_NED).
+fn note_gnss(v: &mut Vehicle, fix_3d: bool, now: Timestamp) {
+    if fix_3d {
+        if v.gnss_lost_since.take().is_some() {
+            tracing::info!("the UAV's GNSS has a 3-D fix again");
+        }
+        v.gnss_fixed_once = true;
+    } else if v.gnss_fixed_once && v.gnss_lost_since.is_none() {
+        tracing::warn!("the UAV's GNSS lost its fix (PX4's GPS_RAW_INT)");
+        v.gnss_lost_since = Some(now);
     }
 }

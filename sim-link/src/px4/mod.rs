@@ -246,7 +246,8 @@ fn custom_mode(mode: NavState) -> u32 {
     let (main, sub) = match mode {
         NavState::Offboard => (px4::MAIN_OFFBOARD, 0),
         NavState::Loiter => (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER),
-        NavState::Land => (px4::MAIN_AUTO, px4::SUB_AUTO_LAND),
+        // Descend reports as AUTO_LAND (`get_px4_custom_mode`).
+        NavState::Land | NavState::Descend => (px4::MAIN_AUTO, px4::SUB_AUTO_LAND),
         NavState::Return => (px4::MAIN_AUTO, px4::SUB_AUTO_RTL),
         NavState::Position => (px4::MAIN_POSCTL, 0),
         NavState::Altitude => (px4::MAIN_ALTCTL, 0),
@@ -284,6 +285,7 @@ fn nav_state_name(mode: NavState) -> &'static str {
         NavState::Altitude => "Altitude",
         NavState::Stabilized => "Stabilized",
         NavState::Termination => "Termination",
+        NavState::Descend => "Descend",
     }
 }
 
@@ -690,14 +692,15 @@ impl SimPx4 {
                 .cfg
                 .reports_ellipsoid
                 .then_some(self.cfg.geoid_height_m);
-            self.send(wire::gps_raw_int(&amsl, n, boot));
+            self.send(wire::gps_raw_int(&amsl, n, boot, w.uav_gnss_fix()));
         }
         if self.streams.due(Stream::Attitude, now) {
             self.send(wire::attitude(boot, w.uav_attitude_rad()));
         }
         // The latest estimate, once: PX4 sends a stream only when its
-        // topic has been updated.
-        let fresh = w.uav_estimates_made() != self.estimates_sent;
+        // topic has been updated, and this one only while the position is
+        // valid (`streams/LOCAL_POSITION_NED.hpp`: xy_valid and v_xy_valid).
+        let fresh = w.uav_estimates_made() != self.estimates_sent && w.uav_position_valid();
         if fresh && self.streams.due(Stream::LocalPositionNed, now) {
             self.estimates_sent = w.uav_estimates_made();
             let e = w.uav_estimate();

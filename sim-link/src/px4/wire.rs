@@ -162,11 +162,21 @@ pub fn home_position(amsl: &GeodeticPosition, local: NedPoint, t_ns: u64) -> Mav
 
 /// GPS_RAW_INT as PX4 fills it from its receiver: altitude above mean sea
 /// level and above the ellipsoid (`streams/GPS_RAW_INT.hpp`; `None`: a
-/// receiver that does not give it, 0); an RTK fix.
-pub fn gps_raw_int(amsl: &GeodeticPosition, geoid_height_m: Option<f64>, t_ns: u64) -> MavMessage {
+/// receiver that does not give it, 0); an RTK fix, or none (`fix` false:
+/// the receiver's last position, satellites 0).
+pub fn gps_raw_int(
+    amsl: &GeodeticPosition,
+    geoid_height_m: Option<f64>,
+    t_ns: u64,
+    fix: bool,
+) -> MavMessage {
     MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
         time_usec: t_ns / 1000,
-        fix_type: GpsFixType::GPS_FIX_TYPE_RTK_FIXED,
+        fix_type: if fix {
+            GpsFixType::GPS_FIX_TYPE_RTK_FIXED
+        } else {
+            GpsFixType::GPS_FIX_TYPE_NO_FIX
+        },
         lat: e7(amsl.latitude_deg),
         lon: e7(amsl.longitude_deg),
         alt: mm(amsl.altitude_m),
@@ -175,7 +185,7 @@ pub fn gps_raw_int(amsl: &GeodeticPosition, geoid_height_m: Option<f64>, t_ns: u
         epv: 120,
         vel: u16::MAX,
         cog: u16::MAX,
-        satellites_visible: 24,
+        satellites_visible: if fix { 24 } else { 0 },
         h_acc: 20,
         v_acc: 30,
         ..GPS_RAW_INT_DATA::default()
