@@ -384,7 +384,8 @@ fn a_reboot_in_the_air_is_seen_and_releases_the_vehicle() {
     let d = LocalDatum::from_config(&Config::default().sensors.gnss.datum);
     let (placed, mut p) = serving(Pair::new(), move |uav| uav.place_origin(d, None, 2.0));
     placed.unwrap();
-    p.run(1.0, |_| {});
+    // Up a few seconds (a flight: minutes), then rebooted.
+    p.run(3.0, |_| {});
     assert!(p.uav.state().unwrap().armed);
     p.px4.reboot(&mut p.world, 2.0);
     p.run(4.0, |_| {});
@@ -427,4 +428,27 @@ fn a_lost_gnss_is_said_as_such_and_px4_descends_after_its_timeout() {
     p.stream_and_ask(&sp, 1.5, f64::INFINITY);
     let s = p.uav.state().expect("whole again, not released");
     assert_eq!(s.mode, UavMode::Offboard, "PX4 back in OFFBOARD by itself");
+}
+
+/// Asked for OFFBOARD, refused, and then switched by a pilot to Position
+/// before OFFBOARD was ever confirmed: the vehicle is theirs. The driver
+/// releases it and a retry is refused by the driver itself.
+#[test]
+fn a_pilots_switch_before_offboard_is_confirmed_releases_the_vehicle() {
+    use hal::Uav as _;
+    let mut p = Pair::with(|v| v.refuse_offboard = true, |_| {});
+    p.run(1.0, |_| {});
+    let sp = UavSetpoint::hold_at(p.world.uav_position());
+    p.stream_and_ask(&sp, 2.5, 2.0);
+    assert_ne!(p.uav.state().unwrap().mode, UavMode::Offboard);
+    p.world
+        .uav_request_mode(sim_backend::NavState::Position)
+        .unwrap();
+    p.run(1.5, |_| {});
+    let e = p.uav.request_offboard().unwrap_err();
+    assert_eq!(hal::Error::kind(&e), hal::ErrorKind::Released, "{e}");
+    assert!(
+        e.to_string().contains("before OFFBOARD was confirmed"),
+        "{e}"
+    );
 }

@@ -167,76 +167,48 @@ fn a_stepped_system_clock_is_no_gap() {
     assert!(s["duration_s"].as_f64().unwrap() > 35.0, "{s}");
 }
 
-/// The short arc with the UAV's link lost `lost` ("both", "uplink") for
-/// 3 s at 10 s, run to its end through `sim.launch`; its events.
-fn short_arc_losing_the_link(pkg: &Package, m: &Master, out: &Path, lost: &str) -> Vec<String> {
-    let file = out.join("lost.toml");
-    let text = std::fs::read_to_string(mission("short-arc.toml")).unwrap()
-        + &format!(
-            "\n[[fault]]\nkind = \"uav_lost\"\nlost = \"{lost}\"\nat_s = 10.0\nduration_s = 3.0\n"
-        );
-    std::fs::write(&file, text).unwrap();
-    let mut l = team_launch(pkg, m, &file, out, &[]);
+/// One mission through `sim.launch`, three losses of the UAV: MAVLink
+/// silent both ways 3 s at 8 s, the uplink alone 3 s at 20 s, the UAV's
+/// GNSS fix 5 s at 32 s (inside EKF2_NOAID_TOUT: PX4 dead reckons). After
+/// each the team goes on USV-only, saying which it was, and is whole again
+/// once PX4 is back in OFFBOARD by itself (its failsafe's Hold ends with the
+/// first setpoint of the rejoin's hold): never asked OFFBOARD again, never
+/// released as if a pilot took it; the mission ends.
+#[test]
+fn a_silent_link_a_lost_uplink_and_a_lost_gnss_each_degrade_and_rejoin() {
+    let _slot = real_time_slot();
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let file = out.path().join("losses.toml");
+    std::fs::write(
+        &file,
+        "name = \"losses\"\n[path]\nstart = [0.0, -20.0]\nspeed = 1.0\n\
+         segments = [{ line = { length = 10.0 } }, { arc = { radius = 40.0, angle_deg = 62.0 } }]\n\
+         [[fault]]\nkind = \"uav_lost\"\nat_s = 8.0\nduration_s = 3.0\n\
+         [[fault]]\nkind = \"uav_lost\"\nlost = \"uplink\"\nat_s = 20.0\nduration_s = 3.0\n\
+         [[fault]]\nkind = \"uav_gnss_lost\"\nat_s = 32.0\nduration_s = 5.0\n",
+    )
+    .unwrap();
+    let mut l = team_launch(&pkg, &m, &file, out.path(), &[]);
     let status = l.wait(MISSION_TIMEOUT);
     assert!(status.success(), "{status}:\n{}", l.log());
-    mcap_events(&out.join("run.mcap"))
-}
-
-/// MAVLink silent for 3 s mid-mission (the vehicle stops talking): USV-only,
-/// then the team again once PX4 is back in OFFBOARD by itself (its
-/// failsafe ends with the first setpoint of the rejoin's hold), never
-/// asked for again; the mission ends.
-#[test]
-fn a_silent_mavlink_link_degrades_to_usv_only_and_the_uav_rejoins() {
-    let _slot = real_time_slot();
-    let m = Master::start();
-    let pkg = Package::install();
-    let out = tempfile::tempdir().unwrap();
-    let events = short_arc_losing_the_link(&pkg, &m, out.path(), "both");
-    let lost = position(&events, "DegradedToUsvOnly").expect("degraded");
-    let back = position(&events, "Rejoined").expect("rejoined");
-    let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
-    assert!(lost < back && asked == 1, "{events:?}");
-    assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
-    let truth = read_json(&out.path().join("truth.json"));
-    let seen = modes(&truth);
-    assert_eq!(
-        seen.iter()
-            .map(|(m, c)| format!("{m} {c}"))
-            .collect::<Vec<_>>()[..3],
-        [
-            "OFFBOARD MAV_CMD_DO_SET_MODE",
-            "AUTO_LOITER failsafe",
-            // PX4 main: the fallback ends with the first setpoint of the
-            // rejoin's hold.
-            "OFFBOARD failsafe"
-        ],
-        "{seen:?}"
-    );
-    assert!(
-        truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 5,
-        "{truth}"
-    );
-}
-
-/// The uplink alone lost for 3 s (the vehicle still heard): PX4's failsafe
-/// takes it to Hold, the commander reads no pilot in that, goes on alone,
-/// and takes the team back once PX4 is in OFFBOARD again by itself; it
-/// never releases the UAV nor asks OFFBOARD again.
-#[test]
-fn an_uplink_lost_alone_is_the_vehicles_failsafe_not_a_pilot() {
-    let _slot = real_time_slot();
-    let m = Master::start();
-    let pkg = Package::install();
-    let out = tempfile::tempdir().unwrap();
-    let events = short_arc_losing_the_link(&pkg, &m, out.path(), "uplink");
-    let left = position(
-        &events,
-        "DegradedToUsvOnly(\"the UAV left OFFBOARD for Hold",
-    )
-    .unwrap_or_else(|| panic!("no degrade on the failsafe's Hold: {events:?}"));
-    let back = position(&events, "Rejoined").expect("rejoined");
-    assert!(left < back, "{events:?}");
+    let events = mcap_events(&out.path().join("run.mcap"));
+    let mut from = 0;
+    for why in [
+        "(link lost)",
+        "the UAV left OFFBOARD for Hold",
+        "the UAV's GNSS has had no 3-D fix",
+    ] {
+        let rest = &events[from..];
+        let lost = rest
+            .iter()
+            .position(|e| e.starts_with("DegradedToUsvOnly") && e.contains(why))
+            .unwrap_or_else(|| panic!("no degrade with {why}: {events:?}"));
+        let back = position(&rest[lost..], "Rejoined")
+            .unwrap_or_else(|| panic!("no rejoin after {why}: {events:?}"));
+        from += lost + back + 1;
+    }
     let asked = events.iter().filter(|e| *e == "OffboardRequested").count();
     assert_eq!(asked, 1, "{events:?}");
     assert!(events.iter().any(|e| e == "Finished"), "{events:?}");
@@ -245,20 +217,25 @@ fn an_uplink_lost_alone_is_the_vehicles_failsafe_not_a_pilot() {
         .iter()
         .map(|(m, c)| format!("{m} {c}"))
         .collect();
+    let fallback = ["AUTO_LOITER failsafe", "OFFBOARD failsafe"];
+    assert_eq!(seen[0], "OFFBOARD MAV_CMD_DO_SET_MODE", "{seen:?}");
+    // Then the mission's end: our Hold.
     assert_eq!(
-        seen[..3],
-        [
-            "OFFBOARD MAV_CMD_DO_SET_MODE",
-            "AUTO_LOITER failsafe",
-            "OFFBOARD failsafe"
-        ],
+        seen[1..7],
+        [fallback, fallback, fallback].concat(),
         "{seen:?}"
+    );
+    assert!(
+        truth["vehicle"]["dropped_while_silent"].as_u64().unwrap() > 5,
+        "{truth}"
     );
     let s = read_json(&out.path().join("summary.json"));
     assert!(
         !s.to_string().contains("left OFFBOARD without our request"),
         "released as if a pilot: {s}"
     );
+    let lowest = truth["summary"]["uav_min_altitude_m"].as_f64().unwrap();
+    assert!(lowest > 1.0, "the UAV down to {lowest} m");
 }
 
 /// usv_node killed mid-mission: within 0.5 s the commander has the UAV

@@ -10,8 +10,10 @@
 //! clock, so the radio's delay is in the state's age, where the commander
 //! predicts over it.
 //!
-//! A boot time that goes back by more than [`REBOOT_STEP_MS`] is a reboot:
-//! the offset is forgotten and measured again.
+//! A boot time more than [`REBOOT_STEP_MS`] behind the last one moved on by
+//! our clock since is a reboot (the vehicle's clock restarted: it is behind
+//! by its uptime before the reboot): the offset is forgotten and measured
+//! again.
 
 use std::collections::VecDeque;
 
@@ -24,8 +26,8 @@ pub const MAX_ROUND_TRIP_S: f64 = 1.0;
 /// A measurement older than this on arrival is not believed, s: the stamp
 /// falls back to the arrival (a wrong offset must not age a state by more).
 pub const MAX_AGE_S: f64 = 0.5;
-/// A boot time going back by more than this is a reboot, ms (a reordered
-/// datagram goes back by a few ms).
+/// A boot time behind by more than this is a reboot, ms (a reordered or
+/// queued datagram is behind by tens of ms).
 pub const REBOOT_STEP_MS: u32 = 1000;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,7 +40,8 @@ struct Sample {
 #[derive(Debug, Clone, Default)]
 pub struct VehicleClock {
     samples: VecDeque<Sample>,
-    latest_boot_ms: Option<u32>,
+    /// The latest boot time heard, and when on our clock.
+    latest_boot_ms: Option<(u32, Timestamp)>,
     pub reboots: u64,
 }
 
@@ -88,10 +91,13 @@ impl VehicleClock {
         self.best().map(|s| s.round_trip_ns as f64 * 1e-9)
     }
 
-    /// Notes a message's boot time; a reboot when it went back.
-    pub fn note_boot_ms(&mut self, boot_ms: u32) -> Option<Rebooted> {
-        let before = self.latest_boot_ms.replace(boot_ms)?;
-        if boot_ms.saturating_add(REBOOT_STEP_MS) >= before {
+    /// Notes a message's boot time heard at `now`; a reboot when it is
+    /// behind the last one moved on to now.
+    pub fn note_boot_ms(&mut self, boot_ms: u32, now: Timestamp) -> Option<Rebooted> {
+        let (before, at) = self.latest_boot_ms.replace((boot_ms, now))?;
+        let since_ms = u32::try_from(now.saturating_since(at).as_millis()).unwrap_or(u32::MAX);
+        let expected = before.saturating_add(since_ms);
+        if boot_ms.saturating_add(REBOOT_STEP_MS) >= expected {
             return None;
         }
         self.samples.clear();
@@ -170,13 +176,18 @@ mod tests {
     }
 
     #[test]
-    fn a_boot_time_going_back_is_a_reboot_and_forgets_the_offset() {
+    fn a_boot_time_behind_is_a_reboot_and_forgets_the_offset() {
         let mut c = VehicleClock::default();
         sync(&mut c, 140.0, 0.01);
-        assert_eq!(c.note_boot_ms(40_000), None);
-        assert_eq!(c.note_boot_ms(39_990), None, "a reordered datagram");
-        assert_eq!(c.note_boot_ms(40_100), None);
-        let r = c.note_boot_ms(3_000);
+        assert_eq!(c.note_boot_ms(40_000, t(140.0)), None);
+        assert_eq!(
+            c.note_boot_ms(39_990, t(140.02)),
+            None,
+            "a reordered datagram"
+        );
+        assert_eq!(c.note_boot_ms(40_100, t(140.1)), None);
+        // Quiet 3 s: a vehicle up 40 s would say 43.1 s; this one says 3 s.
+        let r = c.note_boot_ms(3_000, t(143.1));
         assert_eq!(
             r,
             Some(Rebooted {

@@ -139,6 +139,9 @@ struct Vehicle {
     offboard_confirmed: bool,
     /// We asked for a mode other than OFFBOARD (hold, land): not a takeover.
     left_offboard_on_request: bool,
+    /// The vehicle's mode when we first asked for OFFBOARD, until it is
+    /// confirmed: another mode meanwhile is someone else's switch.
+    asked_offboard_from: Option<u32>,
     released: Option<String>,
     last_ack: Option<Ack>,
     /// When the latest LOCAL_POSITION_NED came, on the driver's clock.
@@ -465,7 +468,9 @@ impl MavlinkUav {
     }
 
     fn leave_offboard(&self) {
-        lock(&self.shared).vehicle.left_offboard_on_request = true;
+        let v = &mut lock(&self.shared).vehicle;
+        v.left_offboard_on_request = true;
+        v.asked_offboard_from = None;
     }
 }
 
@@ -567,7 +572,9 @@ impl hal::Uav for MavlinkUav {
 
     fn request_offboard(&mut self) -> Result<(), MavlinkError> {
         self.check()?;
-        lock(&self.shared).vehicle.left_offboard_on_request = false;
+        let v = &mut lock(&self.shared).vehicle;
+        v.left_offboard_on_request = false;
+        v.asked_offboard_from.get_or_insert(v.custom_mode);
         self.queue(Out::Command(Command::offboard()))
     }
 
@@ -822,7 +829,7 @@ impl Io {
             b.heard.insert(p.name, (p.value, p.ty, b.count));
         }
         let boot_ms = wire::boot_ms(m);
-        if let Some(r) = boot_ms.and_then(|b| g.boot.note_boot_ms(b)) {
+        if let Some(r) = boot_ms.and_then(|b| g.boot.note_boot_ms(b, now)) {
             on_reboot(g, r);
             self.streams_due = true;
         }
@@ -969,6 +976,7 @@ impl Io {
             v.released = Some(why);
         }
         let now_offboard = wire::px4_mode(custom_mode) == UavMode::Offboard;
+        switched_before_offboard(v, custom_mode, now_offboard);
         if now_offboard && !was_offboard {
             v.offboard_confirmed = true;
             v.offboard_since = Some(now);
@@ -1111,5 +1119,26 @@ fn note_gnss(v: &mut Vehicle, fix_3d: bool, now: Timestamp) {
     } else if v.gnss_fixed_once && v.gnss_lost_since.is_none() {
         tracing::warn!("the UAV's GNSS lost its fix (PX4's GPS_RAW_INT)");
         v.gnss_lost_since = Some(now);
+    }
+}
+
+/// Asked for OFFBOARD and not yet in it, the vehicle in another mode than
+/// the one it was asked from: someone switched it (a pilot, a ground
+/// station). It is theirs: released, never asked again.
+fn switched_before_offboard(v: &mut Vehicle, custom_mode: u32, now_offboard: bool) {
+    if now_offboard {
+        v.asked_offboard_from = None;
+        return;
+    }
+    let Some(from) = v.asked_offboard_from.filter(|m| *m != custom_mode) else {
+        return;
+    };
+    v.asked_offboard_from = None;
+    if v.released.is_none() {
+        let why = format!(
+            "switched from custom_mode {from:#x} to {custom_mode:#x} by someone else before OFFBOARD was confirmed"
+        );
+        tracing::warn!("UAV released: {why}");
+        v.released = Some(why);
     }
 }

@@ -356,14 +356,15 @@ impl SimPx4 {
     }
 
     /// A reboot (a watchdog, a power glitch): disarmed at once (in the air
-    /// the UAV falls), silent and deaf for `boot_s`, then a new boot: time
-    /// since boot from 0, streams at their defaults, a new EKF origin where
-    /// the UAV is, announced.
+    /// the UAV falls), its time since boot from 0 (the clock restarts with
+    /// the processor), silent and deaf for `boot_s`, then streams at their
+    /// defaults and a new EKF origin where the UAV is, announced.
     pub fn reboot(&mut self, w: &mut World, boot_s: f64) {
         // A forced disarm cannot be refused.
         let _ = w.uav_disarm(true);
         let boot_ns = Timestamp::from_secs_f64(boot_s.max(0.0)).as_nanos();
-        self.booting_until_ns = Some(w.time().as_nanos() + boot_ns);
+        self.boot_at_ns = w.time().as_nanos();
+        self.booting_until_ns = Some(self.boot_at_ns + boot_ns);
         self.report.reboots += 1;
         tracing::warn!(boot_s, "simulated PX4: rebooting");
     }
@@ -386,7 +387,6 @@ impl SimPx4 {
             return false;
         }
         self.booting_until_ns = None;
-        self.boot_at_ns = until;
         self.mute = false;
         self.streams = Streams::new(self.cfg.mavlink_mode);
         self.next_heartbeat_ns = 0;
