@@ -188,6 +188,7 @@ pub fn fault_suite(at_s: f64) -> Vec<(Fault, String)> {
             f(FaultKind::UavLost(LinkLoss::Both), 10.0),
             "link down 10 s".into(),
         ),
+        (f(FaultKind::UavGnssLost, 5.0), "5 s".into()),
         (f(FaultKind::GnssDropout, 5.0), "5 s".into()),
         (
             f(FaultKind::ImuInvalid(ImuFailure::NotANumber), 5.0),

@@ -15,6 +15,7 @@
   <arg name="uav_link" default="udpin:0.0.0.0:14540" doc="the commander's side of the UAV's MAVLink link"/>
   <arg name="vehicle_link" default="udpout:127.0.0.1:14540" doc="the simulated PX4's side: where it sends (or serial:PATH:BAUD)"/>
   <arg name="vehicle_bind" default="0.0.0.0:14580" doc="where the simulated PX4 sends from (udpout)"/>
+  <arg name="vehicle_radio_latency" default="0.0" doc="the simulated radio's latency each way, s"/>
   <node pkg="tether_team" type="sim_node" name="sim_node" launch-prefix="$(arg launch_prefix)" output="screen" required="true">
     <param name="config" value="$(arg config)"/>
     <param name="mission" value="$(arg mission)"/>
@@ -23,6 +24,7 @@
     <param name="out" value="$(arg out)"/>
     <param name="uav_link" value="$(arg vehicle_link)"/>
     <param name="uav_bind" value="$(arg vehicle_bind)"/>
+    <param name="uav_radio_latency" value="$(arg vehicle_radio_latency)"/>
   </node>
   <include file="$(find tether_team)/launch/vessel.launch">
     <arg name="config" value="$(arg config)"/>
