@@ -186,6 +186,22 @@ fn px4s_defaults_are_refused_before_the_team_flies() {
     assert!(r.summary.failure.is_none(), "{:?}", r.summary.failure);
 }
 
+/// A mission file's text run in team mode on seed 2, in process, and the
+/// loop's events.
+fn team_run_on_seed_2(text: &str) -> (runner::RunResult, Vec<Event>) {
+    let m = Mission::from_toml_str(text, "faults.toml", "faults").expect("mission");
+    let r = run_mission(&Config::default(), &m, &RunOptions::new(Mode::Team, 2)).expect("run");
+    let events = r
+        .events
+        .iter()
+        .filter_map(|(_, e)| match e {
+            RunEvent::Loop(l) => Some(l.clone()),
+            _ => None,
+        })
+        .collect();
+    (r, events)
+}
+
 /// One way at a time (in process): with the uplink lost the vehicle is
 /// still heard, PX4's failsafe takes it to Hold, the boat goes on alone
 /// ("left OFFBOARD"), and the team is whole again once PX4 is back in
@@ -199,27 +215,18 @@ fn a_link_lost_one_way_degrades_and_rejoins_without_asking_offboard_again() {
             "[path]\nspeed = 1.0\nsegments = [{{ line = {{ length = 60.0 }} }}]\n\
              [[fault]]\nkind = \"uav_lost\"\nlost = \"{lost}\"\nat_s = 20.0\nduration_s = 3.0\n"
         );
-        let m = Mission::from_toml_str(&text, "lost.toml", "lost").expect("mission");
-        let r = run_mission(&Config::default(), &m, &RunOptions::new(Mode::Team, 2)).expect("run");
-        let loop_events: Vec<&Event> = r
-            .events
-            .iter()
-            .filter_map(|(_, e)| match e {
-                RunEvent::Loop(l) => Some(l),
-                _ => None,
-            })
-            .collect();
+        let (r, loop_events) = team_run_on_seed_2(&text);
         let degraded = loop_events
             .iter()
             .position(|e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains(said)));
-        let rejoined = loop_events.iter().position(|e| **e == Event::Rejoined);
+        let rejoined = loop_events.iter().position(|e| *e == Event::Rejoined);
         assert!(
             degraded.is_some() && rejoined > degraded,
             "{lost}: {loop_events:?}"
         );
         let asked = loop_events
             .iter()
-            .filter(|e| ***e == Event::OffboardRequested)
+            .filter(|e| **e == Event::OffboardRequested)
             .count();
         assert_eq!(asked, 1, "{lost}: {loop_events:?}");
         assert!(
@@ -249,27 +256,18 @@ fn the_uavs_gnss_lost_is_told_from_a_link_loss_and_rejoined_after() {
             "[path]\nspeed = 1.0\nsegments = [{{ line = {{ length = 60.0 }} }}]\n\
              [[fault]]\nkind = \"uav_gnss_lost\"\nat_s = 20.0\nduration_s = {secs}\n"
         );
-        let m = Mission::from_toml_str(&text, "gnss.toml", "gnss").expect("mission");
-        let r = run_mission(&Config::default(), &m, &RunOptions::new(Mode::Team, 2)).expect("run");
-        let loop_events: Vec<&Event> = r
-            .events
-            .iter()
-            .filter_map(|(_, e)| match e {
-                RunEvent::Loop(l) => Some(l),
-                _ => None,
-            })
-            .collect();
+        let (r, loop_events) = team_run_on_seed_2(&text);
         let degraded = loop_events.iter().position(
             |e| matches!(e, Event::DegradedToUsvOnly(w) if w.contains("GNSS has no fix")),
         );
-        let rejoined = loop_events.iter().position(|e| **e == Event::Rejoined);
+        let rejoined = loop_events.iter().position(|e| *e == Event::Rejoined);
         assert!(
             degraded.is_some() && rejoined > degraded,
             "{secs} s: {loop_events:?}"
         );
         let asked = loop_events
             .iter()
-            .filter(|e| ***e == Event::OffboardRequested)
+            .filter(|e| **e == Event::OffboardRequested)
             .count();
         assert_eq!(asked, 1, "{secs} s: {loop_events:?}");
         assert!(

@@ -48,6 +48,19 @@ fn team_launch_with_env(
     Launch::start_with_env(pkg, m, "sim.launch", &args, env)
 }
 
+/// The team's mean distance on `mission`, seed 0, in process: the
+/// yardstick of a run through the links.
+fn in_process_team_mean(mission: &Path) -> f64 {
+    runner::run_mission(
+        &config::Config::default(),
+        &mission::Mission::load(mission).unwrap(),
+        &runner::RunOptions::new(mission::Mode::Team, 0),
+    )
+    .unwrap()
+    .summary
+    .mean_distance_m
+}
+
 fn modes(truth: &Value) -> Vec<(String, String)> {
     truth["vehicle"]["modes"]
         .as_array()
@@ -89,14 +102,7 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     assert!(t["uav_taut_fraction"].as_f64().unwrap() > 0.8, "{t}");
     assert!(t["uav_mean_n"].as_f64().unwrap() > 2.0, "{t}");
     let ros = truth["summary"]["mean_distance_m"].as_f64().unwrap();
-    let inproc = runner::run_mission(
-        &config::Config::default(),
-        &mission::Mission::load(&arc).unwrap(),
-        &runner::RunOptions::new(mission::Mode::Team, 0),
-    )
-    .unwrap()
-    .summary
-    .mean_distance_m;
+    let inproc = in_process_team_mean(&arc);
     assert!(
         (ros - inproc).abs() < 0.05,
         "through ROS and MAVLink {ros:.3} m, in process {inproc:.3} m"
@@ -446,14 +452,7 @@ fn through_an_80_ms_radio_the_team_tracks_as_without_it() {
     assert!((0.16..0.3).contains(&rtt), "{s}");
     let truth = read_json(&out.path().join("truth.json"));
     let radio = truth["summary"]["mean_distance_m"].as_f64().unwrap();
-    let inproc = runner::run_mission(
-        &config::Config::default(),
-        &mission::Mission::load(&arc).unwrap(),
-        &runner::RunOptions::new(mission::Mode::Team, 0),
-    )
-    .unwrap()
-    .summary
-    .mean_distance_m;
+    let inproc = in_process_team_mean(&arc);
     assert!(
         (radio - inproc).abs() < 0.05,
         "through an 80 ms radio {radio:.3} m, in process {inproc:.3} m"
