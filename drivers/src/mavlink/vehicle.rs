@@ -236,7 +236,7 @@ pub struct LinkStats {
     pub bytes_received: u64,
     /// Times PX4's EKF origin moved under the placed one (a reset, a reboot).
     pub origin_changes: u64,
-    /// Reboots seen (the vehicle's boot time went back).
+    /// Reboots seen (the vehicle's boot time fell behind, `clock`).
     pub reboots: u64,
     /// The quickest TIMESYNC round trip kept, s (0: none yet).
     pub round_trip_s: f64,
@@ -1083,7 +1083,7 @@ impl Io {
     }
 }
 
-/// The vehicle's boot time went back: it rebooted. One that had been armed
+/// The vehicle's boot time fell behind (`clock`): it rebooted. One that had been armed
 /// or ours may have fallen (PX4 boots disarmed): released for good, a
 /// person decides. One never armed starts over: streams and origin are
 /// asked for again.
