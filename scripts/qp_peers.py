@@ -277,7 +277,7 @@ def run_hpipm(q):
         # Back to clarabel's order for the first input.
         z = x[f.col]
         firsts.append(q.first(z))
-    return summary("hpipm", ca.__version__,
+    return summary("hpipm_casadi", ca.__version__,
                    f"CasADi's HPIPM, mode speed, res_*_max {TOL:g}, warm start from the last answer; "
                    "the time is CasADi's solver section (HPIPM with its per-call workspace set-up)",
                    times, iters, statuses, firsts)
@@ -291,7 +291,7 @@ def main():
         ("osqp", run_osqp),
         # The accurate OSQP: 1e-4 is its usual MPC setting, far from 1 N here.
         ("osqp_1e-6_polished", lambda q: run_osqp(q, 1e-6, True)),
-        ("hpipm", run_hpipm),
+        ("hpipm_casadi", run_hpipm),
         ("piqp", run_piqp),
     ]
     for name, run in peers:

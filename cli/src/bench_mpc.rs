@@ -1,8 +1,9 @@
 //! `bench mpc`: for each prediction model, one fixed sequence of QPs from a
 //! closed-loop run, replayed through our solver path. Every tick's QP, the
 //! one our MPC built, is also solved by clarabel (at 1e-8, timed; and at
-//! 1e-10, the reference, its status checked) and exported for
-//! the PyPI peers (OSQP, HPIPM through CasADi, PIQP: `scripts/qp_peers.py`).
+//! 1e-12, the reference, its status checked) and exported for
+//! the PyPI peers (OSQP, HPIPM through CasADi, PIQP: `scripts/qp_peers.py`);
+//! our split's problems are exported for HPIPM's own C API (`bench_hpipm`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -16,10 +17,17 @@ use hal::{TeamState, UavKinematics};
 use serde::Serialize;
 use sim_backend::{ForcePulse, InitialState, Presence, Sim, World};
 use team_mpc::backend::clarabel::ClarabelQp;
+use team_mpc::backend::split::SplitQp;
 use team_mpc::backend::{Limits, QpBackend, SolveStatus};
 use team_mpc::{ReferencePoint, TeamMpc, THRUST_UNIT_N};
 
 use crate::alloc_count::allocations;
+
+/// The reference solve's tolerance. At 1e-10 clarabel's first inputs were up
+/// to 5e-4 (QP units) off the optimum that HPIPM and clarabel at 1e-12 agree
+/// on to 1e-6: the objective is flat enough that its gap hides them.
+const REFERENCE_TOLERANCE: f64 = 1e-12;
+use crate::bench_hpipm;
 
 #[derive(Debug, Args)]
 pub struct MpcBenchArgs {
@@ -134,13 +142,13 @@ fn hit(sim: &Sim, t: f64) {
 }
 
 #[derive(Debug, Serialize)]
-struct Timing {
-    median_us: f64,
-    p99_us: f64,
-    max_us: f64,
+pub(crate) struct Timing {
+    pub median_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
 }
 
-fn timing(mut v: Vec<f64>) -> Timing {
+pub(crate) fn timing(mut v: Vec<f64>) -> Timing {
     v.sort_by(f64::total_cmp);
     // Nearest-rank percentile.
     let at = |per_mille: usize| {
@@ -228,17 +236,17 @@ struct Peer {
     settings: String,
 }
 
-/// Largest first-input difference from the 1e-10 reference over the ticks.
+/// Largest first-input difference from the reference over the ticks.
 #[derive(Debug, Default, Clone, Copy, Serialize)]
-struct Diff {
-    thrust_n: f64,
-    uav_acceleration_m_s2: f64,
+pub(crate) struct Diff {
+    pub thrust_n: f64,
+    pub uav_acceleration_m_s2: f64,
     /// The tick where the thrust differs most.
-    worst_tick: usize,
+    pub worst_tick: usize,
 }
 
 impl Diff {
-    fn over(firsts: &[Vec<f64>], reference: &[Vec<f64>]) -> Diff {
+    pub(crate) fn over(firsts: &[Vec<f64>], reference: &[Vec<f64>]) -> Diff {
         let mut d = Diff::default();
         for (k, (o, t)) in firsts.iter().zip(reference).enumerate() {
             let (thrust, acc) = first_input_diff(o, t);
@@ -259,10 +267,13 @@ struct ModelReport {
     constraints: usize,
     riccati: Ours,
     first_input_diff: Diff,
-    /// Ticks whose 1e-10 reference did not report Solved (compared anyway).
+    /// Ticks whose reference did not report Solved (compared anyway).
     reference_not_solved: u32,
     /// Ticks with a line's tension row open (slack: the placeholder bound).
     ticks_with_a_line_open: u32,
+    /// Ours on the recorded problems at several tolerances, solve only, in
+    /// a tight loop (as HPIPM's C harness runs).
+    riccati_same_qps: Vec<bench_hpipm::Run>,
     peers: serde_json::Map<String, serde_json::Value>,
 }
 
@@ -341,7 +352,7 @@ pub fn run(cfg: &Config, a: &MpcBenchArgs) -> anyhow::Result<()> {
         horizon: a.horizon,
         qps: a.ticks,
         against:
-            "clarabel at 1e-10 with iterative refinement, on each tick's QP as our MPC built it",
+            "clarabel at 1e-12 with iterative refinement, on each tick's QP as our MPC built it",
         riccati: serde_json::to_value(&paper.riccati)?,
         riccati_taut_tether: serde_json::to_value(&taut_tether.riccati)?,
         max_first_input_diff: serde_json::json!({
@@ -373,14 +384,25 @@ fn model_run(cfg: &Config, a: &MpcBenchArgs, name: &str) -> anyhow::Result<Model
     let (riccati, firsts) = replay(cfg, &recorded, &mut |mpc| side.tick(mpc))?;
     let (variables, constraints) = side.finish(&dir)?;
     let reference = std::mem::take(&mut side.reference);
+    std::fs::write(dir.join("reference.json"), serde_json::to_vec(&reference)?)?;
+    let limits = Limits::from_config(&cfg.mpc);
+    let riccati_same_qps = bench_hpipm::ours_on(&side.qps, &limits, &reference)?;
     let mut peers = serde_json::Map::new();
     let clarabel = peer_report(side.clarabel_json(), &riccati, &reference)?;
     peers.insert("clarabel".into(), clarabel);
     if !a.no_peers {
-        let out = run_peers(&dir, a.python.as_deref(), recorded.len())?;
+        let py = python_of(a.python.as_deref())?;
+        let out = run_peers(&dir, &py, recorded.len())?;
         for (peer, v) in out {
             peers.insert(peer, peer_report(v, &riccati, &reference)?);
         }
+        let mut hp =
+            bench_hpipm::report(&dir, &py, &reference, &riccati_same_qps, limits.tolerance)?;
+        hp["median_over_riccati"] =
+            (hp["median_us"].as_f64().unwrap_or(f64::NAN) / riccati.median_us).into();
+        hp["p99_over_riccati"] =
+            (hp["p99_us"].as_f64().unwrap_or(f64::NAN) / riccati.p99_us).into();
+        peers.insert("hpipm_c".into(), hp);
     }
     Ok(ModelReport {
         variables,
@@ -388,20 +410,26 @@ fn model_run(cfg: &Config, a: &MpcBenchArgs, name: &str) -> anyhow::Result<Model
         first_input_diff: Diff::over(&firsts, &reference),
         reference_not_solved: side.not_solved,
         ticks_with_a_line_open: side.line_open,
+        riccati_same_qps,
         riccati,
         peers,
     })
 }
 
 /// Clarabel on our MPC's QP each tick, both set up once and updated in place:
-/// at 1e-8 (timed) and at 1e-10 (the reference); the QP exported.
+/// at 1e-8 (timed) and at 1e-12 (the reference); the QP exported.
 struct SideSolves {
     limits: Limits,
     clarabel: Option<ClarabelQp>,
-    /// The same back-end at 1e-10 (its reference settings refine).
+    /// The same back-end at the reference tolerance (its settings refine).
     tight: Option<ClarabelQp>,
     qp_file: std::io::BufWriter<std::fs::File>,
     header: Option<serde_json::Value>,
+    /// Every tick's QP, for ours in a tight loop at other tolerances.
+    qps: Vec<team_mpc::qp::TickQp>,
+    /// Our split's problems, exported for the HPIPM harness.
+    ocp: Option<(SplitQp, Vec<std::io::BufWriter<std::fs::File>>)>,
+    dir: PathBuf,
     reference: Vec<Vec<f64>>,
     not_solved: u32,
     line_open: u32,
@@ -419,6 +447,9 @@ impl SideSolves {
             tight: None,
             qp_file: std::io::BufWriter::new(std::fs::File::create(dir.join("qps.f64"))?),
             header: None,
+            qps: Vec::new(),
+            ocp: None,
+            dir: dir.to_path_buf(),
             reference: Vec::new(),
             not_solved: 0,
             line_open: 0,
@@ -455,7 +486,7 @@ impl SideSolves {
         self.firsts.push(u.clone());
         let snap = c.sparse();
         let tight_limits = Limits {
-            tolerance: 1e-10,
+            tolerance: REFERENCE_TOLERANCE,
             max_iterations: 300,
             ..self.limits
         };
@@ -482,12 +513,40 @@ impl SideSolves {
         for v in snap.a.nzval.iter().chain(&snap.q).chain(&snap.b) {
             self.qp_file.write_all(&v.to_le_bytes())?;
         }
+        self.qps.push(mpc.qp().clone());
+        self.export_ocp(mpc)
+    }
+
+    /// The tick's problem as our split poses it (`ocp{part}.txt` once, then
+    /// `ocp{part}.f64` per tick: team_mpc::backend::export).
+    fn export_ocp(&mut self, mpc: &TeamMpc) -> anyhow::Result<()> {
+        let (split, files) = match &mut self.ocp {
+            Some(o) => o,
+            None => {
+                let mut split = SplitQp::new(mpc.qp(), &self.limits).map_err(anyhow::Error::msg)?;
+                let mut files = Vec::new();
+                for (p, part) in split.export(mpc.qp()).iter().enumerate() {
+                    std::fs::write(self.dir.join(format!("ocp{p}.txt")), &part.shape)?;
+                    let f = std::fs::File::create(self.dir.join(format!("ocp{p}.f64")))?;
+                    files.push(std::io::BufWriter::new(f));
+                }
+                self.ocp.insert((split, files))
+            }
+        };
+        for (part, file) in split.export(mpc.qp()).iter().zip(files.iter_mut()) {
+            for v in &part.values {
+                file.write_all(&v.to_le_bytes())?;
+            }
+        }
         Ok(())
     }
 
     /// Writes the header; returns (variables, constraints).
     fn finish(&mut self, dir: &Path) -> anyhow::Result<(usize, usize)> {
         self.qp_file.flush()?;
+        for f in self.ocp.iter_mut().flat_map(|(_, f)| f.iter_mut()) {
+            f.flush()?;
+        }
         let header = self.header.take().context("no QP recorded")?;
         std::fs::write(dir.join("header.json"), serde_json::to_vec(&header)?)?;
         let size = |k: &str| {
@@ -548,23 +607,30 @@ fn peer_report(
     Ok(out)
 }
 
-/// The PyPI peers on the exported QPs: name -> raw figures.
-fn run_peers(
-    dir: &Path,
-    python: Option<&Path>,
-    count: usize,
-) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
+/// The peers' Python, which must exist (with the HPIPM harness beside it).
+fn python_of(python: Option<&Path>) -> anyhow::Result<PathBuf> {
     let py = python
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from(".venv-bench/bin/python"));
-    if !py.exists() {
-        bail!(
-            "{} not found: run scripts/bench-setup (a venv with PyPI's osqp, casadi, piqp), or pass --python, or --no-peers",
-            py.display()
-        );
+    for need in [&py, &bench_hpipm::harness()] {
+        if !need.exists() {
+            bail!(
+                "{} not found: run scripts/bench-setup (a venv with PyPI's osqp, casadi, piqp, clarabel and HPIPM's C harness), or pass --python, or --no-peers",
+                need.display()
+            );
+        }
     }
+    Ok(py)
+}
+
+/// The PyPI peers on the exported QPs: name -> raw figures.
+fn run_peers(
+    dir: &Path,
+    py: &Path,
+    count: usize,
+) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/qp_peers.py");
-    let out = std::process::Command::new(&py)
+    let out = std::process::Command::new(py)
         .arg(&script)
         .arg(dir)
         .arg(count.to_string())

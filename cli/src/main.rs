@@ -6,6 +6,7 @@
 #[allow(unsafe_code)]
 mod alloc_count;
 mod bench;
+mod bench_hpipm;
 mod bench_link;
 mod bench_mpc;
 mod bench_ros;

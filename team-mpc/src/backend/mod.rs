@@ -4,6 +4,7 @@
 //! (the general sparse solver, kept to compare against).
 
 pub mod clarabel;
+pub mod export;
 pub mod split;
 
 use crate::qp::TickQp;

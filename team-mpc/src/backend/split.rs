@@ -9,6 +9,7 @@
 //! soft row instead of one per stage. Each declared row goes to the one part
 //! that holds all its variables; a row no part holds is a set-up error.
 
+use super::export::{self, OcpExport};
 use super::{Limits, QpBackend, Solve, SolveStatus};
 use crate::model::ix;
 use crate::ocp::{OcpQp, OcpSettings, OcpSolver, OcpStatus, Row};
@@ -41,6 +42,8 @@ trait Piece: std::fmt::Debug + Send {
     /// Writes stage k's x_{k+1} and u_k into the model's indices and raises
     /// `slack` to this part's largest (band rows, other rows).
     fn stage(&self, k: usize, x: &mut [f64], u: &mut [f64], slack: &mut [f64; 2]);
+    /// The filled problem, written out for a peer solver.
+    fn export(&self) -> OcpExport;
 }
 
 impl<const NX: usize, const NU: usize> Part<NX, NU> {
@@ -187,6 +190,15 @@ impl<const NX: usize, const NU: usize> Piece for Part<NX, NU> {
                 Slack::Bound => 1,
             };
             slack[class] = slack[class].max(s.row_slack(k + 1, j));
+        }
+    }
+
+    fn export(&self) -> OcpExport {
+        let mut values = Vec::new();
+        export::values(&self.qp, &mut values);
+        OcpExport {
+            shape: export::shape(&self.qp, &self.inputs, &self.solver.settings),
+            values,
         }
     }
 }
@@ -348,6 +360,17 @@ impl SplitQp {
                 x: vec![[0.0; 2]; qp.horizon() + 1],
             },
         })
+    }
+}
+
+impl SplitQp {
+    /// Each part's problem for `qp`, as [`QpBackend::solve`] would pose it.
+    pub fn export(&mut self, qp: &TickQp) -> Vec<OcpExport> {
+        self.free.simulate(qp);
+        for p in &mut self.parts {
+            p.fill(qp, &self.free);
+        }
+        self.parts.iter().map(|p| p.export()).collect()
     }
 }
 
