@@ -5,11 +5,13 @@
 // constraint priced as ours. x_0 is eliminated (stage 0 has no states), as
 // acados does. The workspace is made once; only d_ocp_qp_ipm_solve is timed.
 //
-// usage: hpipm_peer DIR TICKS MODE TOL WARM [MU0]
+// usage: hpipm_peer DIR TICKS MODE TOL WARM [MU0 [SIDES]]
 //   MODE speed|balance|robust; TOL tol_stat (tol_eq, tol_ineq, tol_comp =
 //   TOL/100, HPIPM's own ratio), or 0 for the mode's defaults; WARM 0 cold, 1
 //   the last answer's primal, 2 primal and dual (HPIPM's warm_start), 3 the
-//   primal shifted one stage on; MU0 the first barrier (0: the mode's).
+//   primal shifted one stage on; MU0 the first barrier (0: the mode's);
+//   SIDES 0 a one-sided row's other side masked (the default), 1 that side a
+//   real bound NO_SIDE away (how much the masks save).
 // Prints JSON: per tick its time (us, all parts), iterations (the most of
 // any part), status (the worst), first input in the model's input order.
 
@@ -27,6 +29,7 @@
 #define MAX_PARTS 4
 #define ROW_MAX 5
 #define NO_SIDE 1e4 // a masked side's value (the mask makes it inert)
+static int far_sides = 0; // SIDES 1: no masks, the missing sides NO_SIDE away
 
 static void die(const char *what) {
     fprintf(stderr, "hpipm_peer: %s\n", what);
@@ -273,8 +276,9 @@ static void load_rows(Part *p, int k) {
     double *lg = zalloc(sizeof(double) * (ng + 1)), *ug = zalloc(sizeof(double) * (ng + 1));
     double *lgm = zalloc(sizeof(double) * (ng + 1)), *ugm = zalloc(sizeof(double) * (ng + 1));
     double *cm = zalloc(sizeof(double) * (ng * hnx + 1)), *dm = zalloc(sizeof(double) * (ng * hnu + 1));
-    for (int b = 0; b < nb; b++) { lb[b] = -NO_SIDE; ub[b] = NO_SIDE; }
-    for (int g = 0; g < ng; g++) { lg[g] = -NO_SIDE; ug[g] = NO_SIDE; }
+    double side = far_sides ? 1.0 : 0.0;
+    for (int b = 0; b < nb; b++) { lb[b] = -NO_SIDE; ub[b] = NO_SIDE; lbm[b] = ubm[b] = side; }
+    for (int g = 0; g < ng; g++) { lg[g] = -NO_SIDE; ug[g] = NO_SIDE; lgm[g] = ugm[g] = side; }
     for (int r = 0; r < nr; r++) {
         const Row *row = &p->rows[k][r];
         const double *c = coef + r * ROW_MAX;
@@ -389,7 +393,8 @@ static double now_us(void) {
 }
 
 int main(int argc, char **argv) {
-    if (argc < 6) die("usage: hpipm_peer DIR TICKS MODE TOL WARM [MU0]");
+    if (argc < 6) die("usage: hpipm_peer DIR TICKS MODE TOL WARM [MU0 [SIDES]]");
+    far_sides = argc > 7 && atoi(argv[7]) == 1;
     const char *dir = argv[1];
     int ticks = atoi(argv[2]), warm = atoi(argv[5]);
     double tol = atof(argv[4]), mu0 = argc > 6 ? atof(argv[6]) : 0.0;

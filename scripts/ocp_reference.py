@@ -1,6 +1,6 @@
 """The split's exported problems (team-mpc/src/backend/export.rs) solved by
-clarabel at 1e-10, read independently of the HPIPM harness: the harness's
-check. usage: ocp_reference.py DIR TICKS [EVERY]; prints JSON
+clarabel at 1e-12 (at 1e-10 its first inputs can be 1e-4 off), read
+independently of the HPIPM harness: the harness's check. usage: ocp_reference.py DIR TICKS [EVERY]; prints JSON
 {"first_inputs": [[...] per checked tick], "ticks": [...], "statuses": [...]}.
 """
 import json
@@ -121,8 +121,8 @@ def main():
     out = {"ticks": [], "first_inputs": [], "statuses": []}
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    settings.max_iter = 300
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-12
+    settings.max_iter = 400
     for t in range(0, ticks, every):
         first, status = [float("nan")] * n_in, "Solved"
         for p in parts:

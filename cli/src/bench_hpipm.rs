@@ -19,9 +19,11 @@ use crate::bench_mpc::{timing, Diff};
 /// Our tolerances tried on the same problems (the shipped one among them).
 const OUR_TOLERANCES: [f64; 5] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-8];
 /// HPIPM's: 0 is the mode's own defaults (tol_stat 1e-6, the rest 1e-8).
-const HPIPM_TOLERANCES: [f64; 4] = [0.0, 1e-1, 1e-2, 1e-3];
+const HPIPM_TOLERANCES: [f64; 3] = [0.0, 1e-2, 1e-3];
+/// Cold, the last answer's primal, primal and dual (HPIPM's `warm_start`).
+const HPIPM_WARM: [u8; 3] = [0, 1, 2];
 const HPIPM_MODES: [&str; 3] = ["speed", "balance", "robust"];
-/// The harness's check: HPIPM at a tight tolerance against clarabel at 1e-10
+/// The harness's check: HPIPM at a tight tolerance against clarabel at 1e-12
 /// on the same exported problems, every this many ticks.
 const CHECK_EVERY: usize = 50;
 const CHECK_TOLERANCE: f64 = 1e-10;
@@ -188,7 +190,7 @@ pub fn report(
     let l1 = slack_price(dir)?;
     let mut sweep = Vec::new();
     for mode in HPIPM_MODES {
-        for warm in [0, 2] {
+        for warm in HPIPM_WARM {
             for mu0 in [0.0, l1] {
                 for tol in HPIPM_TOLERANCES {
                     let mut run = hpipm(dir, ticks, (mode, tol, warm, mu0))?;
@@ -244,7 +246,7 @@ pub fn report(
     Ok(out)
 }
 
-/// HPIPM at 1e-10 against clarabel at 1e-10 on the same exported problems
+/// HPIPM at 1e-10 against clarabel at 1e-12 on the same exported problems
 /// (`scripts/ocp_reference.py`, which reads the export on its own).
 fn check(dir: &Path, python: &Path, ticks: usize) -> anyhow::Result<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/ocp_reference.py");
