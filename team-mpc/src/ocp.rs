@@ -221,18 +221,11 @@ pub struct OcpSolver<const NX: usize, const NU: usize> {
     dx: Vec<SVector<f64, NX>>,
     du: Vec<SVector<f64, NU>>,
     d: RowVars,
-    /// Per row: g'z, primal residual, soft-slack residual, rhs term.
+    /// Per row: g'z, primal residual, soft-slack residual, weight, rhs term.
     gz: Vec<f64>,
     rp: Vec<f64>,
     rs: Vec<f64>,
-    /// Per row, set by `factor` for the iteration's two directions (their
-    /// divisions done once, and the row loops left without branches): the
-    /// row's inverse weight `1 / (t / lam + gain)`, `1 / lam`, `1 / s` and
-    /// the slack's gain `1 / (l2 + mu / s)` (both 0 on a hard row).
-    w_inv: Vec<f64>,
-    lam_inv: Vec<f64>,
-    s_inv: Vec<f64>,
-    soft_gain: Vec<f64>,
+    w: Vec<f64>,
     rho: Vec<f64>,
     rt: Vec<f64>,
     rm: Vec<f64>,
@@ -284,10 +277,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             gz: vec![0.0; m],
             rp: vec![0.0; m],
             rs: vec![0.0; m],
-            w_inv: vec![0.0; m],
-            lam_inv: vec![0.0; m],
-            s_inv: vec![0.0; m],
-            soft_gain: vec![0.0; m],
+            w: vec![0.0; m],
             rho: vec![0.0; m],
             rt: vec![0.0; m],
             rm: vec![0.0; m],
@@ -661,17 +651,11 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         let l2 = self.settings.slack_l2;
         let n = self.n;
         for i in 0..self.v.t.len() {
-            let lam_inv = 1.0 / self.v.lam[i];
-            let s_inv = if self.soft[i] { 1.0 / self.v.s[i] } else { 0.0 };
-            let gain = if self.soft[i] {
-                1.0 / (l2 + self.v.mu[i] * s_inv)
-            } else {
-                0.0
-            };
-            self.lam_inv[i] = lam_inv;
-            self.s_inv[i] = s_inv;
-            self.soft_gain[i] = gain;
-            self.w_inv[i] = 1.0 / (self.v.t[i] * lam_inv + gain);
+            let mut w = self.v.t[i] / self.v.lam[i];
+            if self.soft[i] {
+                w += 1.0 / (l2 + self.v.mu[i] / self.v.s[i]);
+            }
+            self.w[i] = w;
         }
         // P at stage N.
         let mut p = SMatrix::<f64, NX, NX>::from_diagonal(&qp.q_diag[n - 1]);
@@ -768,7 +752,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     #[inline(always)]
     fn add_rows_xx(&self, qp: &OcpQp<NX, NU>, k: usize, h: &mut SMatrix<f64, NX, NX>) {
         for (j, row) in qp.rows[k].iter().enumerate() {
-            let wi = self.w_inv[self.row_start[k] + j];
+            let wi = 1.0 / self.w[self.row_start[k] + j];
             for a in 0..row.len as usize {
                 let ia = row.idx[a] as usize;
                 if ia >= NX {
@@ -794,7 +778,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         sh: &mut SMatrix<f64, NU, NX>,
     ) {
         for (j, row) in qp.rows[k].iter().enumerate() {
-            let wi = self.w_inv[self.row_start[k] + j];
+            let wi = 1.0 / self.w[self.row_start[k] + j];
             for a in 0..row.len as usize {
                 let ia = row.idx[a] as usize;
                 if ia < NX {
@@ -816,12 +800,17 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     /// The Newton direction for the current `rt`, `rm` (factor first).
     #[inline(always)]
     fn direction(&mut self, qp: &OcpQp<NX, NU>) {
+        let l2 = self.settings.slack_l2;
         let n = self.n;
-        // Row terms of the right-hand side (a hard row's slack terms are 0:
-        // its `rs`, `rm`, `s_inv` and `soft_gain` are).
+        // Row terms of the right-hand side.
         for i in 0..self.v.t.len() {
-            self.rho[i] = self.rp[i] - self.rt[i] * self.lam_inv[i]
-                + (self.rs[i] + self.rm[i] * self.s_inv[i]) * self.soft_gain[i];
+            let lam = self.v.lam[i];
+            let mut rho = self.rp[i] - self.rt[i] / lam;
+            if self.soft[i] {
+                let (s, mu) = (self.v.s[i], self.v.mu[i]);
+                rho += (self.rs[i] + self.rm[i] / s) / (l2 + mu / s);
+            }
+            self.rho[i] = rho;
         }
         for k in 0..=n {
             self.lx[k] = self.gx[k];
@@ -830,7 +819,7 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             }
             for (j, row) in qp.rows[k].iter().enumerate() {
                 let i = self.row_start[k] + j;
-                let f = self.rho[i] * self.w_inv[i];
+                let f = self.rho[i] / self.w[i];
                 let lu = self.lu.get_mut(k).map_or(&mut [][..], |g| g.as_mut_slice());
                 row.add_to(self.lx[k].as_mut_slice(), lu, f);
             }
@@ -871,20 +860,25 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
             self.step(qp, mi, &mut next, &self.dx[k], &du);
             self.dx[k + 1] = next;
         }
-        // Rows' directions: g' dz first (into d.lam), then row by row
-        // without branches (a hard row's slack directions come out 0).
+        // Rows' directions.
         for k in 0..=n {
             for (j, row) in qp.rows[k].iter().enumerate() {
-                self.d.lam[self.row_start[k] + j] = self.row_dot_dir(row, k);
+                let i = self.row_start[k] + j;
+                let dgz = self.row_dot_dir(row, k);
+                let (t, lam) = (self.v.t[i], self.v.lam[i]);
+                let dlam = (dgz + self.rho[i]) / self.w[i];
+                self.d.lam[i] = dlam;
+                self.d.t[i] = (-self.rt[i] - t * dlam) / lam;
+                if row.soft {
+                    let (s, mu) = (self.v.s[i], self.v.mu[i]);
+                    let ds = (dlam - self.rs[i] - self.rm[i] / s) / (l2 + mu / s);
+                    self.d.s[i] = ds;
+                    self.d.mu[i] = (-self.rm[i] - mu * ds) / s;
+                } else {
+                    self.d.s[i] = 0.0;
+                    self.d.mu[i] = 0.0;
+                }
             }
-        }
-        for i in 0..self.v.t.len() {
-            let dlam = (self.d.lam[i] + self.rho[i]) * self.w_inv[i];
-            self.d.lam[i] = dlam;
-            self.d.t[i] = (-self.rt[i] - self.v.t[i] * dlam) * self.lam_inv[i];
-            let ds = (dlam - self.rs[i] - self.rm[i] * self.s_inv[i]) * self.soft_gain[i];
-            self.d.s[i] = ds;
-            self.d.mu[i] = (-self.rm[i] - self.v.mu[i] * ds) * self.s_inv[i];
         }
     }
 
@@ -892,6 +886,11 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
     #[inline(always)]
     fn step_length(&self, cap: f64) -> f64 {
         // A hard row's slack direction is zero: it never limits.
+        let limit = |a: f64, v: &[f64], d: &[f64]| {
+            v.iter()
+                .zip(d)
+                .fold(a, |a, (&v, &d)| if d < 0.0 { a.min(-v / d) } else { a })
+        };
         let a = limit(cap, &self.v.t, &self.d.t);
         let a = limit(a, &self.v.lam, &self.d.lam);
         let a = limit(a, &self.v.s, &self.d.s);
@@ -906,12 +905,13 @@ impl<const NX: usize, const NU: usize> OcpSolver<NX, NU> {
         for k in 0..self.n {
             self.u[k] += alpha * self.du[k];
         }
-        // A hard row's slack and its multiplier stay 0 (their directions are).
         for i in 0..self.v.t.len() {
             self.v.t[i] += alpha * self.d.t[i];
             self.v.lam[i] += alpha * self.d.lam[i];
-            self.v.s[i] += alpha * self.d.s[i];
-            self.v.mu[i] += alpha * self.d.mu[i];
+            if self.soft[i] {
+                self.v.s[i] += alpha * self.d.s[i];
+                self.v.mu[i] += alpha * self.d.mu[i];
+            }
         }
     }
 
@@ -1043,25 +1043,6 @@ fn combine<const N: usize>(m: &[f64], cols: &[usize], v: &[f64]) -> [f64; N] {
         }
     }
     acc
-}
-
-/// The largest step (at most `a`) that keeps `v + step d` positive, in four
-/// lanes so that the divisions and the minimum vectorise.
-#[inline(always)]
-fn limit(a: f64, v: &[f64], d: &[f64]) -> f64 {
-    let ratio = |v: f64, d: f64| if d < 0.0 { -v / d } else { f64::INFINITY };
-    let mut lanes = [a; 4];
-    let (vc, dc) = (v.chunks_exact(4), d.chunks_exact(4));
-    let (v_rest, d_rest) = (vc.remainder(), dc.remainder());
-    for (v4, d4) in vc.zip(dc) {
-        for l in 0..4 {
-            lanes[l] = lanes[l].min(ratio(v4[l], d4[l]));
-        }
-    }
-    for (&v, &d) in v_rest.iter().zip(d_rest) {
-        lanes[0] = lanes[0].min(ratio(v, d));
-    }
-    lanes.into_iter().fold(a, f64::min)
 }
 
 /// `out += v`.
