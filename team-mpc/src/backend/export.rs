@@ -68,3 +68,54 @@ pub fn values<const NX: usize, const NU: usize>(qp: &OcpQp<NX, NU>, out: &mut Ve
         out.push(r.h);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::backend::split::SplitQp;
+    use crate::backend::Limits;
+    use crate::horizon::Horizon;
+    use crate::model::{Dims, ModelParams};
+    use crate::qp::for_config;
+
+    /// The readers (`scripts/hpipm_peer.c`, `scripts/ocp_reference.py`) take
+    /// as many values per tick as the shape implies, and stage 0's rows are
+    /// on inputs only: a drift in either format breaks them.
+    #[test]
+    fn a_tick_holds_as_many_values_as_its_shape_says() {
+        for model in [
+            config::PredictionModel::Paper,
+            config::PredictionModel::TautTether,
+        ] {
+            let mut cfg = config::Config::default();
+            cfg.mpc.model = model;
+            let params = ModelParams::from_config(&cfg);
+            let qp = for_config(&cfg, Dims::new(true), &params, &Horizon::new(&cfg.mpc));
+            let limits = Limits::from_config(&cfg.mpc);
+            let mut split = SplitQp::new(&qp, &limits).expect("the split sets up");
+            let parts = split.export(&qp);
+            assert_eq!(parts.len(), 2, "{model:?}: the plane and the altitude");
+            for part in parts {
+                let tok: Vec<&str> = part.shape.split_whitespace().collect();
+                let int = |i: usize| -> usize { tok[i].parse().expect("an integer") };
+                let (nx, nu, n) = (int(0), int(1), int(2));
+                let price: f64 = tok[3 + nu].parse().expect("the slack's price");
+                assert!(price > 0.0);
+                let mut at = 3 + nu + 2;
+                let mut expected = nx + n * (nx * nx + 2 * nx * nu + 3 * nx + nu * nu + nu);
+                for k in 0..=n {
+                    let rows = int(at);
+                    at += 1;
+                    for _ in 0..rows {
+                        let len = int(at);
+                        let on_state = (at + 2..at + 2 + len).any(|e| int(e) < nx);
+                        assert!(k > 0 || !on_state, "stage 0 row on a state");
+                        expected += len + 1;
+                        at += 2 + len;
+                    }
+                }
+                assert_eq!(at, tok.len(), "{model:?}: the shape is read to its end");
+                assert_eq!(part.values.len(), expected, "{model:?}");
+            }
+        }
+    }
+}
