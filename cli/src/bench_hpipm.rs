@@ -110,25 +110,14 @@ pub fn harness() -> PathBuf {
 fn hpipm(dir: &Path, ticks: usize, cfg: (&str, f64, u8, f64)) -> anyhow::Result<Run> {
     let (mode, tol, warm, mu0) = cfg;
     let exe = harness();
-    let out = std::process::Command::new(&exe)
-        .arg(dir)
-        .arg(ticks.to_string())
-        .args([
-            mode.to_string(),
-            tol.to_string(),
-            warm.to_string(),
-            mu0.to_string(),
-        ])
-        .output()
-        .with_context(|| format!("running {} (scripts/bench-setup builds it)", exe.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            exe.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("hpipm_peer's JSON")?;
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.arg(dir).arg(ticks.to_string()).args([
+        mode.to_string(),
+        tol.to_string(),
+        warm.to_string(),
+        mu0.to_string(),
+    ]);
+    let v = json_of(cmd, &exe)?;
     let times: Vec<f64> = serde_json::from_value(v["times_us"].clone())?;
     let iters: Vec<u32> = serde_json::from_value(v["iterations"].clone())?;
     let statuses: Vec<String> = serde_json::from_value(v["statuses"].clone())?;
@@ -250,20 +239,11 @@ pub fn report(
 /// (`scripts/ocp_reference.py`, which reads the export on its own).
 fn check(dir: &Path, python: &Path, ticks: usize) -> anyhow::Result<serde_json::Value> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/ocp_reference.py");
-    let out = std::process::Command::new(python)
-        .arg(&script)
+    let mut cmd = std::process::Command::new(python);
+    cmd.arg(&script)
         .arg(dir)
-        .args([ticks.to_string(), CHECK_EVERY.to_string()])
-        .output()
-        .with_context(|| format!("running {}", script.display()))?;
-    if !out.status.success() {
-        bail!(
-            "{} failed: {}",
-            script.display(),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+        .args([ticks.to_string(), CHECK_EVERY.to_string()]);
+    let v = json_of(cmd, &script)?;
     let checked: Vec<usize> = serde_json::from_value(v["ticks"].clone())?;
     let clarabel: Vec<Vec<Option<f64>>> = serde_json::from_value(v["first_inputs"].clone())?;
     let hp = hpipm(dir, ticks, ("robust", CHECK_TOLERANCE, 0, 0.0))?;
@@ -286,4 +266,22 @@ fn check(dir: &Path, python: &Path, ticks: usize) -> anyhow::Result<serde_json::
         "max_first_input_diff_qp_units": worst,
         "within_1e-6": worst <= 1e-6,
     }))
+}
+
+/// A peer's run (`what` names it in errors): its stdout as JSON, or why not.
+pub fn json_of(mut cmd: std::process::Command, what: &Path) -> anyhow::Result<serde_json::Value> {
+    let out = cmd.output().with_context(|| {
+        format!(
+            "running {} (scripts/bench-setup sets the peers up)",
+            what.display()
+        )
+    })?;
+    if !out.status.success() {
+        bail!(
+            "{} failed: {}",
+            what.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    serde_json::from_slice(&out.stdout).with_context(|| format!("{}'s JSON", what.display()))
 }

@@ -630,19 +630,9 @@ fn run_peers(
     count: usize,
 ) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/qp_peers.py");
-    let out = std::process::Command::new(py)
-        .arg(&script)
-        .arg(dir)
-        .arg(count.to_string())
-        .output()
-        .with_context(|| format!("running {}", script.display()))?;
-    if !out.status.success() {
-        bail!(
-            "peer replay failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    match serde_json::from_slice(&out.stdout)? {
+    let mut cmd = std::process::Command::new(py);
+    cmd.arg(&script).arg(dir).arg(count.to_string());
+    match bench_hpipm::json_of(cmd, &script)? {
         serde_json::Value::Object(m) => Ok(m),
         _ => bail!("peer replay: not a JSON object"),
     }
