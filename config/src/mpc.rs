@@ -336,7 +336,8 @@ pub struct MpcConfig {
     /// Integral action on the object's path error (`mission::path_integral`:
     /// the MPC aims beyond the path by the integrated error, in the path's
     /// frame): its time constant, s (0: off), its bound per axis, m, and
-    /// the distance within which it integrates, m.
+    /// the distance within which it integrates, m. On (10 s) since the
+    /// harbour's training seeds chose it (docs/tuning.md).
     pub path_integral_time_s: f64,
     pub path_integral_max_m: f64,
     pub path_integral_within_m: f64,
@@ -391,7 +392,7 @@ impl Default for MpcConfig {
             solver_warm_floor: 0.03,
             solver: QpSolver::Riccati,
             capture: CaptureConfig::default(),
-            path_integral_time_s: 0.0,
+            path_integral_time_s: 10.0,
             path_integral_max_m: 0.5,
             path_integral_within_m: 1.0,
         }

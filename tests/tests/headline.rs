@@ -120,24 +120,24 @@ fn reported_failures(f: &Figures) -> Failed {
 /// `configs/nominal-tuned.toml`; line, circle, recovery as there; the
 /// random missions' figures are these four's), team then boat alone.
 const TEAM: Figures = Figures {
-    line_m: 0.0499,
-    circle_m: 0.0805,
-    recovery_s: Some(19.2),
-    random_m: 0.0603,
-    slack: 0.0089,
+    line_m: 0.0527,
+    circle_m: 0.0666,
+    recovery_s: Some(14.4),
+    random_m: 0.0519,
+    slack: 0.0086,
     uav_lowest_m: Some(0.88),
     astern: 0.0119,
     fallbacks: 0,
     failed: &[],
 };
 const ALONE: Figures = Figures {
-    line_m: 0.0861,
-    circle_m: 0.5173,
-    recovery_s: Some(21.5),
-    random_m: 0.1488,
-    slack: 0.0214,
+    line_m: 0.1035,
+    circle_m: 0.2216,
+    recovery_s: Some(23.3),
+    random_m: 0.1663,
+    slack: 0.0226,
     uav_lowest_m: None,
-    astern: 0.0008,
+    astern: 0.0,
     fallbacks: 0,
     failed: &[],
 };
@@ -172,22 +172,22 @@ const FIELD_ALONE: Figures = Figures {
 /// The same runs in the field world's default harbour preset (`experiment
 /// field`'s table), with the shipped defaults (tuned in this world).
 const HARBOUR_TEAM: Figures = Figures {
-    line_m: 0.7358,
-    circle_m: 0.4930,
+    line_m: 0.6964,
+    circle_m: 0.4494,
     recovery_s: Some(6.1),
-    random_m: 0.4517,
-    slack: 0.2658,
-    uav_lowest_m: Some(0.75),
+    random_m: 0.4157,
+    slack: 0.2108,
+    uav_lowest_m: Some(0.74),
     astern: 0.0186,
     fallbacks: 0,
     failed: &[],
 };
 const HARBOUR_ALONE: Figures = Figures {
     line_m: 3.0582,
-    circle_m: 1.8681,
-    recovery_s: Some(7.3),
-    random_m: 2.5395,
-    slack: 0.7086,
+    circle_m: 1.6618,
+    recovery_s: Some(7.5),
+    random_m: 2.4593,
+    slack: 0.7084,
     uav_lowest_m: None,
     astern: 0.0,
     fallbacks: 0,

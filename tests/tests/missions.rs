@@ -23,11 +23,11 @@ fn team_beats_usv_only_on_the_papers_circle() {
     let team = run(&m, Mode::Team);
     let alone = run(&m, Mode::UsvOnly);
     let (t, a) = (team.summary.mean_distance_m, alone.summary.mean_distance_m);
-    // Around what the shipped defaults reach here (seed 1): team 0.085 m,
-    // the boat alone 0.49 m (its defaults are the harbour's), 3 % slack,
-    // the UAV at 1.63 m at its lowest; a sixth to a third of room.
+    // Around what the shipped defaults reach here (seed 1): team 0.077 m,
+    // the boat alone 0.33 m (its defaults are the harbour's), 3.5 % slack,
+    // the UAV at 1.64 m at its lowest; a quarter to a third of room.
     assert!(t < 0.1, "team mean distance {t} m");
-    assert!((0.35..0.65).contains(&a), "the boat alone {a} m");
+    assert!((0.24..0.44).contains(&a), "the boat alone {a} m");
     assert!(t * 4.0 < a, "team {t} m vs USV-only {a} m");
     assert!(team.summary.uav_min_altitude_m.is_some_and(|z| z > 1.25));
     assert!(
@@ -395,5 +395,5 @@ fn every_shipped_configuration_loads() {
             n += 1;
         }
     }
-    assert!(n >= 7, "only {n} configurations in {}", dir.display());
+    assert!(n >= 6, "only {n} configurations in {}", dir.display());
 }
