@@ -59,7 +59,7 @@ impl OverSeeds {
 #[derive(Debug, Args)]
 pub struct FaultsArgs {
     /// When each fault starts, s (after the approach).
-    #[arg(long, default_value_t = 40.0)]
+    #[arg(long, default_value_t = runner::FAULT_AT_S)]
     at: f64,
     #[command(flatten)]
     over: OverSeeds,

@@ -16,7 +16,7 @@ use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 use clap::Args;
 use config::{Config, StateWeights};
-use mission::Mode;
+use mission::{Mission, Mode};
 use runner::{run_mission, RunOptions, Summary};
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +27,10 @@ use runner::missions::{
 
 /// A failed run scores this, m (as a run that lost the object).
 const FAILED_M: f64 = 50.0;
+/// Price of a fault run not survived (the object not back within 3 m of its
+/// path 20 s after the UAV's link is back), m on top of its own score: ten
+/// harbour missions' worth. A crash is still the worst, [`FAILED_M`].
+const NOT_SURVIVED_M: f64 = 5.0;
 /// Price of the tethers' slack: metres per unit of slack fraction.
 const SLACK_M: f64 = 1.0;
 /// Price of the UAV under its 1 m floor: metres per metre under.
@@ -53,6 +57,14 @@ pub struct TuneArgs {
     /// (the experiments' own).
     #[arg(long, default_value_t = 8)]
     pub test_missions: usize,
+    /// The team's UAV link lost for 10 s on the paper's circle (the fault
+    /// suite's first), on this many training seeds per evaluation and as
+    /// many test seeds at the end: each run scores as a mission does, one
+    /// not survived costs [`NOT_SURVIVED_M`] more. The boat alone has no
+    /// link to lose (none run). A tuner blind to faults once chose a heading
+    /// weight that lost the team after a link loss (docs/tuning.md).
+    #[arg(long, default_value_t = 4)]
+    pub fault_seeds: usize,
     /// Parallel runs.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -187,6 +199,8 @@ struct Settings {
     mode: String,
     world: String,
     missions: usize,
+    #[serde(default)]
+    fault_seeds: usize,
     base: String,
 }
 
@@ -196,12 +210,14 @@ struct Eval {
     score: f64,
 }
 
-/// The objective: the mean score over the missions of seeds `seeds`.
+/// The objective: the mean score over the missions of seeds `seeds` and
+/// the link-loss runs of seeds `fault_seeds`.
 struct Objective<'a> {
     base: &'a Config,
     mode: Mode,
     world: runner::WorldKind,
     seeds: Vec<u64>,
+    fault_seeds: Vec<u64>,
     jobs: usize,
 }
 
@@ -222,7 +238,47 @@ impl Objective<'_> {
                 .ok();
             run_score(r.as_ref().map(|r| &r.summary))
         });
-        runs.iter().sum::<f64>() / runs.len().max(1) as f64
+        let faults = runner::parallel::map(&self.fault_seeds, self.jobs, |&seed| {
+            self.link_loss_score(cfg, seed)
+        });
+        let all = runs.len() + faults.len();
+        (runs.iter().sum::<f64>() + faults.iter().sum::<f64>()) / all.max(1) as f64
+    }
+
+    /// The UAV's link lost on the paper's circle, scored as a mission plus
+    /// [`NOT_SURVIVED_M`] when the team did not survive it.
+    fn link_loss_score(&self, cfg: &Config, seed: u64) -> f64 {
+        let Some((fault, variant)) = link_loss() else {
+            return 0.0;
+        };
+        let mut o = RunOptions::new(self.mode, seed);
+        o.world = self.world;
+        // The baseline only sets the recovery time, which is not scored.
+        match runner::run_fault(cfg, &Mission::paper_circle(), fault, variant, &o, f64::NAN) {
+            Ok((report, r)) => {
+                let lost = if report.survived { 0.0 } else { NOT_SURVIVED_M };
+                (run_score(Some(&r.summary)) + lost).min(FAILED_M)
+            }
+            Err(e) => {
+                tracing::error!(seed, error = %e, "tuning fault run failed");
+                FAILED_M
+            }
+        }
+    }
+}
+
+/// The fault suite's UAV link loss.
+fn link_loss() -> Option<(mission::Fault, String)> {
+    runner::fault_suite(runner::FAULT_AT_S)
+        .into_iter()
+        .find(|(f, _)| matches!(f.kind, mission::FaultKind::UavLost(_)))
+}
+
+/// The link-loss seeds: none for the boat alone.
+fn fault_seeds(mode: Mode, seeds: std::ops::Range<u64>) -> Vec<u64> {
+    match mode {
+        Mode::Team => seeds.collect(),
+        Mode::UsvOnly => Vec::new(),
     }
 }
 
@@ -324,6 +380,8 @@ struct TuneReport {
     evaluations: usize,
     training_seeds: [u64; 2],
     test_seeds: [u64; 2],
+    /// Link-loss runs per evaluation (the team's; none for the boat alone).
+    fault_runs: usize,
     knobs: Vec<(String, f64, f64)>,
     train_start: f64,
     train_best: f64,
@@ -380,6 +438,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
     let wall = std::time::Instant::now();
     // Refused before any evaluation: held-out missions must stay held out.
     let test_set = test_seeds(a.test_missions)?;
+    let test_faults = test_seeds(a.fault_seeds)?;
     let mode = Mode::from(a.mode);
     let world = runner::WorldKind::from(a.world);
     let state = a
@@ -390,6 +449,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
         mode: mode.name().into(),
         world: world.name(),
         missions: a.missions,
+        fault_seeds: fault_seeds(mode, training_seeds(a.fault_seeds)).len(),
         base: base.to_toml(),
     };
     let log = open_state(&state, &settings)?;
@@ -406,6 +466,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
             mode,
             world,
             seeds: training_seeds(a.missions).collect(),
+            fault_seeds: fault_seeds(mode, training_seeds(a.fault_seeds)),
             jobs: a.jobs,
         },
         log: std::sync::Mutex::new(log),
@@ -430,8 +491,10 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
         .context("no evaluation was made")?;
     let tuned = apply(base, mode, &best.x);
     write_config(&a.out, &tuned, a, &best)?;
+    let fault_runs = search.objective.fault_seeds.len();
     let test = Objective {
         seeds: test_set.collect(),
+        fault_seeds: fault_seeds(mode, test_faults),
         ..search.objective
     };
     let mut probe = base.clone();
@@ -450,6 +513,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
         evaluations: done.len(),
         training_seeds: [TRAIN_SEED_BASE, TRAIN_SEED_BASE + a.missions as u64 - 1],
         test_seeds: [TEST_SEED_BASE, TEST_SEED_BASE + a.test_missions as u64 - 1],
+        fault_runs,
         knobs: knob_values,
         train_start: start,
         train_best: best.score,
@@ -544,6 +608,18 @@ mod tests {
     }
 
     #[test]
+    fn the_team_is_scored_on_the_suites_link_loss_and_the_boat_alone_is_not() {
+        let (f, _) = link_loss().expect("the suite has a link loss");
+        assert!(matches!(f.kind, mission::FaultKind::UavLost(_)));
+        assert_eq!(f.at_s, runner::FAULT_AT_S);
+        assert_eq!(
+            fault_seeds(Mode::Team, 2000..2004),
+            vec![2000, 2001, 2002, 2003]
+        );
+        assert!(fault_seeds(Mode::UsvOnly, 2000..2004).is_empty());
+    }
+
+    #[test]
     fn a_run_scores_its_distance_and_pays_for_slack_and_a_low_uav() {
         let good = run_score(Some(&summary(0.2, 50.0, 3.0)));
         assert!((good - 0.2).abs() < 1e-12, "{good}");
@@ -570,6 +646,7 @@ mod tests {
             mode: "team".into(),
             world: "field".into(),
             missions: 2,
+            fault_seeds: 0,
             base: "x".into(),
         };
         let log = open_state(dir.path(), &s).expect("open");

@@ -45,6 +45,9 @@ pub struct FaultReport {
     pub events: Vec<String>,
 }
 
+/// When the suite's faults start, s: the team settled on the circle.
+pub const FAULT_AT_S: f64 = 40.0;
+
 /// The level `FaultReport::back_within_s` measures to, m.
 pub const BACK_WITHIN_M: f64 = 0.5;
 

@@ -15,7 +15,9 @@ mod run;
 mod world;
 
 pub use fault_rates::{fault_runs, rates, FaultRate};
-pub use fault_trial::{expected_response, fault_suite, run_fault, FaultReport, BACK_WITHIN_M};
+pub use fault_trial::{
+    expected_response, fault_suite, run_fault, FaultReport, BACK_WITHIN_M, FAULT_AT_S,
+};
 pub use faults::{FaultChange, FaultInjector};
 pub use mission_run::{MissionRun, RunEvent, Step};
 pub use record::{approach_time_s, percentile, recovery_time_s, Sample, Summary};

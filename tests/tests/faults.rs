@@ -39,7 +39,13 @@ fn the_circle_on_estimated_state_is_within_10_cm_of_ground_truth() {
 #[test]
 fn every_fault_is_survived_at_its_rate_over_seeds() {
     let seeds: Vec<u64> = runner::missions::test_seeds(10).expect("seeds").collect();
-    let reports = runner::fault_runs(&Config::default(), &seeds, WorldKind::Nominal, 40.0, 2);
+    let reports = runner::fault_runs(
+        &Config::default(),
+        &seeds,
+        WorldKind::Nominal,
+        runner::FAULT_AT_S,
+        2,
+    );
     let rates = runner::rates(&reports);
     assert_eq!(rates.len(), fault_suite(40.0).len());
     for r in &rates {
