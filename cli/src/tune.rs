@@ -440,6 +440,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
     let test_set = test_seeds(a.test_missions)?;
     let test_faults = test_seeds(a.fault_seeds)?;
     let mode = Mode::from(a.mode);
+    let train_faults = fault_seeds(mode, training_seeds(a.fault_seeds));
     let world = runner::WorldKind::from(a.world);
     let state = a
         .state
@@ -449,7 +450,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
         mode: mode.name().into(),
         world: world.name(),
         missions: a.missions,
-        fault_seeds: fault_seeds(mode, training_seeds(a.fault_seeds)).len(),
+        fault_seeds: train_faults.len(),
         base: base.to_toml(),
     };
     let log = open_state(&state, &settings)?;
@@ -466,7 +467,7 @@ pub fn run(base: &Config, a: &TuneArgs) -> anyhow::Result<()> {
             mode,
             world,
             seeds: training_seeds(a.missions).collect(),
-            fault_seeds: fault_seeds(mode, training_seeds(a.fault_seeds)),
+            fault_seeds: train_faults,
             jobs: a.jobs,
         },
         log: std::sync::Mutex::new(log),

@@ -47,7 +47,7 @@ fn every_fault_is_survived_at_its_rate_over_seeds() {
         2,
     );
     let rates = runner::rates(&reports);
-    assert_eq!(rates.len(), fault_suite(40.0).len());
+    assert_eq!(rates.len(), fault_suite(runner::FAULT_AT_S).len());
     for r in &rates {
         assert_eq!(r.runs, 10, "{r:#?}");
         assert!(r.survival_rate >= 0.8, "{r:#?}");
