@@ -14,6 +14,7 @@ mod experiment;
 mod faults;
 mod hits;
 mod plot;
+mod replay;
 mod sim;
 mod sim_px4;
 mod tow;
@@ -62,6 +63,10 @@ enum Command {
     /// Tune a mode's MPC weights and look-ahead on training missions
     /// (Nelder-Mead), then score them on held-out test missions.
     Tune(tune::TuneArgs),
+    /// Feed a node's record back through the node's code and compare its
+    /// outputs with the recorded ones (with --config: what a change would
+    /// have done on that day's inputs).
+    Replay(replay::ReplayArgs),
 }
 
 #[derive(Debug, Args)]
@@ -117,5 +122,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Experiment(e) => experiment::run(&cfg, &e),
         Command::SimPx4(a) => sim_px4::run(&cfg, &a),
         Command::Tune(a) => tune::run(&cfg, &a),
+        Command::Replay(a) => replay::run(&cfg, cli.config.as_deref(), &a),
     }
 }

@@ -8,6 +8,7 @@
 
 mod log;
 mod metrics;
+mod recorder;
 mod ros1;
 
 pub use log::{LogError, MpcRecord, RunLog, Topic};
@@ -15,3 +16,4 @@ pub use metrics::{
     approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Failure, Sample,
     Summary, SummaryInfo, UavLinkSummary, RECOVERY_LEVEL_M,
 };
+pub use recorder::{ChannelKind, Recorder};

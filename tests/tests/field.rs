@@ -128,6 +128,56 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
         (distances as f64 - expected).abs() < 0.05 * expected,
         "{distances} of {expected}"
     );
+    vessel_record_replays_identically(&out.path().join("usv_node.mcap"), expected * 10.0);
+}
+
+/// The vessel's record, fed back through the vessel's code by `replay`,
+/// gives every thrust command and odometry message it recorded (count and
+/// value); the official mcap reader decodes every channel as ROS 1.
+fn vessel_record_replays_identically(record: &Path, min_cycles: f64) {
+    let out = std::process::Command::new(tests::ros::bin("tether-team"))
+        .args(["replay", "--json", "--out"])
+        .arg(record.with_file_name("replay"))
+        .arg(record)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["identical"], true, "{r}");
+    let cycles = r["cycles"].as_u64().unwrap();
+    assert!(cycles as f64 > 0.8 * min_cycles, "{cycles} cycles: {r}");
+    assert_eq!(r["thrust_recorded"], 2 * cycles, "{r}");
+    assert_eq!(r["thrust_equal"], r["thrust_recorded"], "{r}");
+    assert!(r["odom_equal"].as_u64().unwrap() > cycles / 2, "{r}");
+    let py = repo_root().join(".venv-peers/bin/python");
+    let peer = repo_root().join("tests/peers/mcap_decode.py");
+    let out = std::process::Command::new(py)
+        .arg(peer)
+        .arg(record)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let channels = d["channels"].as_object().unwrap();
+    for topic in [
+        "/wamv/sensors/gps/gps/fix",
+        "/wamv/sensors/imu/imu/data",
+        "/tether_team/usv/reference",
+    ] {
+        assert!(channels.contains_key(topic), "{topic} not recorded: {d}");
+    }
+    for (topic, c) in channels {
+        assert_eq!(c["encoding"], "ros1", "{topic}: {c}");
+        assert_eq!(c["decoded"], c["count"], "{topic}: {c}");
+    }
 }
 
 /// The host's clock stepped mid-mission, +5 s and then back, as ntpd or a

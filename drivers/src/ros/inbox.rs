@@ -1,12 +1,13 @@
-//! Sensor readings from subscriber callbacks to the control thread, through
-//! the `hal` sensor traits. Bounded: when the control thread falls behind,
+//! Readings from subscriber callbacks to the control thread: the object's
+//! fixes through `hal::ObjectTracker` (`Inbox`), a node's inputs in the order
+//! they came (`Mailbox`). Bounded: when the control thread falls behind,
 //! the oldest readings go and are counted.
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use hal::{ErrorKind, ErrorType, GnssFix, ImuSample, ObjectFix, Timestamp};
+use hal::{ErrorKind, ErrorType, ObjectFix, Timestamp};
 
 const CAPACITY: usize = 64;
 /// The object topic taken this long silent, the other one is taken.
@@ -22,8 +23,6 @@ pub enum ObjectSource {
 
 #[derive(Debug, Default)]
 struct Queues {
-    gnss: VecDeque<GnssFix>,
-    imu: VecDeque<ImuSample>,
     object: VecDeque<ObjectFix>,
     /// The object topic taken: the first heard. Fixes on the other are
     /// counted in `object_ignored` and never fused, so that one fix
@@ -42,7 +41,11 @@ struct Queues {
 pub struct Inbox(Arc<(Mutex<Queues>, Condvar)>);
 
 fn push<T>(q: &mut VecDeque<T>, v: T, dropped: &mut u64) {
-    if q.len() >= CAPACITY {
+    push_bounded(q, v, dropped, CAPACITY);
+}
+
+fn push_bounded<T>(q: &mut VecDeque<T>, v: T, dropped: &mut u64, capacity: usize) {
+    if q.len() >= capacity {
         q.pop_front();
         *dropped += 1;
     }
@@ -60,17 +63,6 @@ impl Inbox {
         f(&mut g)
     }
 
-    pub fn push_gnss(&self, f: GnssFix) {
-        self.with(|q| push(&mut q.gnss, f, &mut q.dropped));
-    }
-    /// An IMU sample also wakes the control thread.
-    pub fn push_imu(&self, s: ImuSample) {
-        self.with(|q| {
-            push(&mut q.imu, s, &mut q.dropped);
-            q.wake = true;
-        });
-        self.0 .1.notify_one();
-    }
     pub fn push_object(&self, source: ObjectSource, f: ObjectFix) {
         self.with(|q| match q.object_source {
             Some(s)
@@ -139,47 +131,100 @@ impl Inbox {
         }
     }
 
-    pub fn gnss(&self) -> InboxGnss {
-        InboxGnss(self.clone())
-    }
-    pub fn imu(&self) -> InboxImu {
-        InboxImu(self.clone())
-    }
     pub fn tracker(&self) -> InboxTracker {
         InboxTracker(self.clone())
     }
 }
 
 #[derive(Debug, Clone)]
-pub struct InboxGnss(Inbox);
-#[derive(Debug, Clone)]
-pub struct InboxImu(Inbox);
-#[derive(Debug, Clone)]
 pub struct InboxTracker(Inbox);
 
-impl ErrorType for InboxGnss {
-    type Error = ErrorKind;
-}
-impl ErrorType for InboxImu {
-    type Error = ErrorKind;
-}
 impl ErrorType for InboxTracker {
     type Error = ErrorKind;
 }
 
-impl hal::Gnss for InboxGnss {
-    fn poll_fix(&mut self) -> Result<Option<GnssFix>, ErrorKind> {
-        Ok(self.0.with(|q| q.gnss.pop_front()))
-    }
-}
-impl hal::Imu for InboxImu {
-    fn poll_sample(&mut self) -> Result<Option<ImuSample>, ErrorKind> {
-        Ok(self.0.with(|q| q.imu.pop_front()))
-    }
-}
 impl hal::ObjectTracker for InboxTracker {
     fn poll_fix(&mut self) -> Result<Option<ObjectFix>, ErrorKind> {
         Ok(self.0.with(|q| q.object.pop_front()))
+    }
+}
+
+/// A node's inputs in arrival order, bounded like the inbox, with the
+/// same wake-up: the control thread takes them all at once.
+#[derive(Debug)]
+pub struct Mailbox<T>(Arc<(Mutex<Letters<T>>, Condvar)>);
+
+/// The queue, whether to wake, and how many were dropped.
+type Letters<T> = (VecDeque<T>, bool, u64);
+
+impl<T> Clone for Mailbox<T> {
+    fn clone(&self) -> Self {
+        Mailbox(self.0.clone())
+    }
+}
+
+impl<T> Default for Mailbox<T> {
+    fn default() -> Self {
+        Mailbox(Arc::new((
+            Mutex::new((VecDeque::new(), false, 0)),
+            Condvar::new(),
+        )))
+    }
+}
+
+/// Room for a second of a 100 Hz IMU with a GNSS beside it, and plans.
+const MAILBOX_CAPACITY: usize = 256;
+
+impl<T> Mailbox<T> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Letters<T>> {
+        match self.0 .0.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        }
+    }
+
+    /// Queues `v`; `wake` wakes the control thread.
+    pub fn push(&self, v: T, wake: bool) {
+        {
+            let mut g = self.lock();
+            let (q, w, dropped) = &mut *g;
+            push_bounded(q, v, dropped, MAILBOX_CAPACITY);
+            *w |= wake;
+        }
+        if wake {
+            self.0 .1.notify_one();
+        }
+    }
+
+    /// Everything queued, oldest first, into `out`.
+    pub fn drain_into(&self, out: &mut Vec<T>) {
+        out.extend(self.lock().0.drain(..));
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.lock().2
+    }
+
+    /// Waits until woken or `deadline`; `true` when woken.
+    pub fn wait_until(&self, deadline: Instant) -> bool {
+        let mut g = self.lock();
+        loop {
+            if g.1 {
+                g.1 = false;
+                return true;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return false;
+            }
+            let wait = deadline
+                .saturating_duration_since(now)
+                .min(Duration::from_millis(50));
+            g = match self.0 .1.wait_timeout(g, wait) {
+                Ok((g, _)) => g,
+                Err(p) => p.into_inner().0,
+            };
+        }
     }
 }
 

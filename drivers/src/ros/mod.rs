@@ -7,6 +7,7 @@ pub mod convert;
 pub mod inbox;
 pub mod msgs;
 pub mod node;
+pub mod recording;
 pub mod thrusters;
 pub mod topics;
 pub mod usv_node;

@@ -64,38 +64,66 @@ impl ErrorType for RosThrusters {
     type Error = ThrusterError;
 }
 
+/// What the VRX thrust curve reaches each way.
+pub fn limits(curve: &ThrustCurve) -> ThrustLimits {
+    ThrustLimits {
+        max_forward_n: curve.reachable_forward_n(),
+        max_reverse_n: curve.reachable_reverse_n(),
+    }
+}
+
+/// The normalised commands for a thrust in newtons, port then starboard.
+pub fn command_values(
+    curve: &ThrustCurve,
+    cmd: ThrustCommand,
+) -> Result<(f64, f64), ThrusterError> {
+    let l = limits(curve);
+    for (side, value) in [("port", cmd.port_n), ("starboard", cmd.starboard_n)] {
+        if !l.contains(value) {
+            return Err(ThrusterError::OutOfRange {
+                side,
+                value,
+                lo: l.max_reverse_n,
+                hi: l.max_forward_n,
+            });
+        }
+    }
+    Ok((
+        curve.command_for(cmd.port_n),
+        curve.command_for(cmd.starboard_n),
+    ))
+}
+
+/// The messages on VRX's left (port) and right (starboard) topics.
+pub fn commands(
+    curve: &ThrustCurve,
+    cmd: ThrustCommand,
+) -> Result<(Float32, Float32), ThrusterError> {
+    command_values(curve, cmd).map(|(p, s)| (thrust_cmd(p), thrust_cmd(s)))
+}
+
 impl hal::UsvThrusters for RosThrusters {
     fn limits(&self) -> ThrustLimits {
-        ThrustLimits {
-            max_forward_n: self.curve.reachable_forward_n(),
-            max_reverse_n: self.curve.reachable_reverse_n(),
-        }
+        limits(&self.curve)
     }
 
     fn set_thrust(&mut self, cmd: ThrustCommand) -> Result<(), ThrusterError> {
-        let l = self.limits();
-        for (side, value) in [("port", cmd.port_n), ("starboard", cmd.starboard_n)] {
-            if !l.contains(value) {
-                return Err(ThrusterError::OutOfRange {
-                    side,
-                    value,
-                    lo: l.max_reverse_n,
-                    hi: l.max_forward_n,
-                });
-            }
-        }
-        let (p, s) = (
-            self.curve.command_for(cmd.port_n),
-            self.curve.command_for(cmd.starboard_n),
-        );
-        // Port is VRX's "left" thruster.
+        let (p, s) = command_values(&self.curve, cmd)?;
+        self.send(thrust_cmd(p), thrust_cmd(s))
+    }
+}
+
+impl RosThrusters {
+    /// Publishes commands made by [`commands`]; port is VRX's "left".
+    pub fn send(&mut self, left: Float32, right: Float32) -> Result<(), ThrusterError> {
+        let values = (f64::from(left.data), f64::from(right.data));
         self.left
-            .send(thrust_cmd(p))
+            .send(left)
             .map_err(|e| ThrusterError::Publish(e.to_string()))?;
         self.right
-            .send(thrust_cmd(s))
+            .send(right)
             .map_err(|e| ThrusterError::Publish(e.to_string()))?;
-        self.last_commands = (p, s);
+        self.last_commands = values;
         Ok(())
     }
 }

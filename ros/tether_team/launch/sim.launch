@@ -3,7 +3,8 @@
      to 14540 as PX4 SITL does), the vessel and the commander, talking
      through ROS topics and MAVLink only. Runs the mission to its end and
      exits; with out:=DIR the commander writes run.mcap and summary.json
-     there and the world truth.json. -->
+     there, the vessel usv_node.mcap (every input, for replay) and the
+     world truth.json. -->
 <launch>
   <arg name="launch_prefix" default="" doc="prepended to each node's command line (gdb -ex run --args, nice -n -5, env VAR=value)"/>
   <arg name="config" default=""/>
@@ -28,6 +29,7 @@
   </node>
   <include file="$(find tether_team)/launch/vessel.launch">
     <arg name="config" value="$(arg config)"/>
+    <arg name="out" value="$(arg out)"/>
     <arg name="launch_prefix" value="$(arg launch_prefix)"/>
   </include>
   <include file="$(find tether_team)/launch/commander.launch">

@@ -1,0 +1,291 @@
+//! `tether-team replay`: a node's record fed back through the node's own
+//! code on the recorded clock, its outputs compared with the recorded
+//! ones. A record by this build replays identically; with `--config` it
+//! shows what a change would have done on that day's inputs.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args;
+use config::Config;
+use drivers::ros::usv_node::core::{Settings, VesselCore, VesselParams};
+use drivers::ros::usv_node::record::{self, Item};
+use hal::Timestamp;
+use serde::Serialize;
+
+use crate::plot::{self, Panel};
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The record (`usv_node.mcap` from `usv_node` with `~out`).
+    pub file: PathBuf,
+    /// Compare from this time, s after the record's first cycle (the
+    /// inputs before it are still fed, so the state is the day's).
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+    /// Stop at this time, s after the first cycle.
+    #[arg(long, value_name = "T")]
+    pub until: Option<f64>,
+    /// Print the comparison as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Where the plots go (default: `replay/` beside the record).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Where replayed and recorded first parted.
+#[derive(Debug, Clone, Serialize)]
+pub struct Difference {
+    pub t_s: f64,
+    pub topic: &'static str,
+    pub recorded: String,
+    pub replayed: String,
+}
+
+#[derive(Debug, Default, Serialize)]
+pub struct Comparison {
+    pub identical: bool,
+    /// `recorded`, or the file that replaced the recorded configuration.
+    pub config: String,
+    pub cycles: u64,
+    pub inputs: u64,
+    pub thrust_recorded: u64,
+    pub thrust_replayed: u64,
+    pub thrust_equal: u64,
+    /// Largest difference of a normalised thrust command (-1..1).
+    pub thrust_max_diff: f64,
+    pub odom_recorded: u64,
+    pub odom_replayed: u64,
+    pub odom_equal: u64,
+    pub first_difference: Option<Difference>,
+    pub from_s: f64,
+    pub until_s: Option<f64>,
+    #[serde(skip)]
+    series: Traces,
+}
+
+/// Port and starboard commands over time, recorded and replayed.
+#[derive(Debug, Default)]
+struct Traces {
+    recorded: [Vec<(f64, f64)>; 2],
+    replayed: [Vec<(f64, f64)>; 2],
+}
+
+/// What the replay made in one cycle, waiting for the record's outputs.
+#[derive(Debug, Default)]
+struct Pending {
+    t_s: f64,
+    thrust: [Option<f32>; 2],
+    odom: Option<Vec<u8>>,
+}
+
+const SIDES: [&str; 2] = ["port (left)", "starboard (right)"];
+
+impl Comparison {
+    fn differ(&mut self, t_s: f64, topic: &'static str, recorded: String, replayed: String) {
+        if self.first_difference.is_none() {
+            self.first_difference = Some(Difference {
+                t_s,
+                topic,
+                recorded,
+                replayed,
+            });
+        }
+    }
+
+    /// The record's outputs of a cycle the replay left unmatched.
+    fn close(&mut self, p: &mut Pending) {
+        for (side, v) in p.thrust.iter_mut().enumerate() {
+            if let Some(v) = v.take() {
+                self.differ(p.t_s, SIDES[side], "nothing".into(), v.to_string());
+            }
+        }
+        if p.odom.take().is_some() {
+            self.differ(p.t_s, "odometry", "nothing".into(), "a message".into());
+        }
+    }
+
+    fn thrust(&mut self, p: &mut Pending, side: usize, v: f32) {
+        self.thrust_recorded += 1;
+        self.series.recorded[side].push((p.t_s, f64::from(v)));
+        match p.thrust[side].take() {
+            Some(r) => {
+                let d = (f64::from(r) - f64::from(v)).abs();
+                self.thrust_max_diff = self.thrust_max_diff.max(d);
+                if r.to_bits() == v.to_bits() {
+                    self.thrust_equal += 1;
+                } else {
+                    self.differ(p.t_s, SIDES[side], v.to_string(), r.to_string());
+                }
+            }
+            None => self.differ(p.t_s, SIDES[side], v.to_string(), "nothing".into()),
+        }
+    }
+
+    fn odom(&mut self, p: &mut Pending, bytes: &[u8]) {
+        self.odom_recorded += 1;
+        match p.odom.take() {
+            Some(r) if r == bytes => self.odom_equal += 1,
+            Some(_) => self.differ(p.t_s, "odometry", "a message".into(), "another".into()),
+            None => self.differ(p.t_s, "odometry", "a message".into(), "nothing".into()),
+        }
+    }
+}
+
+/// `config_path`: the global `--config`, when given (`cfg` is it loaded).
+pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&args.file).with_context(|| args.file.display().to_string())?;
+    let rec = record::read(&bytes).with_context(|| args.file.display().to_string())?;
+    let recorded_cfg = || -> anyhow::Result<Config> {
+        let text = rec
+            .metadata
+            .get("config")
+            .context("the record has no configuration")?;
+        Ok(Config::from_toml_str(text, "the record's configuration")?)
+    };
+    let cfg = match config_path {
+        Some(_) => cfg.clone(),
+        None => recorded_cfg()?,
+    };
+    let params: VesselParams = serde_json::from_str(
+        rec.metadata
+            .get("params")
+            .context("the record has no node parameters")?,
+    )
+    .context("the record's node parameters")?;
+    let mut core = VesselCore::new(Settings::new(cfg, params));
+    let mut c = compare(&mut core, &rec.items, args.from.unwrap_or(0.0), args.until);
+    c.config = config_path.map_or_else(|| "recorded".into(), |p| p.display().to_string());
+    let out = args.out.clone().unwrap_or_else(|| {
+        args.file
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join("replay")
+    });
+    draw(&out, &c)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        print_table(&c, &out);
+    }
+    Ok(())
+}
+
+fn secs(t: Timestamp, t0: Timestamp) -> f64 {
+    t.saturating_since(t0).as_secs_f64()
+}
+
+/// Feeds every input, runs every recorded cycle, compares within
+/// `[from_s, until_s]` (s after the first cycle).
+fn compare(core: &mut VesselCore, items: &[Item], from_s: f64, until_s: Option<f64>) -> Comparison {
+    let mut c = Comparison {
+        from_s,
+        until_s,
+        ..Comparison::default()
+    };
+    let t0 = items.iter().find_map(|i| match i {
+        Item::Cycle(t) => Some(*t),
+        _ => None,
+    });
+    let Some(t0) = t0 else {
+        return c;
+    };
+    let inside = |t: f64| t >= from_s && until_s.is_none_or(|u| t <= u);
+    let mut p = Pending::default();
+    for item in items {
+        match item {
+            Item::Input(r) => {
+                if until_s.is_some_and(|u| secs(r.at, t0) > u) {
+                    break;
+                }
+                c.inputs += 1;
+                core.apply(r);
+            }
+            Item::Cycle(t) => {
+                c.close(&mut p);
+                let t_s = secs(*t, t0);
+                if until_s.is_some_and(|u| t_s > u) {
+                    break;
+                }
+                let out = core.cycle(*t);
+                p = Pending {
+                    t_s,
+                    ..Pending::default()
+                };
+                if !inside(t_s) {
+                    continue;
+                }
+                c.cycles += 1;
+                if let Ok((l, r)) = &out.thrust {
+                    c.thrust_replayed += 2;
+                    p.thrust = [Some(l.data), Some(r.data)];
+                    c.series.replayed[0].push((t_s, f64::from(l.data)));
+                    c.series.replayed[1].push((t_s, f64::from(r.data)));
+                }
+                if let Some(o) = &out.odom {
+                    c.odom_replayed += 1;
+                    p.odom = drivers::ros::recording::encode(o).ok();
+                }
+            }
+            Item::Left(t, v) if inside(secs(*t, t0)) => c.thrust(&mut p, 0, *v),
+            Item::Right(t, v) if inside(secs(*t, t0)) => c.thrust(&mut p, 1, *v),
+            Item::Odom(t, b) if inside(secs(*t, t0)) => c.odom(&mut p, b),
+            Item::Left(..) | Item::Right(..) | Item::Odom(..) => {}
+        }
+    }
+    c.close(&mut p);
+    c.identical = c.first_difference.is_none()
+        && c.thrust_recorded == c.thrust_replayed
+        && c.odom_recorded == c.odom_replayed;
+    c
+}
+
+fn draw(out: &Path, c: &Comparison) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| out.display().to_string())?;
+    let s = &c.series;
+    let panels = [
+        Panel {
+            title: "port thrust command (VRX left, -1..1)",
+            series: vec![
+                ("recorded", s.recorded[0].clone()),
+                ("replayed", s.replayed[0].clone()),
+            ],
+        },
+        Panel {
+            title: "starboard thrust command (VRX right, -1..1)",
+            series: vec![
+                ("recorded", s.recorded[1].clone()),
+                ("replayed", s.replayed[1].clone()),
+            ],
+        },
+    ];
+    plot::time_series(&out.join("replay_thrust.svg"), &panels)
+}
+
+fn print_table(c: &Comparison, out: &Path) {
+    println!(
+        "replay: {}",
+        if c.identical { "identical" } else { "differs" }
+    );
+    println!("  cycles                 {}", c.cycles);
+    println!("  inputs fed             {}", c.inputs);
+    println!(
+        "  thrust commands        recorded {}, replayed {}, equal {}, largest difference {:.3e}",
+        c.thrust_recorded, c.thrust_replayed, c.thrust_equal, c.thrust_max_diff
+    );
+    println!(
+        "  odometry               recorded {}, replayed {}, equal {}",
+        c.odom_recorded, c.odom_replayed, c.odom_equal
+    );
+    if let Some(d) = &c.first_difference {
+        println!(
+            "  first difference       at {:.3} s on {}: recorded {}, replayed {}",
+            d.t_s, d.topic, d.recorded, d.replayed
+        );
+    }
+    println!(
+        "  plots                  {}",
+        out.join("replay_thrust.svg").display()
+    );
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env python3
+"""Reads an MCAP file with the official `mcap` reader and its ROS 1 decoder
+(`mcap-ros1-support`), independently of our code. Prints JSON: per channel
+its message encoding, schema, count and how many decoded; the metadata names.
+Usage: mcap_decode.py FILE"""
+import json
+import sys
+
+from mcap.reader import make_reader
+from mcap_ros1.decoder import DecoderFactory
+
+
+def main(path):
+    channels = {}
+    factory, decoders = DecoderFactory(), {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        metadata = [m.name for m in reader.iter_metadata()]
+        for schema, channel, message in reader.iter_messages():
+            c = channels.setdefault(channel.topic, {
+                "encoding": channel.message_encoding,
+                "schema": schema.name if schema else None,
+                "count": 0, "decoded": 0, "error": None})
+            c["count"] += 1
+            if channel.message_encoding != "ros1":
+                continue
+            try:
+                if schema.id not in decoders:
+                    decoders[schema.id] = factory.decoder_for(channel.message_encoding, schema)
+                decoders[schema.id](message.data)
+                c["decoded"] += 1
+            except Exception as e:  # reported, not raised: the test judges
+                c["error"] = repr(e)
+    print(json.dumps({"channels": channels, "metadata": metadata,
+                      "messages": summary.statistics.message_count if summary else None}))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
