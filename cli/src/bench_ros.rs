@@ -7,6 +7,8 @@
 //! latency p50/p99/max (ms), missed periods (an IMU message with no thrust
 //! reply before the next one), thrust gaps over 15 ms (these follow gaps in
 //! the peer's own stream: the node's fallback timer fills them), thrust rate.
+//! With `--record`, the same with the node recording (`~out`) beside it,
+//! in alternating segments of one run: `off`, `on` and their p99 difference.
 
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -24,6 +26,10 @@ pub struct RosBenchArgs {
     /// Seconds of measurement.
     #[arg(long, default_value_t = 60.0)]
     duration: f64,
+    /// Also measure the node recording every input (`~out`), alternating
+    /// with it off in four segments; the JSON then has `off` and `on`.
+    #[arg(long)]
+    record: bool,
 }
 
 struct Kill(Child);
@@ -39,7 +45,7 @@ impl Drop for Kill {
 }
 
 pub fn run(args: &RosBenchArgs) -> anyhow::Result<()> {
-    let _ros = start_ros()?;
+    let _core = start_roscore()?;
     rosrust::loop_init("ros_bench", 200);
     let arrivals: Arc<Mutex<Vec<Instant>>> = Arc::default();
     let _sub = {
@@ -56,21 +62,98 @@ pub fn run(args: &RosBenchArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("{e}"))?
     };
     let peer = Peer::advertise()?;
-    let warmup = 200; // 2 s before measuring
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let n = (args.duration * 100.0) as usize + warmup;
-    let sent = peer.stream(n);
-    std::thread::sleep(Duration::from_millis(100));
-    let got = arrivals.lock().map(|v| v.clone()).unwrap_or_default();
-    let mut report = analyse(&sent, &got, warmup);
-    report["duration_s"] = serde_json::json!(args.duration);
+    let out = tempfile::tempdir()?;
+    let report = if args.record {
+        let mut lat: [Vec<f64>; 2] = Default::default();
+        let mut parts: [Vec<serde_json::Value>; 2] = Default::default();
+        for segment in 0..4 {
+            let on = segment % 2;
+            let dir = out.path().join(format!("segment-{segment}"));
+            let (r, l) = segment_run(
+                &peer,
+                &arrivals,
+                args.duration / 4.0,
+                (on == 1).then_some(dir.as_path()),
+            )?;
+            lat[on].extend(l);
+            parts[on].push(r);
+        }
+        let (off, on) = (
+            summary(&mut lat[0], &parts[0]),
+            summary(&mut lat[1], &parts[1]),
+        );
+        let diff = on["latency_ms_p99"].as_f64().unwrap_or(f64::NAN)
+            - off["latency_ms_p99"].as_f64().unwrap_or(f64::NAN);
+        serde_json::json!({
+            "benchmark": "ros_sensor_to_thrust",
+            "duration_s": args.duration,
+            "off": off, "on": on,
+            "p99_on_minus_off_ms": diff,
+        })
+    } else {
+        let (mut r, _) = segment_run(&peer, &arrivals, args.duration, None)?;
+        r["duration_s"] = serde_json::json!(args.duration);
+        r
+    };
     println!("{report}");
     rosrust::shutdown();
     Ok(())
 }
 
-/// The sibling `usv_node` and a private roscore, stopped in that order when dropped.
-fn start_ros() -> anyhow::Result<(Kill, Kill)> {
+/// One node run for `duration` s after a 2 s warm-up, recording into
+/// `record` when given: its figures and its latencies, ms.
+fn segment_run(
+    peer: &Peer,
+    arrivals: &Arc<Mutex<Vec<Instant>>>,
+    duration: f64,
+    record: Option<&std::path::Path>,
+) -> anyhow::Result<(serde_json::Value, Vec<f64>)> {
+    let node = start_node(record)?;
+    peer.wait_for_node();
+    if let Ok(mut v) = arrivals.lock() {
+        v.clear();
+    }
+    let warmup = 200; // 2 s before measuring
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = (duration * 100.0) as usize + warmup;
+    let sent = peer.stream(n);
+    std::thread::sleep(Duration::from_millis(100));
+    let got = arrivals.lock().map(|v| v.clone()).unwrap_or_default();
+    drop(node);
+    let (mut report, lat) = analyse(&sent, &got, warmup);
+    if let Some(dir) = record {
+        let file = dir.join(drivers::ros::usv_node::record::FILE);
+        let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+        report["record_bytes"] = serde_json::json!(bytes);
+    }
+    Ok((report, lat))
+}
+
+/// The segments of one condition together: latencies pooled, counts summed.
+fn summary(lat_ms: &mut [f64], parts: &[serde_json::Value]) -> serde_json::Value {
+    lat_ms.sort_by(f64::total_cmp);
+    let sum = |k: &str| parts.iter().filter_map(|p| p[k].as_u64()).sum::<u64>();
+    let max = |k: &str| {
+        parts
+            .iter()
+            .filter_map(|p| p[k].as_f64())
+            .fold(0.0, f64::max)
+    };
+    serde_json::json!({
+        "segments": parts.len(),
+        "imu_messages": sum("imu_messages"),
+        "latency_ms_p50": record::percentile(lat_ms, 500),
+        "latency_ms_p99": record::percentile(lat_ms, 990),
+        "latency_ms_max": lat_ms.last().copied().unwrap_or(f64::NAN),
+        "missed_periods": sum("missed_periods"),
+        "thrust_gaps_over_15ms": sum("thrust_gaps_over_15ms"),
+        "max_thrust_gap_ms": max("max_thrust_gap_ms"),
+        "record_bytes": sum("record_bytes"),
+    })
+}
+
+/// A private roscore, stopped when dropped.
+fn start_roscore() -> anyhow::Result<Kill> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
         .local_addr()?
         .port();
@@ -94,17 +177,25 @@ fn start_ros() -> anyhow::Result<(Kill, Kill)> {
             .spawn()
             .map_err(|e| anyhow::anyhow!("roscore: {e} (install Debian's ros-core)"))?,
     );
-    let node_bin = std::env::current_exe()?.with_file_name("usv_node");
     std::thread::sleep(Duration::from_secs(3));
-    let node = Kill(
-        Command::new(&node_bin)
-            .arg("_datum:=[-33.724223, 150.679736]")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", node_bin.display()))?,
-    );
-    Ok((node, core))
+    Ok(core)
+}
+
+/// The sibling `usv_node`, recording into `record` when given; stopped
+/// (SIGINT, so that it closes its record) when dropped.
+fn start_node(record: Option<&std::path::Path>) -> anyhow::Result<Kill> {
+    let node_bin = std::env::current_exe()?.with_file_name("usv_node");
+    let mut c = Command::new(&node_bin);
+    c.arg("_datum:=[-33.724223, 150.679736]");
+    if let Some(dir) = record {
+        c.arg(format!("_out:={}", dir.display()));
+    }
+    let child = c
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", node_bin.display()))?;
+    Ok(Kill(child))
 }
 
 /// The node's sensors and planner, played by the benchmark.
@@ -115,23 +206,25 @@ struct Peer {
 }
 
 impl Peer {
-    /// Advertises the topics and waits (up to 20 s) for the node to subscribe.
     fn advertise() -> anyhow::Result<Peer> {
         let err = |e: rosrust::error::Error| anyhow::anyhow!("{e}");
-        let peer = Peer {
+        Ok(Peer {
             imu: rosrust::publish(topics::IMU.name, 10).map_err(err)?,
             gps: rosrust::publish(topics::GPS.name, 10).map_err(err)?,
             path: rosrust::publish(topics::USV_REFERENCE.name, 2).map_err(err)?,
-        };
+        })
+    }
+
+    /// Waits (up to 20 s) for one node to subscribe to every topic.
+    fn wait_for_node(&self) {
         let t_wait = Instant::now();
-        while (peer.imu.subscriber_count() == 0
-            || peer.gps.subscriber_count() == 0
-            || peer.path.subscriber_count() == 0)
+        while (self.imu.subscriber_count() != 1
+            || self.gps.subscriber_count() != 1
+            || self.path.subscriber_count() != 1)
             && t_wait.elapsed() < Duration::from_secs(20)
         {
             std::thread::sleep(Duration::from_millis(50));
         }
-        Ok(peer)
     }
 
     /// `n` IMU messages at 100 Hz, a GNSS fix every 7th, a reference every
@@ -198,7 +291,7 @@ fn fix(now: hal::Timestamp) -> hal::GnssFix {
 
 /// Each IMU message -> the first thrust message after it, before the next
 /// IMU; the thrust stream's gaps and rate after the warm-up.
-fn analyse(sent: &[Instant], got: &[Instant], warmup: usize) -> serde_json::Value {
+fn analyse(sent: &[Instant], got: &[Instant], warmup: usize) -> (serde_json::Value, Vec<f64>) {
     let mut lat_ms = Vec::new();
     let mut missed = 0u64;
     let mut j = 0;
@@ -213,6 +306,7 @@ fn analyse(sent: &[Instant], got: &[Instant], warmup: usize) -> serde_json::Valu
         }
     }
     lat_ms.sort_by(f64::total_cmp);
+    let latencies = lat_ms.clone();
     let from = sent.get(warmup.min(sent.len().saturating_sub(1))).copied();
     let span: Vec<&Instant> = got
         .iter()
@@ -232,7 +326,7 @@ fn analyse(sent: &[Instant], got: &[Instant], warmup: usize) -> serde_json::Valu
     } else {
         0.0
     };
-    serde_json::json!({
+    let report = serde_json::json!({
         "benchmark": "ros_sensor_to_thrust",
         "imu_messages": sent.len().saturating_sub(warmup),
         "thrust_messages": span.len(),
@@ -243,5 +337,6 @@ fn analyse(sent: &[Instant], got: &[Instant], warmup: usize) -> serde_json::Valu
         "missed_periods": missed,
         "thrust_gaps_over_15ms": gaps_missed,
         "max_thrust_gap_ms": max_gap_ms,
-    })
+    });
+    (report, latencies)
 }

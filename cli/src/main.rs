@@ -90,7 +90,8 @@ fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                // The bag reader warns of every connection's empty latching field.
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,rosbag=error")),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::Args;
 use config::Config;
-use drivers::ros::usv_node::core::{Settings, VesselCore, VesselParams};
+use drivers::ros::usv_node::core::{
+    datum_msg, Received, Settings, VesselCore, VesselInput, VesselParams,
+};
 use drivers::ros::usv_node::record::{self, Item};
 use hal::Timestamp;
 use serde::Serialize;
@@ -17,8 +19,13 @@ use crate::plot::{self, Panel};
 
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
-    /// The record (`usv_node.mcap` from `usv_node` with `~out`).
+    /// The record: `usv_node.mcap` from `usv_node` with `~out`, or a ROS 1
+    /// bag (`.bag`) of the vessel's topics from `rosbag record`.
     pub file: PathBuf,
+    /// The local datum `[lat, lon]` for a bag (which cannot hold it);
+    /// default: the configuration's `[sensors.gnss.datum]`.
+    #[arg(long, value_name = "LAT,LON", value_delimiter = ',', num_args = 1)]
+    pub datum: Option<Vec<f64>>,
     /// Compare from this time, s after the record's first cycle (the
     /// inputs before it are still fed, so the state is the day's).
     #[arg(long, value_name = "T")]
@@ -55,6 +62,10 @@ pub struct Comparison {
     pub thrust_equal: u64,
     /// Largest difference of a normalised thrust command (-1..1).
     pub thrust_max_diff: f64,
+    /// Root mean square of those differences.
+    pub thrust_rms_diff: f64,
+    /// The commands within 0.05 of the recorded (5 % of full scale).
+    pub thrust_within_5pct: u64,
     pub odom_recorded: u64,
     pub odom_replayed: u64,
     pub odom_equal: u64,
@@ -113,6 +124,8 @@ impl Comparison {
             Some(r) => {
                 let d = (f64::from(r) - f64::from(v)).abs();
                 self.thrust_max_diff = self.thrust_max_diff.max(d);
+                self.thrust_rms_diff += d * d;
+                self.thrust_within_5pct += u64::from(d <= 0.05);
                 if r.to_bits() == v.to_bits() {
                     self.thrust_equal += 1;
                 } else {
@@ -135,27 +148,21 @@ impl Comparison {
 
 /// `config_path`: the global `--config`, when given (`cfg` is it loaded).
 pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyhow::Result<()> {
-    let bytes = std::fs::read(&args.file).with_context(|| args.file.display().to_string())?;
-    let rec = record::read(&bytes).with_context(|| args.file.display().to_string())?;
-    let recorded_cfg = || -> anyhow::Result<Config> {
-        let text = rec
-            .metadata
-            .get("config")
-            .context("the record has no configuration")?;
-        Ok(Config::from_toml_str(text, "the record's configuration")?)
+    let rec = read(args)?;
+    let cfg = match (config_path, rec.metadata.get("config")) {
+        (None, Some(text)) => Config::from_toml_str(text, "the record's configuration")?,
+        _ => cfg.clone(),
     };
-    let cfg = match config_path {
-        Some(_) => cfg.clone(),
-        None => recorded_cfg()?,
+    let params: VesselParams = match rec.metadata.get("params") {
+        Some(p) => serde_json::from_str(p).context("the record's node parameters")?,
+        None => VesselParams::default(),
     };
-    let params: VesselParams = serde_json::from_str(
-        rec.metadata
-            .get("params")
-            .context("the record has no node parameters")?,
-    )
-    .context("the record's node parameters")?;
+    let mut items = rec.items;
+    if rec.metadata.is_empty() {
+        items.insert(0, datum_input(args, &cfg, &items)?);
+    }
     let mut core = VesselCore::new(Settings::new(cfg, params));
-    let mut c = compare(&mut core, &rec.items, args.from.unwrap_or(0.0), args.until);
+    let mut c = compare(&mut core, &items, args.from.unwrap_or(0.0), args.until);
     c.config = config_path.map_or_else(|| "recorded".into(), |p| p.display().to_string());
     let out = args.out.clone().unwrap_or_else(|| {
         args.file
@@ -170,6 +177,32 @@ pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyho
         print_table(&c, &out);
     }
     Ok(())
+}
+
+fn read(args: &ReplayArgs) -> anyhow::Result<record::VesselRecord> {
+    let name = args.file.display().to_string();
+    if args.file.extension().is_some_and(|e| e == "bag") {
+        return Ok(record::read_bag(&args.file)?);
+    }
+    let bytes = std::fs::read(&args.file).with_context(|| name.clone())?;
+    record::read(&bytes).with_context(|| name)
+}
+
+/// A bag's datum, given or the configuration's, as the vessel's first input.
+fn datum_input(args: &ReplayArgs, cfg: &Config, items: &[Item]) -> anyhow::Result<Item> {
+    let origin = match &args.datum {
+        Some(v) => hal::GeodeticPosition::from_slice(v)
+            .context("--datum: latitude in [-90, 90], longitude in [-180, 180]")?,
+        None => geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum).origin,
+    };
+    let at = items.iter().find_map(|i| match i {
+        Item::Input(r) => Some(r.at),
+        _ => None,
+    });
+    Ok(Item::Input(Box::new(Received {
+        at: at.unwrap_or(Timestamp::from_nanos(0)),
+        input: VesselInput::Datum(datum_msg(&origin)),
+    })))
 }
 
 fn secs(t: Timestamp, t0: Timestamp) -> f64 {
@@ -235,6 +268,9 @@ fn compare(core: &mut VesselCore, items: &[Item], from_s: f64, until_s: Option<f
         }
     }
     c.close(&mut p);
+    #[allow(clippy::cast_precision_loss)]
+    let n = c.thrust_recorded.max(1) as f64;
+    c.thrust_rms_diff = (c.thrust_rms_diff / n).sqrt();
     c.identical = c.first_difference.is_none()
         && c.thrust_recorded == c.thrust_replayed
         && c.odom_recorded == c.odom_replayed;
@@ -271,8 +307,12 @@ fn print_table(c: &Comparison, out: &Path) {
     println!("  cycles                 {}", c.cycles);
     println!("  inputs fed             {}", c.inputs);
     println!(
-        "  thrust commands        recorded {}, replayed {}, equal {}, largest difference {:.3e}",
-        c.thrust_recorded, c.thrust_replayed, c.thrust_equal, c.thrust_max_diff
+        "  thrust commands        recorded {}, replayed {}, equal {}, within 0.05 {}",
+        c.thrust_recorded, c.thrust_replayed, c.thrust_equal, c.thrust_within_5pct
+    );
+    println!(
+        "  thrust difference      rms {:.3e}, largest {:.3e} (commands -1..1)",
+        c.thrust_rms_diff, c.thrust_max_diff
     );
     println!(
         "  odometry               recorded {}, replayed {}, equal {}",

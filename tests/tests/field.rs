@@ -131,10 +131,41 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     vessel_record_replays_identically(&out.path().join("usv_node.mcap"), expected * 10.0);
 }
 
-/// The vessel's record, fed back through the vessel's code by `replay`,
-/// gives every thrust command and odometry message it recorded (count and
-/// value); the official mcap reader decodes every channel as ROS 1.
-fn vessel_record_replays_identically(record: &Path, min_cycles: f64) {
+/// A usv-only day with `record:=true`: the vessel's own record replays
+/// identically, and the `rosbag record` bag of every topic replays close
+/// to what the vessel did (a bag has the recorder's receive times, not the
+/// node's, and no cycle marks: the thrust command's time stands in).
+#[test]
+fn a_usv_only_day_replays_from_the_nodes_record_and_from_a_rosbag() {
+    let _slot = real_time_slot();
+    let m = Master::start();
+    let pkg = Package::install();
+    let out = tempfile::tempdir().unwrap();
+    let arc = mission("short-arc.toml");
+    let args = vec![
+        "mode:=usv-only".to_string(),
+        "seed:=0".into(),
+        "record:=true".into(),
+        format!("mission:={}", arc.display()),
+        format!("out:={}", out.path().display()),
+    ];
+    let mut l = Launch::start(&pkg, &m, "sim.launch", &args);
+    let status = l.wait(MISSION_TIMEOUT);
+    assert!(status.success(), "{status}:\n{}", l.log());
+    let s = read_json(&out.path().join("summary.json"));
+    let cycles = s["duration_s"].as_f64().unwrap() * 100.0;
+    vessel_record_replays_identically(&out.path().join("usv_node.mcap"), cycles);
+    let r = replay_json(&out.path().join("vessel.bag"));
+    let thrust = r["thrust_recorded"].as_f64().unwrap();
+    assert!(thrust > 2.0 * 0.8 * cycles, "{r}");
+    assert_eq!(r["thrust_replayed"], r["thrust_recorded"], "{r}");
+    assert!(r["thrust_rms_diff"].as_f64().unwrap() < 0.2, "{r}");
+    let within = r["thrust_within_5pct"].as_f64().unwrap() / thrust;
+    assert!(within > 0.6, "{within:.2} within 0.05: {r}");
+}
+
+/// `tether-team replay --json` of a record; its plots beside it.
+fn replay_json(record: &Path) -> Value {
     let out = std::process::Command::new(tests::ros::bin("tether-team"))
         .args(["replay", "--json", "--out"])
         .arg(record.with_file_name("replay"))
@@ -146,7 +177,14 @@ fn vessel_record_replays_identically(record: &Path, min_cycles: f64) {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The vessel's record, fed back through the vessel's code by `replay`,
+/// gives every thrust command and odometry message it recorded (count and
+/// value); the official mcap reader decodes every channel as ROS 1.
+fn vessel_record_replays_identically(record: &Path, min_cycles: f64) {
+    let r = replay_json(record);
     assert_eq!(r["identical"], true, "{r}");
     let cycles = r["cycles"].as_u64().unwrap();
     assert!(cycles as f64 > 0.8 * min_cycles, "{cycles} cycles: {r}");

@@ -13,6 +13,7 @@
   <arg name="seed" default="1"/>
   <arg name="autostart" default="true"/>
   <arg name="out" default=""/>
+  <arg name="record" default="false" doc="rosbag record every topic into out/vessel.bag too"/>
   <arg name="uav_link" default="udpin:0.0.0.0:14540" doc="the commander's side of the UAV's MAVLink link"/>
   <arg name="vehicle_link" default="udpout:127.0.0.1:14540" doc="the simulated PX4's side: where it sends (or serial:PATH:BAUD)"/>
   <arg name="vehicle_bind" default="0.0.0.0:14580" doc="where the simulated PX4 sends from (udpout)"/>
@@ -30,6 +31,7 @@
   <include file="$(find tether_team)/launch/vessel.launch">
     <arg name="config" value="$(arg config)"/>
     <arg name="out" value="$(arg out)"/>
+    <arg name="record" value="$(arg record)"/>
     <arg name="launch_prefix" value="$(arg launch_prefix)"/>
   </include>
   <include file="$(find tether_team)/launch/commander.launch">

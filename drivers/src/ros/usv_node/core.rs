@@ -36,25 +36,44 @@ pub struct VesselParams {
     pub rate: f64,
 }
 
-impl VesselParams {
-    /// From the parameter server, each within its range; defaults from
-    /// the libraries' own.
-    pub fn load() -> Result<VesselParams, NodeError> {
+/// The libraries' own defaults.
+impl Default for VesselParams {
+    fn default() -> Self {
         let v = VesselSettings::default();
         let e = UsvEstimatorConfig::default();
+        VesselParams {
+            reference_timeout: v.plan_timeout_s,
+            surge_integral: v.surge_integral,
+            tow_observer_s: v.tow_observer_s,
+            imu_frozen_after: f64::from(e.imu_frozen_after),
+            gnss_timeout: e.gnss_timeout_s,
+            dead_reckoning: e.dead_reckoning_s,
+            imu_accel_noise: e.imu_accel_noise_m2_s3,
+            imu_timeout: e.imu_timeout_s,
+            world_frame: "map".into(),
+            body_frame: "wamv/base_link".into(),
+            rate: 100.0,
+        }
+    }
+}
+
+impl VesselParams {
+    /// From the parameter server, each within its range.
+    pub fn load() -> Result<VesselParams, NodeError> {
+        let d = VesselParams::default();
         let f = node::param_f64;
         Ok(VesselParams {
-            reference_timeout: f("~reference_timeout", v.plan_timeout_s, 0.05, 10.0)?,
-            surge_integral: f("~surge_integral", v.surge_integral, 0.0, 20.0)?,
-            tow_observer_s: f("~tow_observer_s", v.tow_observer_s, 0.0, 30.0)?,
-            imu_frozen_after: f("~imu_frozen_after", f64::from(e.imu_frozen_after), 0.0, 1e4)?,
-            gnss_timeout: f("~gnss_timeout", e.gnss_timeout_s, 0.1, 10.0)?,
-            dead_reckoning: f("~dead_reckoning", e.dead_reckoning_s, 0.0, 60.0)?,
-            imu_accel_noise: f("~imu_accel_noise", e.imu_accel_noise_m2_s3, 0.0, 10.0)?,
-            imu_timeout: f("~imu_timeout", e.imu_timeout_s, 0.02, 10.0)?,
-            world_frame: node::param_string("~world_frame", "map")?,
-            body_frame: node::param_string("~body_frame", "wamv/base_link")?,
-            rate: f("~rate", 100.0, 10.0, 1000.0)?,
+            reference_timeout: f("~reference_timeout", d.reference_timeout, 0.05, 10.0)?,
+            surge_integral: f("~surge_integral", d.surge_integral, 0.0, 20.0)?,
+            tow_observer_s: f("~tow_observer_s", d.tow_observer_s, 0.0, 30.0)?,
+            imu_frozen_after: f("~imu_frozen_after", d.imu_frozen_after, 0.0, 1e4)?,
+            gnss_timeout: f("~gnss_timeout", d.gnss_timeout, 0.1, 10.0)?,
+            dead_reckoning: f("~dead_reckoning", d.dead_reckoning, 0.0, 60.0)?,
+            imu_accel_noise: f("~imu_accel_noise", d.imu_accel_noise, 0.0, 10.0)?,
+            imu_timeout: f("~imu_timeout", d.imu_timeout, 0.02, 10.0)?,
+            world_frame: node::param_string("~world_frame", &d.world_frame)?,
+            body_frame: node::param_string("~body_frame", &d.body_frame)?,
+            rate: f("~rate", d.rate, 10.0, 1000.0)?,
         })
     }
 }

@@ -72,6 +72,8 @@ pub enum ReadError {
         topic: String,
         source: std::io::Error,
     },
+    #[error("bag {0}")]
+    Bag(String),
     #[error("not a usv_node record (metadata `tether_team` has node {0:?})")]
     NotVessel(Option<String>),
 }
@@ -89,42 +91,86 @@ pub fn read(bytes: &[u8]) -> Result<VesselRecord, ReadError> {
     if metadata.get("node").map(String::as_str) != Some(NODE) {
         return Err(ReadError::NotVessel(metadata.get("node").cloned()));
     }
-    let mut items = Vec::new();
-    let mut other = 0;
+    let mut rec = VesselRecord {
+        metadata,
+        items: Vec::new(),
+        other: 0,
+    };
     for m in mcap::MessageStream::new(bytes)? {
         let m = m?;
-        let t = m.channel.topic.as_str();
         let at = Timestamp::from_nanos(m.log_time);
-        let is = |name: &str| t == channel_topic(name);
-        let input = |input| Item::Input(Box::new(Received { at, input }));
-        let item = if is(topics::GPS.name) {
-            input(VesselInput::Gnss(decode(t, &m.data)?))
-        } else if is(topics::IMU.name) {
-            input(VesselInput::Imu(decode(t, &m.data)?))
-        } else if is(topics::USV_REFERENCE.name) {
-            input(VesselInput::Track(decode(t, &m.data)?))
-        } else if is(topics::USV_THRUST_PLAN.name) {
-            input(VesselInput::ThrustPlan(decode(t, &m.data)?))
-        } else if is(DATUM) {
-            input(VesselInput::Datum(decode(t, &m.data)?))
-        } else if is(CYCLE) {
-            Item::Cycle(at)
-        } else if is(topics::LEFT_THRUST.name) {
-            Item::Left(at, decode::<std_msgs::Float32>(t, &m.data)?.data)
-        } else if is(topics::RIGHT_THRUST.name) {
-            Item::Right(at, decode::<std_msgs::Float32>(t, &m.data)?.data)
-        } else if is(topics::USV_ODOM.name) {
-            Item::Odom(at, m.data.to_vec())
-        } else {
-            other += 1;
+        match item(&m.channel.topic, at, &m.data)? {
+            Some(i) => rec.items.push(i),
+            None => rec.other += 1,
+        }
+    }
+    Ok(rec)
+}
+
+/// Reads a ROS 1 bag of the vessel's topics (`rosbag record`): each
+/// message at the time the recorder received it. A bag holds no cycle
+/// marks: a cycle is taken to have run at each port thrust command's time.
+pub fn read_bag(path: &std::path::Path) -> Result<VesselRecord, ReadError> {
+    use rosbag::{ChunkRecord, MessageRecord, RosBag};
+    let bag_err = |e: &dyn std::fmt::Display| ReadError::Bag(format!("{}: {e}", path.display()));
+    let bag = RosBag::new(path).map_err(|e| bag_err(&e))?;
+    let mut topics: BTreeMap<u32, String> = BTreeMap::new();
+    let mut rec = VesselRecord {
+        metadata: BTreeMap::new(),
+        items: Vec::new(),
+        other: 0,
+    };
+    for chunk in bag.chunk_records() {
+        let ChunkRecord::Chunk(chunk) = chunk.map_err(|e| bag_err(&e))? else {
             continue;
         };
-        items.push(item);
+        for m in chunk.messages() {
+            match m.map_err(|e| bag_err(&e))? {
+                MessageRecord::Connection(c) => {
+                    topics.insert(c.id, c.topic.to_owned());
+                }
+                MessageRecord::MessageData(d) => {
+                    let topic = topics.get(&d.conn_id).map_or("", String::as_str);
+                    let at = Timestamp::from_nanos(d.time);
+                    match item(topic, at, d.data)? {
+                        Some(i @ Item::Left(..)) => {
+                            rec.items.push(Item::Cycle(at));
+                            rec.items.push(i);
+                        }
+                        Some(i) => rec.items.push(i),
+                        None => rec.other += 1,
+                    }
+                }
+            }
+        }
     }
-    Ok(VesselRecord {
-        metadata,
-        items,
-        other,
+    Ok(rec)
+}
+
+/// What a message on `topic` is to the vessel; `None` for another topic.
+fn item(t: &str, at: Timestamp, data: &[u8]) -> Result<Option<Item>, ReadError> {
+    let is = |name: &str| t == channel_topic(name);
+    let input = |input| Some(Item::Input(Box::new(Received { at, input })));
+    Ok(if is(topics::GPS.name) {
+        input(VesselInput::Gnss(decode(t, data)?))
+    } else if is(topics::IMU.name) {
+        input(VesselInput::Imu(decode(t, data)?))
+    } else if is(topics::USV_REFERENCE.name) {
+        input(VesselInput::Track(decode(t, data)?))
+    } else if is(topics::USV_THRUST_PLAN.name) {
+        input(VesselInput::ThrustPlan(decode(t, data)?))
+    } else if is(DATUM) {
+        input(VesselInput::Datum(decode(t, data)?))
+    } else if is(CYCLE) {
+        Some(Item::Cycle(at))
+    } else if is(topics::LEFT_THRUST.name) {
+        Some(Item::Left(at, decode::<std_msgs::Float32>(t, data)?.data))
+    } else if is(topics::RIGHT_THRUST.name) {
+        Some(Item::Right(at, decode::<std_msgs::Float32>(t, data)?.data))
+    } else if is(topics::USV_ODOM.name) {
+        Some(Item::Odom(at, data.to_vec()))
+    } else {
+        None
     })
 }
 
