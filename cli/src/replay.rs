@@ -77,10 +77,17 @@ pub struct Comparison {
 }
 
 /// Port and starboard commands over time, recorded and replayed.
-#[derive(Debug, Default)]
+#[derive(Default)]
 struct Traces {
     recorded: [Vec<(f64, f64)>; 2],
     replayed: [Vec<(f64, f64)>; 2],
+}
+
+impl std::fmt::Debug for Traces {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (a, b) = (self.recorded[0].len(), self.replayed[0].len());
+        write!(f, "Traces({a} recorded, {b} replayed)")
+    }
 }
 
 /// What the replay made in one cycle, waiting for the record's outputs.
@@ -328,4 +335,133 @@ fn print_table(c: &Comparison, out: &Path) {
         "  plots                  {}",
         out.join("replay_thrust.svg").display()
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drivers::ros::convert;
+
+    /// A short record made by running a core: a datum, GNSS at 10 Hz, IMU
+    /// at 100 Hz, a plan at 10 Hz, a cycle after each IMU sample with what
+    /// it sent, for 6 s.
+    fn record() -> Vec<Item> {
+        let mut core = VesselCore::new(Settings::new(Config::default(), VesselParams::default()));
+        let datum = hal::GeodeticPosition {
+            latitude_deg: -33.724223,
+            longitude_deg: 150.679736,
+            altitude_m: 0.0,
+        };
+        let mut items = Vec::new();
+        let feed = |core: &mut VesselCore, items: &mut Vec<Item>, at, input| {
+            let r = Received { at, input };
+            core.apply(&r);
+            items.push(Item::Input(Box::new(r)));
+        };
+        let t0 = Timestamp::from_nanos(1_000_000_000);
+        feed(
+            &mut core,
+            &mut items,
+            t0,
+            VesselInput::Datum(datum_msg(&datum)),
+        );
+        for k in 0..600_u64 {
+            let at = Timestamp::from_nanos(t0.as_nanos() + k * 10_000_000);
+            if k % 10 == 0 {
+                let fix = hal::GnssFix {
+                    stamp: at,
+                    position: datum,
+                    covariance_enu_m2: [0.09, 0.0, 0.0, 0.0, 0.09, 0.0, 0.0, 0.0, 0.25],
+                    status: hal::GnssStatus::Fix,
+                };
+                feed(
+                    &mut core,
+                    &mut items,
+                    at,
+                    VesselInput::Gnss(convert::navsatfix(&fix, "gps")),
+                );
+            }
+            let imu = hal::ImuSample {
+                stamp: at,
+                orientation: hal::Quaternion::IDENTITY,
+                orientation_covariance: [0.0; 9],
+                // A live IMU never repeats itself (the frozen-sensor check).
+                #[allow(clippy::cast_precision_loss)]
+                angular_velocity_rad_s: [0.0, 0.0, 1e-4 * (k % 7) as f64],
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration_m_s2: [0.0, 0.0, 9.81],
+                linear_acceleration_covariance: [0.0; 9],
+            };
+            feed(
+                &mut core,
+                &mut items,
+                at,
+                VesselInput::Imu(convert::imu_msg(&imu, "imu")),
+            );
+            if k % 10 == 5 {
+                let track: Vec<_> = (0..21_u32)
+                    .map(|i| mission::vessel::TrackPose {
+                        stamp: Timestamp::from_nanos(at.as_nanos() + u64::from(i) * 100_000_000),
+                        x_m: 0.1 * f64::from(i),
+                        y_m: 0.0,
+                        yaw_rad: 0.0,
+                    })
+                    .collect();
+                let m = convert::path_msg(at, &track, "map");
+                feed(&mut core, &mut items, at, VesselInput::Track(m));
+            }
+            let out = core.cycle(at);
+            items.push(Item::Cycle(at));
+            if let Ok((l, r)) = out.thrust {
+                items.push(Item::Left(at, l.data));
+                items.push(Item::Right(at, r.data));
+            }
+            if let Some(o) = out.odom {
+                items.push(Item::Odom(
+                    at,
+                    drivers::ros::recording::encode(&o).expect("encode"),
+                ));
+            }
+        }
+        items
+    }
+
+    fn replayed(items: &[Item]) -> Comparison {
+        let mut core = VesselCore::new(Settings::new(Config::default(), VesselParams::default()));
+        compare(&mut core, items, 0.0, None)
+    }
+
+    #[test]
+    fn a_record_replays_identically_and_a_changed_command_is_named() {
+        let items = record();
+        let c = replayed(&items);
+        assert!(c.identical, "{c:?}");
+        assert_eq!(c.cycles, 600);
+        assert_eq!(c.thrust_equal, 1200);
+        assert!(c.odom_recorded > 20, "{c:?}");
+        assert_eq!(c.odom_equal, c.odom_recorded, "{c:?}");
+        let moving = c.series.recorded[0]
+            .iter()
+            .filter(|(_, v)| *v != 0.0)
+            .count();
+        assert!(moving > 100, "{moving} commands not zero: {c:?}");
+        let mut changed = items.clone();
+        let k = changed
+            .iter()
+            .rposition(|i| matches!(i, Item::Right(..)))
+            .expect("a command");
+        if let Item::Right(t, v) = changed[k] {
+            changed[k] = Item::Right(t, v + 0.25);
+        }
+        let c = replayed(&changed);
+        assert!(!c.identical);
+        let d = c.first_difference.clone().expect("a difference");
+        assert_eq!(d.topic, SIDES[1]);
+        assert!((d.t_s - 5.99).abs() < 1e-9, "{d:?}");
+        assert!((c.thrust_max_diff - 0.25).abs() < 1e-6, "{c:?}");
+        // A record missing a cycle's commands is not identical either.
+        let mut missing = items;
+        missing.retain(|i| !matches!(i, Item::Left(t, _) if t.as_nanos() == 1_500_000_000));
+        assert!(!replayed(&missing).identical);
+    }
 }

@@ -52,6 +52,40 @@ fn push_bounded<T>(q: &mut VecDeque<T>, v: T, dropped: &mut u64, capacity: usize
     q.push_back(v);
 }
 
+/// Waits on `cv` until the flag `wake` picks out is set (and clears it:
+/// `true`) or `deadline` passes (`false`).
+fn wait_woken<S>(
+    m: &Mutex<S>,
+    cv: &Condvar,
+    deadline: Instant,
+    wake: fn(&mut S) -> &mut bool,
+) -> bool {
+    // A poisoned lock means a callback panicked; every update is one push,
+    // so the state is still consistent.
+    let mut g = match m.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
+    };
+    loop {
+        let flag = wake(&mut g);
+        if *flag {
+            *flag = false;
+            return true;
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return false;
+        }
+        let wait = deadline
+            .saturating_duration_since(now)
+            .min(Duration::from_millis(50));
+        g = match cv.wait_timeout(g, wait) {
+            Ok((g, _)) => g,
+            Err(p) => p.into_inner().0,
+        };
+    }
+}
+
 impl Inbox {
     fn with<R>(&self, f: impl FnOnce(&mut Queues) -> R) -> R {
         // A poisoned lock means a callback panicked; the queues are still
@@ -108,27 +142,7 @@ impl Inbox {
     /// Waits until woken or `deadline`; `true` when woken.
     pub fn wait_until(&self, deadline: Instant) -> bool {
         let (m, cv) = &*self.0;
-        let mut g = match m.lock() {
-            Ok(g) => g,
-            Err(p) => p.into_inner(),
-        };
-        loop {
-            if g.wake {
-                g.wake = false;
-                return true;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return false;
-            }
-            let wait = deadline
-                .saturating_duration_since(now)
-                .min(Duration::from_millis(50));
-            g = match cv.wait_timeout(g, wait) {
-                Ok((g, _)) => g,
-                Err(p) => p.into_inner().0,
-            };
-        }
+        wait_woken(m, cv, deadline, |q| &mut q.wake)
     }
 
     pub fn tracker(&self) -> InboxTracker {
@@ -207,24 +221,8 @@ impl<T> Mailbox<T> {
 
     /// Waits until woken or `deadline`; `true` when woken.
     pub fn wait_until(&self, deadline: Instant) -> bool {
-        let mut g = self.lock();
-        loop {
-            if g.1 {
-                g.1 = false;
-                return true;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return false;
-            }
-            let wait = deadline
-                .saturating_duration_since(now)
-                .min(Duration::from_millis(50));
-            g = match self.0 .1.wait_timeout(g, wait) {
-                Ok((g, _)) => g,
-                Err(p) => p.into_inner().0,
-            };
-        }
+        let (m, cv) = &*self.0;
+        wait_woken(m, cv, deadline, |q| &mut q.1)
     }
 }
 
