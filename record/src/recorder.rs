@@ -8,7 +8,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{mpsc, Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -51,101 +52,120 @@ enum Item {
         data: Vec<u8>,
     },
     Metadata(String, BTreeMap<String, String>),
+    /// Close the file: what comes after is lost (and counted).
+    Finish,
 }
 
-/// The control thread's side: cheap to call, never blocks on the disk.
-pub struct Recorder {
+/// The recording side: cheap to call, never blocks on the disk. Clones
+/// share one file.
+#[derive(Clone)]
+pub struct Recorder(Arc<Shared>);
+
+struct Shared {
     tx: mpsc::Sender<Item>,
-    ids: HashMap<String, u16>,
-    writer: Option<JoinHandle<Result<u64, LogError>>>,
+    /// Each topic's channel; held while a channel is declared, so that its
+    /// declaration goes before any message on it.
+    ids: Mutex<HashMap<String, u16>>,
+    writer: Mutex<Option<JoinHandle<Result<u64, LogError>>>>,
     path: PathBuf,
-    /// Items the writer thread could no longer take (it failed).
-    pub lost: u64,
+    /// Items the writer thread could no longer take (closed or failed).
+    lost: AtomicU64,
 }
 
 impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Recorder")
-            .field("path", &self.path)
-            .field("channels", &self.ids.len())
+            .field("path", &self.0.path)
             .finish_non_exhaustive()
     }
 }
 
 impl Recorder {
     pub fn create(path: &Path) -> Result<Recorder, LogError> {
-        let file = File::create(path).map_err(|source| LogError::Io {
+        let io_err = |source| LogError::Io {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        let file = File::create(path).map_err(io_err)?;
         let writer = mcap::Writer::new(BufWriter::new(file))?;
         let (tx, rx) = mpsc::channel();
         let writer = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || write_all(writer, &rx))
-            .map_err(|source| LogError::Io {
-                path: path.display().to_string(),
-                source,
-            })?;
-        Ok(Recorder {
+            .map_err(io_err)?;
+        Ok(Recorder(Arc::new(Shared {
             tx,
-            ids: HashMap::new(),
-            writer: Some(writer),
+            ids: Mutex::new(HashMap::new()),
+            writer: Mutex::new(Some(writer)),
             path: path.to_owned(),
-            lost: 0,
-        })
+            lost: AtomicU64::new(0),
+        })))
     }
 
-    fn send(&mut self, item: Item) {
-        if self.tx.send(item).is_err() {
-            self.lost += 1;
+    fn send(&self, item: Item) {
+        if self.0.tx.send(item).is_err() {
+            self.0.lost.fetch_add(1, Ordering::Relaxed);
         }
     }
 
+    /// Items that came after the file was closed or its writer failed.
+    pub fn lost(&self) -> u64 {
+        self.0.lost.load(Ordering::Relaxed)
+    }
+
     /// Named key-value records (the configuration a node started with).
-    pub fn metadata(&mut self, name: &str, values: BTreeMap<String, String>) {
+    pub fn metadata(&self, name: &str, values: BTreeMap<String, String>) {
         self.send(Item::Metadata(name.to_owned(), values));
     }
 
     /// One message on `topic`, encoded already, at `t_ns` (when the node
     /// received or sent it). `kind` is read only on the topic's first use.
     pub fn message(
-        &mut self,
+        &self,
         topic: &str,
         kind: impl FnOnce() -> ChannelKind,
         t_ns: u64,
         data: Vec<u8>,
     ) {
-        let id = match self.ids.get(topic) {
-            Some(&id) => id,
-            None => {
-                let id = u16::try_from(self.ids.len()).unwrap_or(u16::MAX);
-                self.ids.insert(topic.to_owned(), id);
-                let topic = topic.to_owned();
-                self.send(Item::Channel {
-                    id,
-                    topic,
-                    kind: kind(),
-                });
-                id
+        let id = {
+            let mut ids = self.0.ids.lock().unwrap_or_else(PoisonError::into_inner);
+            match ids.get(topic) {
+                Some(&id) => id,
+                None => {
+                    let id = u16::try_from(ids.len()).unwrap_or(u16::MAX);
+                    ids.insert(topic.to_owned(), id);
+                    let topic = topic.to_owned();
+                    self.send(Item::Channel {
+                        id,
+                        topic,
+                        kind: kind(),
+                    });
+                    id
+                }
             }
         };
         self.send(Item::Message { id, t_ns, data });
     }
 
-    /// Writes what is queued and closes the file; the messages written.
-    pub fn finish(mut self) -> Result<u64, LogError> {
-        let Some(writer) = self.writer.take() else {
+    /// Writes what is queued and closes the file (for every clone); the
+    /// messages written. Once closed: `Ok(0)`.
+    pub fn finish(&self) -> Result<u64, LogError> {
+        self.send(Item::Finish);
+        let writer = self
+            .0
+            .writer
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .take();
+        let Some(writer) = writer else {
             return Ok(0);
         };
-        drop(self.tx);
-        match writer.join() {
-            Ok(r) => r,
-            Err(_) => Err(LogError::Io {
-                path: self.path.display().to_string(),
+        writer.join().unwrap_or_else(|_| {
+            Err(LogError::Io {
+                path: self.0.path.display().to_string(),
                 source: std::io::Error::other("the recorder's thread panicked"),
-            }),
-        }
+            })
+        })
     }
 }
 
@@ -182,6 +202,7 @@ fn write_all(
                 written += 1;
             }
             Item::Metadata(name, metadata) => w.write_metadata(&Metadata { name, metadata })?,
+            Item::Finish => break,
         }
     }
     w.finish()?;
@@ -196,13 +217,18 @@ mod tests {
     fn messages_come_back_in_order_on_their_channels_with_the_metadata() {
         let dir = tempfile::tempdir().expect("dir");
         let path = dir.path().join("r.mcap");
-        let mut r = Recorder::create(&path).expect("create");
+        let r = Recorder::create(&path).expect("create");
+        let other = r.clone();
         let kind = || ChannelKind::ros1("std_msgs/Float64", "float64 data\n");
         r.metadata("node", BTreeMap::from([("k".to_owned(), "v".to_owned())]));
         r.message("/a", kind, 1, vec![1]);
-        r.message("/b", kind, 2, vec![2]);
+        other.message("/b", kind, 2, vec![2]);
         r.message("/a", kind, 3, vec![3]);
         assert_eq!(r.finish().expect("finish"), 3);
+        // Closed for every clone: what comes later is counted, not written.
+        other.message("/a", kind, 4, vec![4]);
+        assert_eq!(other.lost(), 1);
+        assert_eq!(other.finish().expect("closed"), 0);
         let bytes = std::fs::read(&path).expect("read");
         let got: Vec<(String, u64, Vec<u8>)> = mcap::MessageStream::new(&bytes)
             .expect("stream")

@@ -129,6 +129,48 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
         "{distances} of {expected}"
     );
     vessel_record_replays_identically(&out.path().join("usv_node.mcap"), expected * 10.0);
+    // The commander's record: every ROS channel decodes, and pymavlink
+    // finds in the link's raw bytes every setpoint the summary counts.
+    let d = decoded(&out.path().join("commander_node.mcap"));
+    let channels = d["channels"].as_object().unwrap();
+    let mav_out = &channels["/tether_team/mavlink/out"];
+    assert_eq!(
+        mav_out["types"]["SET_POSITION_TARGET_LOCAL_NED"], link["setpoints_sent"],
+        "{mav_out}"
+    );
+    let mav_in = &channels["/tether_team/mavlink/in"];
+    assert!(
+        mav_in["types"]["LOCAL_POSITION_NED"].as_u64().unwrap() > 300,
+        "{mav_in}"
+    );
+    for (topic, c) in channels {
+        assert_eq!(c["decoded"], c["count"], "{topic}: {c}");
+        assert!(c["bad_data"].is_null(), "{topic}: {c}");
+    }
+    for topic in [
+        "/tether_team/usv/odom",
+        "/tether_team/object/fix",
+        "/tether_team/usv/reference",
+    ] {
+        assert_eq!(channels[topic]["encoding"], "ros1", "{topic}: {d}");
+    }
+}
+
+/// The official mcap reader's and pymavlink's reading of a record.
+fn decoded(record: &Path) -> Value {
+    let py = repo_root().join(".venv-peers/bin/python");
+    let peer = repo_root().join("tests/peers/mcap_decode.py");
+    let out = std::process::Command::new(py)
+        .arg(peer)
+        .arg(record)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// A usv-only day with `record:=true`: the vessel's own record replays
@@ -191,19 +233,7 @@ fn vessel_record_replays_identically(record: &Path, min_cycles: f64) {
     assert_eq!(r["thrust_recorded"], 2 * cycles, "{r}");
     assert_eq!(r["thrust_equal"], r["thrust_recorded"], "{r}");
     assert!(r["odom_equal"].as_u64().unwrap() > cycles / 2, "{r}");
-    let py = repo_root().join(".venv-peers/bin/python");
-    let peer = repo_root().join("tests/peers/mcap_decode.py");
-    let out = std::process::Command::new(py)
-        .arg(peer)
-        .arg(record)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let d: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let d = decoded(record);
     let channels = d["channels"].as_object().unwrap();
     for topic in [
         "/wamv/sensors/gps/gps/fix",

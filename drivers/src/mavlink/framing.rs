@@ -152,6 +152,24 @@ impl Deframer {
 }
 
 /// Serialises a message as MAVLink 2, signed when `signing` says so.
+/// The record's channels of the link's raw bytes, each read or write
+/// whole (a UDP datagram, a serial read: frames, partial frames, garbage).
+pub const IN_TOPIC: &str = "/tether_team/mavlink/in";
+pub const OUT_TOPIC: &str = "/tether_team/mavlink/out";
+
+/// Records `bytes` on `topic` at `at`; the schema names the dialect.
+pub fn record(tap: &record::Recorder, topic: &str, at: hal::Timestamp, bytes: &[u8]) {
+    let kind = || {
+        record::ChannelKind {
+        schema_name: "mavlink/common".into(),
+        schema_encoding: "text",
+        schema: "MAVLink 2 (dialect common, rust-mavlink): the link's bytes as read or written, frames whole or split across records".into(),
+        message_encoding: "mavlink",
+    }
+    };
+    tap.message(topic, kind, at.as_nanos(), bytes.to_vec());
+}
+
 pub fn encode(header: MavHeader, msg: &MavMessage, signing: Option<&SigningData>) -> Vec<u8> {
     let mut out = Vec::with_capacity(64);
     if let Err(e) = mavlink::write_v2_msg_signed(&mut out, header, msg, signing) {

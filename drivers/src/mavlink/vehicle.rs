@@ -16,7 +16,7 @@ use mavlink::{MavHeader, SigningConfig, SigningData};
 use tokio::sync::mpsc;
 
 use super::clock::{Rebooted, VehicleClock};
-use super::framing::{encode, Deframer, RxCounts};
+use super::framing::{self, encode, Deframer, RxCounts};
 use super::link::{LinkError, LinkUrl, Transport};
 use super::origin::{OriginBook, Placed, Unplaced, VehicleOrigin};
 use super::params::{self, ParamType};
@@ -33,6 +33,8 @@ pub struct MavlinkConfig {
     pub origin: LocalOrigin,
     /// Signing: key, link id, and whether unsigned frames are refused.
     pub signing: Option<([u8; 32], u8, bool)>,
+    /// Every byte read from and written to the link, recorded raw.
+    pub tap: Option<record::Recorder>,
 }
 
 impl MavlinkConfig {
@@ -51,6 +53,7 @@ impl MavlinkConfig {
             link: s.clone(),
             origin: LocalOrigin::default(),
             signing: None,
+            tap: None,
         }
     }
 }
@@ -655,6 +658,9 @@ impl Io {
     async fn send(&mut self, t: &mut Transport, m: &MavMessage) {
         let h = self.header();
         let bytes = encode(h, m, self.signing.as_ref());
+        if let Some(tap) = &self.cfg.tap {
+            framing::record(tap, framing::OUT_TOPIC, self.clock.now(), &bytes);
+        }
         match t.send(&bytes).await {
             Ok(()) => {
                 let mut g = lock(&self.shared);
@@ -710,6 +716,9 @@ impl Io {
                 r = t.recv(&mut buf) => match r {
                     Ok((n, from, from_peer)) => {
                         let bytes = buf.get(..n).unwrap_or(&[]);
+                        if let Some(tap) = &self.cfg.tap {
+                            framing::record(tap, framing::IN_TOPIC, self.clock.now(), bytes);
+                        }
                         lock(&self.shared).stats.bytes_received += bytes.len() as u64;
                         if let (Some(addr), false) = (from, from_peer) {
                             if !self.lock_to(&mut t, addr, bytes) {

@@ -4,15 +4,20 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use hal::Timestamp;
 use record::{ChannelKind, Recorder};
 
 use super::node::NodeError;
 
+/// Clones share one file: subscriber callbacks, publishers and the
+/// MAVLink I/O thread record beside the control thread.
+#[derive(Clone)]
 pub struct RosRecord {
     recorder: Recorder,
-    encode_errors: u64,
+    encode_errors: Arc<AtomicU64>,
 }
 
 impl std::fmt::Debug for RosRecord {
@@ -67,18 +72,18 @@ impl RosRecord {
         std::fs::create_dir_all(dir)
             .map_err(|e| NodeError::Other(format!("~out {}: {e}", dir.display())))?;
         let path = free_name(dir, file);
-        let mut recorder =
+        let recorder =
             Recorder::create(&path).map_err(|e| NodeError::Other(format!("~out: {e}")))?;
         metadata.insert("node".into(), node.into());
         recorder.metadata("tether_team", metadata);
         tracing::info!(file = %path.display(), "recording every input and output");
         Ok(RosRecord {
             recorder,
-            encode_errors: 0,
+            encode_errors: Arc::default(),
         })
     }
 
-    pub fn message<M: rosrust::Message>(&mut self, topic: &str, at: Timestamp, m: &M) {
+    pub fn message<M: rosrust::Message>(&self, topic: &str, at: Timestamp, m: &M) {
         match encode(m) {
             Ok(data) => {
                 let kind = || ChannelKind::ros1(&M::msg_type(), &M::msg_definition());
@@ -86,17 +91,22 @@ impl RosRecord {
                     .message(&channel_topic(topic), kind, at.as_nanos(), data);
             }
             Err(e) => {
-                self.encode_errors += 1;
-                if self.encode_errors.is_power_of_two() {
+                let n = self.encode_errors.fetch_add(1, Ordering::Relaxed) + 1;
+                if n.is_power_of_two() {
                     tracing::error!(topic, error = %e, "message not recorded");
                 }
             }
         }
     }
 
-    /// Writes what is queued and closes the file.
-    pub fn finish(self) {
-        let lost = self.recorder.lost;
+    /// The recorder underneath, for a writer of raw bytes (the MAVLink link).
+    pub fn recorder(&self) -> &Recorder {
+        &self.recorder
+    }
+
+    /// Writes what is queued and closes the file, for every clone.
+    pub fn finish(&self) {
+        let lost = self.recorder.lost();
         match self.recorder.finish() {
             Ok(n) => tracing::info!(messages = n, lost, "record closed"),
             Err(e) => tracing::error!(error = %e, lost, "record not closed cleanly"),

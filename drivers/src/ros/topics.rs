@@ -7,7 +7,9 @@ use std::marker::PhantomData;
 use super::msgs::{
     geometry_msgs, nav_msgs, sensor_msgs, std_msgs, trajectory_msgs, visualization_msgs,
 };
-use super::node::{ros_err, NodeError};
+use super::node::{ros_err, NodeError, WallClock};
+use super::recording::RosRecord;
+use hal::Clock as _;
 
 /// A topic name with its message type.
 #[derive(Debug)]
@@ -43,6 +45,66 @@ impl<M: rosrust::Message> Topic<M> {
         f: impl Fn(M) + Send + 'static,
     ) -> Result<rosrust::Subscriber, NodeError> {
         rosrust::subscribe(self.name, queue, f).map_err(ros_err)
+    }
+}
+
+/// A publisher whose every message is recorded as it is sent, when the
+/// node records.
+pub struct Publisher<M: rosrust::Message> {
+    inner: rosrust::Publisher<M>,
+    name: &'static str,
+    record: Option<RosRecord>,
+}
+
+impl<M: rosrust::Message> std::fmt::Debug for Publisher<M> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Publisher")
+            .field("topic", &self.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<M: rosrust::Message> Publisher<M> {
+    pub fn send(&self, m: M) -> Result<(), rosrust::error::Error> {
+        if let Some(r) = &self.record {
+            r.message(self.name, WallClock.now(), &m);
+        }
+        self.inner.send(m)
+    }
+
+    pub fn set_latching(&mut self, latching: bool) {
+        self.inner.set_latching(latching);
+    }
+}
+
+impl<M: rosrust::Message> Topic<M> {
+    /// As [`Topic::publish`], each message also recorded into `record`.
+    pub fn publish_recorded(
+        &self,
+        queue: usize,
+        record: Option<&RosRecord>,
+    ) -> Result<Publisher<M>, NodeError> {
+        Ok(Publisher {
+            inner: self.publish(queue)?,
+            name: self.name,
+            record: record.cloned(),
+        })
+    }
+
+    /// As [`Topic::subscribe`], each message recorded as it arrives.
+    pub fn subscribe_recorded(
+        &self,
+        queue: usize,
+        record: Option<&RosRecord>,
+        f: impl Fn(M) + Send + 'static,
+    ) -> Result<rosrust::Subscriber, NodeError> {
+        let (record, name) = (record.cloned(), self.name);
+        self.subscribe(queue, move |m: M| {
+            if let Some(r) = &record {
+                r.message(name, WallClock.now(), &m);
+            }
+            f(m);
+        })
     }
 }
 

@@ -14,7 +14,8 @@ use crate::ros::msgs::{
     geometry_msgs, nav_msgs, std_msgs, std_srvs, trajectory_msgs, visualization_msgs,
 };
 use crate::ros::node::{self, ros_err, NodeError, WallClock};
-use crate::ros::topics;
+use crate::ros::recording::RosRecord;
+use crate::ros::topics::{self, Publisher};
 use crate::ros::usv_node::Rejects;
 
 /// A velocity pairs with a fix at most this far apart in time.
@@ -70,7 +71,8 @@ fn with_velocity(mut f: hal::ObjectFix, latest: &LatestVelocity, var_m2_s2: f64)
 }
 
 impl Inputs {
-    pub fn subscribe(p: &Params) -> Result<Inputs, NodeError> {
+    /// Each message also recorded into `rec` as it arrives.
+    pub fn subscribe(p: &Params, rec: Option<&RosRecord>) -> Result<Inputs, NodeError> {
         let inbox = Inbox::default();
         let rejects = Arc::new(Rejects::default());
         let odom: Arc<Mutex<Option<Odom>>> = Arc::default();
@@ -88,37 +90,47 @@ impl Inputs {
         let subscribers = vec![
             {
                 let (odom, rejects, wf) = (odom.clone(), rejects.clone(), wf.clone());
-                topics::USV_ODOM.subscribe(10, move |m: nav_msgs::Odometry| match convert::odom(
-                    &m,
-                    &wf,
-                    WallClock.now(),
-                ) {
-                    Ok(o) => *node::lock(&odom) = Some(o),
-                    Err(e) => rejects.note(topics::USV_ODOM.name, &e),
+                topics::USV_ODOM.subscribe_recorded(10, rec, move |m: nav_msgs::Odometry| {
+                    match convert::odom(&m, &wf, WallClock.now()) {
+                        Ok(o) => *node::lock(&odom) = Some(o),
+                        Err(e) => rejects.note(topics::USV_ODOM.name, &e),
+                    }
                 })?
             },
             {
                 let (latest, rejects, wf) = (latest.clone(), rejects.clone(), wf.clone());
-                topics::OBJECT_VELOCITY.subscribe(10, move |m: geometry_msgs::TwistStamped| {
-                    match convert::object_velocity(&m, &wf, WallClock.now()) {
+                topics::OBJECT_VELOCITY.subscribe_recorded(
+                    10,
+                    rec,
+                    move |m: geometry_msgs::TwistStamped| match convert::object_velocity(
+                        &m,
+                        &wf,
+                        WallClock.now(),
+                    ) {
                         Ok(v) => *node::lock(&latest) = Some(v),
                         Err(e) => rejects.note(topics::OBJECT_VELOCITY.name, &e),
-                    }
-                })?
+                    },
+                )?
             },
             {
                 let (inbox, rejects, latest) = (inbox.clone(), rejects.clone(), latest.clone());
-                topics::OBJECT_POSITION.subscribe(10, move |m: geometry_msgs::PointStamped| {
-                    match convert::object_fix(&m, &wf, WallClock.now()) {
+                topics::OBJECT_POSITION.subscribe_recorded(
+                    10,
+                    rec,
+                    move |m: geometry_msgs::PointStamped| match convert::object_fix(
+                        &m,
+                        &wf,
+                        WallClock.now(),
+                    ) {
                         Ok(f) => inbox
                             .push_object(ObjectSource::Position, with_velocity(f, &latest, var)),
                         Err(e) => rejects.note(topics::OBJECT_POSITION.name, &e),
-                    }
-                })?
+                    },
+                )?
             },
-            object_fix_subscriber(&inbox, &rejects, &latest, var)?,
+            object_fix_subscriber(&inbox, &rejects, &latest, var, rec)?,
         ];
-        let services = vec![start_service(&control)?, stop_service(&control)?];
+        let services = vec![start_service(&control, rec)?, stop_service(&control, rec)?];
         Ok(Inputs {
             inbox,
             odom,
@@ -152,11 +164,12 @@ fn object_fix_subscriber(
     rejects: &Arc<Rejects>,
     latest: &LatestVelocity,
     var: f64,
+    rec: Option<&RosRecord>,
 ) -> Result<rosrust::Subscriber, NodeError> {
     let datum: Mutex<Option<LocalDatum>> = Mutex::new(node::datum()?.and_then(LocalDatum::new));
     let (inbox, rejects, latest) = (inbox.clone(), rejects.clone(), latest.clone());
     let name = topics::OBJECT_FIX.name;
-    topics::OBJECT_FIX.subscribe(10, move |m| {
+    topics::OBJECT_FIX.subscribe_recorded(10, rec, move |m| {
         let f = match convert::gnss_fix(&m, WallClock.now()) {
             Ok(f) => f,
             Err(e) => return rejects.note(name, &e),
@@ -188,9 +201,23 @@ fn object_fix_subscriber(
     })
 }
 
-fn start_service(control: &Arc<Mutex<Control>>) -> Result<rosrust::Service, NodeError> {
-    let control = control.clone();
+/// A service call, recorded as its name on [`REQUESTS`].
+fn record_request(rec: Option<&RosRecord>, name: &str) {
+    if let Some(r) = rec {
+        r.message(REQUESTS, WallClock.now(), &convert::text(name.to_owned()));
+    }
+}
+
+/// The record's channel of the start and stop calls.
+pub const REQUESTS: &str = "tether_team/commander_node/requests";
+
+fn start_service(
+    control: &Arc<Mutex<Control>>,
+    rec: Option<&RosRecord>,
+) -> Result<rosrust::Service, NodeError> {
+    let (control, rec) = (control.clone(), rec.cloned());
     rosrust::service::<std_srvs::Trigger, _>(topics::START_SERVICE, move |_| {
+        record_request(rec.as_ref(), topics::START_SERVICE);
         let mut c = node::lock(&control);
         Ok(if c.running {
             convert::trigger_response(false, "already running")
@@ -202,9 +229,13 @@ fn start_service(control: &Arc<Mutex<Control>>) -> Result<rosrust::Service, Node
     .map_err(ros_err)
 }
 
-fn stop_service(control: &Arc<Mutex<Control>>) -> Result<rosrust::Service, NodeError> {
-    let control = control.clone();
+fn stop_service(
+    control: &Arc<Mutex<Control>>,
+    rec: Option<&RosRecord>,
+) -> Result<rosrust::Service, NodeError> {
+    let (control, rec) = (control.clone(), rec.cloned());
     rosrust::service::<std_srvs::Trigger, _>(topics::STOP_SERVICE, move |_| {
+        record_request(rec.as_ref(), topics::STOP_SERVICE);
         node::lock(&control).request = Request::Stop;
         Ok(convert::trigger_response(
             true,
@@ -214,16 +245,16 @@ fn stop_service(control: &Arc<Mutex<Control>>) -> Result<rosrust::Service, NodeE
     .map_err(ros_err)
 }
 
-/// The publishers.
+/// The publishers, each message recorded when the node records.
 pub struct Outputs {
-    pub plan: rosrust::Publisher<nav_msgs::Path>,
-    pub thrust: rosrust::Publisher<trajectory_msgs::JointTrajectory>,
-    pub reference: rosrust::Publisher<geometry_msgs::PoseStamped>,
-    pub distance: rosrust::Publisher<std_msgs::Float64>,
-    pub markers: rosrust::Publisher<visualization_msgs::MarkerArray>,
-    pub events: rosrust::Publisher<std_msgs::String>,
-    pub uav_odom: rosrust::Publisher<nav_msgs::Odometry>,
-    pub uav_setpoint: rosrust::Publisher<geometry_msgs::PoseStamped>,
+    pub plan: Publisher<nav_msgs::Path>,
+    pub thrust: Publisher<trajectory_msgs::JointTrajectory>,
+    pub reference: Publisher<geometry_msgs::PoseStamped>,
+    pub distance: Publisher<std_msgs::Float64>,
+    pub markers: Publisher<visualization_msgs::MarkerArray>,
+    pub events: Publisher<std_msgs::String>,
+    pub uav_odom: Publisher<nav_msgs::Odometry>,
+    pub uav_setpoint: Publisher<geometry_msgs::PoseStamped>,
 }
 
 impl std::fmt::Debug for Outputs {
@@ -233,20 +264,20 @@ impl std::fmt::Debug for Outputs {
 }
 
 impl Outputs {
-    pub fn advertise() -> Result<Outputs, NodeError> {
-        let mut plan = topics::USV_REFERENCE.publish(2)?;
+    pub fn advertise(rec: Option<&RosRecord>) -> Result<Outputs, NodeError> {
+        let mut plan = topics::USV_REFERENCE.publish_recorded(2, rec)?;
         plan.set_latching(false);
-        let mut events = topics::EVENTS.publish(50)?;
+        let mut events = topics::EVENTS.publish_recorded(50, rec)?;
         events.set_latching(true);
         Ok(Outputs {
             plan,
-            thrust: topics::USV_THRUST_PLAN.publish(2)?,
-            reference: topics::OBJECT_REFERENCE.publish(10)?,
-            distance: topics::DISTANCE.publish(10)?,
-            markers: topics::MARKERS.publish(2)?,
+            thrust: topics::USV_THRUST_PLAN.publish_recorded(2, rec)?,
+            reference: topics::OBJECT_REFERENCE.publish_recorded(10, rec)?,
+            distance: topics::DISTANCE.publish_recorded(10, rec)?,
+            markers: topics::MARKERS.publish_recorded(2, rec)?,
             events,
-            uav_odom: topics::UAV_ODOM.publish(10)?,
-            uav_setpoint: topics::UAV_SETPOINT.publish(10)?,
+            uav_odom: topics::UAV_ODOM.publish_recorded(10, rec)?,
+            uav_setpoint: topics::UAV_SETPOINT.publish_recorded(10, rec)?,
         })
     }
 

@@ -25,6 +25,7 @@ use super::convert::{self, Odom, TeamPicture};
 use super::inbox::InboxTracker;
 use super::msgs::geometry_msgs;
 use super::node::{self, MasterWatch, NodeError, WallClock};
+use super::recording::RosRecord;
 use crate::mavlink::MavlinkUav;
 use mission::vessel::TrackPose;
 
@@ -35,13 +36,40 @@ pub fn main() -> Result<(), NodeError> {
 fn run() -> Result<(), NodeError> {
     let p = Params::load()?;
     let watch = MasterWatch::start();
-    let outputs = Outputs::advertise()?;
-    let inputs = Inputs::subscribe(&p)?;
-    let uav = match p.mode {
-        Mode::Team => Some(uav::connect(&p)?),
-        Mode::UsvOnly => None,
+    let rec = match &p.out {
+        Some(dir) => Some(RosRecord::create(
+            dir,
+            RECORD_FILE,
+            "commander_node",
+            metadata(&p),
+        )?),
+        None => None,
     };
-    CommanderNode::new(p, inputs, outputs, uav, watch).run()
+    let result = (|| {
+        let outputs = Outputs::advertise(rec.as_ref())?;
+        let inputs = Inputs::subscribe(&p, rec.as_ref())?;
+        let uav = match p.mode {
+            Mode::Team => Some(uav::connect(&p, rec.as_ref())?),
+            Mode::UsvOnly => None,
+        };
+        CommanderNode::new(p.clone(), inputs, outputs, uav, watch).run()
+    })();
+    if let Some(r) = rec {
+        r.finish();
+    }
+    result
+}
+
+/// Every message the commander heard and said, and the MAVLink link's
+/// bytes both ways (`~out`, beside `run.mcap`).
+pub const RECORD_FILE: &str = "commander_node.mcap";
+
+fn metadata(p: &Params) -> std::collections::BTreeMap<String, String> {
+    std::collections::BTreeMap::from([
+        ("config".to_owned(), p.cfg.to_toml()),
+        ("mission".to_owned(), p.mission.name.clone()),
+        ("mode".to_owned(), p.mode.name().to_owned()),
+    ])
 }
 
 /// Whether the loop goes on.

@@ -10,6 +10,7 @@ use hal::Uav as _;
 use super::params::Params;
 use crate::mavlink::{load_key, MavlinkConfig, MavlinkUav};
 use crate::ros::node::{self, NodeError, WallClock};
+use crate::ros::recording::RosRecord;
 
 /// How long the vehicle has to report its origin once asked, s.
 const ORIGIN_WAIT_S: f64 = 5.0;
@@ -43,9 +44,11 @@ pub struct Connected {
     pub origin_source: String,
 }
 
-pub fn connect(p: &Params) -> Result<Connected, NodeError> {
+/// `rec`: where the link's bytes are recorded, both ways.
+pub fn connect(p: &Params, rec: Option<&RosRecord>) -> Result<Connected, NodeError> {
     let link = &p.uav_link;
     let mut c = MavlinkConfig::from_settings(link);
+    c.tap = rec.map(|r| r.recorder().clone());
     if !link.key_file.is_empty() {
         let k = load_key(std::path::Path::new(&link.key_file))
             .map_err(|e| bad("~uav_key", e.to_string()))?;
