@@ -143,7 +143,38 @@ fn mcap_log_reopens_and_holds_every_channel() {
             t.name()
         );
     }
+    for topic in layout_topics() {
+        assert!(
+            seen.contains_key(&topic),
+            "the Foxglove layout shows {topic}, not in run.mcap"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The channels the Foxglove layout for `run.mcap` shows.
+fn layout_topics() -> Vec<String> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../ros/tether_team/foxglove/run-layout.json"
+    );
+    let text = std::fs::read_to_string(path).expect("the layout");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let mut topics = Vec::new();
+    for (_, panel) in v["configById"].as_object().expect("panels") {
+        if let Some(t) = panel["topics"].as_object() {
+            topics.extend(t.keys().cloned());
+        }
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().expect("a path");
+            topics.push(path.split('.').next().unwrap_or(path).to_owned());
+        }
+        if let Some(t) = panel["topicPath"].as_str() {
+            topics.push(t.to_owned());
+        }
+    }
+    assert!(topics.len() >= 8, "{topics:?}");
+    topics
 }
 
 fn circle_hit() -> Mission {
