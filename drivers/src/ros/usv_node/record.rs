@@ -8,7 +8,7 @@ use hal::Timestamp;
 use rosrust::RosMsg;
 
 use super::core::{CycleOutput, Received, VesselInput};
-use crate::ros::msgs::std_msgs;
+use crate::ros::msgs::{nav_msgs, std_msgs};
 use crate::ros::recording::{channel_topic, RosRecord};
 use crate::ros::topics;
 
@@ -133,6 +133,9 @@ pub fn read_bag(path: &std::path::Path) -> Result<VesselRecord, ReadError> {
                     let topic = topics.get(&d.conn_id).map_or("", String::as_str);
                     let at = Timestamp::from_nanos(d.time);
                     match item(topic, at, d.data)? {
+                        Some(Item::Odom(t, bytes)) => {
+                            rec.items.push(Item::Odom(t, unsequenced(&bytes)))
+                        }
                         Some(i @ Item::Left(..)) => {
                             rec.items.push(Item::Cycle(at));
                             rec.items.push(i);
@@ -144,7 +147,46 @@ pub fn read_bag(path: &std::path::Path) -> Result<VesselRecord, ReadError> {
             }
         }
     }
+    cycles_at_odometry_stamps(&mut rec.items);
     Ok(rec)
+}
+
+/// An odometry message as the node built it: rosrust numbers the header
+/// as it sends (the node's own record is made before).
+fn unsequenced(bytes: &[u8]) -> Vec<u8> {
+    match decode::<nav_msgs::Odometry>("", bytes) {
+        Ok(mut o) => {
+            o.header.seq = 0;
+            crate::ros::recording::encode(&o).unwrap_or_else(|_| bytes.to_vec())
+        }
+        Err(_) => bytes.to_vec(),
+    }
+}
+
+/// A bag's cycles moved to the time the node itself stamped on the cycle's
+/// odometry (its header: the cycle's own clock reading), when the cycle
+/// made one; then everything in time order (the recorder received each
+/// input about when the node did, on the same host).
+fn cycles_at_odometry_stamps(items: &mut [Item]) {
+    for i in 0..items.len() {
+        let Item::Cycle(at) = items[i] else {
+            continue;
+        };
+        let odom = items.iter().skip(i + 1).take(3).find_map(|it| match it {
+            Item::Odom(_, bytes) => decode::<nav_msgs::Odometry>("", bytes).ok(),
+            _ => None,
+        });
+        if let Some(o) = odom {
+            let stamp = crate::ros::convert::stamp(o.header.stamp);
+            if stamp <= at && at.saturating_since(stamp) < std::time::Duration::from_millis(20) {
+                items[i] = Item::Cycle(stamp);
+            }
+        }
+    }
+    items.sort_by_key(|it| match it {
+        Item::Input(r) => r.at,
+        Item::Cycle(t) | Item::Left(t, _) | Item::Right(t, _) | Item::Odom(t, _) => *t,
+    });
 }
 
 /// What a message on `topic` is to the vessel; `None` for another topic.
