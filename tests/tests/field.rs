@@ -160,11 +160,12 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
 fn decoded(record: &Path) -> Value {
     let py = repo_root().join(".venv-peers/bin/python");
     let peer = repo_root().join("tests/peers/mcap_decode.py");
-    let out = std::process::Command::new(py)
-        .arg(peer)
-        .arg(record)
-        .output()
-        .unwrap();
+    json_stdout(std::process::Command::new(py).arg(peer).arg(record))
+}
+
+/// A command's JSON on stdout; it must succeed.
+fn json_stdout(cmd: &mut std::process::Command) -> Value {
+    let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -211,18 +212,12 @@ fn a_usv_only_day_replays_from_the_nodes_record_and_from_a_rosbag() {
 
 /// `tether-team replay --json` of a record; its plots beside it.
 fn replay_json(record: &Path) -> Value {
-    let out = std::process::Command::new(tests::ros::bin("tether-team"))
-        .args(["replay", "--json", "--out"])
-        .arg(record.with_file_name("replay"))
-        .arg(record)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    json_stdout(
+        std::process::Command::new(tests::ros::bin("tether-team"))
+            .args(["replay", "--json", "--out"])
+            .arg(record.with_file_name("replay"))
+            .arg(record),
+    )
 }
 
 /// The vessel's record, fed back through the vessel's code by `replay`,
