@@ -41,6 +41,28 @@ impl fmt::Display for ErrorKind {
     }
 }
 
+impl core::str::FromStr for ErrorKind {
+    type Err = ();
+
+    /// The inverse of `Display` (a record's error read back).
+    fn from_str(s: &str) -> Result<Self, ()> {
+        use ErrorKind::*;
+        [
+            Timeout,
+            LinkLost,
+            Rejected,
+            OutOfRange,
+            NotReady,
+            InvalidData,
+            Released,
+            Other,
+        ]
+        .into_iter()
+        .find(|k| k.to_string() == s)
+        .ok_or(())
+    }
+}
+
 /// A device error: anything printable with a [`ErrorKind`].
 pub trait Error: fmt::Debug + fmt::Display {
     fn kind(&self) -> ErrorKind;

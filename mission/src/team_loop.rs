@@ -32,6 +32,13 @@ impl Mode {
             Mode::UsvOnly => "usv-only",
         }
     }
+
+    /// The inverse of [`Mode::name`].
+    pub fn from_name(name: &str) -> Option<Mode> {
+        [Mode::Team, Mode::UsvOnly]
+            .into_iter()
+            .find(|m| m.name() == name)
+    }
 }
 
 /// Something the loop did that the log should show.

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Reads an MCAP file with the official `mcap` reader and its ROS 1 decoder
 (`mcap-ros1-support`), and MAVLink channels with pymavlink, independently
-of our code. Prints JSON: per channel its message encoding, schema, count and
-how many decoded (for MAVLink: the frames parsed by type, and bad data);
+of our code; JSON channels with Python's json. Prints JSON: per channel its
+message encoding, schema, count and how many decoded (for MAVLink: the
+frames parsed by type, and bad data);
 the metadata names. Usage: mcap_decode.py FILE"""
 import json
 import sys
@@ -35,6 +36,16 @@ def main(path):
                     types = c.setdefault("types", {})
                     types[t] = types.get(t, 0) + 1
                 c["decoded"] += 1
+                continue
+            if channel.message_encoding == "json":
+                # Our own records with no ROS type: JSON with a JSON Schema.
+                c["schema_encoding"] = schema.encoding if schema else None
+                try:
+                    json.loads(schema.data)
+                    json.loads(message.data)
+                    c["decoded"] += 1
+                except Exception as e:
+                    c["error"] = repr(e)
                 continue
             if channel.message_encoding != "ros1":
                 continue

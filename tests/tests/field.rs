@@ -154,6 +154,26 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     ] {
         assert_eq!(channels[topic]["encoding"], "ros1", "{topic}: {d}");
     }
+    let core = &channels["/tether_team/commander_node/core"];
+    assert_eq!(core["schema_encoding"], "jsonschema", "{core}");
+    // The commander's record through its core again: every setpoint the
+    // link sent, every thrust plan and event.
+    let r = commander_record_replays_identically(&out.path().join("commander_node.mcap"), expected);
+    assert_eq!(r["setpoints_recorded"], link["setpoints_sent"], "{r}");
+}
+
+/// The commander's record, fed back through the commander's core by
+/// `replay`, gives every UAV setpoint, boat's thrust plan and event it
+/// recorded (count and value).
+fn commander_record_replays_identically(record: &Path, min_ticks: f64) -> Value {
+    let r = replay_json(record);
+    assert_eq!(r["identical"], true, "{r}");
+    assert_eq!(r["setpoints_equal"], r["setpoints_recorded"], "{r}");
+    let plans = r["thrust_plans_equal"].as_u64().unwrap();
+    assert!(plans as f64 > 0.8 * min_ticks, "{plans} plans: {r}");
+    assert_eq!(r["thrust_plans_recorded"], plans, "{r}");
+    assert_eq!(r["events_equal"], r["events_recorded"], "{r}");
+    r
 }
 
 /// The official mcap reader's and pymavlink's reading of a record.
@@ -198,6 +218,11 @@ fn a_usv_only_day_replays_from_the_nodes_record_and_from_a_rosbag() {
     let s = read_json(&out.path().join("summary.json"));
     let cycles = s["duration_s"].as_f64().unwrap() * 100.0;
     vessel_record_replays_identically(&out.path().join("usv_node.mcap"), cycles);
+    let r = commander_record_replays_identically(
+        &out.path().join("commander_node.mcap"),
+        cycles / 10.0,
+    );
+    assert_eq!(r["setpoints_recorded"], 0, "{r}");
     let r = replay_json(&out.path().join("vessel.bag"));
     let thrust = r["thrust_recorded"].as_f64().unwrap();
     assert!(thrust > 2.0 * 0.8 * cycles, "{r}");

@@ -7,6 +7,7 @@ use std::time::Duration;
 use geodesy::LocalDatum;
 use hal::{Clock, Timestamp};
 
+use super::core::Request;
 use super::params::Params;
 use crate::ros::convert::{self, Odom};
 use crate::ros::inbox::{Inbox, InboxTracker, ObjectSource};
@@ -22,15 +23,6 @@ use crate::ros::usv_node::Rejects;
 const VELOCITY_PAIRING: Duration = Duration::from_millis(250);
 
 type LatestVelocity = Arc<Mutex<Option<(Timestamp, hal::EnuVector)>>>;
-
-/// What start and stop asked for, taken once by the control loop.
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
-pub enum Request {
-    #[default]
-    None,
-    Start,
-    Stop,
-}
 
 #[derive(Debug, Default)]
 struct Control {

@@ -6,24 +6,28 @@
 //! `~autostart`); at the mission's end the team stops, the summary is
 //! written and the node exits 0.
 
+pub mod core;
 mod field_log;
 mod io;
-mod params;
+pub mod params;
+pub mod record;
+pub mod recorded_uav;
 mod uav;
 
 use std::time::Duration;
 
-use estimation::ObjectEstimator;
-use hal::{Clock, ObjectTracker as _, Timestamp, Uav as _, UavState};
-use hal::{TeamState, UsvState};
-use mission::{Commander, CommanderReport, Event, Mode, Reference};
+use hal::{Clock, ObjectTracker as _, Timestamp, UavState, UsvState};
+use mission::{CommanderReport, Event, Mode, Reference};
 
+use self::core::{CommanderCore, CoreEvent, Step, TickOut};
 use self::field_log::{FieldRecord, Tick};
-use self::io::{Inputs, Outputs, Request};
+use self::io::{Inputs, Outputs};
 use self::params::Params;
+use self::record::{CoreItem, CoreLog};
+use self::recorded_uav::RecordedUav;
 use super::convert::{self, Odom, TeamPicture};
 use super::inbox::InboxTracker;
-use super::msgs::geometry_msgs;
+use super::msgs::{geometry_msgs, nav_msgs, trajectory_msgs};
 use super::node::{self, MasterWatch, NodeError, WallClock};
 use super::recording::RosRecord;
 use crate::mavlink::MavlinkUav;
@@ -40,7 +44,7 @@ fn run() -> Result<(), NodeError> {
         Some(dir) => Some(RosRecord::create(
             dir,
             RECORD_FILE,
-            "commander_node",
+            record::NODE,
             metadata(&p),
         )?),
         None => None,
@@ -52,7 +56,7 @@ fn run() -> Result<(), NodeError> {
             Mode::Team => Some(uav::connect(&p, rec.as_ref())?),
             Mode::UsvOnly => None,
         };
-        CommanderNode::new(p.clone(), inputs, outputs, uav, watch).run()
+        CommanderNode::new(p.clone(), inputs, outputs, uav, (watch, rec.as_ref()))?.run()
     })();
     if let Some(r) = rec {
         r.finish();
@@ -69,6 +73,15 @@ fn metadata(p: &Params) -> std::collections::BTreeMap<String, String> {
         ("config".to_owned(), p.cfg.to_toml()),
         ("mission".to_owned(), p.mission.name.clone()),
         ("mode".to_owned(), p.mode.name().to_owned()),
+        ("world_frame".to_owned(), p.world_frame.clone()),
+        (
+            "core".to_owned(),
+            serde_json::to_string(&p.core).unwrap_or_default(),
+        ),
+        (
+            "mission_toml".to_owned(),
+            p.mission_toml.clone().unwrap_or_default(),
+        ),
     ])
 }
 
@@ -86,16 +99,14 @@ struct CommanderNode {
     tracker: InboxTracker,
     uav: Option<MavlinkUav>,
     origin_source: String,
-    object: ObjectEstimator,
-    commander: Option<Commander>,
+    core: CommanderCore,
+    log: CoreLog,
+    /// The odometry last recorded into `log`.
+    logged_odom: Option<Odom>,
     record: Option<FieldRecord>,
     watch: MasterWatch,
     path_line: Vec<geometry_msgs::Point>,
     last_marker: Timestamp,
-    last_state: TeamState,
-    /// A fresh state has been seen: the mission's clock runs.
-    had_state: bool,
-    waiting_logged: bool,
 }
 
 impl CommanderNode {
@@ -104,29 +115,28 @@ impl CommanderNode {
         inputs: Inputs,
         out: Outputs,
         uav: Option<uav::Connected>,
-        watch: MasterWatch,
-    ) -> CommanderNode {
+        (watch, rec): (MasterWatch, Option<&RosRecord>),
+    ) -> Result<CommanderNode, NodeError> {
         let (uav, origin_source) = match uav {
             Some(c) => (Some(c.uav), c.origin_source),
             None => (None, String::new()),
         };
-        CommanderNode {
+        Ok(CommanderNode {
             tracker: inputs.tracker(),
-            object: ObjectEstimator::from_config(&p.object),
+            core: CommanderCore::new(p.cfg.clone(), reference(&p), p.core.clone())
+                .map_err(NodeError::Other)?,
+            log: CoreLog::new(rec),
+            logged_odom: None,
             path_line: path_points(&reference(&p)),
             p,
             inputs,
             out,
             uav,
             origin_source,
-            commander: None,
             record: None,
             watch,
             last_marker: Timestamp::ZERO,
-            last_state: TeamState::default(),
-            had_state: false,
-            waiting_logged: false,
-        }
+        })
     }
 
     fn run(mut self) -> Result<(), NodeError> {
@@ -156,55 +166,82 @@ impl CommanderNode {
         Ok(())
     }
 
+    /// Reads the inputs (each recorded as the core takes it) and runs the
+    /// core's cycle on them.
     fn cycle(&mut self, now: Timestamp) -> Result<Flow, NodeError> {
+        let log = &self.log;
+        log.item(
+            now,
+            &CoreItem::Cycle {
+                now_ns: now.as_nanos(),
+            },
+        );
         while let Ok(Some(f)) = self.tracker.poll_fix() {
-            self.object.fix(&f);
+            log.item(now, &CoreItem::Fix { fix: (&f).into() });
+            self.core.fix(&f);
             if let Some(r) = self.record.as_mut() {
                 r.object_fix(&f);
             }
         }
-        match self.inputs.take_request() {
-            Request::Start if self.commander.is_none() => self.start(now)?,
-            Request::Stop if self.commander.is_some() => {
-                self.end(now, "stopped by request");
-                return Ok(Flow::Done);
-            }
-            _ => {}
+        let request = self.inputs.take_request();
+        if let Some(name) = request.name() {
+            let request = name.to_owned();
+            log.item(now, &CoreItem::Request { request });
         }
-        let Some(c) = self.commander.as_mut() else {
-            return Ok(Flow::Go);
-        };
-        let fresh = team_state(now, self.inputs.odom(), self.object.at(now), &self.p);
-        if let (Err(why), false) = (&fresh, self.had_state) {
-            // Before the first state the mission has not begun (as in
-            // process): its clock starts with the first fresh state.
-            if !self.waiting_logged {
-                tracing::info!(reason = %why, "waiting for a first state");
-                self.waiting_logged = true;
-            }
-            return Ok(Flow::Go);
+        let odom = self.inputs.odom();
+        if let (Some(o), true) = (&odom, odom != self.logged_odom) {
+            log.item(now, &CoreItem::Odom { odom: o.into() });
+            self.logged_odom = odom;
         }
-        self.had_state = true;
-        let report = match &fresh {
-            Ok(s) => c.tick(now, s, self.uav.as_mut()),
-            Err(why) => c.stop_tick(now, why, self.uav.as_mut()),
-        };
-        if let Ok(s) = fresh {
-            self.last_state = s;
-        }
-        self.after_tick(now, &report, fresh.is_err());
-        if report.done {
-            self.end(now, "mission finished");
-            return Ok(Flow::Done);
-        }
-        Ok(Flow::Go)
+        let mut uav = self.uav.as_mut().map(|uav| RecordedUav { uav, log, now });
+        let step = self
+            .core
+            .cycle(now, request, odom, uav.as_mut())
+            .map_err(NodeError::Other)?;
+        self.after_step(now, step)
     }
 
-    fn start(&mut self, now: Timestamp) -> Result<(), NodeError> {
-        let c = Commander::new(&self.p.cfg, self.p.mode, reference(&self.p))
-            .map_err(|e| NodeError::Other(format!("cannot start the mission: {e}")))?;
-        self.commander = Some(c);
-        self.inputs.set_running(true);
+    /// Ends the team from outside a cycle.
+    fn end(&mut self, now: Timestamp, why: &str) {
+        let log = &self.log;
+        if self.core.running() {
+            let item = CoreItem::End {
+                now_ns: now.as_nanos(),
+                why: why.to_owned(),
+            };
+            log.item(now, &item);
+        }
+        let mut uav = self.uav.as_mut().map(|uav| RecordedUav { uav, log, now });
+        if let Some(step) = self.core.end(why, uav.as_mut()) {
+            if let Err(e) = self.after_step(now, step) {
+                tracing::error!(error = %e, "the team's stop not recorded");
+            }
+        }
+    }
+
+    /// Publishes and records what a step of the core did.
+    fn after_step(&mut self, now: Timestamp, step: Step) -> Result<Flow, NodeError> {
+        if step.started {
+            self.inputs.set_running(true);
+            self.open_record()?;
+        }
+        for (t_s, e) in &step.events {
+            self.event(*t_s, now, e);
+        }
+        if let Some(tick) = &step.tick {
+            self.publish(now, &tick.report, tick.stopped, tick.uav.as_ref());
+            self.record_tick(now, tick);
+        }
+        Ok(match step.ended {
+            Some(_) => {
+                self.stopped(now);
+                Flow::Done
+            }
+            None => Flow::Go,
+        })
+    }
+
+    fn open_record(&mut self) -> Result<(), NodeError> {
         if let Some(dir) = &self.p.out {
             self.record = Some(FieldRecord::create(
                 dir.clone(),
@@ -214,55 +251,37 @@ impl CommanderNode {
                 reference(&self.p).duration_s(),
             )?);
         }
-        self.event(0.0, now, "MissionStarted".into());
         Ok(())
     }
 
-    fn event(&mut self, t_s: f64, now: Timestamp, text: String) {
+    fn event(&mut self, t_s: f64, now: Timestamp, e: &CoreEvent) {
+        if let Some(r) = self.record.as_mut() {
+            match e {
+                CoreEvent::Mission(Event::DegradedToUsvOnly(_)) => r.degraded = true,
+                CoreEvent::Mission(Event::Stopped(_)) => r.stops += 1,
+                _ => {}
+            }
+        }
+        if matches!(e, CoreEvent::Mission(Event::Stopped(_))) {
+            self.out.send_stop(now, &self.p.world_frame);
+        }
+        let text = e.text();
         if let Some(r) = self.record.as_mut() {
             r.event(t_s, now, &text);
         }
         self.out.event(text);
     }
 
-    /// Publishes and records what the tick did.
-    fn after_tick(&mut self, now: Timestamp, report: &CommanderReport, stopped: bool) {
-        for e in &report.events {
-            if let Some(r) = self.record.as_mut() {
-                match e {
-                    Event::DegradedToUsvOnly(_) => r.degraded = true,
-                    Event::Stopped(_) => r.stops += 1,
-                    _ => {}
-                }
-            }
-            if matches!(e, Event::Stopped(_)) {
-                self.out.send_stop(now, &self.p.world_frame);
-            }
-            self.event(report.mission_time_s, now, format!("{e:?}"));
-        }
-        let team = self
-            .commander
-            .as_ref()
-            .is_some_and(|c| c.mode() == Mode::Team);
-        let uav_state = self
-            .uav
-            .as_mut()
-            .filter(|_| team)
-            .and_then(|u| u.state().ok());
-        self.publish(now, report, stopped, uav_state.as_ref());
-        let plan = self
-            .commander
-            .as_ref()
-            .and_then(|c| c.plan())
-            .map(|(_, p)| p);
+    fn record_tick(&mut self, now: Timestamp, tick: &TickOut) {
+        let plan = self.core.commander().and_then(|c| c.plan()).map(|(_, p)| p);
         if let Some(r) = self.record.as_mut() {
             r.tick(&Tick {
                 now,
-                report,
-                state: &self.last_state,
-                stopped,
+                report: &tick.report,
+                state: self.core.last_state(),
+                stopped: tick.stopped,
                 plan,
-                uav: uav_state.as_ref(),
+                uav: tick.uav.as_ref(),
             });
         }
     }
@@ -276,8 +295,8 @@ impl CommanderNode {
     ) {
         let frame = &self.p.world_frame;
         if report.mpc_ran && !stopped {
-            if let Some((at, plan)) = self.commander.as_ref().and_then(|c| c.usv_plan()) {
-                publish_plan(&self.out, at, &report.state.usv, plan, frame);
+            if let Some((at, plan)) = self.core.commander().and_then(|c| c.usv_plan()) {
+                publish_plan(&self.out, plan_messages(at, &report.state.usv, plan, frame));
             }
             let r = report.reference;
             let _ = self.out.reference.send(convert::pose_stamped(
@@ -304,7 +323,7 @@ impl CommanderNode {
         }
         if now.saturating_since(self.last_marker) >= Duration::from_millis(500) {
             self.last_marker = now;
-            let s = &self.last_state;
+            let s = self.core.last_state();
             let picture = TeamPicture {
                 usv: s.usv.position,
                 object: s.object_position,
@@ -317,21 +336,11 @@ impl CommanderNode {
         }
     }
 
-    /// Stops the team (the vessel's thrust to 0, the UAV holding) and
-    /// writes the record.
-    fn end(&mut self, now: Timestamp, why: &str) {
-        if self.commander.take().is_none() {
-            return;
-        }
+    /// After the core stopped the team: the vessel's thrust to 0 and the
+    /// record written.
+    fn stopped(&mut self, now: Timestamp) {
         self.inputs.set_running(false);
         self.out.send_stop(now, &self.p.world_frame);
-        if let Some(u) = self.uav.as_mut() {
-            if let Err(e) = u.hold() {
-                tracing::warn!(error = %e, "UAV hold not sent");
-            }
-        }
-        tracing::info!(reason = why, "the team stops: USV thrust 0, UAV holding");
-        self.event(0.0, now, format!("TeamStopped({why})"));
         let link = self
             .uav
             .as_ref()
@@ -351,15 +360,14 @@ fn reference(p: &Params) -> Reference {
     }
 }
 
-/// The boat's plan: its thrust first (the vessel pairs it with the path by
-/// stamp), then the path from where the boat is now.
-fn publish_plan(
-    out: &Outputs,
+/// The boat's plan as the node publishes it: its thrust (the vessel pairs
+/// it with the path by stamp) and the path from where the boat is now.
+pub fn plan_messages(
     at: Timestamp,
     usv: &UsvState,
     plan: &[team_mpc::UsvWaypoint],
     frame: &str,
-) {
+) -> (trajectory_msgs::JointTrajectory, nav_msgs::Path) {
     let points: Vec<TrackPose> = std::iter::once(TrackPose {
         stamp: at,
         x_m: usv.position.x,
@@ -377,20 +385,25 @@ fn publish_plan(
     let thrust: Vec<(f64, hal::ThrustCommand)> = std::iter::once((0.0, first))
         .chain(plan.iter().map(|w| (w.t_s.max(0.0), w.thrust)))
         .collect();
-    if let Err(e) = out
-        .thrust
-        .send(convert::thrust_plan_msg(at, &thrust, frame))
-    {
+    (
+        convert::thrust_plan_msg(at, &thrust, frame),
+        convert::path_msg(at, &points, frame),
+    )
+}
+
+/// The thrust first, then the path.
+fn publish_plan(out: &Outputs, (thrust, path): (trajectory_msgs::JointTrajectory, nav_msgs::Path)) {
+    if let Err(e) = out.thrust.send(thrust) {
         tracing::warn!(error = %e, "thrust plan not sent");
     }
-    if let Err(e) = out.plan.send(convert::path_msg(at, &points, frame)) {
+    if let Err(e) = out.plan.send(path) {
         tracing::warn!(error = %e, "plan not sent");
     }
 }
 
-fn link_summary(u: &MavlinkUav, origin: &str) -> record::UavLinkSummary {
+fn link_summary(u: &MavlinkUav, origin: &str) -> ::record::UavLinkSummary {
     let s = u.stats();
-    record::UavLinkSummary {
+    ::record::UavLinkSummary {
         url: u.url().to_string(),
         setpoints_sent: s.setpoints_sent,
         heartbeats_heard: s.heartbeats,
@@ -409,34 +422,6 @@ fn link_summary(u: &MavlinkUav, origin: &str) -> record::UavLinkSummary {
         reboots: s.reboots,
         origin_changes: s.origin_changes,
     }
-}
-
-/// The team's state from the vessel's odometry and the object's estimate,
-/// or why there is none (inputs missing or stale).
-fn team_state(
-    now: Timestamp,
-    odom: Option<Odom>,
-    object: Option<(hal::EnuPoint, hal::EnuVector, f64)>,
-    p: &Params,
-) -> Result<TeamState, String> {
-    let o = odom.ok_or("no USV odometry yet")?;
-    let age = now.saturating_since(o.stamp).as_secs_f64();
-    if age > p.odom_timeout_s {
-        return Err(format!(
-            "USV odometry {age:.2} s old (is usv_node running?)"
-        ));
-    }
-    let (position, velocity, age) = object.ok_or("no object position yet")?;
-    if age > p.object_timeout_s {
-        return Err(format!("object position {age:.2} s old"));
-    }
-    Ok(TeamState {
-        object_position: position,
-        object_velocity: velocity,
-        usv: o.usv,
-        uav: None,
-        uav_line_m: None,
-    })
 }
 
 /// The path as a polyline for RViz: sampled once, it does not change.

@@ -8,6 +8,7 @@ use estimation::ObjectEstimatorConfig;
 use hal::GeodeticPosition;
 use mission::{Mission, Mode};
 
+use super::core::CoreParams;
 use crate::ros::node::{self, NodeError};
 
 #[derive(Debug, Clone)]
@@ -20,11 +21,10 @@ pub struct Params {
     pub autostart: bool,
     /// Where `run.mcap` and `summary.json` go.
     pub out: Option<PathBuf>,
-    /// The vessel's odometry older than this stops the team, s.
-    pub odom_timeout_s: f64,
-    /// The object's estimate older than this stops the team, s.
-    pub object_timeout_s: f64,
-    pub object: ObjectEstimatorConfig,
+    /// The mission file's text (`None`: the paper's circle), for the record.
+    pub mission_toml: Option<String>,
+    /// What the core runs on (timeouts, the object's estimator).
+    pub core: CoreParams,
     /// The velocity's std when the object's velocity topic gives none, m/s.
     pub object_velocity_std_m_s: f64,
     /// `[uav_link]` with `~uav_link`, `~uav_key`, `~uav_arm`,
@@ -43,20 +43,27 @@ fn bad(name: &str, why: impl Into<String>) -> NodeError {
 }
 
 fn mode(name: &str) -> Result<Mode, NodeError> {
-    match node::param_string(name, Mode::UsvOnly.name())?.as_str() {
-        "usv-only" => Ok(Mode::UsvOnly),
-        "team" => Ok(Mode::Team),
-        other => Err(bad(name, format!("'{other}': expected usv-only or team"))),
-    }
+    let m = node::param_string(name, Mode::UsvOnly.name())?;
+    Mode::from_name(&m).ok_or_else(|| bad(name, format!("'{m}': expected usv-only or team")))
 }
 
-/// `~mission`: a mission file, else the paper's circle.
-pub fn mission() -> Result<Mission, NodeError> {
+/// `~mission`: a mission file (and its text), else the paper's circle.
+pub fn mission() -> Result<(Mission, Option<String>), NodeError> {
     let p = node::param_string("~mission", "")?;
     if p.is_empty() {
-        return Ok(Mission::paper_circle());
+        return Ok((Mission::paper_circle(), None));
     }
-    Ok(Mission::load(std::path::Path::new(&p))?)
+    let path = std::path::Path::new(&p);
+    let text = config::read_text(path).map(|(_, t)| t).ok();
+    Ok((Mission::load(path)?, text))
+}
+
+/// The mission a record names: its text, else the paper's circle.
+pub fn mission_of(toml: Option<&str>) -> Result<Mission, mission::MissionError> {
+    match toml {
+        Some(t) if !t.is_empty() => Mission::from_toml_str(t, "the record's mission", "mission"),
+        _ => Ok(Mission::paper_circle()),
+    }
 }
 
 /// `[uav_link]` with the ROS parameters over it.
@@ -124,15 +131,25 @@ impl Params {
         };
         let uav_link = uav_link(&cfg)?;
         let out = node::param_string("~out", "")?;
+        let mode = mode("~mode")?;
+        let core = CoreParams {
+            mode: mode.name().to_owned(),
+            odom_timeout_s: node::param_f64("~odom_timeout", 0.25, 0.05, 10.0)?,
+            object_timeout_s: node::param_f64("~object_timeout", 1.0, 0.1, 30.0)?,
+            object_accel_noise_m2_s3: object.accel_noise_position_only_m2_s3,
+            object_accel_noise_with_velocity_m2_s3: object.accel_noise_with_velocity_m2_s3,
+            object_default_std_m: object.default_std_m,
+            object_latency_s: object.latency_s,
+        };
+        let (mission, mission_toml) = mission()?;
         Ok(Params {
-            mission: mission()?,
-            mode: mode("~mode")?,
+            mission,
+            mission_toml,
+            core,
+            mode,
             world_frame: node::param_string("~world_frame", "map")?,
             autostart: node::param_bool("~autostart", false)?,
             out: (!out.is_empty()).then(|| PathBuf::from(out)),
-            odom_timeout_s: node::param_f64("~odom_timeout", 0.25, 0.05, 10.0)?,
-            object_timeout_s: node::param_f64("~object_timeout", 1.0, 0.1, 30.0)?,
-            object,
             object_velocity_std_m_s: node::param_f64(
                 "~object_velocity_std",
                 cfg.sensors.tracker.velocity_std_m_s.max(0.01),

@@ -1,12 +1,8 @@
-//! `tether-team replay`: a node's record fed back through the node's own
-//! code on the recorded clock, its outputs compared with the recorded
-//! ones. A record by this build replays identically; with `--config` it
-//! shows what a change would have done on that day's inputs.
+//! The vessel's record (or a bag of its topics) through `VesselCore`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::Context;
-use clap::Args;
 use config::Config;
 use drivers::ros::usv_node::core::{
     datum_msg, Received, Settings, VesselCore, VesselInput, VesselParams,
@@ -15,40 +11,8 @@ use drivers::ros::usv_node::record::{self, Item};
 use hal::Timestamp;
 use serde::Serialize;
 
+use super::{Difference, ReplayArgs};
 use crate::plot::{self, Panel};
-
-#[derive(Debug, Args)]
-pub struct ReplayArgs {
-    /// The record: `usv_node.mcap` from `usv_node` with `~out`, or a ROS 1
-    /// bag (`.bag`) of the vessel's topics from `rosbag record`.
-    pub file: PathBuf,
-    /// The local datum `[lat, lon]` for a bag (which cannot hold it);
-    /// default: the configuration's `[sensors.gnss.datum]`.
-    #[arg(long, value_name = "LAT,LON", value_delimiter = ',', num_args = 1)]
-    pub datum: Option<Vec<f64>>,
-    /// Compare from this time, s after the record's first cycle (the
-    /// inputs before it are still fed, so the state is the day's).
-    #[arg(long, value_name = "T")]
-    pub from: Option<f64>,
-    /// Stop at this time, s after the first cycle.
-    #[arg(long, value_name = "T")]
-    pub until: Option<f64>,
-    /// Print the comparison as JSON.
-    #[arg(long)]
-    pub json: bool,
-    /// Where the plots go (default: `replay/` beside the record).
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-}
-
-/// Where replayed and recorded first parted.
-#[derive(Debug, Clone, Serialize)]
-pub struct Difference {
-    pub t_s: f64,
-    pub topic: &'static str,
-    pub recorded: String,
-    pub replayed: String,
-}
 
 #[derive(Debug, Default, Serialize)]
 pub struct Comparison {
@@ -156,10 +120,7 @@ impl Comparison {
 /// `config_path`: the global `--config`, when given (`cfg` is it loaded).
 pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyhow::Result<()> {
     let rec = read(args)?;
-    let cfg = match (config_path, rec.metadata.get("config")) {
-        (None, Some(text)) => Config::from_toml_str(text, "the record's configuration")?,
-        _ => cfg.clone(),
-    };
+    let cfg = super::config(cfg, config_path, rec.metadata.get("config"))?;
     let params: VesselParams = match rec.metadata.get("params") {
         Some(p) => serde_json::from_str(p).context("the record's node parameters")?,
         None => VesselParams::default(),
@@ -170,13 +131,8 @@ pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyho
     }
     let mut core = VesselCore::new(Settings::new(cfg, params));
     let mut c = compare(&mut core, &items, args.from.unwrap_or(0.0), args.until);
-    c.config = config_path.map_or_else(|| "recorded".into(), |p| p.display().to_string());
-    let out = args.out.clone().unwrap_or_else(|| {
-        args.file
-            .parent()
-            .unwrap_or_else(|| Path::new("."))
-            .join("replay")
-    });
+    c.config = super::config_name(config_path);
+    let out = super::out_dir(args);
     draw(&out, &c)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&c)?);
