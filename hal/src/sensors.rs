@@ -51,6 +51,28 @@ pub enum GnssStatus {
     GbasFix,
 }
 
+impl GnssStatus {
+    /// sensor_msgs/NavSatStatus's number for it (-1 no fix .. 2 GBAS).
+    pub fn nav_sat_status(self) -> i8 {
+        match self {
+            GnssStatus::NoFix => -1,
+            GnssStatus::Fix => 0,
+            GnssStatus::SbasFix => 1,
+            GnssStatus::GbasFix => 2,
+        }
+    }
+
+    /// The inverse of [`GnssStatus::nav_sat_status`] (anything above 2 is GBAS).
+    pub fn from_nav_sat_status(s: i8) -> GnssStatus {
+        match s {
+            s if s < 0 => GnssStatus::NoFix,
+            0 => GnssStatus::Fix,
+            1 => GnssStatus::SbasFix,
+            _ => GnssStatus::GbasFix,
+        }
+    }
+}
+
 /// One GNSS fix with its covariance in the local ENU axes (m^2, row-major 3x3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GnssFix {

@@ -11,7 +11,7 @@ mod metrics;
 mod recorder;
 mod ros1;
 
-pub use log::{LogError, MpcRecord, RunLog, Topic};
+pub use log::{EstimateRecord, LinePull, LogError, MpcRecord, RunLog, Topic};
 pub use metrics::{
     approach_time_s, astern_fraction, percentile, recovery_time_s, slack_fraction, Failure, Sample,
     Summary, SummaryInfo, UavLinkSummary, RECOVERY_LEVEL_M,

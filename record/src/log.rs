@@ -1,6 +1,7 @@
 //! The run's MCAP log: ROS 1 messages where a standard one fits (poses,
-//! distance, the boat's plan as a path), JSON with a JSON schema for the rest. Opens in Foxglove and
-//! the mcap CLI.
+//! distance, the boat's plan as a path, sensors, thrust and tensions as
+//! joint efforts, events), JSON with its type's JSON schema for the MPC's
+//! status and the estimate. Opens in Foxglove and the mcap CLI.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -9,7 +10,6 @@ use std::path::Path;
 
 use mcap::records::MessageHeader;
 use serde::Serialize;
-use serde_json::json;
 
 use crate::ros1;
 
@@ -75,28 +75,37 @@ impl Topic {
 
     /// (schema name, schema encoding, schema, message encoding)
     fn schema(self) -> (&'static str, &'static str, String, &'static str) {
+        let ros = |name, schema| (name, "ros1msg", schema, "ros1");
         match self {
-            Topic::ObjectPose | Topic::ObjectReference | Topic::UsvPose | Topic::UavPose => (
-                "geometry_msgs/PoseStamped",
-                "ros1msg",
-                ros1::pose_stamped_schema(),
-                "ros1",
+            Topic::ObjectPose
+            | Topic::ObjectReference
+            | Topic::UsvPose
+            | Topic::UavPose
+            | Topic::UavSetpoint => ros("geometry_msgs/PoseStamped", ros1::pose_stamped_schema()),
+            Topic::UsvPlan => ros("nav_msgs/Path", ros1::path_schema()),
+            Topic::Distance => ros("std_msgs/Float64", ros1::FLOAT64_SCHEMA.into()),
+            Topic::Events => ros("std_msgs/String", ros1::STRING_SCHEMA.into()),
+            Topic::Tensions | Topic::Thrust => {
+                ros("sensor_msgs/JointState", ros1::joint_state_schema())
+            }
+            Topic::Gnss => ros("sensor_msgs/NavSatFix", ros1::nav_sat_fix_schema()),
+            Topic::Imu => ros("sensor_msgs/Imu", ros1::imu_schema()),
+            Topic::Tracker => ros(
+                "geometry_msgs/PoseWithCovarianceStamped",
+                ros1::pose_with_covariance_stamped_schema(),
             ),
-            Topic::UsvPlan => ("nav_msgs/Path", "ros1msg", ros1::path_schema(), "ros1"),
-            Topic::Distance => (
-                "std_msgs/Float64",
-                "ros1msg",
-                ros1::FLOAT64_SCHEMA.into(),
-                "ros1",
-            ),
-            _ => (
-                self.name().trim_start_matches('/'),
-                "jsonschema",
-                r#"{"type":"object"}"#.into(),
-                "json",
-            ),
+            // No ROS type holds these: JSON with the schema of their type.
+            Topic::MpcStatus => json_schema::<MpcRecord<'static>>("tether_team/MpcStatus"),
+            Topic::Estimate => json_schema::<EstimateRecord>("tether_team/Estimate"),
         }
     }
+}
+
+fn json_schema<T: schemars::JsonSchema>(
+    name: &'static str,
+) -> (&'static str, &'static str, String, &'static str) {
+    let schema = serde_json::to_string(&schemars::schema_for!(T)).unwrap_or_default();
+    (name, "jsonschema", schema, "json")
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -113,7 +122,7 @@ pub enum LogError {
 }
 
 /// The MPC's status on the log.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct MpcRecord<'a> {
     pub mode: &'a str,
     pub status: String,
@@ -121,6 +130,30 @@ pub struct MpcRecord<'a> {
     pub iterations: u32,
     pub solve_time_us: f64,
     pub max_slack: f64,
+}
+
+/// What the estimators made of the sensors, and how far off the truth.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct EstimateRecord {
+    pub object_position: [f64; 3],
+    pub object_velocity: [f64; 3],
+    pub usv_position: [f64; 3],
+    pub usv_yaw_rad: f64,
+    pub usv_surge_m_s: f64,
+    pub usv_yaw_rate_rad_s: f64,
+    /// Where the boat's estimate came from (GNSS, dead reckoning, ...).
+    pub usv_source: String,
+    pub object_fix_age_s: f64,
+    pub object_held_by_tether: bool,
+    pub object_error_m: f64,
+    pub usv_error_m: f64,
+}
+
+/// A tether's pull and how far it is stretched past its length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinePull {
+    pub tension_n: f64,
+    pub stretch_m: f64,
 }
 
 pub struct RunLog {
@@ -202,47 +235,59 @@ impl RunLog {
         self.write(topic, t_ns, &ros1::float64(v))
     }
 
-    /// The UAV's setpoint (world ENU; velocity and acceleration when given).
+    /// The UAV's setpoint, as the commander publishes it (its position
+    /// and heading; the velocity and acceleration are in the node's record).
     pub fn uav_setpoint(&mut self, t_ns: u64, sp: &hal::UavSetpoint) -> Result<(), LogError> {
-        let v = json!({
-            "position": sp.position.to_array(),
-            "velocity": sp.velocity.map(|v| v.to_array()),
-            "acceleration": sp.acceleration.map(|a| a.to_array()),
-        });
-        self.json(Topic::UavSetpoint, t_ns, &v)
+        let p = sp.position.to_array();
+        self.pose(Topic::UavSetpoint, t_ns, p, sp.yaw_rad.unwrap_or(0.0))
     }
 
     pub fn gnss(&mut self, f: &hal::GnssFix) -> Result<(), LogError> {
-        let p = &f.position;
-        let v = json!({
-            "latitude": p.latitude_deg, "longitude": p.longitude_deg,
-            "altitude": p.altitude_m, "position_covariance": f.covariance_enu_m2,
-        });
-        self.json(Topic::Gnss, f.stamp.as_nanos(), &v)
+        let b = ros1::nav_sat_fix(self.seq, "gps", f);
+        self.write(Topic::Gnss, f.stamp.as_nanos(), &b)
     }
 
     pub fn imu(&mut self, s: &hal::ImuSample) -> Result<(), LogError> {
-        let q = s.orientation;
-        let v = json!({
-            "orientation": [q.x, q.y, q.z, q.w],
-            "angular_velocity": s.angular_velocity_rad_s,
-            "linear_acceleration": s.linear_acceleration_m_s2,
-        });
-        self.json(Topic::Imu, s.stamp.as_nanos(), &v)
+        let b = ros1::imu(self.seq, "imu", s);
+        self.write(Topic::Imu, s.stamp.as_nanos(), &b)
     }
 
     pub fn tracker(&mut self, f: &hal::ObjectFix) -> Result<(), LogError> {
-        let v = json!({"position": f.position.to_array(), "covariance": f.covariance_m2});
-        self.json(Topic::Tracker, f.stamp.as_nanos(), &v)
+        let t = f.stamp.as_nanos();
+        let p = f.position.to_array();
+        let b = ros1::position_with_covariance(self.seq, t, "map", p, &f.covariance_m2);
+        self.write(Topic::Tracker, t, &b)
     }
 
+    /// Both thrusters' commands, N, as joint efforts.
     pub fn thrust(&mut self, t_ns: u64, t: &hal::ThrustCommand) -> Result<(), LogError> {
-        let v = json!({"port_n": t.port_n, "starboard_n": t.starboard_n});
-        self.json(Topic::Thrust, t_ns, &v)
+        let joints = [("port", 0.0, t.port_n), ("starboard", 0.0, t.starboard_n)];
+        self.write(
+            Topic::Thrust,
+            t_ns,
+            &ros1::joint_state(self.seq, t_ns, &joints),
+        )
+    }
+
+    /// Both lines' pulls, N, as joint efforts (their stretch, m, as positions).
+    pub fn tensions(&mut self, t_ns: u64, usv: LinePull, uav: LinePull) -> Result<(), LogError> {
+        let joints = [
+            ("usv_tether", usv.stretch_m, usv.tension_n),
+            ("uav_tether", uav.stretch_m, uav.tension_n),
+        ];
+        self.write(
+            Topic::Tensions,
+            t_ns,
+            &ros1::joint_state(self.seq, t_ns, &joints),
+        )
     }
 
     pub fn event(&mut self, t_ns: u64, text: &str) -> Result<(), LogError> {
-        self.json(Topic::Events, t_ns, &json!({ "event": text }))
+        self.write(Topic::Events, t_ns, &ros1::string_msg(text))
+    }
+
+    pub fn estimate(&mut self, t_ns: u64, e: &EstimateRecord) -> Result<(), LogError> {
+        self.json(Topic::Estimate, t_ns, e)
     }
 
     /// One tick of the MPC: its status and the boat's planned track.
@@ -256,7 +301,7 @@ impl RunLog {
         self.path(Topic::UsvPlan, t_ns, track)
     }
 
-    pub fn json<T: Serialize>(&mut self, topic: Topic, t_ns: u64, v: &T) -> Result<(), LogError> {
+    fn json<T: Serialize>(&mut self, topic: Topic, t_ns: u64, v: &T) -> Result<(), LogError> {
         let b = serde_json::to_vec(v)?;
         self.write(topic, t_ns, &b)
     }

@@ -11,7 +11,6 @@ use hal::{
 };
 use mission::{Event, Mission, Mode, Reference, TeamLoop, TickReport};
 use record::{Failure, RunLog, Sample, Summary, SummaryInfo, Topic};
-use serde_json::json;
 use sim_backend::{Sim, SimClock, SimGnss, SimImu, SimThrusters, SimTracker};
 use team_mpc::MpcStatus;
 
@@ -483,21 +482,21 @@ impl<'m, U: Uav + UavParameters> MissionRun<'m, U> {
         let (Some(l), Some(h)) = (self.log.as_mut(), h) else {
             return Ok(());
         };
-        l.json(
-            Topic::Estimate,
+        l.estimate(
             t_ns,
-            &json!({
-                "object_position": est.object_position.to_array(),
-                "object_velocity": est.object_velocity.to_array(),
-                "usv_position": est.usv.position.to_array(),
-                "usv_yaw_rad": est.usv.yaw_rad,
-                "usv_surge_m_s": est.usv.surge_m_s,
-                "usv_yaw_rate_rad_s": est.usv.yaw_rate_rad_s,
-                "usv_source": format!("{:?}", h.usv),
-                "object_fix_age_s": h.object_age_s,
-                "object_held_by_tether": h.object_constrained,
-                "object_error_m": eo, "usv_error_m": eu,
-            }),
+            &record::EstimateRecord {
+                object_position: est.object_position.to_array(),
+                object_velocity: est.object_velocity.to_array(),
+                usv_position: est.usv.position.to_array(),
+                usv_yaw_rad: est.usv.yaw_rad,
+                usv_surge_m_s: est.usv.surge_m_s,
+                usv_yaw_rate_rad_s: est.usv.yaw_rate_rad_s,
+                usv_source: format!("{:?}", h.usv),
+                object_fix_age_s: h.object_age_s,
+                object_held_by_tether: h.object_constrained,
+                object_error_m: eo,
+                usv_error_m: eu,
+            },
         )?;
         Ok(())
     }
@@ -523,14 +522,11 @@ impl<'m, U: Uav + UavParameters> MissionRun<'m, U> {
             l.pose(Topic::UavPose, t_ns, u, 0.0)?;
         }
         l.float(Topic::Distance, t_ns, s.distance_m)?;
-        l.json(
-            Topic::Tensions,
-            t_ns,
-            &json!({
-                "usv_n": ten.usv.tension_n, "uav_n": ten.uav.tension_n,
-                "usv_stretch_m": ten.usv.stretch_m, "uav_stretch_m": ten.uav.stretch_m,
-            }),
-        )?;
+        let pull = |t: &sim_backend::TetherForce| record::LinePull {
+            tension_n: t.tension_n,
+            stretch_m: t.stretch_m,
+        };
+        l.tensions(t_ns, pull(&ten.usv), pull(&ten.uav))?;
         if let Some(plan) = self.team.plan().filter(|_| report.mpc_ran).map(|(_, p)| p) {
             mission::log_plan(l, t_ns, self.team.mode(), plan)?;
         }

@@ -656,14 +656,12 @@ pub fn mcap_messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
         .collect()
 }
 
-/// The `event` texts of an MCAP file's `/tether_team/events`.
+/// The texts of an MCAP file's `/tether_team/events` (std_msgs/String:
+/// the text's length, then the text).
 pub fn mcap_events(path: &Path) -> Vec<String> {
     mcap_messages(path, "/tether_team/events")
         .iter()
-        .map(|b| {
-            let v: serde_json::Value = serde_json::from_slice(b).unwrap();
-            v["event"].as_str().unwrap_or_default().to_owned()
-        })
+        .map(|b| String::from_utf8_lossy(b.get(4..).unwrap_or_default()).into_owned())
         .collect()
 }
 

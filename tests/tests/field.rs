@@ -154,6 +154,16 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     ] {
         assert_eq!(channels[topic]["encoding"], "ros1", "{topic}: {d}");
     }
+    let run = decoded(&mcap);
+    for (topic, c) in run["channels"].as_object().unwrap() {
+        assert_eq!(c["decoded"], c["count"], "{topic}: {c}");
+        let json = topic == "/tether_team/mpc/status";
+        assert_eq!(
+            c["encoding"],
+            if json { "json" } else { "ros1" },
+            "{topic}: {c}"
+        );
+    }
     let core = &channels["/tether_team/commander_node/core"];
     assert_eq!(core["schema_encoding"], "jsonschema", "{core}");
     // The commander's record through its core again: every setpoint the

@@ -149,7 +149,34 @@ fn mcap_log_reopens_and_holds_every_channel() {
             "the Foxglove layout shows {topic}, not in run.mcap"
         );
     }
+    every_channel_decodes_independently(&path);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The official mcap reader with its ROS 1 decoder reads every message of
+/// `path`; only the types no ROS message holds are JSON, with a schema.
+fn every_channel_decodes_independently(path: &std::path::Path) {
+    let root = tests::ros::repo_root();
+    let out = std::process::Command::new(root.join(".venv-peers/bin/python"))
+        .arg(root.join("tests/peers/mcap_decode.py"))
+        .arg(path)
+        .output()
+        .expect("the mcap peer (scripts/test-all installs it)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let json_ok = [Topic::MpcStatus.name(), Topic::Estimate.name()];
+    for (topic, c) in d["channels"].as_object().expect("channels") {
+        assert_eq!(c["decoded"], c["count"], "{topic}: {c}");
+        if json_ok.contains(&topic.as_str()) {
+            assert_eq!(c["schema_encoding"], "jsonschema", "{topic}: {c}");
+        } else {
+            assert_eq!(c["encoding"], "ros1", "{topic}: {c}");
+        }
+    }
 }
 
 /// The channels the Foxglove layout for `run.mcap` shows.

@@ -110,12 +110,7 @@ pub fn gnss_fix(m: &sensor_msgs::NavSatFix, received: Timestamp) -> Result<GnssF
             allowed: "[-180, 180] degrees",
         });
     }
-    let status = match m.status.status {
-        s if s < 0 => GnssStatus::NoFix,
-        0 => GnssStatus::Fix,
-        1 => GnssStatus::SbasFix,
-        _ => GnssStatus::GbasFix,
-    };
+    let status = GnssStatus::from_nav_sat_status(m.status.status);
     // Unknown covariance (type 0) or a bad one: zeros, so the estimator
     // uses its configured noise.
     let known =
@@ -138,12 +133,7 @@ pub fn gnss_fix(m: &sensor_msgs::NavSatFix, received: Timestamp) -> Result<GnssF
 }
 
 pub fn navsatfix(f: &GnssFix, frame_id: &str) -> sensor_msgs::NavSatFix {
-    let status = match f.status {
-        GnssStatus::NoFix => -1,
-        GnssStatus::Fix => 0,
-        GnssStatus::SbasFix => 1,
-        _ => 2,
-    };
+    let status = f.status.nav_sat_status();
     sensor_msgs::NavSatFix {
         header: header(f.stamp, frame_id),
         status: sensor_msgs::NavSatStatus { status, service: 1 },
