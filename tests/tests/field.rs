@@ -243,6 +243,37 @@ fn a_usv_only_day_replays_from_the_nodes_record_and_from_a_rosbag() {
     assert!(r["thrust_rms_diff"].as_f64().unwrap() < 0.35, "{r}");
     let within = r["thrust_within_5pct"].as_f64().unwrap() / thrust;
     assert!(within > 0.6, "{within:.2} within 0.05: {r}");
+    // The bag turned into MCAP by the standard libraries replays as the
+    // bag does (messages of one time may come in another order).
+    let converted = out.path().join("vessel-from-bag.mcap");
+    let status = std::process::Command::new(repo_root().join("scripts/bag2mcap"))
+        .arg(out.path().join("vessel.bag"))
+        .arg(&converted)
+        .status()
+        .unwrap();
+    assert!(status.success(), "bag2mcap: {status}");
+    let c = replay_json(&converted);
+    for k in [
+        "cycles",
+        "thrust_recorded",
+        "thrust_replayed",
+        "odom_recorded",
+    ] {
+        assert_eq!(c[k], r[k], "{k}: from the bag {r}, converted {c}");
+    }
+    let rms = |v: &Value| v["thrust_rms_diff"].as_f64().unwrap();
+    assert!((rms(&c) - rms(&r)).abs() < 0.01, "bag {r}, converted {c}");
+    // And back: the node's own record as a bag replays identically.
+    let back = out.path().join("usv_node-as.bag");
+    let status = std::process::Command::new(repo_root().join("scripts/mcap2bag"))
+        .arg(out.path().join("usv_node.mcap"))
+        .arg(&back)
+        .status()
+        .unwrap();
+    assert!(status.success(), "mcap2bag: {status}");
+    let b = replay_json(&back);
+    assert_eq!(b["identical"], true, "{b}");
+    assert_eq!(b["thrust_equal"], b["thrust_recorded"], "{b}");
 }
 
 /// `tether-team replay --json` of a record; its plots beside it.

@@ -126,7 +126,10 @@ pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyho
         None => VesselParams::default(),
     };
     let mut items = rec.items;
-    if rec.metadata.is_empty() {
+    let has_datum = items
+        .iter()
+        .any(|i| matches!(i, Item::Input(r) if matches!(r.input, VesselInput::Datum(_))));
+    if !has_datum || args.datum.is_some() {
         items.insert(0, datum_input(args, &cfg, &items)?);
     }
     let mut core = VesselCore::new(Settings::new(cfg, params));
@@ -151,7 +154,8 @@ fn read(args: &ReplayArgs) -> anyhow::Result<record::VesselRecord> {
     record::read(&bytes).with_context(|| name)
 }
 
-/// A bag's datum, given or the configuration's, as the vessel's first input.
+/// A datum for a record without one (a bag), or `--datum` over the
+/// recorded one: given or the configuration's, as the vessel's first input.
 fn datum_input(args: &ReplayArgs, cfg: &Config, items: &[Item]) -> anyhow::Result<Item> {
     let origin = match &args.datum {
         Some(v) => hal::GeodeticPosition::from_slice(v)

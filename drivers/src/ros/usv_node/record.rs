@@ -85,9 +85,19 @@ fn decode<M: RosMsg>(topic: &str, data: &[u8]) -> Result<M, ReadError> {
     })
 }
 
-/// Reads a vessel record: its metadata and every item in file order.
+/// Reads a vessel record: its metadata and every item in file order. An
+/// MCAP of the vessel's topics made by someone else (no `tether_team`
+/// metadata: a bag converted, another stack's record) is read as a bag is.
 pub fn read(bytes: &[u8]) -> Result<VesselRecord, ReadError> {
     let metadata = metadata(bytes)?;
+    if metadata.is_empty() {
+        let mut rec = Foreign::default();
+        for m in mcap::MessageStream::new(bytes)? {
+            let m = m?;
+            rec.message(&m.channel.topic, m.log_time, &m.data)?;
+        }
+        return Ok(rec.finish());
+    }
     if metadata.get("node").map(String::as_str) != Some(NODE) {
         return Err(ReadError::NotVessel(metadata.get("node").cloned()));
     }
@@ -107,19 +117,13 @@ pub fn read(bytes: &[u8]) -> Result<VesselRecord, ReadError> {
     Ok(rec)
 }
 
-/// Reads a ROS 1 bag of the vessel's topics (`rosbag record`): each
-/// message at the time the recorder received it. A bag holds no cycle
-/// marks: a cycle is taken to have run at each port thrust command's time.
+/// Reads a ROS 1 bag of the vessel's topics (`rosbag record`).
 pub fn read_bag(path: &std::path::Path) -> Result<VesselRecord, ReadError> {
     use rosbag::{ChunkRecord, MessageRecord, RosBag};
     let bag_err = |e: &dyn std::fmt::Display| ReadError::Bag(format!("{}: {e}", path.display()));
     let bag = RosBag::new(path).map_err(|e| bag_err(&e))?;
     let mut topics: BTreeMap<u32, String> = BTreeMap::new();
-    let mut rec = VesselRecord {
-        metadata: BTreeMap::new(),
-        items: Vec::new(),
-        other: 0,
-    };
+    let mut rec = Foreign::default();
     for chunk in bag.chunk_records() {
         let ChunkRecord::Chunk(chunk) = chunk.map_err(|e| bag_err(&e))? else {
             continue;
@@ -131,24 +135,62 @@ pub fn read_bag(path: &std::path::Path) -> Result<VesselRecord, ReadError> {
                 }
                 MessageRecord::MessageData(d) => {
                     let topic = topics.get(&d.conn_id).map_or("", String::as_str);
-                    let at = Timestamp::from_nanos(d.time);
-                    match item(topic, at, d.data)? {
-                        Some(Item::Odom(t, bytes)) => {
-                            rec.items.push(Item::Odom(t, unsequenced(&bytes)))
-                        }
-                        Some(i @ Item::Left(..)) => {
-                            rec.items.push(Item::Cycle(at));
-                            rec.items.push(i);
-                        }
-                        Some(i) => rec.items.push(i),
-                        None => rec.other += 1,
-                    }
+                    rec.message(topic, d.time, d.data)?;
                 }
             }
         }
     }
-    cycles_at_odometry_stamps(&mut rec.items);
-    Ok(rec)
+    Ok(rec.finish())
+}
+
+/// A record of the vessel's topics made by a recorder, not the node: each
+/// message at the time the recorder received it. Without the node's cycle
+/// marks (a `rosbag record` of the topics) a cycle is taken to have run at
+/// each port thrust command's time, then moved to its odometry's stamp, and
+/// everything put in time order; with them (the node's own record turned
+/// into a bag and back) the record is the node's, as it was.
+#[derive(Debug, Default)]
+struct Foreign {
+    items: Vec<Item>,
+    other: u64,
+    /// Where cycles were inferred from a thrust command.
+    inferred: Vec<usize>,
+    marked: bool,
+}
+
+impl Foreign {
+    fn message(&mut self, topic: &str, t_ns: u64, data: &[u8]) -> Result<(), ReadError> {
+        let at = Timestamp::from_nanos(t_ns);
+        match item(topic, at, data)? {
+            Some(Item::Odom(t, bytes)) => self.items.push(Item::Odom(t, unsequenced(&bytes))),
+            Some(i @ Item::Left(..)) => {
+                self.inferred.push(self.items.len());
+                self.items.push(Item::Cycle(at));
+                self.items.push(i);
+            }
+            Some(i) => {
+                self.marked |= matches!(i, Item::Cycle(_));
+                self.items.push(i);
+            }
+            None => self.other += 1,
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> VesselRecord {
+        if self.marked {
+            for k in self.inferred.into_iter().rev() {
+                self.items.remove(k);
+            }
+        } else {
+            cycles_at_odometry_stamps(&mut self.items);
+        }
+        VesselRecord {
+            metadata: BTreeMap::new(),
+            items: self.items,
+            other: self.other,
+        }
+    }
 }
 
 /// An odometry message as the node built it: rosrust numbers the header
