@@ -189,7 +189,7 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
         out.join("summary.json"),
         serde_json::to_string_pretty(&r.summary)?,
     )?;
-    write_plots(&out, &r)?;
+    write_plots(&out, &r.samples)?;
     write_csv(&out.join("samples.csv"), &r)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r.summary)?);
@@ -300,8 +300,8 @@ fn write_csv(path: &Path, r: &RunResult) -> anyhow::Result<()> {
     std::fs::write(path, t).with_context(|| format!("writing {}", path.display()))
 }
 
-fn write_plots(out: &Path, r: &RunResult) -> anyhow::Result<()> {
-    let s = &r.samples;
+/// The run's plots (top view, distance, speeds, tensions) from its samples.
+pub fn write_plots(out: &Path, s: &[record::Sample]) -> anyhow::Result<()> {
     let mut xy = vec![
         (
             "reference",

@@ -170,6 +170,10 @@ fn the_team_across_ros_and_mavlink_tracks_as_in_process() {
     // link sent, every thrust plan and event.
     let r = commander_record_replays_identically(&out.path().join("commander_node.mcap"), expected);
     assert_eq!(r["setpoints_recorded"], link["setpoints_sent"], "{r}");
+    // The replayed day's own record and summary are the day's.
+    for k in ["mean_distance_m", "duration_s", "approach_time_s"] {
+        assert_eq!(r["summary"][k], s[k], "{k}: replayed {r}, recorded {s}");
+    }
 }
 
 /// The commander's record, fed back through the commander's core by

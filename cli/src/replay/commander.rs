@@ -1,18 +1,19 @@
 //! The commander's record through `CommanderCore`: the UAV's setpoints,
 //! the boat's thrust plans and the events compared with the recorded.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use config::Config;
 use drivers::ros::commander::core::{CommanderCore, CoreParams, Request, Step};
+use drivers::ros::commander::field_log::FieldRecord;
 use drivers::ros::commander::record::{self, CommanderRecord, CoreItem, SetpointRecord, UavCall};
 use drivers::ros::commander::recorded_uav::ReplayUav;
 use drivers::ros::commander::{params, plan_messages};
 use drivers::ros::convert::Odom;
 use drivers::ros::msgs::trajectory_msgs::JointTrajectory;
 use hal::Timestamp;
-use mission::Reference;
+use mission::{Mode, Reference};
 use serde::Serialize;
 
 use super::{Difference, ReplayArgs};
@@ -42,6 +43,9 @@ pub struct Comparison {
     pub first_difference: Option<Difference>,
     pub from_s: f64,
     pub until_s: Option<f64>,
+    /// The replayed day's summary (from the commander's estimates, as the
+    /// field record's), when the mission started.
+    pub summary: Option<::record::Summary>,
     #[serde(skip)]
     series: Traces,
 }
@@ -84,12 +88,22 @@ pub fn run(
         .metadata
         .get("world_frame")
         .map_or("map", String::as_str);
+    let (core_period_s, nominal_s) = (cfg.mpc.dt_s, reference.duration_s());
     let mut core = CommanderCore::new(cfg, reference, core_params).map_err(anyhow::Error::msg)?;
     let window = (args.from.unwrap_or(0.0), args.until);
     let team = rec.metadata.get("mode").map(String::as_str) == Some(mission::Mode::Team.name());
-    let mut c = compare(&mut core, &rec, (frame, team), window);
-    c.config = super::config_name(config_path);
     let out = super::out_dir(args);
+    let mut day = Day {
+        out: Some(out.clone()),
+        mission: mission.name.clone(),
+        mode: if team { Mode::Team } else { Mode::UsvOnly },
+        period_s: core_period_s,
+        nominal_s,
+        record: None,
+    };
+    let mut c = compare(&mut core, &rec, (frame, team), window, &mut day);
+    c.config = super::config_name(config_path);
+    c.summary = day.finish(&out)?;
     draw(&out, &c)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&c)?);
@@ -97,6 +111,47 @@ pub fn run(
         print_table(&c, &out);
     }
     Ok(())
+}
+
+/// The replayed day's own record (`run.mcap`, `summary.json` and `sim`'s
+/// plots in `out`), made as the node makes its record.
+struct Day {
+    out: Option<PathBuf>,
+    mission: String,
+    mode: Mode,
+    period_s: f64,
+    nominal_s: f64,
+    record: Option<FieldRecord>,
+}
+
+impl Day {
+    fn step(&mut self, now: Timestamp, s: &Step, core: &CommanderCore) {
+        if let (true, Some(out)) = (s.started, &self.out) {
+            let r = FieldRecord::create(
+                out.clone(),
+                &self.mission,
+                self.mode,
+                self.period_s,
+                self.nominal_s,
+            );
+            match r {
+                Ok(r) => self.record = Some(r),
+                Err(e) => tracing::error!(error = %e, "the replayed day's record not made"),
+            }
+        }
+        if let Some(r) = self.record.as_mut() {
+            r.step(now, s, core);
+        }
+    }
+
+    /// The replayed day's summary, its plots drawn.
+    fn finish(self, out: &Path) -> anyhow::Result<Option<::record::Summary>> {
+        let Some(r) = self.record else {
+            return Ok(None);
+        };
+        crate::sim::write_plots(out, r.samples())?;
+        Ok(Some(r.finish(None)?))
+    }
 }
 
 /// The cycles of the record: each a `Cycle` or `End` with what followed it.
@@ -118,6 +173,7 @@ fn compare(
     rec: &CommanderRecord,
     (frame, team): (&str, bool),
     (from_s, until_s): (f64, Option<f64>),
+    day: &mut Day,
 ) -> Comparison {
     let mut c = Comparison {
         from_s,
@@ -158,6 +214,7 @@ fn compare(
         };
         if let Some(s) = step {
             collect(core, &s, secs(now), frame, &mut out);
+            day.step(now, &s, core);
         }
     }
     let left = replay_uav.cycle(Timestamp::ZERO, Vec::new()).len() + replay_uav.unmatched.len();
@@ -400,6 +457,13 @@ fn print_table(c: &Comparison, out: &Path) {
         c.events_recorded, c.events_replayed, c.events_equal
     );
     println!("  UAV calls unmatched    {}", c.uav_calls_unmatched);
+    if let Some(s) = &c.summary {
+        println!(
+            "  replayed day           mean distance {:.3} m (the commander's estimates), run.mcap, summary.json, plots in {}",
+            s.mean_distance_m,
+            out.display()
+        );
+    }
     if let Some(d) = &c.first_difference {
         println!(
             "  first difference       at {:.3} s on {}: recorded {}, replayed {}",
@@ -582,7 +646,15 @@ mod tests {
     fn replayed(bytes: &[u8], cfg: Config) -> Comparison {
         let rec = record::read(bytes).unwrap();
         let mut core = CommanderCore::new(cfg, reference(), core_params()).unwrap();
-        compare(&mut core, &rec, ("map", true), (0.0, None))
+        let mut day = Day {
+            out: None,
+            mission: String::new(),
+            mode: Mode::Team,
+            period_s: 0.1,
+            nominal_s: 0.0,
+            record: None,
+        };
+        compare(&mut core, &rec, ("map", true), (0.0, None), &mut day)
     }
 
     #[test]

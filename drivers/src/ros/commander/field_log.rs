@@ -8,10 +8,11 @@ use std::time::Instant;
 
 use hal::TeamState;
 use hal::{ObjectFix, Timestamp, UavState};
-use mission::{CommanderReport, Mode};
+use mission::{CommanderReport, Event, Mode};
 use record::{RunLog, Sample, Summary, SummaryInfo, Topic, UavLinkSummary};
 use team_mpc::{MpcOutput, MpcStatus};
 
+use super::core::{CommanderCore, CoreEvent, Step};
 use crate::ros::node::NodeError;
 
 pub struct FieldRecord {
@@ -147,6 +148,34 @@ impl FieldRecord {
             let mode = t.report.mode;
             self.write(|l| mission::log_plan(l, t_ns, mode, plan));
         }
+    }
+
+    /// What a step of the core did, as the node and `replay` record it.
+    pub fn step(&mut self, now: Timestamp, step: &Step, core: &CommanderCore) {
+        for (t_s, e) in &step.events {
+            match e {
+                CoreEvent::Mission(Event::DegradedToUsvOnly(_)) => self.degraded = true,
+                CoreEvent::Mission(Event::Stopped(_)) => self.stops += 1,
+                _ => {}
+            }
+            self.event(*t_s, now, &e.text());
+        }
+        if let Some(tick) = &step.tick {
+            let plan = core.commander().and_then(|c| c.plan()).map(|(_, p)| p);
+            self.tick(&Tick {
+                now,
+                report: &tick.report,
+                state: core.last_state(),
+                stopped: tick.stopped,
+                plan,
+                uav: tick.uav.as_ref(),
+            });
+        }
+    }
+
+    /// The samples so far (the summary's and the plots').
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
     }
 
     /// Closes the log and writes `summary.json`; returns the summary.

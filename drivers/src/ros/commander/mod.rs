@@ -7,7 +7,7 @@
 //! written and the node exits 0.
 
 pub mod core;
-mod field_log;
+pub mod field_log;
 mod io;
 pub mod params;
 pub mod record;
@@ -19,8 +19,8 @@ use std::time::Duration;
 use hal::{Clock, ObjectTracker as _, Timestamp, UavState, UsvState};
 use mission::{CommanderReport, Event, Mode, Reference};
 
-use self::core::{CommanderCore, CoreEvent, Step, TickOut};
-use self::field_log::{FieldRecord, Tick};
+use self::core::{CommanderCore, CoreEvent, Step};
+use self::field_log::FieldRecord;
 use self::io::{Inputs, Outputs};
 use self::params::Params;
 use self::record::{CoreItem, CoreLog};
@@ -225,12 +225,17 @@ impl CommanderNode {
             self.inputs.set_running(true);
             self.open_record()?;
         }
-        for (t_s, e) in &step.events {
-            self.event(*t_s, now, e);
+        if let Some(r) = self.record.as_mut() {
+            r.step(now, &step, &self.core);
+        }
+        for (_, e) in &step.events {
+            if matches!(e, CoreEvent::Mission(Event::Stopped(_))) {
+                self.out.send_stop(now, &self.p.world_frame);
+            }
+            self.out.event(e.text());
         }
         if let Some(tick) = &step.tick {
             self.publish(now, &tick.report, tick.stopped, tick.uav.as_ref());
-            self.record_tick(now, tick);
         }
         Ok(match step.ended {
             Some(_) => {
@@ -252,38 +257,6 @@ impl CommanderNode {
             )?);
         }
         Ok(())
-    }
-
-    fn event(&mut self, t_s: f64, now: Timestamp, e: &CoreEvent) {
-        if let Some(r) = self.record.as_mut() {
-            match e {
-                CoreEvent::Mission(Event::DegradedToUsvOnly(_)) => r.degraded = true,
-                CoreEvent::Mission(Event::Stopped(_)) => r.stops += 1,
-                _ => {}
-            }
-        }
-        if matches!(e, CoreEvent::Mission(Event::Stopped(_))) {
-            self.out.send_stop(now, &self.p.world_frame);
-        }
-        let text = e.text();
-        if let Some(r) = self.record.as_mut() {
-            r.event(t_s, now, &text);
-        }
-        self.out.event(text);
-    }
-
-    fn record_tick(&mut self, now: Timestamp, tick: &TickOut) {
-        let plan = self.core.commander().and_then(|c| c.plan()).map(|(_, p)| p);
-        if let Some(r) = self.record.as_mut() {
-            r.tick(&Tick {
-                now,
-                report: &tick.report,
-                state: self.core.last_state(),
-                stopped: tick.stopped,
-                plan,
-                uav: tick.uav.as_ref(),
-            });
-        }
     }
 
     fn publish(
