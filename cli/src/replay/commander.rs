@@ -298,14 +298,7 @@ fn distance(a: &SetpointRecord, b: &SetpointRecord) -> f64 {
 
 impl Comparison {
     fn differ(&mut self, t_s: f64, topic: &'static str, recorded: String, replayed: String) {
-        if self.first_difference.is_none() {
-            self.first_difference = Some(Difference {
-                t_s,
-                topic,
-                recorded,
-                replayed,
-            });
-        }
+        Difference::keep_first(&mut self.first_difference, t_s, topic, recorded, replayed);
     }
 
     /// Pairs recorded and replayed in order; counts and the first that differ.
@@ -438,12 +431,7 @@ fn draw(out: &Path, c: &Comparison) -> anyhow::Result<()> {
 }
 
 fn print_table(c: &Comparison, out: &Path) {
-    println!(
-        "replay: {}",
-        if c.identical { "identical" } else { "differs" }
-    );
-    println!("  cycles                 {}", c.cycles);
-    println!("  inputs fed             {}", c.inputs);
+    super::print_head(c.identical, c.cycles, c.inputs);
     println!(
         "  UAV setpoints          recorded {}, replayed {}, equal {}, largest difference {:.3} m",
         c.setpoints_recorded, c.setpoints_replayed, c.setpoints_equal, c.setpoint_max_diff_m
@@ -465,10 +453,7 @@ fn print_table(c: &Comparison, out: &Path) {
         );
     }
     if let Some(d) = &c.first_difference {
-        println!(
-            "  first difference       at {:.3} s on {}: recorded {}, replayed {}",
-            d.t_s, d.topic, d.recorded, d.replayed
-        );
+        d.print();
     }
     println!(
         "  plots                  {}",

@@ -49,6 +49,41 @@ pub struct Difference {
     pub replayed: String,
 }
 
+impl Difference {
+    /// Keeps the first difference found.
+    fn keep_first(
+        first: &mut Option<Difference>,
+        t_s: f64,
+        topic: &'static str,
+        recorded: String,
+        replayed: String,
+    ) {
+        first.get_or_insert(Difference {
+            t_s,
+            topic,
+            recorded,
+            replayed,
+        });
+    }
+
+    fn print(&self) {
+        println!(
+            "  first difference       at {:.3} s on {}: recorded {}, replayed {}",
+            self.t_s, self.topic, self.recorded, self.replayed
+        );
+    }
+}
+
+/// The table's first lines, for either node.
+fn print_head(identical: bool, cycles: u64, inputs: u64) {
+    println!(
+        "replay: {}",
+        if identical { "identical" } else { "differs" }
+    );
+    println!("  cycles                 {cycles}");
+    println!("  inputs fed             {inputs}");
+}
+
 /// `config_path`: the global `--config`, when given (`cfg` is it loaded).
 pub fn run(cfg: &Config, config_path: Option<&Path>, args: &ReplayArgs) -> anyhow::Result<()> {
     if args.file.extension().is_some_and(|e| e == "bag") {

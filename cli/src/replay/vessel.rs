@@ -66,14 +66,7 @@ const SIDES: [&str; 2] = ["port (left)", "starboard (right)"];
 
 impl Comparison {
     fn differ(&mut self, t_s: f64, topic: &'static str, recorded: String, replayed: String) {
-        if self.first_difference.is_none() {
-            self.first_difference = Some(Difference {
-                t_s,
-                topic,
-                recorded,
-                replayed,
-            });
-        }
+        Difference::keep_first(&mut self.first_difference, t_s, topic, recorded, replayed);
     }
 
     /// The record's outputs of a cycle the replay left unmatched.
@@ -267,12 +260,7 @@ fn draw(out: &Path, c: &Comparison) -> anyhow::Result<()> {
 }
 
 fn print_table(c: &Comparison, out: &Path) {
-    println!(
-        "replay: {}",
-        if c.identical { "identical" } else { "differs" }
-    );
-    println!("  cycles                 {}", c.cycles);
-    println!("  inputs fed             {}", c.inputs);
+    super::print_head(c.identical, c.cycles, c.inputs);
     println!(
         "  thrust commands        recorded {}, replayed {}, equal {}, within 0.05 {}",
         c.thrust_recorded, c.thrust_replayed, c.thrust_equal, c.thrust_within_5pct
@@ -286,10 +274,7 @@ fn print_table(c: &Comparison, out: &Path) {
         c.odom_recorded, c.odom_replayed, c.odom_equal
     );
     if let Some(d) = &c.first_difference {
-        println!(
-            "  first difference       at {:.3} s on {}: recorded {}, replayed {}",
-            d.t_s, d.topic, d.recorded, d.replayed
-        );
+        d.print();
     }
     println!(
         "  plots                  {}",
