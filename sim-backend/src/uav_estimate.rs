@@ -105,6 +105,37 @@ impl UavEstimator {
         std * n
     }
 
+    /// How far the autopilot's own estimate is off the truth now, position
+    /// and velocity: its slow errors (the bias, the drift while dead
+    /// reckoning; with a rangefinder, the height over the water under it).
+    /// PX4 flies on its estimate (EKF2's output, predicted to now and
+    /// smooth), so the simulated controller flies on truth plus this; the
+    /// reports' delay and white noise are the messages', not the EKF's.
+    pub fn slow_error(&self, t_ns: u64, surface_m: f64) -> ([f64; 3], [f64; 3]) {
+        if self.exact() {
+            return ([0.0; 3], [0.0; 3]);
+        }
+        let b = self.bias_m;
+        let (dp, dv) = self.drift(t_ns);
+        let z = if self.cfg.rangefinder_std_m > 0.0 {
+            -surface_m
+        } else {
+            b[2]
+        };
+        ([b[0] + dp[0], b[1] + dp[1], z], [dv[0], dv[1], 0.0])
+    }
+
+    /// The dead-reckoning drift at `t_ns`: horizontal position and velocity.
+    fn drift(&self, t_ns: u64) -> ([f64; 2], [f64; 2]) {
+        match self.dead_reckoning {
+            Some((since, a)) => {
+                let s = t_ns.saturating_sub(since) as f64 * 1e-9;
+                (a.map(|a| 0.5 * a * s * s), a.map(|a| a * s))
+            }
+            None => ([0.0; 2], [0.0; 2]),
+        }
+    }
+
     /// The estimate of the truth (p, v); `surface_m` is the water's height
     /// under the UAV, which a rangefinder measures against.
     fn measure(&mut self, t_ns: u64, p: [f64; 3], v: [f64; 3], surface_m: f64) -> UavEstimate {
@@ -119,13 +150,7 @@ impl UavEstimator {
         } else {
             p[2] + b[2] + self.normal(nv)
         };
-        let (dp, dv) = match self.dead_reckoning {
-            Some((since, a)) => {
-                let s = t_ns.saturating_sub(since) as f64 * 1e-9;
-                (a.map(|a| 0.5 * a * s * s), a.map(|a| a * s))
-            }
-            None => ([0.0; 2], [0.0; 2]),
-        };
+        let (dp, dv) = self.drift(t_ns);
         let position = EnuPoint::new(x + dp[0], y + dp[1], z);
         let velocity = EnuVector::new(
             v[0] + dv[0] + self.normal(nvel),
@@ -274,6 +299,42 @@ mod tests {
             (mean_z - 3.0).abs() > 0.01,
             "without a rangefinder the height carries the GNSS's bias: {mean_z}"
         );
+    }
+
+    #[test]
+    fn the_slow_error_is_the_estimates_error_less_its_white_noise() {
+        let cfg = UavEstimateConfig::gnss();
+        let mut e = UavEstimator::new(&cfg, rng_for(3, 5), [0.0, 0.0, 3.0], [1.0, 0.0, 0.0]);
+        let mut worst: f64 = 0.0;
+        let mut largest: f64 = 0.0;
+        for k in 1..=20_000_u64 {
+            let t = k * 5_000_000;
+            let x = t as f64 * 1e-9;
+            e.step(t, [x, 0.0, 3.0], [1.0, 0.0, 0.0], |_, _| 0.0);
+            let (ep, ev) = e.slow_error(t, 0.0);
+            let l = e.latest();
+            // The estimate is of the truth at its stamp (x = its time).
+            let off = [
+                l.position.x - l.stamp.as_secs_f64(),
+                l.position.y,
+                l.position.z - 3.0,
+            ];
+            for i in 0..3 {
+                worst = worst.max((off[i] - ep[i]).abs());
+            }
+            largest = largest.max(ep[0].hypot(ep[1]));
+            assert_eq!(ev, [0.0; 3]);
+        }
+        let noise = cfg.position_noise_std_m[1];
+        assert!(worst < 6.0 * noise, "{worst} m beyond the slow error");
+        assert!(largest > 0.1, "a bias of {largest} m only");
+        let exact = UavEstimator::new(
+            &UavEstimateConfig::exact(),
+            rng_for(3, 5),
+            [0.0; 3],
+            [0.0; 3],
+        );
+        assert_eq!(exact.slow_error(0, 0.5), ([0.0; 3], [0.0; 3]));
     }
 
     #[test]

@@ -287,6 +287,8 @@ impl World {
             uav_reel: Reel::new(&cfg.tethers.uav, &cfg.tethers.uav_reel),
         };
         world.tensions = world.tether_forces(&world.x);
+        // The autopilot holds where it believes it starts.
+        world.fc.target = Target::hold_at(world.uav_as_it_knows_itself().0);
         Ok(world)
     }
 
@@ -604,7 +606,7 @@ impl World {
 
     /// The flight controller's target on entering `mode`.
     fn enter(&mut self, mode: NavState) {
-        let here = v3(&self.x, UAV_P);
+        let (here, _) = self.uav_as_it_knows_itself();
         self.fc.target = match (mode, self.last_target) {
             (NavState::Offboard, Some(t)) => t,
             (NavState::Altitude | NavState::Stabilized | NavState::Descend, _) => Target {
@@ -906,9 +908,8 @@ impl World {
         if self.presence.uav && self.t_ns >= self.fc_next_ns {
             self.failsafe();
             let dt = self.fc_period_ns as f64 * 1e-9;
-            self.fly_auto_mode(dt);
-            let p = v3(&self.x, UAV_P);
-            let v = v3(&self.x, UAV_V);
+            let (p, v) = self.uav_as_it_knows_itself();
+            self.fly_auto_mode(p, dt);
             self.fc
                 .update(&self.cfg.uav, self.cfg.physics.gravity_m_s2, p, v, dt);
             self.fc_next_ns += self.fc_period_ns;
@@ -933,8 +934,20 @@ impl World {
     /// The targets of PX4's own modes: Land descends; Return climbs to
     /// RTL_RETURN_ALT above home, flies home and lands (PX4's RTL without
     /// a mission or rally point).
-    fn fly_auto_mode(&mut self, dt: f64) {
-        let p = v3(&self.x, UAV_P);
+    /// The UAV's position and velocity as its autopilot flies on them: the
+    /// truth with its estimate's slow error (PX4 controls on its EKF).
+    fn uav_as_it_knows_itself(&self) -> ([f64; 3], [f64; 3]) {
+        let (p, v) = (v3(&self.x, UAV_P), v3(&self.x, UAV_V));
+        let surface = self.wave_elevation_m(p[0], p[1]);
+        let (ep, ev) = self.uav_estimator.slow_error(self.t_ns, surface);
+        (
+            [p[0] + ep[0], p[1] + ep[1], p[2] + ep[2]],
+            [v[0] + ev[0], v[1] + ev[1], v[2] + ev[2]],
+        )
+    }
+
+    /// PX4's automatic modes on the position it believes (`p`).
+    fn fly_auto_mode(&mut self, p: [f64; 3], dt: f64) {
         let home = self.home;
         let t = &mut self.fc.target;
         match self.autopilot.nav_state() {

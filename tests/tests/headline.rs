@@ -114,18 +114,19 @@ fn reported_failures(f: &Figures) -> Failed {
 
 /// UAV lowest, astern and fallbacks are these runs' own (the line, the
 /// hit and four random missions; the README's tables give them over 60),
-/// measured when the guard was written.
+/// measured again when the simulated UAV began to fly on its estimate
+/// (docs/experiments.md, "Three worlds").
 ///
 /// What the README's nominal table reports for these runs (with
 /// `configs/nominal-tuned.toml`; line, circle, recovery as there; the
 /// random missions' figures are these four's), team then boat alone.
 const TEAM: Figures = Figures {
-    line_m: 0.0527,
-    circle_m: 0.0666,
-    recovery_s: Some(14.4),
+    line_m: 0.0519,
+    circle_m: 0.0631,
+    recovery_s: Some(17.9),
     random_m: 0.0519,
-    slack: 0.0086,
-    uav_lowest_m: Some(0.88),
+    slack: 0.0088,
+    uav_lowest_m: Some(0.90),
     astern: 0.0119,
     fallbacks: 0,
     failed: &[],
@@ -145,15 +146,13 @@ const ALONE: Figures = Figures {
 /// field-rough --config configs/field-rough-tuned.toml`'s table: open
 /// water, plain receivers, with the settings tuned on it).
 const FIELD_TEAM: Figures = Figures {
-    line_m: 2.0443,
-    circle_m: 0.8516,
-    recovery_s: Some(7.6),
-    random_m: 2.3429,
-    slack: 0.4215,
-    // The hit brings the UAV to 0.05 m over the water (it failed, in the
-    // water, before the hull's wave averaging).
-    uav_lowest_m: Some(0.05),
-    astern: 0.0780,
+    line_m: 1.3185,
+    circle_m: 1.0067,
+    recovery_s: Some(7.0),
+    random_m: 1.2842,
+    slack: 0.1564,
+    uav_lowest_m: Some(0.42),
+    astern: 0.0455,
     fallbacks: 0,
     failed: &[],
 };
@@ -172,13 +171,13 @@ const FIELD_ALONE: Figures = Figures {
 /// The same runs in the field world's default harbour preset (`experiment
 /// field`'s table), with the shipped defaults (tuned in this world).
 const HARBOUR_TEAM: Figures = Figures {
-    line_m: 0.6964,
-    circle_m: 0.4494,
-    recovery_s: Some(6.1),
-    random_m: 0.4157,
-    slack: 0.2108,
-    uav_lowest_m: Some(0.74),
-    astern: 0.0186,
+    line_m: 0.6719,
+    circle_m: 0.4396,
+    recovery_s: Some(9.9),
+    random_m: 0.4070,
+    slack: 0.3075,
+    uav_lowest_m: Some(0.75),
+    astern: 0.0212,
     fallbacks: 0,
     failed: &[],
 };

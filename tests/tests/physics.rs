@@ -181,6 +181,47 @@ fn taut_tether_pulls_both_ends_and_the_uav_feels_it() {
     assert!(w.uav_velocity().x > 0.0);
 }
 
+/// PX4 flies on its own estimate: a UAV holding still on standalone GNSS
+/// keeps its estimate on the hold point (on average), and its true
+/// position off it by the estimate's bias (decimetres).
+#[test]
+fn the_uav_holds_where_its_estimate_says_not_where_it_is() {
+    let mut cfg = Config::default();
+    cfg.sensors.uav_estimate = config::UavEstimateConfig::gnss();
+    let init = InitialState {
+        object_position: EnuPoint::new(0.0, 0.0, 0.0),
+        object_at_rest_draft: true,
+        usv: UsvPose::default(),
+        uav_position: EnuPoint::new(-2.0, 0.0, 3.0),
+    };
+    let pres = Presence {
+        object: false,
+        usv: false,
+        uav: true,
+    };
+    let mut w = world(&cfg, pres, &init);
+    let hold = w.uav_position_target();
+    let (mut off, mut apart, mut n) = ([0.0; 2], 0.0, 0.0);
+    while w.time() < Timestamp::from_secs_f64(20.0) {
+        w.step();
+        let (e, t) = (w.uav_estimate().position, w.uav_position());
+        if w.time() > Timestamp::from_secs_f64(5.0) {
+            off[0] += e.x - hold.x;
+            off[1] += e.y - hold.y;
+            apart += e.horizontal_distance(t);
+            n += 1.0;
+        }
+    }
+    let off = (off[0] / n).hypot(off[1] / n);
+    let apart = apart / n;
+    assert!(off < 0.05, "the estimate {off} m off its hold on average");
+    assert!(
+        apart > 0.1,
+        "truth and estimate {apart} m apart: flying on truth?"
+    );
+    assert!(w.uav_position_target() == hold, "the hold moved");
+}
+
 #[test]
 fn hovering_uav_with_slack_tether_holds_altitude() {
     let cfg = Config::default();
