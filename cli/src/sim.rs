@@ -174,7 +174,7 @@ pub fn run(cfg: &Config, a: &SimArgs) -> anyhow::Result<()> {
             let mut uav = MavlinkUav::connect(c)?;
             // The simulated boat's GNSS shares the world's datum.
             let datum = geodesy::LocalDatum::from_config(&cfg.sensors.gnss.datum);
-            let given = hal::GeodeticPosition::from_slice(&cfg.uav_link.origin);
+            let given = hal::AmslPosition::from_slice(&cfg.uav_link.origin);
             let placed = uav.place_origin(datum, given, cfg.uav_link.connect_timeout_s)?;
             tracing::info!(?placed, "PX4 local origin placed");
             let r = runner::run_mission_with_uav(cfg, &mission, &opts, &mut uav)?;

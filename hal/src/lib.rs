@@ -26,8 +26,8 @@ pub use clock::{Clock, Stopwatch, Timestamp};
 pub use error::{Error, ErrorKind, ErrorType};
 pub use frame::{Enu, EnuPoint, EnuVector, Ned, NedPoint, NedVector, Point3, Vector3};
 pub use sensors::{
-    GeodeticPosition, Gnss, GnssFix, GnssStatus, Imu, ImuSample, ObjectFix, ObjectTracker,
-    Quaternion,
+    AmslPosition, GeodeticPosition, Gnss, GnssFix, GnssStatus, Imu, ImuSample, ObjectFix,
+    ObjectTracker, Quaternion,
 };
 pub use state::{TeamState, UavKinematics, UsvState};
 pub use thrusters::{ThrustCommand, ThrustLimits, UsvThrusters};

@@ -13,7 +13,53 @@ pub struct GeodeticPosition {
     pub altitude_m: f64,
 }
 
+/// A WGS-84 position with its height above mean sea level (the geoid), as
+/// PX4 and MAVLink give altitudes. Not a [`GeodeticPosition`] (above the
+/// ellipsoid): the two differ by the geoid's height, 20-30 m in places,
+/// and turn into each other only here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AmslPosition {
+    pub latitude_deg: f64,
+    pub longitude_deg: f64,
+    /// Height above mean sea level, metres.
+    pub altitude_amsl_m: f64,
+}
+
+impl AmslPosition {
+    /// `[lat, lon]` (altitude 0) or `[lat, lon, alt above mean sea level]`,
+    /// as configurations give an origin; `None` as [`GeodeticPosition::from_slice`].
+    pub fn from_slice(v: &[f64]) -> Option<Self> {
+        GeodeticPosition::from_slice(v).map(|g| AmslPosition {
+            latitude_deg: g.latitude_deg,
+            longitude_deg: g.longitude_deg,
+            altitude_amsl_m: g.altitude_m,
+        })
+    }
+
+    pub fn is_valid(&self) -> bool {
+        self.above_ellipsoid(0.0).is_valid()
+    }
+
+    /// Above the ellipsoid, the geoid `geoid_height_m` above it here.
+    pub fn above_ellipsoid(self, geoid_height_m: f64) -> GeodeticPosition {
+        GeodeticPosition {
+            latitude_deg: self.latitude_deg,
+            longitude_deg: self.longitude_deg,
+            altitude_m: self.altitude_amsl_m + geoid_height_m,
+        }
+    }
+}
+
 impl GeodeticPosition {
+    /// Above mean sea level, the geoid `geoid_height_m` above the ellipsoid here.
+    pub fn above_mean_sea_level(self, geoid_height_m: f64) -> AmslPosition {
+        AmslPosition {
+            latitude_deg: self.latitude_deg,
+            longitude_deg: self.longitude_deg,
+            altitude_amsl_m: self.altitude_m - geoid_height_m,
+        }
+    }
+
     pub fn is_valid(&self) -> bool {
         self.latitude_deg.is_finite()
             && self.longitude_deg.is_finite()
@@ -247,5 +293,21 @@ mod tests {
             ..ok
         }
         .is_valid());
+    }
+
+    #[test]
+    fn mean_sea_level_and_the_ellipsoid_differ_by_the_geoid_only() {
+        let g = GeodeticPosition {
+            latitude_deg: -33.7,
+            longitude_deg: 150.7,
+            altitude_m: 30.0,
+        };
+        let a = g.above_mean_sea_level(22.5);
+        assert_eq!(a.altitude_amsl_m, 7.5);
+        assert_eq!((a.latitude_deg, a.longitude_deg), (-33.7, 150.7));
+        assert_eq!(a.above_ellipsoid(22.5), g);
+        let parsed = AmslPosition::from_slice(&[-33.7, 150.7, 7.5]).expect("valid");
+        assert_eq!(parsed, a);
+        assert!(AmslPosition::from_slice(&[91.0, 0.0]).is_none());
     }
 }

@@ -261,7 +261,8 @@ fn the_uavs_height_is_right_with_the_geoid_25_m_above_the_ellipsoid() {
         truth.z
     );
     // Read as a NavSatFix altitude (the mistake this guards) it is 25 m out.
-    let naive = d.to_enu(&placed.from.amsl).unwrap();
+    // Taken as if above the ellipsoid: what the typing now forbids by accident.
+    let naive = d.to_enu(&placed.from.amsl.above_ellipsoid(0.0)).unwrap();
     assert!((naive.z + 25.0).abs() < 0.01, "{naive:?}");
 }
 

@@ -14,7 +14,7 @@
 //! `ref_timestamp`: an origin reset or a reboot), and on request.
 
 use geodesy::LocalDatum;
-use hal::{EnuPoint, GeodeticPosition, NedPoint};
+use hal::{AmslPosition, EnuPoint, NedPoint};
 
 use super::wire::{LocalOrigin, Report};
 
@@ -23,8 +23,8 @@ use super::wire::{LocalOrigin, Report};
 pub struct VehicleOrigin {
     /// "GPS_GLOBAL_ORIGIN", "HOME_POSITION" or "parameter".
     pub source: &'static str,
-    /// The reported point, its altitude above mean sea level.
-    pub amsl: GeodeticPosition,
+    /// The reported point.
+    pub amsl: AmslPosition,
     /// Where that point is in PX4's local frame (home's position; zero for
     /// the EKF origin itself).
     pub local: NedPoint,
@@ -34,7 +34,7 @@ pub struct VehicleOrigin {
 
 impl VehicleOrigin {
     /// An origin given by the operator, `[lat, lon, alt above mean sea level]`.
-    pub fn given(amsl: GeodeticPosition) -> Self {
+    pub fn given(amsl: AmslPosition) -> Self {
         VehicleOrigin {
             source: "parameter",
             amsl,
@@ -46,11 +46,7 @@ impl VehicleOrigin {
     /// The EKF origin in the datum's ENU, the geoid `geoid_height_m` above
     /// the ellipsoid; `None` for a point the datum cannot place.
     pub fn enu(&self, datum: &LocalDatum, geoid_height_m: f64) -> Option<EnuPoint> {
-        let above_ellipsoid = GeodeticPosition {
-            altitude_m: self.amsl.altitude_m + geoid_height_m,
-            ..self.amsl
-        };
-        let reported = datum.to_enu(&above_ellipsoid)?;
+        let reported = datum.to_enu(&self.amsl.above_ellipsoid(geoid_height_m))?;
         Some(reported - self.local.to_enu().coords())
     }
 
@@ -61,7 +57,7 @@ impl VehicleOrigin {
         self.set_us != other.set_us
             || (a.latitude_deg - b.latitude_deg).abs() > 1e-7
             || (a.longitude_deg - b.longitude_deg).abs() > 1e-7
-            || (a.altitude_m - b.altitude_m).abs() > MM
+            || (a.altitude_amsl_m - b.altitude_amsl_m).abs() > MM
     }
 }
 
@@ -172,7 +168,7 @@ impl OriginBook {
     pub fn place(
         &mut self,
         datum: LocalDatum,
-        given: Option<GeodeticPosition>,
+        given: Option<AmslPosition>,
         configured_geoid_m: Option<f64>,
     ) -> Result<Placed, Unplaced> {
         let from = given
@@ -214,8 +210,7 @@ mod tests {
     }
 
     fn report_origin(d: &LocalDatum, enu: EnuPoint, geoid: f64, set_us: u64) -> Report {
-        let mut amsl = d.to_geodetic(enu);
-        amsl.altitude_m -= geoid;
+        let amsl = d.to_geodetic(enu).above_mean_sea_level(geoid);
         Report::GlobalOrigin { amsl, set_us }
     }
 
@@ -234,7 +229,9 @@ mod tests {
         let e = p.origin.enu;
         assert!((e - EnuPoint::new(3.0, -4.0, 0.0)).norm() < 1e-6, "{e:?}");
         // Without the geoid the origin would be 25 m under the water.
-        let naive = d.to_enu(&b.heard().unwrap().amsl).unwrap();
+        let naive = d
+            .to_enu(&b.heard().unwrap().amsl.above_ellipsoid(0.0))
+            .unwrap();
         assert!((naive.z + 25.0).abs() < 1e-3, "{naive:?}");
     }
 
@@ -243,8 +240,7 @@ mod tests {
         let d = datum();
         let mut b = OriginBook::default();
         let home = EnuPoint::new(10.0, 5.0, 2.0);
-        let mut amsl = d.to_geodetic(home);
-        amsl.altitude_m -= 22.0;
+        let amsl = d.to_geodetic(home).above_mean_sea_level(22.0);
         // Home is 10 m east, 5 m north and 2 m up of the EKF origin.
         let local = NedPoint::new(5.0, 10.0, -2.0);
         b.note(&Report::Home { amsl, local });
@@ -286,8 +282,9 @@ mod tests {
     fn an_operators_origin_is_kept_whatever_the_vehicle_says() {
         let d = datum();
         let mut b = OriginBook::default();
-        let mut given = d.to_geodetic(EnuPoint::new(1.0, 1.0, 0.0));
-        given.altitude_m -= 25.0;
+        let given = d
+            .to_geodetic(EnuPoint::new(1.0, 1.0, 0.0))
+            .above_mean_sea_level(25.0);
         b.place(d, Some(given), Some(25.0)).unwrap();
         assert!(b
             .note(&report_origin(&d, EnuPoint::new(50.0, 0.0, 0.0), 25.0, 3))

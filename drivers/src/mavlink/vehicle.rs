@@ -391,7 +391,7 @@ impl MavlinkUav {
     pub fn place_origin(
         &self,
         datum: geodesy::LocalDatum,
-        given: Option<hal::GeodeticPosition>,
+        given: Option<hal::AmslPosition>,
         wait_s: f64,
     ) -> Result<Placed, MavlinkError> {
         let start = std::time::Instant::now();

@@ -2,7 +2,7 @@
 //! become NED (through `hal::frame`) and PX4's modes become `hal::UavMode`.
 
 use hal::frame::{yaw_enu_to_ned, yaw_ned_to_enu};
-use hal::{EnuPoint, EnuVector, GeodeticPosition, NedPoint, NedVector, UavMode, UavSetpoint};
+use hal::{AmslPosition, EnuPoint, EnuVector, NedPoint, NedVector, UavMode, UavSetpoint};
 use mavlink::dialects::common::{
     MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult, MavState,
     MavType, PositionTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA,
@@ -287,14 +287,14 @@ pub enum Report {
     /// level, and when PX4 set it (µs since its boot: new after an origin
     /// reset or a reboot).
     GlobalOrigin {
-        amsl: GeodeticPosition,
+        amsl: AmslPosition,
         set_us: u64,
     },
     /// HOME_POSITION: home (altitude above mean sea level) and where home
     /// is in the local frame (PX4 sets home where it arms, not at the EKF
     /// origin).
     Home {
-        amsl: GeodeticPosition,
+        amsl: AmslPosition,
         local: NedPoint,
     },
     /// GPS_RAW_INT: whether the receiver has a 3-D fix, and the geoid's
@@ -378,12 +378,12 @@ pub fn report(m: &MavMessage, origin: &LocalOrigin) -> Report {
         MavMessage::EXTENDED_SYS_STATE(s) => {
             Report::Landed(s.landed_state == MavLandedState::MAV_LANDED_STATE_ON_GROUND)
         }
-        MavMessage::GPS_GLOBAL_ORIGIN(o) => some(
-            geodetic(o.latitude, o.longitude, o.altitude).map(|amsl| Report::GlobalOrigin {
+        MavMessage::GPS_GLOBAL_ORIGIN(o) => some(amsl(o.latitude, o.longitude, o.altitude).map(
+            |amsl| Report::GlobalOrigin {
                 amsl,
                 set_us: o.time_usec,
-            }),
-        ),
+            },
+        )),
         MavMessage::HOME_POSITION(o) => some(home(o)),
         MavMessage::GPS_RAW_INT(g) => gnss(g),
         MavMessage::STATUSTEXT(t) => Report::StatusText {
@@ -423,7 +423,7 @@ pub fn local_position(
 
 fn home(o: &mavlink::dialects::common::HOME_POSITION_DATA) -> Option<Report> {
     let local = NedPoint::new(f64::from(o.x), f64::from(o.y), f64::from(o.z));
-    let amsl = geodetic(o.latitude, o.longitude, o.altitude)?;
+    let amsl = amsl(o.latitude, o.longitude, o.altitude)?;
     local.is_finite().then_some(Report::Home { amsl, local })
 }
 
@@ -446,13 +446,14 @@ fn gnss(g: &mavlink::dialects::common::GPS_RAW_INT_DATA) -> Report {
     }
 }
 
-/// A position in MAVLink's integers (degrees x 1e7, mm) as WGS-84;
-/// `None` when out of range.
-pub fn geodetic(lat_e7: i32, lon_e7: i32, alt_mm: i32) -> Option<hal::GeodeticPosition> {
-    let p = hal::GeodeticPosition {
+/// A position in MAVLink's integers (degrees x 1e7, mm above mean sea
+/// level, as GPS_GLOBAL_ORIGIN and HOME_POSITION give it); `None` when out
+/// of range.
+pub fn amsl(lat_e7: i32, lon_e7: i32, alt_mm: i32) -> Option<AmslPosition> {
+    let p = AmslPosition {
         latitude_deg: f64::from(lat_e7) * 1e-7,
         longitude_deg: f64::from(lon_e7) * 1e-7,
-        altitude_m: f64::from(alt_mm) * 1e-3,
+        altitude_amsl_m: f64::from(alt_mm) * 1e-3,
     };
     p.is_valid().then_some(p)
 }

@@ -36,7 +36,7 @@ use drivers::mavlink::link::{LinkError, LinkUrl};
 use drivers::mavlink::params::{self, ParamType, ParamValue};
 use drivers::mavlink::wire::{px4, LocalOrigin};
 use geodesy::LocalDatum;
-use hal::{EnuPoint, GeodeticPosition, NedPoint, Timestamp};
+use hal::{AmslPosition, EnuPoint, GeodeticPosition, NedPoint, Timestamp};
 use mavlink::dialects::common::{MavCmd, MavMessage, MavResult, MavSeverity, COMMAND_LONG_DATA};
 use serde::Serialize;
 use sim_backend::{NavState, ParamKind, World};
@@ -189,7 +189,7 @@ pub struct SimPx4 {
     io: Endpoint,
     globe: Globe,
     origin: LocalOrigin,
-    origin_amsl: GeodeticPosition,
+    origin_amsl: AmslPosition,
     /// PX4's `ref_timestamp`: when the origin was set, µs since boot.
     origin_set_us: u64,
     origin_announced: bool,
@@ -199,7 +199,7 @@ pub struct SimPx4 {
     /// booting again (a reboot).
     boot_at_ns: u64,
     booting_until_ns: Option<u64>,
-    home_amsl: GeodeticPosition,
+    home_amsl: AmslPosition,
     home_local: NedPoint,
     mode: NavState,
     next_heartbeat_ns: u64,
@@ -808,23 +808,19 @@ struct Globe {
 
 impl Globe {
     /// A world point as PX4 reports it, on MAVLink's grid.
-    fn amsl(&self, p: EnuPoint) -> GeodeticPosition {
-        let mut g = self.datum.map_or(self.fallback, |d| d.to_geodetic(p));
-        g.altitude_m -= self.geoid_height_m;
-        wire::on_grid(&g)
+    fn amsl(&self, p: EnuPoint) -> AmslPosition {
+        let g = self.datum.map_or(self.fallback, |d| d.to_geodetic(p));
+        wire::on_grid(&g.above_mean_sea_level(self.geoid_height_m))
     }
 
     /// Where a point PX4 reports is in the world.
-    fn world(&self, amsl: &GeodeticPosition) -> Option<EnuPoint> {
-        let g = GeodeticPosition {
-            altitude_m: amsl.altitude_m + self.geoid_height_m,
-            ..*amsl
-        };
-        self.datum?.to_enu(&g)
+    fn world(&self, amsl: &AmslPosition) -> Option<EnuPoint> {
+        self.datum?
+            .to_enu(&amsl.above_ellipsoid(self.geoid_height_m))
     }
 
     /// An EKF origin at `p` (on MAVLink's grid), and as PX4 reports it.
-    fn origin_at(&self, p: EnuPoint) -> (LocalOrigin, GeodeticPosition) {
+    fn origin_at(&self, p: EnuPoint) -> (LocalOrigin, AmslPosition) {
         let amsl = self.amsl(p);
         let enu = self.world(&amsl).unwrap_or(p);
         (LocalOrigin { enu }, amsl)

@@ -5,7 +5,7 @@
 
 use drivers::mavlink::wire::LocalOrigin;
 use hal::frame::{attitude_flu_to_frd, ned_axes_to_enu, yaw_ned_to_enu};
-use hal::{GeodeticPosition, NedPoint};
+use hal::{AmslPosition, NedPoint};
 use mavlink::dialects::common::{
     GpsFixType, MavAutopilot, MavCmd, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavResult,
     MavSeverity, MavState, MavSysStatusSensor, MavType, MavVtolState, PositionTargetTypemask,
@@ -124,31 +124,31 @@ fn mm(m: f64) -> i32 {
 }
 
 /// A position as MAVLink carries it (1e-7 degree, 1 mm).
-pub fn on_grid(g: &GeodeticPosition) -> GeodeticPosition {
-    GeodeticPosition {
+pub fn on_grid(g: &AmslPosition) -> AmslPosition {
+    AmslPosition {
         latitude_deg: f64::from(e7(g.latitude_deg)) * 1e-7,
         longitude_deg: f64::from(e7(g.longitude_deg)) * 1e-7,
-        altitude_m: f64::from(mm(g.altitude_m)) * 1e-3,
+        altitude_amsl_m: f64::from(mm(g.altitude_amsl_m)) * 1e-3,
     }
 }
 
 /// GPS_GLOBAL_ORIGIN: the EKF origin above mean sea level, and when it was
 /// set (PX4's `ref_timestamp`, µs since boot).
-pub fn gps_global_origin(amsl: &GeodeticPosition, set_us: u64) -> MavMessage {
+pub fn gps_global_origin(amsl: &AmslPosition, set_us: u64) -> MavMessage {
     MavMessage::GPS_GLOBAL_ORIGIN(GPS_GLOBAL_ORIGIN_DATA {
         latitude: e7(amsl.latitude_deg),
         longitude: e7(amsl.longitude_deg),
-        altitude: mm(amsl.altitude_m),
+        altitude: mm(amsl.altitude_amsl_m),
         time_usec: set_us,
     })
 }
 
 /// HOME_POSITION: home above mean sea level and in the local frame.
-pub fn home_position(amsl: &GeodeticPosition, local: NedPoint, t_ns: u64) -> MavMessage {
+pub fn home_position(amsl: &AmslPosition, local: NedPoint, t_ns: u64) -> MavMessage {
     MavMessage::HOME_POSITION(HOME_POSITION_DATA {
         latitude: e7(amsl.latitude_deg),
         longitude: e7(amsl.longitude_deg),
-        altitude: mm(amsl.altitude_m),
+        altitude: mm(amsl.altitude_amsl_m),
         x: f32_of(local.x),
         y: f32_of(local.y),
         z: f32_of(local.z),
@@ -165,7 +165,7 @@ pub fn home_position(amsl: &GeodeticPosition, local: NedPoint, t_ns: u64) -> Mav
 /// receiver that does not give it, 0); an RTK fix, or none (`fix` false:
 /// the receiver's last position, satellites 0).
 pub fn gps_raw_int(
-    amsl: &GeodeticPosition,
+    amsl: &AmslPosition,
     geoid_height_m: Option<f64>,
     t_ns: u64,
     fix: bool,
@@ -179,8 +179,8 @@ pub fn gps_raw_int(
         },
         lat: e7(amsl.latitude_deg),
         lon: e7(amsl.longitude_deg),
-        alt: mm(amsl.altitude_m),
-        alt_ellipsoid: geoid_height_m.map_or(0, |n| mm(amsl.altitude_m + n)),
+        alt: mm(amsl.altitude_amsl_m),
+        alt_ellipsoid: geoid_height_m.map_or(0, |n| mm(amsl.above_ellipsoid(n).altitude_m)),
         eph: 70,
         epv: 120,
         vel: u16::MAX,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use config::{Config, LinkUrl, Px4ParamPolicy, UavLinkConfig};
 use estimation::ObjectEstimatorConfig;
-use hal::GeodeticPosition;
+use hal::AmslPosition;
 use mission::{Mission, Mode};
 
 use super::core::CoreParams;
@@ -32,7 +32,7 @@ pub struct Params {
     pub uav_link: UavLinkConfig,
     /// `~uav_origin` (or `[uav_link] origin`): PX4's local origin given,
     /// not asked of the vehicle.
-    pub uav_origin: Option<GeodeticPosition>,
+    pub uav_origin: Option<AmslPosition>,
 }
 
 fn bad(name: &str, why: impl Into<String>) -> NodeError {
@@ -96,13 +96,17 @@ fn uav_link(cfg: &Config) -> Result<UavLinkConfig, NodeError> {
     Ok(u)
 }
 
-fn origin(u: &UavLinkConfig) -> Result<Option<GeodeticPosition>, NodeError> {
-    if let Some(o) = node::param_position("~uav_origin")? {
-        return Ok(Some(o));
+/// Its altitude is above mean sea level, as PX4's.
+fn origin(u: &UavLinkConfig) -> Result<Option<AmslPosition>, NodeError> {
+    let amsl = |g: hal::GeodeticPosition| {
+        AmslPosition::from_slice(&[g.latitude_deg, g.longitude_deg, g.altitude_m])
+    };
+    if let Some(g) = node::param_position("~uav_origin")? {
+        return Ok(amsl(g));
     }
     match u.origin.as_slice() {
         [] => Ok(None),
-        v => node::position_of("[uav_link] origin", v).map(Some),
+        v => node::position_of("[uav_link] origin", v).map(amsl),
     }
 }
 

@@ -80,7 +80,7 @@ pub fn connect(p: &Params, rec: Option<&RosRecord>) -> Result<Connected, NodeErr
         source = placed.from.source,
         latitude = o.latitude_deg,
         longitude = o.longitude_deg,
-        altitude_amsl = o.altitude_m,
+        altitude_amsl = o.altitude_amsl_m,
         geoid_height = placed.geoid_height_m,
         geoid_source = placed.geoid_source,
         enu = ?placed.origin.enu.to_array(),
