@@ -157,22 +157,28 @@ fn steady_1kn_pull_stretches_no_tether_over_one_percent() {
     );
 }
 
-#[test]
-fn taut_tether_pulls_both_ends_and_the_uav_feels_it() {
-    let cfg = Config::default();
-    // UAV 6 m from the object (5 m tether): taut. Nothing else moves it.
+/// The UAV at `uav` with its tether's object at the origin (or no object);
+/// no boat.
+fn uav_world(cfg: &Config, uav: EnuPoint, object: bool) -> World {
     let init = InitialState {
         object_position: EnuPoint::new(0.0, 0.0, 0.0),
         object_at_rest_draft: true,
         usv: UsvPose::default(),
-        uav_position: EnuPoint::new(-6.0, 0.0, 0.165),
+        uav_position: uav,
     };
     let pres = Presence {
-        object: true,
+        object,
         usv: false,
         uav: true,
     };
-    let mut w = world(&cfg, pres, &init);
+    world(cfg, pres, &init)
+}
+
+#[test]
+fn taut_tether_pulls_both_ends_and_the_uav_feels_it() {
+    let cfg = Config::default();
+    // UAV 6 m from the object (5 m tether): taut. Nothing else moves it.
+    let mut w = uav_world(&cfg, EnuPoint::new(-6.0, 0.0, 0.165), true);
     w.step();
     let t = w.tensions().uav;
     assert!(t.tension_n > 1000.0);
@@ -188,18 +194,7 @@ fn taut_tether_pulls_both_ends_and_the_uav_feels_it() {
 fn the_uav_holds_where_its_estimate_says_not_where_it_is() {
     let mut cfg = Config::default();
     cfg.sensors.uav_estimate = config::UavEstimateConfig::gnss();
-    let init = InitialState {
-        object_position: EnuPoint::new(0.0, 0.0, 0.0),
-        object_at_rest_draft: true,
-        usv: UsvPose::default(),
-        uav_position: EnuPoint::new(-2.0, 0.0, 3.0),
-    };
-    let pres = Presence {
-        object: false,
-        usv: false,
-        uav: true,
-    };
-    let mut w = world(&cfg, pres, &init);
+    let mut w = uav_world(&cfg, EnuPoint::new(-2.0, 0.0, 3.0), false);
     let hold = w.uav_position_target();
     let (mut off, mut apart, mut n) = ([0.0; 2], 0.0, 0.0);
     while w.time() < Timestamp::from_secs_f64(20.0) {
@@ -225,18 +220,7 @@ fn the_uav_holds_where_its_estimate_says_not_where_it_is() {
 #[test]
 fn hovering_uav_with_slack_tether_holds_altitude() {
     let cfg = Config::default();
-    let init = InitialState {
-        object_position: EnuPoint::new(0.0, 0.0, 0.0),
-        object_at_rest_draft: true,
-        usv: UsvPose::default(),
-        uav_position: EnuPoint::new(-2.0, 0.0, 3.0),
-    };
-    let pres = Presence {
-        object: true,
-        usv: false,
-        uav: true,
-    };
-    let mut w = world(&cfg, pres, &init);
+    let mut w = uav_world(&cfg, EnuPoint::new(-2.0, 0.0, 3.0), true);
     let z0 = w.uav_position().z;
     let mut worst: f64 = 0.0;
     while w.time() < Timestamp::from_secs_f64(30.0) {
