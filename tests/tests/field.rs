@@ -240,9 +240,13 @@ fn a_usv_only_day_replays_from_the_nodes_record_and_from_a_rosbag() {
     let r = replay_json(&out.path().join("vessel.bag"));
     let thrust = r["thrust_recorded"].as_f64().unwrap();
     assert!(thrust > 2.0 * 0.8 * cycles, "{r}");
-    // The recorder may stop before the node's last command or two.
+    // The recorder may stop before the node's last command or two, and
+    // under load rosbag's queue drops a few (10 of 8300 seen idle).
     let replayed = r["thrust_replayed"].as_f64().unwrap();
-    assert!((replayed - thrust).abs() <= 4.0, "{r}");
+    assert!(
+        (replayed - thrust).abs() <= 4.0_f64.max(0.005 * thrust),
+        "{r}"
+    );
     // A wrong datum or topic is ~1 (measured 0.08 idle, 0.15 under CI).
     assert!(r["thrust_rms_diff"].as_f64().unwrap() < 0.35, "{r}");
     let within = r["thrust_within_5pct"].as_f64().unwrap() / thrust;

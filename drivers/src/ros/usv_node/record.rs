@@ -179,9 +179,13 @@ impl Foreign {
 
     fn finish(mut self) -> VesselRecord {
         if self.marked {
-            for k in self.inferred.into_iter().rev() {
-                self.items.remove(k);
-            }
+            let mut inferred = self.inferred.into_iter().peekable();
+            let mut k = 0;
+            self.items.retain(|_| {
+                let drop = inferred.next_if_eq(&k).is_some();
+                k += 1;
+                !drop
+            });
         } else {
             cycles_at_odometry_stamps(&mut self.items);
         }
